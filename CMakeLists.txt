@@ -1,0 +1,52 @@
+cmake_minimum_required(VERSION 3.25)
+project(fxr VERSION 0.1.0 LANGUAGES CXX)
+
+# Build-time matters on a 2-core machine: reuse objects across clean builds.
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+option(FXR_WERROR "Treat warnings as errors (on under CI)" OFF)
+option(FXR_BUILD_TESTS "Build the GoogleTest suite" ON)
+set(FXR_ICT_ARCHIVE "${CMAKE_SOURCE_DIR}/../shared/assets/ict-facekit.tar.xz"
+    CACHE FILEPATH "ICT-FaceKit archive or clone used by the tests")
+
+# One interface target carries the warning policy; every module links it privately.
+add_library(fxr_warnings INTERFACE)
+target_compile_options(fxr_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow
+                       -Wnon-virtual-dtor -Wold-style-cast -Wcast-align -Wunused
+                       -Woverloaded-virtual -Wdouble-promotion
+                       -Wformat=2 -Wimplicit-fallthrough)
+if(FXR_WERROR)
+  target_compile_options(fxr_warnings INTERFACE -Werror)
+endif()
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(yaml-cpp REQUIRED)
+find_package(TinyGLTF REQUIRED)
+find_package(LibArchive REQUIRED)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+find_package(embree 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(nlohmann_json REQUIRED)
+
+add_subdirectory(core)
+add_subdirectory(render)
+add_subdirectory(cli)
+#add_subdirectory(bench)
+
+if(FXR_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  #add_subdirectory(tests)
+endif()

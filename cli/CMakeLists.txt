@@ -1,0 +1,4 @@
+# cli: the single `fxr` binary.
+add_executable(fxr main.cpp)
+target_link_libraries(fxr PRIVATE fxr_core fxr_render fxr_warnings CLI11::CLI11 spdlog::spdlog
+                      nlohmann_json::nlohmann_json)

@@ -1,0 +1,142 @@
+#include "core/character.hpp"
+
+#include <Eigen/Dense>
+#include <charconv>
+#include <cmath>
+
+#include "core/error.hpp"
+
+namespace fxr {
+
+std::optional<size_t> Character::find_target(std::string_view name) const {
+  for (size_t k = 0; k < targets.size(); ++k) {
+    if (targets[k].name == name) return k;
+  }
+  return std::nullopt;
+}
+
+const VertexRange* Character::find_part(std::string_view name) const {
+  for (const auto& p : parts) {
+    if (p.name == name) return &p;
+  }
+  return nullptr;
+}
+
+const VertexRange& Character::part_of(uint32_t v) const {
+  for (const auto& p : parts) {
+    if (p.contains(v)) return p;
+  }
+  throw Error("vertex " + std::to_string(v) + " belongs to no part");
+}
+
+void Character::validate() const {
+  const auto n = static_cast<uint32_t>(neutral.size());
+  if (n == 0) throw Error("character has no vertices");
+  if (triangles.empty()) throw Error("character has no triangles");
+  for (const auto& t : triangles) {
+    for (uint32_t v : t) {
+      if (v >= n) throw Error("triangle refers to vertex " + std::to_string(v) +
+                              " of " + std::to_string(n));
+    }
+  }
+  if (targets.empty()) throw Error("character has no morph targets (blendshapes)");
+  for (const auto& t : targets) {
+    if (t.indices.size() != t.deltas.size()) {
+      throw Error("target " + t.name + ": index and delta counts differ");
+    }
+    for (size_t i = 0; i < t.indices.size(); ++i) {
+      if (t.indices[i] >= n || (i > 0 && t.indices[i] <= t.indices[i - 1])) {
+        throw Error("target " + t.name + ": vertex ids not ascending within the mesh");
+      }
+    }
+  }
+  auto check = [&](uint32_t v, const char* what) {
+    if (v >= n) throw Error(std::string(what) + " vertex id out of range");
+  };
+  for (uint32_t v : landmarks) check(v, "landmark");
+  for (uint32_t v : jaw_right_substitutes) check(v, "jaw substitute");
+  for (uint32_t v : jaw_left_substitutes) check(v, "jaw substitute");
+  for (const auto& p : parts) {
+    if (p.first + p.count > n) throw Error("part " + p.name + " exceeds the mesh");
+  }
+}
+
+Weights parse_weights(const Character& c, std::string_view text) {
+  Weights out;
+  size_t pos = 0;
+  while (pos < text.size()) {
+    size_t end = text.find(',', pos);
+    if (end == std::string_view::npos) end = text.size();
+    const std::string_view item = text.substr(pos, end - pos);
+    pos = end + 1;
+    if (item.empty()) continue;
+    const size_t eq = item.find('=');
+    if (eq == std::string_view::npos) {
+      throw Error("--weights: '" + std::string(item) + "' is not NAME=VALUE");
+    }
+    const std::string name(item.substr(0, eq));
+    const std::string_view value = item.substr(eq + 1);
+    const auto k = c.find_target(name);
+    if (!k) throw Error("--weights: unknown blendshape '" + name + "'");
+    float w = 0;
+    const auto [ptr, ec] = std::from_chars(value.data(), value.data() + value.size(), w);
+    if (ec != std::errc() || ptr != value.data() + value.size() || !std::isfinite(w)) {
+      throw Error("--weights: '" + std::string(value) + "' for " + name + " is not a number");
+    }
+    if (w < 0.0f || w > 1.0f) {
+      throw Error("--weights: " + name + "=" + std::string(value) + " is outside [0,1]");
+    }
+    bool replaced = false;
+    for (auto& [idx, weight] : out) {
+      if (idx == *k) {
+        weight = w;
+        replaced = true;
+      }
+    }
+    if (!replaced) out.emplace_back(*k, w);
+  }
+  return out;
+}
+
+void deform(const Character& c, const Weights& w, std::vector<Vec3>& positions) {
+  positions = c.neutral;
+  for (const auto& [k, weight] : w) {
+    if (weight == 0.0f) continue;  // keeps weight 0 bit-exact with the neutral
+    const SparseTarget& t = c.targets.at(k);
+    for (size_t i = 0; i < t.indices.size(); ++i) {
+      positions[t.indices[i]] += weight * t.deltas[i];
+    }
+  }
+}
+
+Eyeball fit_sphere(std::span<const Vec3> points) {
+  // |p|^2 = 2 c.p + (r^2 - |c|^2): linear in (c, d).
+  Eigen::MatrixXd a(points.size(), 4);
+  Eigen::VectorXd b(points.size());
+  for (size_t i = 0; i < points.size(); ++i) {
+    const Eigen::Vector3d p = points[i].cast<double>();
+    a.row(static_cast<Eigen::Index>(i)) << 2 * p.x(), 2 * p.y(), 2 * p.z(), 1.0;
+    b(static_cast<Eigen::Index>(i)) = p.squaredNorm();
+  }
+  const Eigen::Vector4d x = a.colPivHouseholderQr().solve(b);
+  Eyeball e;
+  e.centre = x.head<3>().cast<float>();
+  e.radius = static_cast<float>(std::sqrt(x(3) + x.head<3>().squaredNorm()));
+  return e;
+}
+
+std::vector<Vec3> vertex_normals(std::span<const Vec3> positions,
+                                 std::span<const Triangle> triangles) {
+  std::vector<Vec3> n(positions.size(), Vec3::Zero());
+  for (const auto& t : triangles) {
+    const Vec3 fn = (positions[t[1]] - positions[t[0]]).cross(positions[t[2]] - positions[t[0]]);
+    for (uint32_t v : t) n[v] += fn;
+  }
+  for (auto& v : n) {
+    const float len = v.norm();
+    v = len > 0 ? Vec3(v / len) : Vec3(0, 0, 1);
+  }
+  return n;
+}
+
+}  // namespace fxr

@@ -1,0 +1,84 @@
+#pragma once
+// The character model every stage shares: a fixed-topology triangle mesh with
+// linear blendshape targets, the 68 landmark vertex ids and the rig facts the
+// renderer needs (parts, eyeballs, head centre). Units are metres, +Y up, the
+// face looks along +Z, the subject's left is +X (glTF conventions).
+#include <Eigen/Core>
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <span>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace fxr {
+
+using Vec3 = Eigen::Vector3f;
+using Triangle = std::array<uint32_t, 3>;
+
+inline constexpr int kNumLandmarks = 68;
+
+// A contiguous run of vertices that forms one part of the head (ICT's parts).
+struct VertexRange {
+  std::string name;  // e.g. "face", "iris_left", "eye_occlusion_right"
+  uint32_t first = 0;
+  uint32_t count = 0;
+  bool contains(uint32_t v) const { return v >= first && v < first + count; }
+};
+
+// Only the vertices a target moves, so deformation touches nothing else.
+struct SparseTarget {
+  std::string name;               // ARKit style, e.g. "eyeBlinkLeft"
+  std::vector<uint32_t> indices;  // ascending vertex ids
+  std::vector<Vec3> deltas;       // same length as indices
+};
+
+struct Eyeball {
+  Vec3 centre = Vec3::Zero();
+  float radius = 0.0f;
+};
+
+struct Character {
+  std::vector<Vec3> neutral;
+  std::vector<Triangle> triangles;
+  std::vector<VertexRange> parts;
+  std::vector<SparseTarget> targets;
+  std::array<uint32_t, kNumLandmarks> landmarks{};
+  // Stand-ins for jaw contour points 0-7 (subject's right) and 9-16 (left) when
+  // the original vertex is hidden on a turned head (ICT README).
+  std::array<uint32_t, 8> jaw_right_substitutes{};
+  std::array<uint32_t, 8> jaw_left_substitutes{};
+  std::array<Eyeball, 2> eyes;  // [0] subject's left (+X), [1] right
+  Vec3 head_centre = Vec3::Zero();  // pivot of the head pose
+  std::string identity = "neutral";  // how the face was made, for provenance
+  std::vector<double> identity_coefficients;  // c_i used (empty: generic face)
+
+  size_t vertex_count() const { return neutral.size(); }
+  // Index of a target by name, or nullopt.
+  std::optional<size_t> find_target(std::string_view name) const;
+  // Part holding vertex v (throws if none).
+  const VertexRange& part_of(uint32_t v) const;
+  const VertexRange* find_part(std::string_view name) const;
+  // Throws fxr::Error when sizes or indices are inconsistent.
+  void validate() const;
+};
+
+// Blendshape weights by target index; absent targets are 0.
+using Weights = std::vector<std::pair<size_t, float>>;
+
+// Parses "jawOpen=0.8,mouthSmileLeft=0.5" against the character's targets.
+// Unknown names and weights outside [0,1] are errors naming the entry.
+Weights parse_weights(const Character& c, std::string_view text);
+
+// positions = neutral + sum_k w_k * delta_k, touching only the listed targets.
+void deform(const Character& c, const Weights& w, std::vector<Vec3>& positions);
+
+// Least-squares sphere through points (used to find the eyeball centres).
+Eyeball fit_sphere(std::span<const Vec3> points);
+
+// Unit vertex normals (area-weighted face normals) of a mesh.
+std::vector<Vec3> vertex_normals(std::span<const Vec3> positions,
+                                 std::span<const Triangle> triangles);
+
+}  // namespace fxr

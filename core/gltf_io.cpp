@@ -1,0 +1,392 @@
+#include "core/gltf_io.hpp"
+
+#include <tiny_gltf.h>
+
+#include <cstring>
+#include <sstream>
+
+#include "core/appearance.hpp"
+#include "core/atomic_file.hpp"
+#include "core/error.hpp"
+
+namespace fxr {
+namespace {
+
+using tinygltf::Value;
+
+// Appends raw bytes as one buffer view (4-byte aligned) and returns its index.
+int add_view(tinygltf::Model& m, const void* data, size_t bytes, int target = 0) {
+  auto& buf = m.buffers[0].data;
+  while (buf.size() % 4) buf.push_back(0);
+  tinygltf::BufferView view;
+  view.buffer = 0;
+  view.byteOffset = buf.size();
+  view.byteLength = bytes;
+  view.target = target;
+  const auto* p = static_cast<const unsigned char*>(data);
+  buf.insert(buf.end(), p, p + bytes);
+  m.bufferViews.push_back(view);
+  return static_cast<int>(m.bufferViews.size()) - 1;
+}
+
+void min_max(const std::vector<Vec3>& v, tinygltf::Accessor& acc) {
+  Vec3 lo = Vec3::Constant(0), hi = Vec3::Constant(0);
+  if (!v.empty()) lo = hi = v[0];
+  for (const auto& p : v) {
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  acc.minValues = {lo.x(), lo.y(), lo.z()};
+  acc.maxValues = {hi.x(), hi.y(), hi.z()};
+}
+
+int add_vec3_accessor(tinygltf::Model& m, const std::vector<Vec3>& v, bool bounds) {
+  tinygltf::Accessor acc;
+  acc.bufferView = add_view(m, v.data(), v.size() * sizeof(Vec3), TINYGLTF_TARGET_ARRAY_BUFFER);
+  acc.componentType = TINYGLTF_COMPONENT_TYPE_FLOAT;
+  acc.count = v.size();
+  acc.type = TINYGLTF_TYPE_VEC3;
+  if (bounds) min_max(v, acc);
+  m.accessors.push_back(acc);
+  return static_cast<int>(m.accessors.size()) - 1;
+}
+
+Value vec3_value(const Vec3& v) {
+  return Value(Value::Array{Value(double(v.x())), Value(double(v.y())), Value(double(v.z()))});
+}
+
+template <typename Range>
+Value int_array(const Range& r) {
+  Value::Array a;
+  for (auto x : r) a.emplace_back(static_cast<int>(x));
+  return Value(std::move(a));
+}
+
+// ---- reading -------------------------------------------------------------
+
+[[noreturn]] void fail(const std::string& file, const std::string& what) {
+  throw Error(file + ": " + what);
+}
+
+const unsigned char* view_data(const tinygltf::Model& m, int view_index, size_t offset,
+                               size_t bytes, const std::string& file) {
+  if (view_index < 0 || static_cast<size_t>(view_index) >= m.bufferViews.size()) {
+    fail(file, "accessor refers to a missing buffer view");
+  }
+  const auto& view = m.bufferViews[static_cast<size_t>(view_index)];
+  const auto& buf = m.buffers.at(static_cast<size_t>(view.buffer)).data;
+  if (view.byteOffset + offset + bytes > buf.size() || offset + bytes > view.byteLength) {
+    fail(file, "buffer view out of range (truncated file?)");
+  }
+  return buf.data() + view.byteOffset + offset;
+}
+
+// Unsigned integer indices from a buffer view; every one must be below `limit`.
+std::vector<uint32_t> read_indices(const tinygltf::Model& m, int view, size_t offset,
+                                   int component_type, size_t count, const std::string& file,
+                                   size_t limit) {
+  const int size = tinygltf::GetComponentSizeInBytes(static_cast<uint32_t>(component_type));
+  if (size <= 0) fail(file, "index accessor of unsupported component type");
+  const unsigned char* p = view_data(m, view, offset, count * static_cast<size_t>(size), file);
+  std::vector<uint32_t> out(count);
+  for (size_t i = 0; i < count; ++i) {
+    switch (component_type) {
+      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: out[i] = p[i]; break;
+      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: {
+        uint16_t x;
+        std::memcpy(&x, p + 2 * i, 2);
+        out[i] = x;
+        break;
+      }
+      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: std::memcpy(&out[i], p + 4 * i, 4); break;
+      default: fail(file, "index accessor of unsupported component type");
+    }
+    if (out[i] >= limit) fail(file, "index out of range");
+  }
+  return out;
+}
+
+// Reads a float VEC3 accessor, dense or sparse (bufferView absent = zeros).
+std::vector<Vec3> read_vec3(const tinygltf::Model& m, int accessor_index, const std::string& file) {
+  if (accessor_index < 0 || static_cast<size_t>(accessor_index) >= m.accessors.size()) {
+    fail(file, "missing accessor");
+  }
+  const auto& acc = m.accessors[static_cast<size_t>(accessor_index)];
+  if (acc.componentType != TINYGLTF_COMPONENT_TYPE_FLOAT || acc.type != TINYGLTF_TYPE_VEC3) {
+    fail(file, "expected a float VEC3 accessor");
+  }
+  std::vector<Vec3> out(acc.count, Vec3::Zero());
+  if (acc.bufferView >= 0) {
+    const auto& view = m.bufferViews.at(static_cast<size_t>(acc.bufferView));
+    const size_t stride = view.byteStride ? view.byteStride : sizeof(Vec3);
+    const unsigned char* p = view_data(m, acc.bufferView, acc.byteOffset,
+                                       acc.count ? (acc.count - 1) * stride + sizeof(Vec3) : 0, file);
+    for (size_t i = 0; i < acc.count; ++i) std::memcpy(out[i].data(), p + i * stride, sizeof(Vec3));
+  }
+  if (acc.sparse.isSparse) {
+    const std::vector<uint32_t> ids =
+        read_indices(m, acc.sparse.indices.bufferView, static_cast<size_t>(acc.sparse.indices.byteOffset),
+                     acc.sparse.indices.componentType, static_cast<size_t>(acc.sparse.count), file,
+                     acc.count);
+    const unsigned char* vals = view_data(m, acc.sparse.values.bufferView,
+                                          static_cast<size_t>(acc.sparse.values.byteOffset),
+                                          ids.size() * sizeof(Vec3), file);
+    for (size_t i = 0; i < ids.size(); ++i) std::memcpy(out[ids[i]].data(), vals + i * sizeof(Vec3), sizeof(Vec3));
+  }
+  return out;
+}
+
+const Value& member(const Value& obj, const char* key, const std::string& file) {
+  if (!obj.IsObject() || !obj.Has(key)) fail(file, std::string("extras.fxr lacks '") + key + "'");
+  return obj.Get(key);
+}
+
+double number(const Value& v, const std::string& file) {
+  if (!v.IsNumber()) fail(file, "extras.fxr: expected a number");
+  return v.GetNumberAsDouble();
+}
+
+template <size_t N>
+std::array<uint32_t, N> id_array(const Value& v, const std::string& file, const char* what) {
+  if (!v.IsArray() || v.ArrayLen() != N) fail(file, std::string("extras.fxr.") + what + ": wrong length");
+  std::array<uint32_t, N> out{};
+  for (size_t i = 0; i < N; ++i) out[i] = static_cast<uint32_t>(number(v.Get(static_cast<int>(i)), file));
+  return out;
+}
+
+Vec3 vec3_of(const Value& v, const std::string& file) {
+  if (!v.IsArray() || v.ArrayLen() != 3) fail(file, "extras.fxr: expected [x, y, z]");
+  return Vec3(static_cast<float>(number(v.Get(0), file)), static_cast<float>(number(v.Get(1), file)),
+              static_cast<float>(number(v.Get(2), file)));
+}
+
+}  // namespace
+
+std::string character_to_glb(const Character& c) {
+  c.validate();
+  tinygltf::Model m;
+  m.asset.version = "2.0";
+  m.asset.generator = "fxr";
+  m.buffers.resize(1);
+
+  const int pos = add_vec3_accessor(m, c.neutral, true);
+  const int nrm = add_vec3_accessor(m, vertex_normals(c.neutral, c.triangles), false);
+  const Appearance appearance = compute_appearance(c);
+  const Palette palette = default_palette();
+  const int col = add_vec3_accessor(m, vertex_albedo(appearance, palette), false);
+
+  // Sparse morph targets: indices + deltas only (base is zeros).
+  std::vector<int> target_accessors;
+  for (const auto& t : c.targets) {
+    tinygltf::Accessor acc;
+    acc.bufferView = -1;
+    acc.componentType = TINYGLTF_COMPONENT_TYPE_FLOAT;
+    acc.count = c.vertex_count();
+    acc.type = TINYGLTF_TYPE_VEC3;
+    std::vector<Vec3> bounds = t.deltas;
+    bounds.push_back(Vec3::Zero());  // untouched vertices have zero delta
+    min_max(bounds, acc);
+    acc.sparse.isSparse = true;
+    acc.sparse.count = static_cast<int>(t.indices.size());
+    acc.sparse.indices.bufferView = add_view(m, t.indices.data(), t.indices.size() * 4);
+    acc.sparse.indices.byteOffset = 0;
+    acc.sparse.indices.componentType = TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT;
+    acc.sparse.values.bufferView = add_view(m, t.deltas.data(), t.deltas.size() * sizeof(Vec3));
+    acc.sparse.values.byteOffset = 0;
+    if (t.indices.empty()) {  // glTF forbids an empty sparse block: a dense zero target
+      acc.sparse = {};
+      acc.sparse.isSparse = false;
+      std::vector<Vec3> zeros(c.vertex_count(), Vec3::Zero());
+      acc.bufferView = add_view(m, zeros.data(), zeros.size() * sizeof(Vec3));
+    }
+    m.accessors.push_back(acc);
+    target_accessors.push_back(static_cast<int>(m.accessors.size()) - 1);
+  }
+
+  tinygltf::Mesh mesh;
+  mesh.name = "head";
+  size_t tri = 0;
+  for (const auto& part : c.parts) {
+    std::vector<uint32_t> idx;
+    while (tri < c.triangles.size() && part.contains(c.triangles[tri][0])) {
+      idx.insert(idx.end(), c.triangles[tri].begin(), c.triangles[tri].end());
+      ++tri;
+    }
+    if (idx.empty()) continue;
+    tinygltf::Accessor ia;
+    ia.bufferView = add_view(m, idx.data(), idx.size() * 4, TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
+    ia.componentType = TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT;
+    ia.count = idx.size();
+    ia.type = TINYGLTF_TYPE_SCALAR;
+    m.accessors.push_back(ia);
+
+    const Material mat = appearance.material[part.first];
+    tinygltf::Material gm;
+    gm.name = part.name;
+    // The colour lives in COLOR_0 (painted lips and brows); helpers are invisible.
+    gm.pbrMetallicRoughness.baseColorFactor = {1.0, 1.0, 1.0, mat == Material::Hidden ? 0.0 : 1.0};
+    gm.pbrMetallicRoughness.metallicFactor = 0.0;
+    gm.pbrMetallicRoughness.roughnessFactor = 0.6;
+    if (mat == Material::Hidden) gm.alphaMode = "BLEND";
+    gm.doubleSided = part.name.starts_with("eyelashes");
+    m.materials.push_back(gm);
+
+    tinygltf::Primitive prim;
+    prim.mode = TINYGLTF_MODE_TRIANGLES;
+    prim.indices = static_cast<int>(m.accessors.size()) - 1;
+    prim.material = static_cast<int>(m.materials.size()) - 1;
+    prim.attributes = {{"POSITION", pos}, {"NORMAL", nrm}, {"COLOR_0", col}};
+    for (int a : target_accessors) prim.targets.push_back({{"POSITION", a}});
+    mesh.primitives.push_back(prim);
+  }
+  if (tri != c.triangles.size()) throw Error("character triangles are not grouped by part");
+  mesh.weights.assign(c.targets.size(), 0.0);
+
+  Value::Array names;
+  for (const auto& t : c.targets) names.emplace_back(t.name);
+  Value::Object fxr;
+  fxr["format_version"] = Value(kCharacterFormatVersion);
+  fxr["landmarks"] = int_array(c.landmarks);
+  fxr["jaw_right_substitutes"] = int_array(c.jaw_right_substitutes);
+  fxr["jaw_left_substitutes"] = int_array(c.jaw_left_substitutes);
+  Value::Array parts;
+  for (const auto& p : c.parts) {
+    parts.emplace_back(Value::Object{{"name", Value(p.name)},
+                                     {"first", Value(static_cast<int>(p.first))},
+                                     {"count", Value(static_cast<int>(p.count))}});
+  }
+  fxr["parts"] = Value(std::move(parts));
+  Value::Array eyes;
+  for (const auto& e : c.eyes) {
+    eyes.emplace_back(Value::Object{{"centre", vec3_value(e.centre)}, {"radius", Value(double(e.radius))}});
+  }
+  fxr["eyes"] = Value(std::move(eyes));  // [left, right], subject's sides
+  fxr["head_centre"] = vec3_value(c.head_centre);
+  fxr["identity"] = Value(c.identity);
+  Value::Array coeffs;
+  for (double x : c.identity_coefficients) coeffs.emplace_back(x);
+  fxr["identity_coefficients"] = Value(std::move(coeffs));
+  mesh.extras = Value(Value::Object{{"targetNames", Value(std::move(names))}, {"fxr", Value(std::move(fxr))}});
+  m.meshes.push_back(mesh);
+
+  tinygltf::Node node;
+  node.name = "head";
+  node.mesh = 0;
+  m.nodes.push_back(node);
+  tinygltf::Scene scene;
+  scene.nodes = {0};
+  m.scenes.push_back(scene);
+  m.defaultScene = 0;
+
+  std::ostringstream out;
+  tinygltf::TinyGLTF writer;
+  if (!writer.WriteGltfSceneToStream(&m, out, false, true)) throw Error("glTF serialisation failed");
+  return std::move(out).str();
+}
+
+void save_character(const Character& c, const std::filesystem::path& path) {
+  write_file_atomic(path, character_to_glb(c));
+}
+
+Character load_character(const std::filesystem::path& path) {
+  const std::string file = path.string();
+  const std::string bytes = read_file(path);
+  tinygltf::Model m;
+  tinygltf::TinyGLTF loader;
+  std::string err, warn;
+  const bool ok = bytes.size() >= 4 && bytes.compare(0, 4, "glTF") == 0
+                      ? loader.LoadBinaryFromMemory(&m, &err, &warn,
+                                                    reinterpret_cast<const unsigned char*>(bytes.data()),
+                                                    static_cast<unsigned>(bytes.size()))
+                      : loader.LoadASCIIFromString(&m, &err, &warn, bytes.data(),
+                                                   static_cast<unsigned>(bytes.size()),
+                                                   path.parent_path().string());
+  if (!ok) {
+    std::string msg = err.empty() ? "not a glTF file" : err;
+    while (!msg.empty() && (msg.back() == '\n' || msg.back() == ' ')) msg.pop_back();
+    for (auto& ch : msg) if (ch == '\n') ch = ';';
+    fail(file, "not a valid glTF file (" + msg + ")");
+  }
+  if (m.meshes.size() != 1) fail(file, "expected exactly one mesh, found " + std::to_string(m.meshes.size()));
+  const auto& mesh = m.meshes[0];
+  if (mesh.primitives.empty()) fail(file, "mesh has no primitives");
+  const auto& p0 = mesh.primitives[0];
+  if (p0.targets.empty()) fail(file, "mesh has no morph targets (blendshapes)");
+  if (!mesh.extras.IsObject() || !mesh.extras.Has("fxr")) {
+    fail(file, "not an fxr character (mesh.extras.fxr missing; import it with `fxr character import`)");
+  }
+  const auto pos_it = p0.attributes.find("POSITION");
+  if (pos_it == p0.attributes.end()) fail(file, "primitive without POSITION");
+
+  Character c;
+  c.neutral = read_vec3(m, pos_it->second, file);
+  for (const auto& prim : mesh.primitives) {
+    const auto it = prim.attributes.find("POSITION");
+    if (it == prim.attributes.end() || it->second != pos_it->second) {
+      fail(file, "primitives must share one POSITION accessor");
+    }
+    if (prim.mode != TINYGLTF_MODE_TRIANGLES) fail(file, "only triangle primitives are supported");
+    if (prim.indices < 0) fail(file, "primitive without indices");
+    const auto& ia = m.accessors.at(static_cast<size_t>(prim.indices));
+    const auto idx = read_indices(m, ia.bufferView, ia.byteOffset, ia.componentType, ia.count, file,
+                                  c.neutral.size());
+    if (idx.size() % 3) fail(file, "index count is not a multiple of 3");
+    for (size_t i = 0; i < idx.size(); i += 3) c.triangles.push_back({idx[i], idx[i + 1], idx[i + 2]});
+  }
+
+  const Value& names = mesh.extras.Has("targetNames") ? mesh.extras.Get("targetNames") : Value();
+  if (!names.IsArray() || names.ArrayLen() != p0.targets.size()) {
+    fail(file, "mesh.extras.targetNames missing or not one name per morph target");
+  }
+  for (size_t k = 0; k < p0.targets.size(); ++k) {
+    const auto it = p0.targets[k].find("POSITION");
+    if (it == p0.targets[k].end()) fail(file, "morph target without POSITION");
+    const std::vector<Vec3> d = read_vec3(m, it->second, file);
+    if (d.size() != c.neutral.size()) fail(file, "morph target size differs from the mesh");
+    SparseTarget t;
+    t.name = names.Get(static_cast<int>(k)).Get<std::string>();
+    for (uint32_t v = 0; v < d.size(); ++v) {
+      if (d[v] != Vec3::Zero()) {
+        t.indices.push_back(v);
+        t.deltas.push_back(d[v]);
+      }
+    }
+    c.targets.push_back(std::move(t));
+  }
+
+  const Value& fx = mesh.extras.Get("fxr");
+  const int version = static_cast<int>(number(member(fx, "format_version", file), file));
+  if (version != kCharacterFormatVersion) {
+    fail(file, "character format version " + std::to_string(version) + ", this fxr reads " +
+                   std::to_string(kCharacterFormatVersion));
+  }
+  c.landmarks = id_array<kNumLandmarks>(member(fx, "landmarks", file), file, "landmarks");
+  c.jaw_right_substitutes = id_array<8>(member(fx, "jaw_right_substitutes", file), file, "jaw_right_substitutes");
+  c.jaw_left_substitutes = id_array<8>(member(fx, "jaw_left_substitutes", file), file, "jaw_left_substitutes");
+  const Value& parts = member(fx, "parts", file);
+  for (size_t i = 0; i < parts.ArrayLen(); ++i) {
+    const Value& p = parts.Get(static_cast<int>(i));
+    c.parts.push_back({member(p, "name", file).Get<std::string>(),
+                       static_cast<uint32_t>(number(member(p, "first", file), file)),
+                       static_cast<uint32_t>(number(member(p, "count", file), file))});
+  }
+  const Value& eyes = member(fx, "eyes", file);
+  if (!eyes.IsArray() || eyes.ArrayLen() != 2) fail(file, "extras.fxr.eyes: expected two eyeballs");
+  for (int s = 0; s < 2; ++s) {
+    c.eyes[static_cast<size_t>(s)].centre = vec3_of(member(eyes.Get(s), "centre", file), file);
+    c.eyes[static_cast<size_t>(s)].radius = static_cast<float>(number(member(eyes.Get(s), "radius", file), file));
+  }
+  c.head_centre = vec3_of(member(fx, "head_centre", file), file);
+  c.identity = member(fx, "identity", file).Get<std::string>();
+  // tinygltf drops empty arrays, so the generic face has no coefficient list.
+  const Value& coeffs = fx.Has("identity_coefficients") ? fx.Get("identity_coefficients") : Value();
+  for (size_t i = 0; i < coeffs.ArrayLen(); ++i) c.identity_coefficients.push_back(number(coeffs.Get(static_cast<int>(i)), file));
+  try {
+    c.validate();
+  } catch (const Error& e) {
+    fail(file, e.what());
+  }
+  return c;
+}
+
+}  // namespace fxr

@@ -1,0 +1,38 @@
+#pragma once
+// Builds a Character from ICT-FaceKit: a clone directory (or its FaceXModel/
+// folder) or the release archive (.tar.xz), read without unpacking to disk.
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "core/character.hpp"
+
+namespace fxr {
+
+inline constexpr int kIctIdentityModes = 100;
+
+// Which face to build: neutral (the generic mean), one identity mode at
+// coefficient 1, random coefficients c_i ~ N(0, sigma) from a seed, or the
+// `identity_coefficients` of an ICT coefficient JSON file.
+struct IdentitySpec {
+  enum class Kind { Neutral, Mode, Random, File } kind = Kind::Neutral;
+  int mode = 0;
+  uint64_t seed = 0;
+  double sigma = 1.0;
+  std::filesystem::path file;
+};
+
+// Parses "neutral", "N" (0-99), "random:SEED" or a path to a .json file.
+IdentitySpec parse_identity(const std::string& text, double sigma = 1.0);
+
+// The coefficients a spec stands for (empty for neutral).
+std::vector<double> identity_coefficients(const IdentitySpec& spec);
+
+// ICT expression name -> fxr/ARKit name: "eyeBlink_L" -> "eyeBlinkLeft".
+std::string arkit_name(const std::string& ict_name);
+
+// Reads the ICT model; throws fxr::Error naming the missing or corrupt file.
+Character import_ict(const std::filesystem::path& source, const IdentitySpec& identity);
+
+}  // namespace fxr

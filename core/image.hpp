@@ -1,0 +1,35 @@
+#pragma once
+// 8-bit RGB images and the few drawing helpers contact sheets need. OpenCV
+// stays inside image.cpp.
+#include <Eigen/Core>
+#include <cstdint>
+#include <filesystem>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace fxr {
+
+struct Image {
+  int width = 0, height = 0;
+  std::vector<uint8_t> rgb;  // row-major, 3 bytes a pixel
+  Image() = default;
+  Image(int w, int h, uint8_t fill = 0) : width(w), height(h), rgb(size_t(w) * size_t(h) * 3, fill) {}
+  uint8_t* at(int x, int y) { return rgb.data() + (size_t(y) * size_t(width) + size_t(x)) * 3; }
+  const uint8_t* at(int x, int y) const { return rgb.data() + (size_t(y) * size_t(width) + size_t(x)) * 3; }
+};
+
+// PNG, written atomically; the extension must be .png.
+void write_png(const Image& img, const std::filesystem::path& path);
+std::string encode_png(const Image& img);
+Image read_image(const std::filesystem::path& path);
+
+// Dots at points (green when visible, red when not), radius in pixels.
+void draw_points(Image& img, std::span<const Eigen::Vector2f> points,
+                 std::span<const uint8_t> visible, int radius = 2);
+
+// Tiles of equal size in a grid with a caption under each.
+Image contact_sheet(const std::vector<Image>& tiles, const std::vector<std::string>& captions,
+                    int columns, const std::string& title);
+
+}  // namespace fxr

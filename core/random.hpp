@@ -1,0 +1,55 @@
+#pragma once
+// Seeded random numbers with a fixed algorithm (xoshiro256** seeded by SplitMix64),
+// so the same seed gives the same draws on every standard library: std::
+// distributions are implementation-defined and would break byte-identical output.
+#include <cmath>
+#include <cstdint>
+#include <numbers>
+
+namespace fxr {
+
+class Rng {
+ public:
+  // `stream` separates independent sequences under one seed (e.g. sample i).
+  explicit Rng(uint64_t seed, uint64_t stream = 0) {
+    uint64_t x = seed ^ (0x9E3779B97F4A7C15ULL * (stream + 1));
+    for (auto& s : s_) s = splitmix(x);
+  }
+
+  uint64_t next_u64() {
+    const uint64_t result = rotl(s_[1] * 5, 7) * 9;
+    const uint64_t t = s_[1] << 17;
+    s_[2] ^= s_[0];
+    s_[3] ^= s_[1];
+    s_[1] ^= s_[2];
+    s_[0] ^= s_[3];
+    s_[2] ^= t;
+    s_[3] = rotl(s_[3], 45);
+    return result;
+  }
+
+  // Uniform in [0, 1) with 53 random bits.
+  double uniform() { return static_cast<double>(next_u64() >> 11) * 0x1.0p-53; }
+  double uniform(double lo, double hi) { return lo + (hi - lo) * uniform(); }
+
+  // Standard normal by Box-Muller (one value per call; simple beats fast here).
+  double normal() {
+    double u1 = uniform();
+    while (u1 <= 0.0) u1 = uniform();
+    const double u2 = uniform();
+    return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * std::numbers::pi * u2);
+  }
+  double normal(double mean, double sigma) { return mean + sigma * normal(); }
+
+ private:
+  static uint64_t rotl(uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
+  static uint64_t splitmix(uint64_t& x) {
+    uint64_t z = (x += 0x9E3779B97F4A7C15ULL);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+    return z ^ (z >> 31);
+  }
+  uint64_t s_[4];
+};
+
+}  // namespace fxr

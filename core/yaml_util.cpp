@@ -1,0 +1,47 @@
+#include "core/yaml_util.hpp"
+
+namespace fxr {
+
+YamlMap::YamlMap(YAML::Node node, std::string where) : node_(node), where_(std::move(where)) {
+  if (node_ && !node_.IsMap() && !node_.IsNull()) throw Error(where_ + ": expected a mapping");
+}
+
+YamlMap YamlMap::load(const std::filesystem::path& file) {
+  if (!std::filesystem::is_regular_file(file)) throw Error(file.string() + ": no such config file");
+  try {
+    return YamlMap(YAML::LoadFile(file.string()), file.filename().string());
+  } catch (const YAML::Exception& e) {
+    throw Error(file.string() + ": not valid YAML (" + e.msg + " at line " +
+                std::to_string(e.mark.line + 1) + ")");
+  }
+}
+
+bool YamlMap::has(const std::string& key) const { return node_ && node_[key]; }
+
+YamlMap YamlMap::map(const std::string& key) {
+  if (!has(key)) return YamlMap(YAML::Node(), where_ + "." + key);
+  used_.insert(key);
+  return YamlMap(node_[key], where_ + "." + key);
+}
+
+std::vector<YamlMap> YamlMap::list(const std::string& key) {
+  std::vector<YamlMap> out;
+  if (!has(key)) return out;
+  used_.insert(key);
+  const YAML::Node seq = node_[key];
+  if (!seq.IsSequence()) throw Error(where_ + "." + key + ": expected a list");
+  for (size_t i = 0; i < seq.size(); ++i) {
+    out.emplace_back(seq[i], where_ + "." + key + "[" + std::to_string(i) + "]");
+  }
+  return out;
+}
+
+void YamlMap::finish() const {
+  if (!node_ || !node_.IsMap()) return;
+  for (const auto& kv : node_) {
+    const auto key = kv.first.as<std::string>();
+    if (!used_.contains(key)) throw Error(where_ + ": unknown key '" + key + "'");
+  }
+}
+
+}  // namespace fxr

@@ -1,0 +1,301 @@
+#include "render/face_renderer.hpp"
+
+#include <cmath>
+#include <numbers>
+
+#include "core/error.hpp"
+#include "core/random.hpp"
+
+namespace fxr::render {
+namespace {
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+std::vector<Triangle> drawn_triangles(const Character& c, const Appearance& a) {
+  std::vector<Triangle> out;
+  for (const auto& t : c.triangles) {
+    const bool hidden = a.material[t[0]] == Material::Hidden || a.material[t[1]] == Material::Hidden ||
+                        a.material[t[2]] == Material::Hidden;
+    if (!hidden) out.push_back(t);
+  }
+  return out;
+}
+
+Vec3 light_direction(double azimuth_deg, double elevation_deg) {
+  const double az = azimuth_deg * kDeg, el = elevation_deg * kDeg;
+  return Vec3(static_cast<float>(std::sin(az) * std::cos(el)), static_cast<float>(std::sin(el)),
+              static_cast<float>(std::cos(az) * std::cos(el)));
+}
+
+}  // namespace
+
+FaceRenderer::FaceRenderer(const Character& character, const RenderConfig& config)
+    : character_(character),
+      config_(config),
+      appearance_(compute_appearance(character)),
+      pool_(config.threads),
+      tracer_(drawn_triangles(character, appearance_), character.vertex_count(), config.threads) {
+  const size_t n = character.vertex_count();
+  face_centre_ = Vec3::Zero();
+  for (uint32_t v : character.landmarks) face_centre_ += character.neutral[v];
+  face_centre_ /= static_cast<float>(kNumLandmarks);
+
+  // CSR adjacency so vertex normals are a parallel gather, not a racy scatter.
+  const auto& tris = tracer_.triangles();
+  std::vector<uint32_t> count(n + 1, 0);
+  for (const auto& t : tris) for (uint32_t v : t) ++count[v + 1];
+  for (size_t i = 0; i < n; ++i) count[i + 1] += count[i];
+  adjacency_offsets_ = count;
+  adjacency_.resize(tris.size() * 3);
+  for (uint32_t k = 0; k < tris.size(); ++k) {
+    for (uint32_t v : tris[k]) adjacency_[count[v]++] = k;
+  }
+
+  const char* eye_parts[2][2] = {{"sclera_left", "iris_left"}, {"sclera_right", "iris_right"}};
+  for (size_t s = 0; s < 2; ++s) {
+    for (const char* name : eye_parts[s]) {
+      if (const VertexRange* r = character.find_part(name)) {
+        for (uint32_t v = r->first; v < r->first + r->count; ++v) eye_vertices_[s].push_back(v);
+      }
+    }
+  }
+  const char* gaze_names[8] = {"eyeLookOutLeft", "eyeLookInLeft", "eyeLookUpLeft", "eyeLookDownLeft",
+                               "eyeLookOutRight", "eyeLookInRight", "eyeLookUpRight", "eyeLookDownRight"};
+  for (size_t i = 0; i < 8; ++i) {
+    const auto k = character.find_target(gaze_names[i]);
+    gaze_targets_[i] = k ? static_cast<int>(*k) : -1;
+  }
+  for (const auto& t : tracer_.triangles()) {
+    lash_triangle_.push_back(appearance_.material[t[0]] == Material::Lashes ? 1 : 0);
+  }
+  albedo_skin_ = config_.palette[Material::Skin];
+  albedo_ = vertex_albedo(appearance_, config_.palette);
+  specular_ = vertex_specular(appearance_, config_.palette);
+}
+
+void FaceRenderer::rotate_eyes(const Weights& weights) {
+  std::array<double, 8> g{};
+  for (const auto& [k, w] : weights) {
+    for (size_t i = 0; i < 8; ++i) {
+      if (gaze_targets_[i] == static_cast<int>(k)) g[i] = w;
+    }
+  }
+  const GazeSpec& spec = config_.gaze;
+  for (size_t s = 0; s < 2; ++s) {
+    const double out = g[s * 4], in = g[s * 4 + 1], up = g[s * 4 + 2], down = g[s * 4 + 3];
+    if (out == 0 && in == 0 && up == 0 && down == 0) continue;
+    // Outward is +X for the left eye and -X for the right; up is a negative turn about +X.
+    const double side = s == 0 ? 1.0 : -1.0;
+    const double yaw = side * spec.max_horizontal_deg * (out - in) * kDeg;
+    const double pitch = -(spec.max_up_deg * up - spec.max_down_deg * down) * kDeg;
+    const Eigen::Matrix3f r = (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitY()) *
+                               Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitX()))
+                                  .toRotationMatrix()
+                                  .cast<float>();
+    const Vec3 c = character_.eyes[s].centre;
+    for (uint32_t v : eye_vertices_[s]) positions_[v] = r * (positions_[v] - c) + c;
+  }
+}
+
+void FaceRenderer::update_normals() {
+  const auto& tris = tracer_.triangles();
+  face_normals_.resize(tris.size());
+  normals_.resize(positions_.size());
+  constexpr size_t kChunk = 8192;
+  pool_.parallel_for((tris.size() + kChunk - 1) / kChunk, [&](size_t c) {
+    for (size_t k = c * kChunk; k < std::min(tris.size(), (c + 1) * kChunk); ++k) {
+      const Triangle& t = tris[k];
+      face_normals_[k] = (positions_[t[1]] - positions_[t[0]]).cross(positions_[t[2]] - positions_[t[0]]);
+    }
+  });
+  pool_.parallel_for((positions_.size() + kChunk - 1) / kChunk, [&](size_t c) {
+    for (size_t v = c * kChunk; v < std::min(positions_.size(), (c + 1) * kChunk); ++v) {
+      Vec3 n = Vec3::Zero();
+      for (uint32_t i = adjacency_offsets_[v]; i < adjacency_offsets_[v + 1]; ++i) n += face_normals_[adjacency_[i]];
+      const float len = n.norm();
+      normals_[v] = len > 0 ? Vec3(n / len) : Vec3(0, 0, 1);
+    }
+  });
+}
+
+void FaceRenderer::pose_mesh(const Weights& weights) {
+  deform(character_, weights, positions_);
+  rotate_eyes(weights);
+  update_normals();
+  tracer_.set_positions(positions_);
+}
+
+Camera FaceRenderer::camera(const Pose& pose) const {
+  const Eigen::Vector3d target = (face_centre_ + config_.target_offset).cast<double>();
+  const Eigen::Vector3d eye = target + Eigen::Vector3d(0, 0, config_.distance);
+  const int ss = config_.supersample;
+  const Camera world = Camera::looking_at(config_.width * ss, config_.height * ss, config_.fov_y_deg, eye, target);
+  return world.in_frame(pose_transform(pose, character_.head_centre.cast<double>()));
+}
+
+std::optional<Hit> FaceRenderer::first_opaque_hit(const Eigen::Vector3f& origin,
+                                                  const Eigen::Vector3f& dir) const {
+  // Lashes are thin strips a detector sees through: skip them.
+  float t_near = 0.0f;
+  for (int i = 0; i < 16; ++i) {
+    const auto hit = tracer_.intersect(origin, dir, t_near);
+    if (!hit || !lash_triangle_[hit->triangle]) return hit;
+    t_near = hit->t + 1e-5f;
+  }
+  return std::nullopt;
+}
+
+bool FaceRenderer::visible(const Eigen::Vector3f& origin, const Vec3& p) const {
+  const Eigen::Vector3f d = p - origin;
+  const float dist = d.norm();
+  const auto hit = first_opaque_hit(origin, d / dist);
+  // Half a millimetre of slack: the point's own triangles must not hide it.
+  return !hit || hit->t >= dist - 5e-4f;
+}
+
+Landmarks FaceRenderer::landmarks(const Camera& cam) const {
+  Landmarks out;
+  const Eigen::Vector3f origin = cam.origin().cast<float>();
+  auto project = [&](const Vec3& p) { return cam.project(p.cast<double>()); };
+  // The face's vertical axis in the image (nose bridge -> chin) tells which way
+  // is "outward" for each side of the jaw contour.
+  const Eigen::Vector2d top = project(positions_[character_.landmarks[27]]);
+  const Eigen::Vector2d chin = project(positions_[character_.landmarks[8]]);
+  const Eigen::Vector2d axis = (chin - top).normalized();
+  auto outward_offset = [&](const Eigen::Vector2d& p) {
+    const Eigen::Vector2d r = p - top;
+    return r.x() * axis.y() - r.y() * axis.x();  // signed distance from the axis
+  };
+
+  for (size_t i = 0; i < kNumLandmarks; ++i) {
+    uint32_t v = character_.landmarks[i];
+    Vec3 p = positions_[v];
+    bool vis = visible(origin, p);
+    const bool jaw = i <= 16 && i != 8;
+    if (jaw) {
+      // The contour is the face's outline: of the ICT landmark and its
+      // substitute (the jaw line further back, which becomes the outline on the
+      // side turned towards the camera) take the visible one lying further out.
+      const uint32_t sub = i <= 7 ? character_.jaw_right_substitutes[i] : character_.jaw_left_substitutes[i - 9];
+      if (sub != v && visible(origin, positions_[sub])) {
+        const double side = i <= 7 ? -1.0 : 1.0;  // subject's right is image left when frontal
+        const double o_orig = side * outward_offset(project(p)), o_sub = side * outward_offset(project(positions_[sub]));
+        if (!vis || o_sub > o_orig) {
+          v = sub;
+          p = positions_[sub];
+          vis = true;
+        }
+      }
+      if (!vis) {
+        // Side turned away: both hidden behind the cheek. Walk outward along the
+        // image from the hidden point to the silhouette (a miss or a depth jump)
+        // and put the contour point on the last surface point before it.
+        const Eigen::Vector2d start = project(p);
+        const double side = outward_offset(start) >= 0 ? 1.0 : -1.0;
+        const Eigen::Vector2d step = side * Eigen::Vector2d(axis.y(), -axis.x()) * 0.5;
+        std::optional<Hit> last;
+        Vec3 last_point = p;
+        for (int k = 0; k < cam.width(); ++k) {
+          const Eigen::Vector2d q = start + double(k) * step;
+          const Eigen::Vector3f dir = cam.direction(q.x(), q.y()).cast<float>();
+          const auto hit = first_opaque_hit(origin, dir);
+          if (!hit || (last && hit->t > last->t + 0.015f)) break;
+          last = hit;
+          last_point = origin + hit->t * dir;
+        }
+        if (last) {
+          const Triangle& t = tracer_.triangles()[last->triangle];
+          v = t[0];
+          for (uint32_t u : t) {
+            if ((positions_[u] - last_point).norm() < (positions_[v] - last_point).norm()) v = u;
+          }
+          p = last_point;
+          vis = true;
+        }
+      }
+    }
+    // Supersampled cameras have ss x the pixels; map back to output pixels
+    // (centre of output pixel j = centre of the ss x ss block).
+    const double ss = config_.supersample;
+    const Eigen::Vector2d q = project(p);
+    out.points[i] = Eigen::Vector2f(static_cast<float>((q.x() + 0.5) / ss - 0.5),
+                                    static_cast<float>((q.y() + 0.5) / ss - 0.5));
+    out.visible[i] = vis ? 1 : 0;
+    out.vertex[i] = v;
+  }
+  return out;
+}
+
+FaceRenderer::Scene FaceRenderer::scene_for(uint64_t seed) const {
+  Scene s;
+  s.lighting.ambient = config_.ambient;
+  s.lighting.background = config_.background;
+  s.skin = config_.palette[Material::Skin];
+  const RandomizeSpec& r = config_.randomize;
+  Rng rng(seed, 0x5CE9E);
+  for (const LightSpec& l : config_.lights) {
+    double az = l.azimuth_deg, el = l.elevation_deg, in = l.intensity;
+    if (r.enabled) {
+      az += rng.uniform(-r.light_azimuth_deg, r.light_azimuth_deg);
+      el += rng.uniform(-r.light_elevation_deg, r.light_elevation_deg);
+      in *= rng.uniform(1 - r.intensity, 1 + r.intensity);
+    }
+    s.lighting.lights.push_back({light_direction(az, el), static_cast<float>(in), l.shadows});
+  }
+  if (r.enabled) {
+    s.lighting.ambient *= static_cast<float>(rng.uniform(1 - r.intensity, 1 + r.intensity));
+    if (r.skin_tone) {
+      const float t = static_cast<float>(rng.uniform());
+      s.skin = (1 - t) * config_.palette[Material::Skin] + t * config_.skin_dark;
+    }
+    if (r.background) {
+      const float grey = static_cast<float>(rng.uniform(0.02, 0.6));
+      const Vec3 tint(static_cast<float>(rng.uniform(0.85, 1.15)), 1.0f, static_cast<float>(rng.uniform(0.85, 1.15)));
+      s.lighting.background = (grey * tint).cwiseMin(1.0f);
+    }
+  }
+  return s;
+}
+
+Frame FaceRenderer::render(const Weights& weights, const Pose& pose, uint64_t seed) {
+  pose_mesh(weights);
+  const Camera cam = camera(pose);
+  const Scene scene = scene_for(seed);
+  if (scene.skin != albedo_skin_) {
+    // Skin tone changed: painted lips and brows keep their colour, skin follows.
+    Palette p = config_.palette;
+    p[Material::Skin] = scene.skin;
+    p[Material::Lips] = config_.palette[Material::Lips].cwiseProduct(
+        scene.skin.cwiseQuotient(config_.palette[Material::Skin]));
+    albedo_ = vertex_albedo(appearance_, p);
+    albedo_skin_ = scene.skin;
+  }
+  // Lights are fixed to the world; the head turns, so express them in its frame.
+  Lighting lighting = scene.lighting;
+  const Eigen::Matrix3f model_from_world =
+      pose_rotation(pose).transpose().cast<float>();
+  for (Light& l : lighting.lights) l.direction = model_from_world * l.direction;
+  tracer_.render(cam, lighting, Surface{normals_, albedo_, specular_}, pool_, radiance_);
+
+  Frame f;
+  f.image = Image(config_.width, config_.height);
+  const int ss = config_.supersample, big_w = config_.width * ss;
+  const float norm = 1.0f / static_cast<float>(ss * ss);
+  for (int y = 0; y < config_.height; ++y) {
+    for (int x = 0; x < config_.width; ++x) {
+      for (int ch = 0; ch < 3; ++ch) {
+        float sum = 0;
+        for (int sy = 0; sy < ss; ++sy) {
+          for (int sx = 0; sx < ss; ++sx) {
+            sum += radiance_[(size_t(y * ss + sy) * size_t(big_w) + size_t(x * ss + sx)) * 3 + size_t(ch)];
+          }
+        }
+        f.image.at(x, y)[ch] = encode_srgb(sum * norm);
+      }
+    }
+  }
+  f.landmarks = landmarks(cam);
+  return f;
+}
+
+}  // namespace fxr::render

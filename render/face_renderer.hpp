@@ -1,0 +1,77 @@
+#pragma once
+// Renders a Character at (blendshape weights, head pose) into an 8-bit RGB image
+// plus the 68 exactly projected landmarks. One instance reuses its BVH, buffers
+// and threads across frames: only active targets are applied and the BVH is
+// refitted, never rebuilt.
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "core/appearance.hpp"
+#include "core/character.hpp"
+#include "core/image.hpp"
+#include "core/parallel.hpp"
+#include "render/camera.hpp"
+#include "render/ray_tracer.hpp"
+#include "render/render_config.hpp"
+
+namespace fxr::render {
+
+struct Landmarks {
+  std::array<Eigen::Vector2f, kNumLandmarks> points{};  // pixels, see camera.hpp
+  std::array<uint8_t, kNumLandmarks> visible{};         // ray-cast from the camera
+  // Vertex used: the ICT landmark, its jaw substitute, or (jaw points on the side
+  // turned away, placed on the silhouette) the vertex nearest that surface point.
+  std::array<uint32_t, kNumLandmarks> vertex{};
+};
+
+struct Frame {
+  Image image;
+  Landmarks landmarks;
+};
+
+class FaceRenderer {
+ public:
+  FaceRenderer(const Character& character, const RenderConfig& config);
+
+  // The seed only matters when config.randomize.enabled.
+  Frame render(const Weights& weights, const Pose& pose, uint64_t seed = 0);
+
+  // Steps of render(), public for tests and tools.
+  void pose_mesh(const Weights& weights);             // deform + eyes + normals + refit
+  const std::vector<Vec3>& positions() const { return positions_; }  // model frame
+  Camera camera(const Pose& pose) const;              // camera in the model frame
+  Landmarks landmarks(const Camera& model_camera) const;
+  const RayTracer& tracer() const { return tracer_; }
+  const Character& character() const { return character_; }
+
+ private:
+  struct Scene {
+    Lighting lighting;  // lights in the world frame
+    Vec3 skin;
+  };
+  Scene scene_for(uint64_t seed) const;
+  void rotate_eyes(const Weights& weights);
+  std::optional<Hit> first_opaque_hit(const Eigen::Vector3f& origin, const Eigen::Vector3f& dir) const;
+  bool visible(const Eigen::Vector3f& origin, const Vec3& p) const;
+  void update_normals();
+
+  const Character& character_;
+  RenderConfig config_;
+  Appearance appearance_;
+  WorkerPool pool_;
+  RayTracer tracer_;
+  Vec3 face_centre_;
+  std::vector<Vec3> positions_, normals_, face_normals_;
+  std::vector<uint32_t> adjacency_offsets_, adjacency_;  // vertex -> drawn triangles
+  std::array<std::vector<uint32_t>, 2> eye_vertices_;
+  std::array<int, 8> gaze_targets_{};  // eyeLook{Out,In,Up,Down} x {Left,Right}; -1 absent
+  std::vector<uint8_t> lash_triangle_;  // per tracer triangle
+  std::vector<Vec3> albedo_;
+  std::vector<float> specular_;
+  Vec3 albedo_skin_;  // skin colour albedo_ was computed for
+  std::vector<float> radiance_;
+};
+
+}  // namespace fxr::render

@@ -1,0 +1,230 @@
+#include "render/ray_tracer.hpp"
+
+#include <embree3/rtcore.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <string>
+
+#include "core/error.hpp"
+
+namespace fxr::render {
+namespace {
+
+constexpr int kTile = 16;    // pixels per tile side
+constexpr int kPacket = 4;   // 4x4 rays per packet
+constexpr float kShadowBias = 2e-5f;  // metres along the normal: 0.02 mm
+
+void on_embree_error(void*, RTCError code, const char* message) {
+  // Embree calls this from inside its API; we record nothing here and check
+  // rtcGetDeviceError after each call that can fail, so errors become fxr::Error.
+  (void)code;
+  (void)message;
+}
+
+void check(RTCDevice device, const char* what) {
+  const RTCError e = rtcGetDeviceError(device);
+  if (e != RTC_ERROR_NONE) throw Error(std::string("Embree failed in ") + what + " (code " + std::to_string(e) + ")");
+}
+
+}  // namespace
+
+struct RayTracer::Impl {
+  RTCDevice device = nullptr;
+  RTCScene scene = nullptr;
+  RTCGeometry geometry = nullptr;
+  float* vertices = nullptr;
+  size_t vertex_count = 0;
+  bool built = false;
+};
+
+RayTracer::RayTracer(std::vector<Triangle> triangles, size_t vertex_count, unsigned threads)
+    : impl_(std::make_unique<Impl>()), triangles_(std::move(triangles)) {
+  const std::string cfg = threads ? "threads=" + std::to_string(threads) : "";
+  impl_->device = rtcNewDevice(cfg.c_str());
+  if (!impl_->device) throw Error("Embree: cannot create a device (CPU without SSE2?)");
+  rtcSetDeviceErrorFunction(impl_->device, on_embree_error, nullptr);
+  impl_->scene = rtcNewScene(impl_->device);
+  rtcSetSceneFlags(impl_->scene, RTC_SCENE_FLAG_DYNAMIC);
+  rtcSetSceneBuildQuality(impl_->scene, RTC_BUILD_QUALITY_LOW);
+  impl_->geometry = rtcNewGeometry(impl_->device, RTC_GEOMETRY_TYPE_TRIANGLE);
+  impl_->vertex_count = vertex_count;
+  impl_->vertices = static_cast<float*>(rtcSetNewGeometryBuffer(
+      impl_->geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), vertex_count));
+  auto* idx = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(
+      impl_->geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t), triangles_.size()));
+  check(impl_->device, "buffer allocation");
+  std::memcpy(idx, triangles_.data(), triangles_.size() * sizeof(Triangle));
+  std::memset(impl_->vertices, 0, vertex_count * 3 * sizeof(float));
+  // Deforming mesh: after the first build only refit the BVH (topology fixed).
+  rtcSetGeometryBuildQuality(impl_->geometry, RTC_BUILD_QUALITY_REFIT);
+  rtcAttachGeometry(impl_->scene, impl_->geometry);
+}
+
+RayTracer::~RayTracer() {
+  if (impl_->geometry) rtcReleaseGeometry(impl_->geometry);
+  if (impl_->scene) rtcReleaseScene(impl_->scene);
+  if (impl_->device) rtcReleaseDevice(impl_->device);
+}
+
+void RayTracer::set_positions(std::span<const Vec3> positions) {
+  if (positions.size() != impl_->vertex_count) throw Error("RayTracer: vertex count changed");
+  std::memcpy(impl_->vertices, positions.data(), positions.size() * sizeof(Vec3));
+  rtcUpdateGeometryBuffer(impl_->geometry, RTC_BUFFER_TYPE_VERTEX, 0);
+  rtcCommitGeometry(impl_->geometry);
+  rtcCommitScene(impl_->scene);
+  check(impl_->device, "BVH build/refit");
+  impl_->built = true;
+}
+
+std::optional<Hit> RayTracer::intersect(const Eigen::Vector3f& o, const Eigen::Vector3f& d,
+                                        float t_near) const {
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  RTCRayHit rh{};
+  rh.ray.org_x = o.x(); rh.ray.org_y = o.y(); rh.ray.org_z = o.z();
+  rh.ray.dir_x = d.x(); rh.ray.dir_y = d.y(); rh.ray.dir_z = d.z();
+  rh.ray.tnear = t_near; rh.ray.tfar = std::numeric_limits<float>::infinity();
+  rh.ray.mask = 0xFFFFFFFF;
+  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  rtcIntersect1(impl_->scene, &ctx, &rh);
+  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return std::nullopt;
+  return Hit{rh.ray.tfar, rh.hit.primID, rh.hit.u, rh.hit.v};
+}
+
+bool RayTracer::occluded(const Eigen::Vector3f& o, const Eigen::Vector3f& d, float t_max) const {
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  RTCRay r{};
+  r.org_x = o.x(); r.org_y = o.y(); r.org_z = o.z();
+  r.dir_x = d.x(); r.dir_y = d.y(); r.dir_z = d.z();
+  r.tnear = 0; r.tfar = t_max;
+  r.mask = 0xFFFFFFFF;
+  rtcOccluded1(impl_->scene, &ctx, &r);
+  return r.tfar < 0;
+}
+
+void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surface& s,
+                       WorkerPool& pool, std::vector<float>& out) const {
+  if (!impl_->built) throw Error("RayTracer::render before set_positions");
+  const int w = cam.width(), h = cam.height();
+  out.assign(size_t(w) * size_t(h) * 3, 0.0f);
+  const int tiles_x = (w + kTile - 1) / kTile, tiles_y = (h + kTile - 1) / kTile;
+  const Eigen::Vector3f origin = cam.origin().cast<float>();
+  const Eigen::Matrix3d rot = cam.world_from_camera().linear();
+  const float inv_f = static_cast<float>(1.0 / cam.focal());
+  const float cx = static_cast<float>(cam.cx()), cy = static_cast<float>(cam.cy());
+  const Eigen::Matrix3f r = rot.cast<float>();
+
+  pool.parallel_for(size_t(tiles_x) * size_t(tiles_y), [&](size_t tile) {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+    const int tx = static_cast<int>(tile % size_t(tiles_x)) * kTile;
+    const int ty = static_cast<int>(tile / size_t(tiles_x)) * kTile;
+    for (int py0 = ty; py0 < std::min(ty + kTile, h); py0 += kPacket) {
+      for (int px0 = tx; px0 < std::min(tx + kTile, w); px0 += kPacket) {
+        alignas(64) int valid[16];
+        alignas(64) RTCRayHit16 rh;
+        std::array<Eigen::Vector3f, 16> dirs;
+        for (int i = 0; i < 16; ++i) {
+          const int px = px0 + i % kPacket, py = py0 + i / kPacket;
+          valid[i] = (px < w && py < h) ? -1 : 0;
+          Eigen::Vector3f d = r * Eigen::Vector3f((static_cast<float>(px) - cx) * inv_f,
+                                                  (static_cast<float>(py) - cy) * inv_f, 1.0f);
+          d.normalize();
+          dirs[size_t(i)] = d;
+          rh.ray.org_x[i] = origin.x(); rh.ray.org_y[i] = origin.y(); rh.ray.org_z[i] = origin.z();
+          rh.ray.dir_x[i] = d.x(); rh.ray.dir_y[i] = d.y(); rh.ray.dir_z[i] = d.z();
+          rh.ray.tnear[i] = 0; rh.ray.tfar[i] = std::numeric_limits<float>::infinity();
+          rh.ray.mask[i] = 0xFFFFFFFF; rh.ray.time[i] = 0; rh.ray.flags[i] = 0;
+          rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
+        }
+        rtcIntersect16(valid, impl_->scene, &ctx, &rh);
+
+        // Shading inputs per lane.
+        std::array<Eigen::Vector3f, 16> pos, nrm, alb;
+        std::array<float, 16> spec{};
+        std::array<Eigen::Vector3f, 16> colour;
+        bool hit[16];
+        for (int i = 0; i < 16; ++i) {
+          hit[i] = valid[i] && rh.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID;
+          if (!hit[i]) {
+            colour[size_t(i)] = lighting.background;
+            continue;
+          }
+          const Triangle& t = triangles_[rh.hit.primID[i]];
+          const float u = rh.hit.u[i], v = rh.hit.v[i], w0 = 1 - u - v;
+          Eigen::Vector3f n = w0 * s.normals[t[0]] + u * s.normals[t[1]] + v * s.normals[t[2]];
+          n.normalize();
+          const Eigen::Vector3f& d = dirs[size_t(i)];
+          if (n.dot(d) > 0) n = -n;  // shade the side we see (lashes are open strips)
+          nrm[size_t(i)] = n;
+          pos[size_t(i)] = origin + rh.ray.tfar[i] * d;
+          alb[size_t(i)] = w0 * s.albedo[t[0]] + u * s.albedo[t[1]] + v * s.albedo[t[2]];
+          spec[size_t(i)] = w0 * s.specular[t[0]] + u * s.specular[t[1]] + v * s.specular[t[2]];
+          colour[size_t(i)] = lighting.ambient * alb[size_t(i)];
+        }
+        for (const Light& light : lighting.lights) {
+          alignas(64) int svalid[16];
+          alignas(64) RTCRay16 sr;
+          float ndotl[16];
+          bool any = false;
+          for (int i = 0; i < 16; ++i) {
+            ndotl[i] = hit[i] ? nrm[size_t(i)].dot(light.direction) : 0.0f;
+            svalid[i] = (ndotl[i] > 0 && light.shadows) ? -1 : 0;
+            any |= svalid[i] != 0;
+            const Eigen::Vector3f o = hit[i] ? Eigen::Vector3f(pos[size_t(i)] + kShadowBias * nrm[size_t(i)]) : origin;
+            sr.org_x[i] = o.x(); sr.org_y[i] = o.y(); sr.org_z[i] = o.z();
+            sr.dir_x[i] = light.direction.x(); sr.dir_y[i] = light.direction.y(); sr.dir_z[i] = light.direction.z();
+            sr.tnear[i] = 0; sr.tfar[i] = std::numeric_limits<float>::infinity();
+            sr.mask[i] = 0xFFFFFFFF; sr.time[i] = 0; sr.flags[i] = 0;
+          }
+          if (any) {
+            RTCIntersectContext sctx;
+            rtcInitIntersectContext(&sctx);
+            rtcOccluded16(svalid, impl_->scene, &sctx, &sr);
+          }
+          for (int i = 0; i < 16; ++i) {
+            if (ndotl[i] <= 0) continue;
+            if (light.shadows && sr.tfar[i] < 0) continue;  // in shadow
+            const size_t k = size_t(i);
+            colour[k] += light.intensity * ndotl[i] * alb[k];
+            if (spec[k] > 0) {
+              const Eigen::Vector3f hv = (light.direction - dirs[k]).normalized();
+              float nh = std::max(0.0f, nrm[k].dot(hv));
+              for (int p = 0; p < 5; ++p) nh *= nh;  // Blinn-Phong exponent 32, no pow()
+              colour[k] += Eigen::Vector3f::Constant(light.intensity * spec[k] * nh);
+            }
+          }
+        }
+        for (int i = 0; i < 16; ++i) {
+          if (!valid[i]) continue;
+          const int px = px0 + i % kPacket, py = py0 + i / kPacket;
+          float* o = out.data() + (size_t(py) * size_t(w) + size_t(px)) * 3;
+          o[0] = colour[size_t(i)].x(); o[1] = colour[size_t(i)].y(); o[2] = colour[size_t(i)].z();
+        }
+      }
+    }
+  });
+}
+
+uint8_t encode_srgb(float x) {
+  // A table of the 8-bit code's lower edges in linear light: exact rounding of
+  // the sRGB curve without a pow() per pixel.
+  static const std::array<float, 256> edges = [] {
+    std::array<float, 256> e{};
+    for (int code = 0; code < 256; ++code) {
+      const double s = (code - 0.5) / 255.0;  // boundary between code-1 and code
+      e[size_t(code)] = static_cast<float>(s <= 0.04045 ? s / 12.92 : std::pow((s + 0.055) / 1.055, 2.4));
+    }
+    return e;
+  }();
+  const auto it = std::upper_bound(edges.begin() + 1, edges.end(), x);
+  return static_cast<uint8_t>(it - edges.begin() - 1);
+}
+
+}  // namespace fxr::render

@@ -1,0 +1,75 @@
+#pragma once
+// An Embree scene for one deforming triangle mesh and a direct-lighting shader
+// (ambient + directional lights with shadow rays + Blinn-Phong highlight).
+// Rays are traced in coherent 4x4 packets over 16x16 tiles on a worker pool.
+#include <memory>
+#include <optional>
+#include <span>
+#include <vector>
+
+#include "core/character.hpp"
+#include "core/parallel.hpp"
+#include "render/camera.hpp"
+
+namespace fxr::render {
+
+struct Light {
+  Vec3 direction = Vec3(0, 0, 1);  // unit, from the surface towards the light
+  float intensity = 1.0f;
+  bool shadows = true;
+};
+
+struct Lighting {
+  float ambient = 0.0f;
+  std::vector<Light> lights;
+  Vec3 background = Vec3::Zero();  // linear RGB behind the head
+};
+
+// Per-vertex shading inputs, interpolated across triangles.
+struct Surface {
+  std::span<const Vec3> normals;
+  std::span<const Vec3> albedo;    // linear RGB
+  std::span<const float> specular;  // highlight strength
+};
+
+struct Hit {
+  float t = 0;
+  uint32_t triangle = 0;  // index into the tracer's triangle list
+  float u = 0, v = 0;     // barycentrics of vertices 1 and 2
+};
+
+class RayTracer {
+ public:
+  // `threads` sizes Embree's own pool (0: all cores).
+  RayTracer(std::vector<Triangle> triangles, size_t vertex_count, unsigned threads);
+  ~RayTracer();
+  RayTracer(const RayTracer&) = delete;
+  RayTracer& operator=(const RayTracer&) = delete;
+
+  // Copies positions into Embree's vertex buffer and refits the BVH (the first
+  // call builds it).
+  void set_positions(std::span<const Vec3> positions);
+
+  // First hit beyond t_near along a unit direction.
+  std::optional<Hit> intersect(const Eigen::Vector3f& origin, const Eigen::Vector3f& dir,
+                               float t_near = 0.0f) const;
+  // True when something lies between origin and origin + t_max * dir.
+  bool occluded(const Eigen::Vector3f& origin, const Eigen::Vector3f& dir, float t_max) const;
+
+  // Linear RGB radiance, row-major, 3 floats a pixel. Camera and lights must be
+  // in the mesh's coordinates.
+  void render(const Camera& camera, const Lighting& lighting, const Surface& surface,
+              WorkerPool& pool, std::vector<float>& radiance) const;
+
+  const std::vector<Triangle>& triangles() const { return triangles_; }
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  std::vector<Triangle> triangles_;
+};
+
+// Linear [0,1] -> 8-bit sRGB.
+uint8_t encode_srgb(float linear);
+
+}  // namespace fxr::render

@@ -1,0 +1,90 @@
+#include "render/render_config.hpp"
+
+#include <array>
+#include <string>
+
+namespace fxr::render {
+namespace {
+
+void get_vec3(YamlMap& m, const std::string& key, Vec3& out) {
+  if (!m.has(key)) return;
+  std::array<float, 3> v{};
+  std::vector<float> raw;
+  m.get(key, raw);
+  if (raw.size() != 3) throw Error(m.where() + "." + key + ": expected [r, g, b] / [x, y, z]");
+  std::copy(raw.begin(), raw.end(), v.begin());
+  out = Vec3(v[0], v[1], v[2]);
+}
+
+}  // namespace
+
+void read_render_config(YamlMap& root, RenderConfig& c) {
+  YamlMap image = root.map("image");
+  image.get("width", c.width);
+  image.get("height", c.height);
+  image.get("supersample", c.supersample);
+  image.finish();
+  if (c.width < 16 || c.height < 16 || c.width > 8192 || c.height > 8192) {
+    throw Error(image.where() + ": width/height must be in [16, 8192]");
+  }
+  if (c.supersample < 1 || c.supersample > 4) throw Error(image.where() + ".supersample: must be 1-4");
+  root.get("threads", c.threads);
+
+  YamlMap cam = root.map("camera");
+  cam.get("fov_y_deg", c.fov_y_deg);
+  cam.get("distance", c.distance);
+  get_vec3(cam, "target_offset", c.target_offset);
+  cam.finish();
+  if (c.fov_y_deg <= 1 || c.fov_y_deg >= 120) throw Error(cam.where() + ".fov_y_deg: must be in (1, 120)");
+  if (c.distance <= 0.2) throw Error(cam.where() + ".distance: must exceed 0.2 m");
+
+  YamlMap light = root.map("lighting");
+  light.get("ambient", c.ambient);
+  get_vec3(light, "background", c.background);
+  if (light.has("lights")) {
+    c.lights.clear();
+    for (YamlMap& l : light.list("lights")) {
+      LightSpec s;
+      l.get("azimuth_deg", s.azimuth_deg);
+      l.get("elevation_deg", s.elevation_deg);
+      l.get("intensity", s.intensity);
+      l.get("shadows", s.shadows);
+      l.finish();
+      if (s.intensity < 0) throw Error(l.where() + ".intensity: must be >= 0");
+      c.lights.push_back(s);
+    }
+  }
+  light.finish();
+
+  YamlMap pal = root.map("palette");
+  for (size_t i = 0; i < static_cast<size_t>(Material::Count); ++i) {
+    get_vec3(pal, material_name(static_cast<Material>(i)), c.palette.albedo[i]);
+  }
+  get_vec3(pal, "skin_dark", c.skin_dark);
+  pal.finish();
+
+  YamlMap rnd = root.map("randomize");
+  rnd.get("enabled", c.randomize.enabled);
+  rnd.get("light_azimuth_deg", c.randomize.light_azimuth_deg);
+  rnd.get("light_elevation_deg", c.randomize.light_elevation_deg);
+  rnd.get("intensity", c.randomize.intensity);
+  rnd.get("skin_tone", c.randomize.skin_tone);
+  rnd.get("background", c.randomize.background);
+  rnd.finish();
+
+  YamlMap gaze = root.map("gaze");
+  gaze.get("max_horizontal_deg", c.gaze.max_horizontal_deg);
+  gaze.get("max_up_deg", c.gaze.max_up_deg);
+  gaze.get("max_down_deg", c.gaze.max_down_deg);
+  gaze.finish();
+}
+
+RenderConfig load_render_config(const std::filesystem::path& file) {
+  RenderConfig c;
+  YamlMap root = YamlMap::load(file);
+  read_render_config(root, c);
+  root.finish();
+  return c;
+}
+
+}  // namespace fxr::render

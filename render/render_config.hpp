@@ -1,0 +1,54 @@
+#pragma once
+// Everything about how a frame is rendered, parsed from YAML (configs/render.yaml
+// documents every key; the struct defaults are the built-in defaults).
+#include <filesystem>
+#include <optional>
+
+#include "core/appearance.hpp"
+#include "core/yaml_util.hpp"
+
+namespace fxr::render {
+
+struct LightSpec {
+  double azimuth_deg = 0;    // about +Y; 0 = from the camera, > 0 from the image's right
+  double elevation_deg = 0;  // above the horizon
+  double intensity = 1;
+  bool shadows = true;
+};
+
+struct RandomizeSpec {
+  bool enabled = false;            // off: the seed changes nothing
+  double light_azimuth_deg = 25;   // +- jitter of every light's azimuth
+  double light_elevation_deg = 15; // +- jitter of elevation
+  double intensity = 0.3;          // relative +- jitter of each intensity and the ambient
+  bool skin_tone = true;           // skin albedo between palette.skin_dark and palette.skin
+  bool background = true;          // random grey, slightly tinted
+};
+
+struct GazeSpec {
+  double max_horizontal_deg = 30;  // eyeLookIn/Out at 1
+  double max_up_deg = 25;          // eyeLookUp at 1
+  double max_down_deg = 30;        // eyeLookDown at 1
+};
+
+struct RenderConfig {
+  int width = 512, height = 512;
+  int supersample = 1;   // n x n samples a pixel, box-filtered
+  unsigned threads = 0;  // 0: all cores
+  double fov_y_deg = 16;
+  double distance = 1.0;  // metres from the face centre (landmark centroid)
+  Vec3 target_offset = Vec3::Zero();
+  float ambient = 0.28f;
+  std::vector<LightSpec> lights{{-30, 25, 0.7, true}, {40, 5, 0.4, true}};
+  Vec3 background = Vec3(0.18f, 0.19f, 0.2f);
+  Palette palette = default_palette();
+  Vec3 skin_dark = Vec3(0.16f, 0.085f, 0.055f);
+  RandomizeSpec randomize;
+  GazeSpec gaze;
+};
+
+// Reads a YAML file over the defaults; unknown keys are errors.
+RenderConfig load_render_config(const std::filesystem::path& file);
+void read_render_config(YamlMap& root, RenderConfig& cfg);
+
+}  // namespace fxr::render

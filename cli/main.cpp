@@ -62,6 +62,39 @@ void run_import(const ImportArgs& a) {
                c.vertex_count(), c.triangles.size(), c.targets.size(), c.identity, s);
 }
 
+struct InfoArgs {
+  std::string character = kDefaultCharacter, max_delta;
+  bool names = false;
+};
+
+void run_info(const InfoArgs& a) {
+  const fxr::Character c = fxr::load_character(a.character);
+  if (a.names) {
+    for (const auto& t : c.targets) std::printf("%s\n", t.name.c_str());
+    return;
+  }
+  auto max_delta = [](const fxr::SparseTarget& t) {
+    float m = 0;
+    for (const auto& d : t.deltas) m = std::max(m, d.norm());
+    return m;
+  };
+  if (!a.max_delta.empty()) {
+    const auto k = c.find_target(a.max_delta);
+    if (!k) throw Error("--max-delta: unknown blendshape '" + a.max_delta + "'");
+    std::printf("%.6f\n", static_cast<double>(max_delta(c.targets[*k])));
+    return;
+  }
+  std::printf("%s: %zu vertices, %zu triangles, identity %s\n", a.character.c_str(), c.vertex_count(),
+              c.triangles.size(), c.identity.c_str());
+  std::printf("%zu blendshapes (vertices moved, largest displacement in mm):\n", c.targets.size());
+  for (const auto& t : c.targets) {
+    std::printf("  %-20s %6zu  %6.2f\n", t.name.c_str(), t.indices.size(), 1000.0 * static_cast<double>(max_delta(t)));
+  }
+  std::printf("parts:");
+  for (const auto& p : c.parts) std::printf(" %s[%u+%u]", p.name.c_str(), p.first, p.count);
+  std::printf("\n");
+}
+
 struct RenderArgs {
   std::string character = kDefaultCharacter, weights, pose = "0,0,0", out, landmarks, config;
   int size = 0;
@@ -148,6 +181,12 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::Range(0.0, 5.0));
   imp->callback([&] { run_import(ia); });
+  InfoArgs info_args;
+  auto* info = character->add_subcommand("info", "Summarise a character file (blendshapes, parts)");
+  info->add_option("character", info_args.character, "Character .glb")->capture_default_str();
+  info->add_flag("--names", info_args.names, "Print only the blendshape names, one a line, in file order");
+  info->add_option("--max-delta", info_args.max_delta, "Print only the largest displacement (m) of this blendshape");
+  info->callback([&] { run_info(info_args); });
 
   RenderArgs ra;
   auto* render = app.add_subcommand("render", "Render the character with blendshape weights and a head pose");

@@ -84,7 +84,7 @@ class IctSource {
     archive_read_support_filter_all(a.get());
     archive_read_support_format_all(a.get());
     if (archive_read_open_filename(a.get(), source_.c_str(), 1 << 20) != ARCHIVE_OK) {
-      throw Error(source_.string() + ": " + archive_error_string(a.get()));
+      throw Error(source_.string() + ": not a readable archive (" + archive_error_string(a.get()) + ")");
     }
     archive_entry* entry = nullptr;
     for (;;) {

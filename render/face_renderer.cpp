@@ -281,19 +281,24 @@ Frame FaceRenderer::render(const Weights& weights, const Pose& pose, uint64_t se
   f.image = Image(config_.width, config_.height);
   const int ss = config_.supersample, big_w = config_.width * ss;
   const float norm = 1.0f / static_cast<float>(ss * ss);
-  for (int y = 0; y < config_.height; ++y) {
-    for (int x = 0; x < config_.width; ++x) {
-      for (int ch = 0; ch < 3; ++ch) {
-        float sum = 0;
-        for (int sy = 0; sy < ss; ++sy) {
-          for (int sx = 0; sx < ss; ++sx) {
-            sum += radiance_[(size_t(y * ss + sy) * size_t(big_w) + size_t(x * ss + sx)) * 3 + size_t(ch)];
-          }
+  const size_t row_floats = size_t(config_.width) * 3;
+  pool_.parallel_for(size_t(config_.height), [&](size_t y) {
+    uint8_t* dst = f.image.at(0, static_cast<int>(y));
+    if (ss == 1) {
+      encode_srgb(std::span<const float>(radiance_.data() + y * row_floats, row_floats), dst);
+      return;
+    }
+    std::vector<float> row(row_floats, 0.0f);  // box filter of the ss x ss block
+    for (int sy = 0; sy < ss; ++sy) {
+      const float* src = radiance_.data() + (y * size_t(ss) + size_t(sy)) * size_t(big_w) * 3;
+      for (size_t x = 0; x < size_t(config_.width); ++x) {
+        for (int sx = 0; sx < ss; ++sx) {
+          for (size_t ch = 0; ch < 3; ++ch) row[x * 3 + ch] += norm * src[(x * size_t(ss) + size_t(sx)) * 3 + ch];
         }
-        f.image.at(x, y)[ch] = encode_srgb(sum * norm);
       }
     }
-  }
+    encode_srgb(row, dst);
+  });
   f.landmarks = landmarks(cam);
   return f;
 }

@@ -48,6 +48,8 @@ RayTracer::RayTracer(std::vector<Triangle> triangles, size_t vertex_count, unsig
   if (!impl_->device) throw Error("Embree: cannot create a device (CPU without SSE2?)");
   rtcSetDeviceErrorFunction(impl_->device, on_embree_error, nullptr);
   impl_->scene = rtcNewScene(impl_->device);
+  // ROBUST: watertight triangle tests, so a ray through a shared vertex (every
+  // landmark is one) cannot slip between the triangles around it.
   rtcSetSceneFlags(impl_->scene, RTC_SCENE_FLAG_DYNAMIC);
   rtcSetSceneBuildQuality(impl_->scene, RTC_BUILD_QUALITY_LOW);
   impl_->geometry = rtcNewGeometry(impl_->device, RTC_GEOMETRY_TYPE_TRIANGLE);
@@ -119,12 +121,36 @@ void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surfac
   const float cx = static_cast<float>(cam.cx()), cy = static_cast<float>(cam.cy());
   const Eigen::Matrix3f r = rot.cast<float>();
 
+  // Pixels outside the projected bounding box of the mesh cannot hit it: those
+  // tiles get the background without tracing (exact while the box is in front).
+  RTCBounds b;
+  rtcGetSceneBounds(impl_->scene, &b);
+  Eigen::AlignedBox2d screen;
+  bool all_in_front = true;
+  for (int corner = 0; corner < 8; ++corner) {
+    const Eigen::Vector3d p(corner & 1 ? b.upper_x : b.lower_x, corner & 2 ? b.upper_y : b.lower_y,
+                            corner & 4 ? b.upper_z : b.lower_z);
+    all_in_front &= cam.depth(p) > 1e-6;
+    screen.extend(cam.project(p));
+  }
+  if (!all_in_front) screen = Eigen::AlignedBox2d(Eigen::Vector2d(-1e9, -1e9), Eigen::Vector2d(1e9, 1e9));
+
   pool.parallel_for(size_t(tiles_x) * size_t(tiles_y), [&](size_t tile) {
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
     const int tx = static_cast<int>(tile % size_t(tiles_x)) * kTile;
     const int ty = static_cast<int>(tile / size_t(tiles_x)) * kTile;
+    if (tx + kTile < screen.min().x() - 1 || tx > screen.max().x() + 1 || ty + kTile < screen.min().y() - 1 ||
+        ty > screen.max().y() + 1) {
+      for (int y = ty; y < std::min(ty + kTile, h); ++y) {
+        for (int x = tx; x < std::min(tx + kTile, w); ++x) {
+          float* o = out.data() + (size_t(y) * size_t(w) + size_t(x)) * 3;
+          o[0] = lighting.background.x(); o[1] = lighting.background.y(); o[2] = lighting.background.z();
+        }
+      }
+      return;
+    }
     for (int py0 = ty; py0 < std::min(ty + kTile, h); py0 += kPacket) {
       for (int px0 = tx; px0 < std::min(tx + kTile, w); px0 += kPacket) {
         alignas(64) int valid[16];
@@ -186,6 +212,7 @@ void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surfac
           if (any) {
             RTCIntersectContext sctx;
             rtcInitIntersectContext(&sctx);
+            sctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;  // parallel rays from nearby points
             rtcOccluded16(svalid, impl_->scene, &sctx, &sr);
           }
           for (int i = 0; i < 16; ++i) {
@@ -212,19 +239,39 @@ void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surfac
   });
 }
 
-uint8_t encode_srgb(float x) {
-  // A table of the 8-bit code's lower edges in linear light: exact rounding of
-  // the sRGB curve without a pow() per pixel.
-  static const std::array<float, 256> edges = [] {
-    std::array<float, 256> e{};
-    for (int code = 0; code < 256; ++code) {
-      const double s = (code - 0.5) / 255.0;  // boundary between code-1 and code
-      e[size_t(code)] = static_cast<float>(s <= 0.04045 ? s / 12.92 : std::pow((s + 0.055) / 1.055, 2.4));
+namespace {
+
+// A table over linear light, fine enough (1/16384) that every bucket lies inside
+// one 8-bit code (the darkest codes are 1/3300 wide): exact rounding of the sRGB
+// curve without a pow() per pixel.
+constexpr int kSrgbTable = 16384;
+
+const std::array<uint8_t, kSrgbTable>& srgb_table() {
+  static const std::array<uint8_t, kSrgbTable> table = [] {
+    std::array<uint8_t, kSrgbTable> t{};
+    for (int i = 0; i < kSrgbTable; ++i) {
+      const double x = (i + 0.5) / kSrgbTable;
+      const double s = x <= 0.0031308 ? 12.92 * x : 1.055 * std::pow(x, 1.0 / 2.4) - 0.055;
+      t[size_t(i)] = static_cast<uint8_t>(std::lround(s * 255.0));
     }
-    return e;
+    return t;
   }();
-  const auto it = std::upper_bound(edges.begin() + 1, edges.end(), x);
-  return static_cast<uint8_t>(it - edges.begin() - 1);
+  return table;
+}
+
+inline uint8_t lookup(const std::array<uint8_t, kSrgbTable>& t, float x) {
+  if (!(x > 0.0f)) return 0;  // also NaN
+  if (x >= 1.0f) return 255;
+  return t[size_t(x * kSrgbTable)];
+}
+
+}  // namespace
+
+uint8_t encode_srgb(float x) { return lookup(srgb_table(), x); }
+
+void encode_srgb(std::span<const float> linear, uint8_t* out) {
+  const auto& t = srgb_table();
+  for (size_t i = 0; i < linear.size(); ++i) out[i] = lookup(t, linear[i]);
 }
 
 }  // namespace fxr::render

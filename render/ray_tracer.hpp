@@ -69,7 +69,8 @@ class RayTracer {
   std::vector<Triangle> triangles_;
 };
 
-// Linear [0,1] -> 8-bit sRGB.
+// Linear [0,1] -> 8-bit sRGB, one value or a whole buffer.
 uint8_t encode_srgb(float linear);
+void encode_srgb(std::span<const float> linear, uint8_t* out);
 
 }  // namespace fxr::render

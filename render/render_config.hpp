@@ -39,7 +39,7 @@ struct RenderConfig {
   double distance = 1.0;  // metres from the face centre (landmark centroid)
   Vec3 target_offset = Vec3::Zero();
   float ambient = 0.28f;
-  std::vector<LightSpec> lights{{-30, 25, 0.7, true}, {40, 5, 0.4, true}};
+  std::vector<LightSpec> lights{{-30, 25, 0.7, true}, {40, 5, 0.4, false}};  // key, fill
   Vec3 background = Vec3(0.18f, 0.19f, 0.2f);
   Palette palette = default_palette();
   Vec3 skin_dark = Vec3(0.16f, 0.085f, 0.055f);

@@ -1,0 +1,3 @@
+# bench: figures printed by scripts/bench.sh (never asserted by tests).
+add_executable(fxr_bench render_bench.cpp)
+target_link_libraries(fxr_bench PRIVATE fxr_core fxr_render fxr_warnings)

@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Installs exactly the Debian packages fxr needs that are missing; idempotent
+# (a second run installs nothing and does not touch apt). Needs root for apt.
+set -euo pipefail
+
+packages=(
+  build-essential cmake ninja-build ccache pkg-config git xz-utils
+  libeigen3-dev libyaml-cpp-dev libtinygltf-dev nlohmann-json3-dev libarchive-dev
+  libembree-dev libopencv-dev libhdf5-dev libcli11-dev libspdlog-dev
+  googletest libgtest-dev libgmock-dev
+  # OpenMP OpenBLAS: the pthread flavour fights libtorch's threads (design brief).
+  libopenblas0-openmp
+  # Tests: Blender opens our glTF files; python3 checks CLI outputs.
+  blender python3 python3-numpy
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  if [ "$(dpkg-query -W -f='${Status}' "$p" 2>/dev/null)" != "install ok installed" ]; then
+    missing+=("$p")
+  fi
+done
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "setup: all ${#packages[@]} packages present"
+  exit 0
+fi
+echo "setup: installing ${missing[*]}"
+sudo=""
+[ "$(id -u)" -eq 0 ] || sudo="sudo"
+export DEBIAN_FRONTEND=noninteractive
+$sudo apt-get update -qq
+$sudo apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+echo "setup: done"

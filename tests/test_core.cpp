@@ -1,0 +1,90 @@
+// Random numbers, atomic files, strict YAML.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+
+#include "core/atomic_file.hpp"
+#include "core/error.hpp"
+#include "core/random.hpp"
+#include "core/yaml_util.hpp"
+#include "test_util.hpp"
+
+namespace fxr {
+namespace {
+
+TEST(Rng, SameSeedSameStreamSameDraws) {
+  Rng a(42, 7), b(42, 7), c(42, 8), d(43, 7);
+  for (int i = 0; i < 100; ++i) {
+    const uint64_t x = a.next_u64();
+    EXPECT_EQ(x, b.next_u64());
+    EXPECT_NE(x, c.next_u64());
+    EXPECT_NE(x, d.next_u64());
+  }
+}
+
+TEST(Rng, UniformAndNormalHaveTheRightMoments) {
+  Rng r(1);
+  double su = 0, sn = 0, sn2 = 0;
+  const int n = 200000;
+  for (int i = 0; i < n; ++i) {
+    const double u = r.uniform();
+    ASSERT_GE(u, 0.0);
+    ASSERT_LT(u, 1.0);
+    su += u;
+    const double z = r.normal();
+    sn += z;
+    sn2 += z * z;
+  }
+  EXPECT_NEAR(su / n, 0.5, 0.005);
+  EXPECT_NEAR(sn / n, 0.0, 0.01);
+  EXPECT_NEAR(sn2 / n, 1.0, 0.01);
+}
+
+TEST(AtomicFile, WritesAndReplacesWithoutLeftovers) {
+  const auto dir = test::tmp_dir() / "atomic";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  write_file_atomic(dir / "a.txt", "first");
+  write_file_atomic(dir / "a.txt", "second");
+  EXPECT_EQ(read_file(dir / "a.txt"), "second");
+  int files = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir)) {
+    (void)e;
+    ++files;
+  }
+  EXPECT_EQ(files, 1) << "temporary file left behind";
+}
+
+TEST(AtomicFile, MissingDirectoryIsAnErrorNamingThePath) {
+  try {
+    write_file_atomic("/nonexistent-fxr-dir/x.bin", "data");
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("/nonexistent-fxr-dir/x.bin"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(check_writable("/nonexistent-fxr-dir/x.bin"), Error);
+  EXPECT_THROW(read_file("/nonexistent-fxr-dir/x.bin"), Error);
+}
+
+TEST(YamlMap, UnknownKeysAndWrongTypesAreErrorsWithTheirPath) {
+  const auto file = test::tmp_dir() / "strict.yaml";
+  std::ofstream(file) << "camera:\n  fov_y_dge: 12\n";
+  YamlMap root = YamlMap::load(file);
+  YamlMap cam = root.map("camera");
+  double fov = 0;
+  cam.get("fov_y_deg", fov);
+  try {
+    cam.finish();
+    FAIL() << "unknown key accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(std::string(e.what()), "strict.yaml.camera: unknown key 'fov_y_dge'");
+  }
+  std::ofstream(file) << "width: wide\n";
+  YamlMap bad = YamlMap::load(file);
+  int w = 0;
+  EXPECT_THROW(bad.get("width", w), Error);
+}
+
+}  // namespace
+}  // namespace fxr

@@ -1,0 +1,307 @@
+// The ray tracer and the face renderer: analytic shading, exact landmarks,
+// determinism, and the mouth opening by the amount the mesh says.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+
+#include "core/image.hpp"
+#include "render/face_renderer.hpp"
+#include "render/ray_tracer.hpp"
+#include "test_util.hpp"
+
+namespace fxr::render {
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+
+struct Mesh {
+  std::vector<Vec3> positions, normals, albedo;
+  std::vector<float> specular;
+  std::vector<Triangle> triangles;
+};
+
+// A UV sphere with its pole on +Z (facing the camera), exact vertex normals.
+Mesh sphere(float radius, int rings, int segments, float albedo) {
+  Mesh m;
+  for (int i = 0; i <= rings; ++i) {
+    const double th = kPi * i / rings;
+    for (int j = 0; j < segments; ++j) {
+      const double ph = 2 * kPi * j / segments;
+      const Vec3 n(static_cast<float>(std::sin(th) * std::cos(ph)), static_cast<float>(std::sin(th) * std::sin(ph)),
+                   static_cast<float>(std::cos(th)));
+      m.positions.push_back(radius * n);
+      m.normals.push_back(n);
+    }
+  }
+  auto id = [&](int i, int j) { return static_cast<uint32_t>(i * segments + (j % segments)); };
+  for (int i = 0; i < rings; ++i) {
+    for (int j = 0; j < segments; ++j) {
+      m.triangles.push_back({id(i, j), id(i + 1, j), id(i + 1, j + 1)});
+      m.triangles.push_back({id(i, j), id(i + 1, j + 1), id(i, j + 1)});
+    }
+  }
+  m.albedo.assign(m.positions.size(), Vec3::Constant(albedo));
+  m.specular.assign(m.positions.size(), 0.0f);
+  return m;
+}
+
+Vec3 pixel(const std::vector<float>& rad, int w, int x, int y) {
+  const float* p = rad.data() + (size_t(y) * size_t(w) + size_t(x)) * 3;
+  return {p[0], p[1], p[2]};
+}
+
+TEST(RayTracer, LambertianSphereHasTheAnalyticRadiance) {
+  Mesh m = sphere(0.1f, 256, 512, 0.5f);
+  RayTracer rt(m.triangles, m.positions.size(), 2);
+  rt.set_positions(m.positions);
+  WorkerPool pool(2);
+  const int w = 129;  // odd: the centre pixel looks straight at the pole
+  const Camera cam = Camera::looking_at(w, w, 20, {0, 0, 1}, {0, 0, 0});
+  const Vec3 l = Vec3(std::sin(0.6f), 0.2f, std::cos(0.6f)).normalized();
+  Lighting lighting;
+  lighting.ambient = 0.1f;
+  lighting.lights = {{l, 0.8f, true}};
+  lighting.background = Vec3(0.3f, 0.2f, 0.1f);
+  std::vector<float> rad;
+  rt.render(cam, lighting, {m.normals, m.albedo, m.specular}, pool, rad);
+
+  // Centre pixel: normal (0,0,1), radiance = albedo * (ambient + E cos(theta)).
+  const float expected = 0.5f * (0.1f + 0.8f * l.z());
+  const Vec3 c = pixel(rad, w, 64, 64);
+  EXPECT_NEAR(c.x(), expected, 0.01f * expected);
+  EXPECT_EQ(c.x(), c.y());
+  // Other pixels on the sphere: intersect the exact sphere, use its normal.
+  for (auto [x, y] : {std::pair{40, 64}, {64, 30}, {90, 80}, {50, 50}}) {
+    const Eigen::Vector3d o = cam.origin(), d = cam.direction(x, y);
+    const double b = o.dot(d), disc = b * b - (o.squaredNorm() - 0.01);
+    ASSERT_GT(disc, 0) << x << "," << y;
+    const Vec3 n = (o + (-b - std::sqrt(disc)) * d).normalized().cast<float>();
+    const float want = 0.5f * (0.1f + 0.8f * std::max(0.0f, n.dot(l)));
+    EXPECT_NEAR(pixel(rad, w, x, y).x(), want, 0.01f * want) << x << "," << y;
+  }
+  EXPECT_EQ(pixel(rad, w, 0, 0), lighting.background);
+}
+
+TEST(RayTracer, AnOccluderCastsAShadow) {
+  Mesh m = sphere(0.1f, 64, 128, 0.5f);
+  // A small square between the sphere's pole and a light along +Z, out of the
+  // camera's view of the pole because the camera looks from the side.
+  const uint32_t base = static_cast<uint32_t>(m.positions.size());
+  for (auto [x, y] : {std::pair{-0.02f, -0.02f}, {0.02f, -0.02f}, {0.02f, 0.02f}, {-0.02f, 0.02f}}) {
+    m.positions.emplace_back(x, y, 0.3f);
+    m.normals.emplace_back(0, 0, 1);
+    m.albedo.emplace_back(1, 1, 1);
+    m.specular.push_back(0);
+  }
+  m.triangles.push_back({base, base + 1, base + 2});
+  m.triangles.push_back({base, base + 2, base + 3});
+  RayTracer rt(m.triangles, m.positions.size(), 1);
+  rt.set_positions(m.positions);
+  WorkerPool pool(1);
+  const Camera cam = Camera::looking_at(65, 65, 20, {0.8, 0, 0.6}, {0, 0, 0.1});
+  Lighting lighting;
+  lighting.ambient = 0.1f;
+  lighting.lights = {{Vec3(0, 0, 1), 0.8f, true}};
+  std::vector<float> rad;
+  rt.render(cam, lighting, {m.normals, m.albedo, m.specular}, pool, rad);
+  // The pole projects to the image centre; it is in the square's shadow.
+  const Eigen::Vector2d pole = cam.project({0, 0, 0.1});
+  const Vec3 shadowed = pixel(rad, 65, static_cast<int>(std::lround(pole.x())), static_cast<int>(std::lround(pole.y())));
+  EXPECT_NEAR(shadowed.x(), 0.5f * 0.1f, 1e-4f);
+  lighting.lights[0].shadows = false;
+  rt.render(cam, lighting, {m.normals, m.albedo, m.specular}, pool, rad);
+  const Vec3 lit = pixel(rad, 65, static_cast<int>(std::lround(pole.x())), static_cast<int>(std::lround(pole.y())));
+  EXPECT_GT(lit.x(), 0.4f);
+}
+
+TEST(RayTracer, SrgbEncodingRoundsTheStandardCurve) {
+  EXPECT_EQ(encode_srgb(0.0f), 0);
+  EXPECT_EQ(encode_srgb(-1.0f), 0);
+  EXPECT_EQ(encode_srgb(1.0f), 255);
+  EXPECT_EQ(encode_srgb(7.0f), 255);
+  for (int code = 0; code < 256; ++code) {
+    const double s = code / 255.0;
+    const double lin = s <= 0.04045 ? s / 12.92 : std::pow((s + 0.055) / 1.055, 2.4);
+    EXPECT_EQ(encode_srgb(static_cast<float>(lin)), code);
+  }
+}
+
+class FaceRender : public ::testing::Test {
+ protected:
+  static RenderConfig config(int size) {
+    RenderConfig cfg;
+    cfg.width = cfg.height = size;
+    return cfg;
+  }
+  const Character& c = test::ict();
+};
+
+TEST_F(FaceRender, LandmarkPixelRayHitsTheLandmarkVertex) {
+  FaceRenderer r(c, config(512));
+  for (const Pose pose : {Pose{0, 0, 0}, Pose{25, -10, 5}}) {
+    r.pose_mesh({});
+    const Camera cam = r.camera(pose);
+    const Landmarks lm = r.landmarks(cam);
+    int checked = 0;
+    for (int i = 17; i < 68; ++i) {  // all but the jaw contour (which may sit on a silhouette)
+      if (!lm.visible[size_t(i)]) continue;
+      // Rays a hundredth of a pixel around the landmark: a ray exactly through a
+      // mesh vertex can slip between its triangles, and a vertex on a silhouette
+      // (closed lips) has surface on one side only.
+      const Vec3 v = r.positions()[lm.vertex[size_t(i)]];
+      float best = 1e9f;
+      for (auto [dx, dy] : {std::pair{0.01f, 0.0f}, {-0.01f, 0.0f}, {0.0f, 0.01f}, {0.0f, -0.01f}}) {
+        const Eigen::Vector3f dir =
+            cam.direction(lm.points[size_t(i)].x() + dx, lm.points[size_t(i)].y() + dy).cast<float>();
+        const auto hit = r.tracer().intersect(cam.origin().cast<float>(), dir);
+        if (hit) best = std::min(best, (cam.origin().cast<float>() + hit->t * dir - v).norm());
+      }
+      // Lashes may cross in front of an eye landmark: then the hit is nearer.
+      if (i >= 36 && i < 48 && best > 1e-4f) continue;
+      // 0.01 px at ~1 m with f ~ 1800 px is ~6 micrometres off the vertex.
+      EXPECT_LT(best, 1e-4f) << "landmark " << i << " pose yaw " << pose.yaw_deg;
+      ++checked;
+    }
+    EXPECT_GT(checked, 30);
+  }
+}
+
+TEST_F(FaceRender, SameSeedSameBytesAndThreadCountDoesNotMatter) {
+  RenderConfig cfg = config(128);
+  cfg.randomize.enabled = true;
+  cfg.threads = 2;
+  FaceRenderer two(c, cfg);
+  cfg.threads = 1;
+  FaceRenderer one(c, cfg);
+  const Weights w = parse_weights(c, "jawOpen=0.4,eyeBlinkLeft=0.7");
+  const Image a = two.render(w, {10, 5, 0}, 5).image;
+  EXPECT_EQ(a.rgb, two.render(w, {10, 5, 0}, 5).image.rgb);
+  EXPECT_EQ(a.rgb, one.render(w, {10, 5, 0}, 5).image.rgb);
+  EXPECT_NE(a.rgb, two.render(w, {10, 5, 0}, 6).image.rgb) << "the seed must change light/skin/background";
+  cfg.randomize.enabled = false;
+  FaceRenderer fixed(c, cfg);
+  EXPECT_EQ(fixed.render(w, {}, 5).image.rgb, fixed.render(w, {}, 6).image.rgb);
+}
+
+TEST_F(FaceRender, WeightZeroRendersTheNeutralAndOnlyHelpersAreHidden) {
+  FaceRenderer r(c, config(96));
+  const size_t jaw = *c.find_target("jawOpen");
+  r.pose_mesh({{jaw, 0.0f}});
+  EXPECT_EQ(r.positions(), c.neutral);
+  EXPECT_EQ(r.render({{jaw, 0.0f}}, {}).image.rgb, r.render({}, {}).image.rgb);
+  for (const auto& t : r.tracer().triangles()) {
+    for (uint32_t v : t) {
+      const std::string& part = c.part_of(v).name;
+      ASSERT_TRUE(part.find("occlusion") == std::string::npos && part.find("blend") == std::string::npos &&
+                  part.find("lacrimal") == std::string::npos)
+          << part;
+    }
+  }
+}
+
+TEST_F(FaceRender, MouthOpensByTheAmountTheMeshSays) {
+  const int size = 512;
+  FaceRenderer r(c, config(size));
+  const RenderConfig cfg = config(size);
+  // Independent pinhole maths for a frontal head: camera on +Z at the face centre.
+  Eigen::Vector3d face_centre = Eigen::Vector3d::Zero();
+  for (uint32_t v : c.landmarks) face_centre += c.neutral[v].cast<double>();
+  face_centre /= 68;
+  const Eigen::Vector3d eye = face_centre + Eigen::Vector3d(0, 0, cfg.distance);
+  const double f = size / 2.0 / std::tan(cfg.fov_y_deg / 2 * kPi / 180);
+  auto project = [&](const Vec3& pf) {
+    const Eigen::Vector3d p = pf.cast<double>();
+    const double depth = eye.z() - p.z();
+    return Eigen::Vector2d(255.5 + f * (p.x() - eye.x()) / depth, 255.5 - f * (p.y() - eye.y()) / depth);
+  };
+  auto mesh_point = [&](size_t target, int landmark) {
+    const uint32_t v = c.landmarks[size_t(landmark)];
+    Vec3 p = c.neutral[v];
+    const auto& t = c.targets[target];
+    for (size_t i = 0; i < t.indices.size(); ++i) {
+      if (t.indices[i] == v) p += t.deltas[i];
+    }
+    return p;
+  };
+  double gaps[3];
+  const char* names[3] = {"", "jawOpen", "mouthSmileLeft"};
+  for (int k = 0; k < 3; ++k) {
+    const Weights w = k ? parse_weights(c, std::string(names[k]) + "=1") : Weights{};
+    const Frame frame = r.render(w, {});
+    const auto& lm = frame.landmarks;
+    ASSERT_TRUE(lm.visible[62] && lm.visible[66]);
+    gaps[k] = (lm.points[66] - lm.points[62]).norm();
+    if (k) {
+      const size_t t = *c.find_target(names[k]);
+      const double want = (project(mesh_point(t, 66)) - project(mesh_point(t, 62))).norm();
+      EXPECT_NEAR(gaps[k], want, 0.01) << names[k];
+    }
+    if (k == 1) {
+      // And the image shows it: between the lips it is dark (mouth interior).
+      const Eigen::Vector2f mid = 0.5f * (lm.points[62] + lm.points[66]);
+      const uint8_t* px = frame.image.at(static_cast<int>(std::lround(mid.x())), static_cast<int>(std::lround(mid.y())));
+      EXPECT_LT(px[0] + px[1] + px[2], 3 * 90) << "mouth interior should be dark";
+    }
+  }
+  EXPECT_LT(gaps[0], 3.0) << "lips closed at rest";
+  EXPECT_GT(gaps[1], gaps[0] + 25.0) << "jawOpen opens the mouth by tens of pixels at 512";
+  EXPECT_LT(gaps[2], 6.0) << "a smile does not open the mouth";
+  // The smiling corner (54, subject's left = image right) moves out and up.
+  const Landmarks rest = r.render({}, {}).landmarks;
+  const Landmarks smile = r.render(parse_weights(c, "mouthSmileLeft=1"), {}).landmarks;
+  EXPECT_GT(smile.points[54].x(), rest.points[54].x() + 3);
+  EXPECT_LT(smile.points[54].y(), rest.points[54].y() - 3);
+  EXPECT_NEAR(smile.points[48].x(), rest.points[48].x(), 2.0) << "the other corner stays";
+}
+
+TEST_F(FaceRender, GazeTurnsTheEyeballRigidly) {
+  FaceRenderer r(c, config(64));
+  const VertexRange* sclera = c.find_part("sclera_left");
+  const Vec3 centre = c.eyes[0].centre;
+  uint32_t apex = sclera->first;
+  for (uint32_t v = sclera->first; v < sclera->first + sclera->count; ++v) {
+    if ((c.neutral[v] - centre).norm() > (c.neutral[apex] - centre).norm()) apex = v;
+  }
+  const Vec3 before = c.neutral[apex] - centre;
+  r.pose_mesh(parse_weights(c, "eyeLookOutLeft=1"));
+  const Vec3 after = r.positions()[apex] - centre;
+  EXPECT_NEAR(after.norm(), before.norm(), 1e-6f) << "rigid";
+  const double angle = std::acos(std::clamp(double(before.normalized().dot(after.normalized())), -1.0, 1.0)) * 180 / kPi;
+  EXPECT_NEAR(angle, 30.0, 0.01) << "default max_horizontal_deg";
+  EXPECT_GT(after.x(), before.x()) << "the left eye looks out towards +X";
+  EXPECT_EQ(r.positions()[c.find_part("sclera_right")->first], c.neutral[c.find_part("sclera_right")->first]);
+  r.pose_mesh(parse_weights(c, "eyeLookUpRight=1"));
+  const VertexRange* right = c.find_part("sclera_right");
+  float max_up = 0;
+  for (uint32_t v = right->first; v < right->first + right->count; ++v) {
+    max_up = std::max(max_up, r.positions()[v].y() - c.neutral[v].y());
+  }
+  EXPECT_GT(max_up, 0.003f) << "the front of the eye rises";
+}
+
+TEST_F(FaceRender, TurnedAwayJawContourFollowsTheSilhouette) {
+  FaceRenderer r(c, config(512));
+  const Frame f = r.render({}, {40, 0, 0});
+  const Camera cam = r.camera({40, 0, 0});
+  const Eigen::Vector3f o = cam.origin().cast<float>();
+  int on_silhouette = 0;
+  for (int i = 11; i <= 15; ++i) {  // far side: the subject's left jaw
+    ASSERT_TRUE(f.landmarks.visible[size_t(i)]) << i;
+    const Eigen::Vector2f p = f.landmarks.points[size_t(i)];
+    const auto at = r.tracer().intersect(o, cam.direction(p.x(), p.y()).cast<float>());
+    const auto beyond = r.tracer().intersect(o, cam.direction(p.x() + 3, p.y()).cast<float>());
+    ASSERT_TRUE(at) << i;
+    if (!beyond || beyond->t > at->t + 0.015f) ++on_silhouette;
+  }
+  EXPECT_GE(on_silhouette, 4) << "contour points must sit on the outline, not inside the cheek";
+  // The near side keeps mesh vertices (ICT landmark or its substitute).
+  for (int i = 0; i <= 7; ++i) {
+    EXPECT_TRUE(f.landmarks.vertex[size_t(i)] == c.landmarks[size_t(i)] ||
+                f.landmarks.vertex[size_t(i)] == c.jaw_right_substitutes[size_t(i)])
+        << i;
+  }
+}
+
+}  // namespace
+}  // namespace fxr::render

@@ -1,0 +1,24 @@
+#pragma once
+// Paths the build passes in, and the character the fixture imported.
+#include <filesystem>
+
+#include "core/character.hpp"
+#include "core/gltf_io.hpp"
+
+namespace fxr::test {
+
+inline const std::filesystem::path kIctArchive = FXR_ICT_ARCHIVE;
+inline const std::filesystem::path kCharacterFile = FXR_TEST_CHARACTER;
+
+inline std::filesystem::path tmp_dir() {
+  std::filesystem::create_directories(FXR_TEST_TMP);
+  return FXR_TEST_TMP;
+}
+
+// Loaded once per process (each test runs in its own process under ctest).
+inline const Character& ict() {
+  static const Character c = load_character(kCharacterFile);
+  return c;
+}
+
+}  // namespace fxr::test

@@ -127,11 +127,15 @@ struct Obj {
   std::vector<Triangle> triangles;  // fan-triangulated polygons
 };
 
-float parse_float(const char*& p, const char* end, const std::string& file) {
+[[noreturn]] void obj_error(const std::string& file, size_t line, const char* what) {
+  throw Error(file + ":" + std::to_string(line) + ": " + what);
+}
+
+float parse_float(const char*& p, const char* end, const std::string& file, size_t line) {
   while (p < end && (*p == ' ' || *p == '\t')) ++p;
   float v = 0;
   const auto [q, ec] = std::from_chars(p, end, v);
-  if (ec != std::errc()) throw Error(file + ": malformed vertex line");
+  if (ec != std::errc()) obj_error(file, line, "malformed vertex line");
   p = q;
   return v;
 }
@@ -140,13 +144,15 @@ Obj parse_obj(const std::string& text, const std::string& file, bool with_faces)
   Obj obj;
   const char* p = text.data();
   const char* end = p + text.size();
+  size_t line = 0;
   while (p < end) {
     const char* eol = static_cast<const char*>(memchr(p, '\n', static_cast<size_t>(end - p)));
     if (!eol) eol = end;
+    ++line;
     if (eol - p > 2 && p[0] == 'v' && p[1] == ' ') {
       const char* q = p + 2;
       Vec3 v;
-      for (int i = 0; i < 3; ++i) v[i] = parse_float(q, eol, file) * kCentimetre;
+      for (int i = 0; i < 3; ++i) v[i] = parse_float(q, eol, file, line) * kCentimetre;
       obj.vertices.push_back(v);
     } else if (with_faces && eol - p > 2 && p[0] == 'f' && p[1] == ' ') {
       std::vector<uint32_t> poly;
@@ -156,12 +162,12 @@ Obj parse_obj(const std::string& text, const std::string& file, bool with_faces)
         if (q >= eol) break;
         uint32_t idx = 0;
         const auto [r, ec] = std::from_chars(q, eol, idx);
-        if (ec != std::errc() || idx == 0) throw Error(file + ": malformed face line");
+        if (ec != std::errc() || idx == 0) obj_error(file, line, "malformed face line");
         poly.push_back(idx - 1);
         q = r;
         while (q < eol && *q != ' ' && *q != '\t') ++q;  // skip /vt/vn
       }
-      if (poly.size() < 3) throw Error(file + ": face with fewer than 3 vertices");
+      if (poly.size() < 3) obj_error(file, line, "face with fewer than 3 vertices");
       for (size_t i = 1; i + 1 < poly.size(); ++i) {
         obj.triangles.push_back({poly[0], poly[i], poly[i + 1]});
       }

@@ -94,9 +94,30 @@ TEST(Gltf, ClonedDirectoryImportsLikeTheArchive) {
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
   const Character from_dir = import_ict(dir, {});
   const Character from_model_dir = import_ict(dir / "FaceXModel", {});
-  fs::remove_all(dir);
   EXPECT_EQ(character_to_glb(from_dir), character_to_glb(test::ict()));
   EXPECT_EQ(character_to_glb(from_model_dir), character_to_glb(test::ict()));
+
+  // A corrupt OBJ is named with its line; a truncated one by its vertex count;
+  // a missing one by its name.
+  auto error_of_import = [&] {
+    try {
+      import_ict(dir, {});
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  const fs::path jaw = dir / "FaceXModel" / "jawOpen.obj";
+  const std::string good = read_file(jaw);
+  write_file_atomic(jaw, good.substr(0, good.size() / 2) + "\nv 1.0 oops 2.0\n");
+  EXPECT_NE(error_of_import().find("jawOpen.obj:"), std::string::npos) << error_of_import();
+  EXPECT_NE(error_of_import().find("malformed vertex line"), std::string::npos) << error_of_import();
+  write_file_atomic(jaw, good.substr(0, good.rfind('\n', good.size() / 8) + 1));  // whole lines; vertices come first
+  EXPECT_NE(error_of_import().find("jawOpen.obj: "), std::string::npos) << error_of_import();
+  EXPECT_NE(error_of_import().find("the neutral has 26719"), std::string::npos) << error_of_import();
+  fs::remove(jaw);
+  EXPECT_NE(error_of_import().find("lacks jawOpen.obj"), std::string::npos) << error_of_import();
+  fs::remove_all(dir);
 }
 
 std::string error_of(const std::function<void()>& f) {

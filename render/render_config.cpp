@@ -3,6 +3,8 @@
 #include <array>
 #include <string>
 
+#include "core/yaml_util.hpp"
+
 namespace fxr::render {
 namespace {
 

@@ -5,7 +5,10 @@
 #include <optional>
 
 #include "core/appearance.hpp"
-#include "core/yaml_util.hpp"
+
+namespace fxr {
+class YamlMap;
+}
 
 namespace fxr::render {
 

@@ -5,8 +5,8 @@ set(FXR_TEST_DATA ${CMAKE_BINARY_DIR}/test-data)
 set(FXR_TEST_CHARACTER ${FXR_TEST_DATA}/ict.glb)
 
 add_executable(fxr_tests
-  test_camera.cpp test_character.cpp test_core.cpp test_gltf.cpp test_render.cpp)
-target_link_libraries(fxr_tests PRIVATE fxr_core fxr_render fxr_warnings GTest::gtest_main)
+  test_camera.cpp test_character.cpp test_core.cpp test_face.cpp test_gltf.cpp test_render.cpp)
+target_link_libraries(fxr_tests PRIVATE fxr_core fxr_render fxr_face fxr_warnings GTest::gtest_main)
 target_compile_definitions(fxr_tests PRIVATE
   FXR_ICT_ARCHIVE="${FXR_ICT_ARCHIVE}"
   FXR_TEST_CHARACTER="${FXR_TEST_CHARACTER}"

@@ -1,0 +1,84 @@
+#include "face/align.hpp"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+
+#include "core/error.hpp"
+
+namespace fxr::face {
+
+Similarity fit_similarity(std::span<const Vec2> from, std::span<const Vec2> to, std::span<const int> use) {
+  if (from.size() != to.size()) throw Error("fit_similarity: point counts differ");
+  std::vector<int> idx(use.begin(), use.end());
+  if (idx.empty()) {
+    for (int i = 0; i < static_cast<int>(from.size()); ++i) idx.push_back(i);
+  }
+  const double n = static_cast<double>(idx.size());
+  Eigen::Vector2d mf = Eigen::Vector2d::Zero(), mt = Eigen::Vector2d::Zero();
+  for (int i : idx) {
+    mf += from[size_t(i)].cast<double>();
+    mt += to[size_t(i)].cast<double>();
+  }
+  mf /= n;
+  mt /= n;
+  Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+  double var = 0;
+  for (int i : idx) {
+    const Eigen::Vector2d a = from[size_t(i)].cast<double>() - mf, b = to[size_t(i)].cast<double>() - mt;
+    cov += b * a.transpose();
+    var += a.squaredNorm();
+  }
+  cov /= n;
+  var /= n;
+  if (var <= 1e-12) throw Error("fit_similarity: the points coincide");
+  // Umeyama: R = U S V^T with S fixing reflections, scale = tr(D S) / var.
+  const Eigen::JacobiSVD<Eigen::Matrix2d> svd(cov, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix2d s = Eigen::Matrix2d::Identity();
+  if (svd.matrixU().determinant() * svd.matrixV().determinant() < 0) s(1, 1) = -1;
+  Similarity t;
+  t.rotation = svd.matrixU() * s * svd.matrixV().transpose();
+  t.scale = (svd.singularValues().asDiagonal() * s).trace() / var;
+  t.translation = mt - t.scale * t.rotation * mf;
+  return t;
+}
+
+std::span<const int> rigid_landmarks() {
+  static constexpr int kRigid[] = {0, 16, 27, 28, 29, 30, 31, 33, 35, 36, 39, 42, 45};
+  return kRigid;
+}
+
+AlignmentTemplate make_template(const Character& c, int size, double margin, bool fit_all_points) {
+  AlignmentTemplate t;
+  t.size = size;
+  Eigen::AlignedBox2d box;
+  Points68 raw{};
+  for (size_t i = 0; i < kNumLandmarks; ++i) {
+    const Vec3& p = c.neutral[c.landmarks[i]];
+    raw[i] = Vec2(p.x(), -p.y());  // frontal view, image y down
+    box.extend(raw[i].cast<double>());
+  }
+  const double inner = size * (1 - 2 * margin);
+  const double scale = inner / std::max(box.sizes().x(), box.sizes().y());
+  const Eigen::Vector2d centre = box.center();
+  for (size_t i = 0; i < kNumLandmarks; ++i) {
+    const Eigen::Vector2d q = (raw[i].cast<double>() - centre) * scale + Eigen::Vector2d::Constant(size / 2.0 - 0.5);
+    t.points[i] = q.cast<float>();
+  }
+  if (fit_all_points) {
+    for (int i = 0; i < kNumLandmarks; ++i) t.fit_indices.push_back(i);
+  } else {
+    const auto r = rigid_landmarks();
+    t.fit_indices.assign(r.begin(), r.end());
+  }
+  return t;
+}
+
+Points68 align(const Points68& points, const AlignmentTemplate& t) {
+  const Similarity s = fit_similarity(points, t.points, t.fit_indices);
+  Points68 out{};
+  for (size_t i = 0; i < kNumLandmarks; ++i) out[i] = s.apply(points[i]);
+  return out;
+}
+
+}  // namespace fxr::face

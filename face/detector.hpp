@@ -1,0 +1,48 @@
+#pragma once
+// dlib's HOG frontal face detector and 68-point shape predictor (iBUG 300-W
+// model from Debian's libdlib-data). dlib stays inside detector.cpp.
+#include <filesystem>
+#include <memory>
+#include <optional>
+
+#include "core/image.hpp"
+#include "face/align.hpp"
+
+namespace fxr::face {
+
+inline constexpr const char* kDefaultPredictor = "/usr/share/dlib/shape_predictor_68_face_landmarks.dat";
+
+struct FaceBox {
+  float left = 0, top = 0, right = 0, bottom = 0;  // pixels, inclusive
+  double score = 0;  // detector confidence (0 for boxes not from the detector)
+  float width() const { return right - left; }
+};
+
+// Not thread-safe (dlib keeps scratch buffers): one per thread.
+class FaceDetector {
+ public:
+  FaceDetector();
+  ~FaceDetector();
+  FaceDetector(FaceDetector&&) noexcept;
+  // The most confident face, or nullopt. `upsample` doubles the image that many
+  // times first (finds faces under ~80 px).
+  std::optional<FaceBox> detect(const Image& img, int upsample = 0) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// Thread-safe after construction (prediction is const).
+class LandmarkPredictor {
+ public:
+  explicit LandmarkPredictor(const std::filesystem::path& model = kDefaultPredictor);
+  ~LandmarkPredictor();
+  Points68 predict(const Image& img, const FaceBox& box) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace fxr::face

@@ -1,0 +1,131 @@
+// The face stage: similarity alignment, head pose by PnP, and dlib on renders.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+
+#include "core/error.hpp"
+#include "core/random.hpp"
+#include "face/align.hpp"
+#include "face/detector.hpp"
+#include "face/head_pose.hpp"
+#include "render/face_renderer.hpp"
+#include "test_util.hpp"
+
+namespace fxr::face {
+namespace {
+
+TEST(Align, RecoversAKnownSimilarityTo1e5) {
+  Rng r(9);
+  Points68 from{}, to{};
+  const double s = 1.7, th = 23 * std::numbers::pi / 180;
+  Eigen::Matrix2d rot;
+  rot << std::cos(th), -std::sin(th), std::sin(th), std::cos(th);
+  const Eigen::Vector2d t(5, -3);
+  for (size_t i = 0; i < 68; ++i) {
+    from[i] = Vec2(static_cast<float>(r.uniform(0, 100)), static_cast<float>(r.uniform(0, 100)));
+    to[i] = (s * rot * from[i].cast<double>() + t).cast<float>();
+  }
+  const Similarity fit = fit_similarity(from, to);
+  EXPECT_NEAR(fit.scale, s, 1e-5);
+  EXPECT_NEAR((fit.rotation - rot).norm(), 0, 1e-5);
+  EXPECT_NEAR((fit.translation - t).norm(), 0, 1e-4);
+  for (size_t i = 0; i < 68; ++i) EXPECT_LT((fit.apply(from[i]) - to[i]).norm(), 1e-3f);
+  // Mirrored targets still give a proper rotation (no reflection).
+  for (auto& p : to) p.x() = -p.x();
+  EXPECT_NEAR(fit_similarity(from, to).rotation.determinant(), 1.0, 1e-9);
+  Points68 same;
+  same.fill(Vec2(3, 4));
+  EXPECT_THROW(fit_similarity(same, same), Error);
+}
+
+TEST(Align, TemplateFitsTheFrameAndAligningItIsTheIdentity) {
+  const Character& c = test::ict();
+  const AlignmentTemplate t = make_template(c, 128, 0.1);
+  float lo = 1e9f, hi = -1e9f;
+  for (const auto& p : t.points) {
+    lo = std::min({lo, p.x(), p.y()});
+    hi = std::max({hi, p.x(), p.y()});
+  }
+  EXPECT_NEAR(lo, 12.8f - 0.5f, 0.6f);
+  EXPECT_NEAR(hi, 128 - 12.8f - 0.5f, 0.6f);
+  EXPECT_LT(t.points[30].y(), t.points[8].y()) << "nose above chin: image y points down";
+  EXPECT_LT(t.points[36].x(), t.points[45].x()) << "subject's right eye on the image left";
+  // A scaled, rotated, shifted copy aligns back onto the template.
+  Points68 moved{};
+  for (size_t i = 0; i < 68; ++i) {
+    moved[i] = Vec2(3.0f * t.points[i].y() + 40, -3.0f * t.points[i].x() + 300);
+  }
+  const Points68 back = align(moved, t);
+  for (size_t i = 0; i < 68; ++i) EXPECT_LT((back[i] - t.points[i]).norm(), 1e-3f) << i;
+}
+
+TEST(HeadPose, PnpRecoversTheRenderedPose) {
+  const Character& c = test::ict();
+  render::RenderConfig cfg;
+  render::FaceRenderer r(c, cfg);
+  r.pose_mesh({});
+  for (const render::Pose want : {render::Pose{0, 0, 0}, render::Pose{25, -10, 5}, render::Pose{-35, 15, -8}}) {
+    const render::Camera cam = r.camera(want);
+    Points68 pts{};
+    for (size_t i = 0; i < 68; ++i) {  // the exact ICT vertices, not jaw substitutes
+      pts[i] = cam.project(c.neutral[c.landmarks[i]].cast<double>()).cast<float>();
+    }
+    const auto got = estimate_pose(pts, c, {cam.focal(), cam.cx(), cam.cy()});
+    ASSERT_TRUE(got);
+    EXPECT_NEAR(got->yaw_deg, want.yaw_deg, 0.05);
+    EXPECT_NEAR(got->pitch_deg, want.pitch_deg, 0.05);
+    EXPECT_NEAR(got->roll_deg, want.roll_deg, 0.05);
+  }
+  const auto p = pose_from_rotation(render::pose_rotation({12, -7, 3}));
+  EXPECT_NEAR(p.yaw_deg, 12, 1e-9);
+  EXPECT_NEAR(p.pitch_deg, -7, 1e-9);
+  EXPECT_NEAR(p.roll_deg, 3, 1e-9);
+}
+
+TEST(Dlib, FindsTheFaceAnd68PointsOnRendersOfTheIctHead) {
+  const Character& c = test::ict();
+  render::RenderConfig cfg;
+  cfg.width = cfg.height = 256;
+  cfg.randomize.enabled = true;
+  render::FaceRenderer r(c, cfg);
+  const FaceDetector det;
+  const LandmarkPredictor pred;
+  Rng rng(2024);
+  int found = 0;
+  double err = 0, iod = 0;
+  const int n = 200;
+  for (int i = 0; i < n; ++i) {
+    Weights w;
+    const int k = 1 + static_cast<int>(rng.uniform() * 4);
+    for (int j = 0; j < k; ++j) {
+      w.emplace_back(static_cast<size_t>(rng.uniform() * double(c.targets.size())), static_cast<float>(rng.uniform(0.1, 1)));
+    }
+    const render::Pose pose{rng.uniform(-30, 30), rng.uniform(-15, 15), rng.uniform(-10, 10)};
+    const render::Frame f = r.render(w, pose, static_cast<uint64_t>(i));
+    const auto box = det.detect(f.image);
+    if (!box) continue;
+    ++found;
+    const Points68 pts = pred.predict(f.image, *box);
+    double e = 0;
+    for (size_t j = 0; j < 68; ++j) e += double((pts[j] - f.landmarks.points[j]).norm());
+    err += e / 68;
+    iod += double((f.landmarks.points[45] - f.landmarks.points[36]).norm());
+  }
+  const double mean_err = err / found, mean_iod = iod / found;
+  std::printf("dlib on renders: %d/%d faces, mean detector-vs-projected error %.2f px = %.1f%% of the eye-corner distance\n",
+              found, n, mean_err, 100 * mean_err / mean_iod);
+  EXPECT_GE(found, 190) << ">= 95% of random renders at |yaw| <= 30";
+  EXPECT_LT(mean_err / mean_iod, 0.1) << "detector and projected landmarks must agree";
+}
+
+TEST(Dlib, MissingOrWrongModelIsAClearError) {
+  EXPECT_THROW(LandmarkPredictor("/nonexistent/model.dat"), Error);
+  EXPECT_THROW(LandmarkPredictor(test::kCharacterFile), Error);
+  // No face in a flat grey picture.
+  const FaceDetector det;
+  EXPECT_FALSE(det.detect(Image(200, 200, 128)));
+}
+
+}  // namespace
+}  // namespace fxr::face

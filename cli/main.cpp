@@ -48,6 +48,7 @@ fxr::render::Pose parse_pose(const std::string& text) {
 struct ImportArgs {
   std::string ict, out = kDefaultCharacter, identity = "neutral";
   double sigma = 1.0;
+  bool no_modes = false;
 };
 
 void run_import(const ImportArgs& a) {
@@ -55,11 +56,11 @@ void run_import(const ImportArgs& a) {
   const auto spec = fxr::parse_identity(a.identity, a.sigma);
   const auto t0 = std::chrono::steady_clock::now();
   spdlog::info("reading ICT-FaceKit from {}", a.ict);
-  const fxr::Character c = fxr::import_ict(a.ict, spec);
+  const fxr::Character c = fxr::import_ict(a.ict, spec, !a.no_modes);
   fxr::save_character(c, a.out);
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  spdlog::info("wrote {}: {} vertices, {} triangles, {} blendshapes, identity {} ({:.1f} s)", a.out,
-               c.vertex_count(), c.triangles.size(), c.targets.size(), c.identity, s);
+  spdlog::info("wrote {}: {} vertices, {} triangles, {} blendshapes, {} identity modes, identity {} ({:.1f} s)",
+               a.out, c.vertex_count(), c.triangles.size(), c.targets.size(), c.identity_modes.size(), c.identity, s);
 }
 
 struct InfoArgs {
@@ -90,6 +91,7 @@ void run_info(const InfoArgs& a) {
   for (const auto& t : c.targets) {
     std::printf("  %-20s %6zu  %6.2f\n", t.name.c_str(), t.indices.size(), 1000.0 * static_cast<double>(max_delta(t)));
   }
+  std::printf("identity modes: %zu\n", c.identity_modes.size());
   std::printf("parts:");
   for (const auto& p : c.parts) std::printf(" %s[%u+%u]", p.name.c_str(), p.first, p.count);
   std::printf("\n");
@@ -180,6 +182,8 @@ int main(int argc, char** argv) {
   imp->add_option("--identity-sigma", ia.sigma, "Standard deviation for random identities")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 5.0));
+  imp->add_flag("--no-identity-modes", ia.no_modes,
+                "Leave out ICT's 100 identity modes (datagen needs them to draw new faces; ~30 MB)");
   imp->callback([&] { run_import(ia); });
   InfoArgs info_args;
   auto* info = character->add_subcommand("info", "Summarise a character file (blendshapes, parts)");

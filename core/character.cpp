@@ -59,6 +59,9 @@ void Character::validate() const {
   for (const auto& p : parts) {
     if (p.first + p.count > n) throw Error("part " + p.name + " exceeds the mesh");
   }
+  for (const auto& mode : identity_modes) {
+    if (mode.size() != n) throw Error("an identity mode's size differs from the mesh");
+  }
 }
 
 Weights parse_weights(const Character& c, std::string_view text) {
@@ -99,7 +102,11 @@ Weights parse_weights(const Character& c, std::string_view text) {
 }
 
 void deform(const Character& c, const Weights& w, std::vector<Vec3>& positions) {
-  positions = c.neutral;
+  deform(c, c.neutral, w, positions);
+}
+
+void deform(const Character& c, std::span<const Vec3> neutral, const Weights& w, std::vector<Vec3>& positions) {
+  positions.assign(neutral.begin(), neutral.end());
   for (const auto& [k, weight] : w) {
     if (weight == 0.0f) continue;  // keeps weight 0 bit-exact with the neutral
     const SparseTarget& t = c.targets.at(k);
@@ -107,6 +114,37 @@ void deform(const Character& c, const Weights& w, std::vector<Vec3>& positions) 
       positions[t.indices[i]] += weight * t.deltas[i];
     }
   }
+}
+
+std::vector<Vec3> identity_face(const Character& c, std::span<const double> coefficients) {
+  if (c.identity_modes.empty()) {
+    throw Error("the character has no identity modes (import it without --no-identity-modes)");
+  }
+  if (coefficients.size() != c.identity_modes.size()) throw Error("identity coefficient count differs from the modes");
+  std::vector<Vec3> out = c.neutral;
+  for (size_t i = 0; i < coefficients.size(); ++i) {
+    const double own = i < c.identity_coefficients.size() ? c.identity_coefficients[i] : 0.0;
+    const float d = static_cast<float>(coefficients[i] - own);
+    if (d == 0.0f) continue;
+    const auto& mode = c.identity_modes[i];
+    for (size_t v = 0; v < out.size(); ++v) out[v] += d * mode[v];
+  }
+  return out;
+}
+
+std::array<Eyeball, 2> fit_eyes(const Character& c, std::span<const Vec3> neutral) {
+  std::array<Eyeball, 2> eyes = c.eyes;
+  const char* sclera[2] = {"sclera_left", "sclera_right"};
+  for (size_t s = 0; s < 2; ++s) {
+    if (const VertexRange* r = c.find_part(sclera[s])) eyes[s] = fit_sphere(neutral.subspan(r->first, r->count));
+  }
+  return eyes;
+}
+
+Vec3 head_centre_of(const std::array<Eyeball, 2>& eyes) {
+  // Between the ears, at the height of the eyes' lower edge and 9 cm behind
+  // their centres, roughly where the skull turns on the spine.
+  return 0.5f * (eyes[0].centre + eyes[1].centre) + Vec3(0.0f, -0.02f, -0.09f);
 }
 
 Eyeball fit_sphere(std::span<const Vec3> points) {

@@ -53,6 +53,9 @@ struct Character {
   Vec3 head_centre = Vec3::Zero();  // pivot of the head pose
   std::string identity = "neutral";  // how the face was made, for provenance
   std::vector<double> identity_coefficients;  // c_i used (empty: generic face)
+  // Optional identity model (ICT's PCA modes): dense deltas from the generic face,
+  // so another person is neutral + sum_i (c'_i - c_i) * mode_i.
+  std::vector<std::vector<Vec3>> identity_modes;
 
   size_t vertex_count() const { return neutral.size(); }
   // Index of a target by name, or nullopt.
@@ -73,6 +76,16 @@ Weights parse_weights(const Character& c, std::string_view text);
 
 // positions = neutral + sum_k w_k * delta_k, touching only the listed targets.
 void deform(const Character& c, const Weights& w, std::vector<Vec3>& positions);
+// The same on another neutral mesh (an identity) of the same topology.
+void deform(const Character& c, std::span<const Vec3> neutral, const Weights& w, std::vector<Vec3>& positions);
+
+// The neutral mesh of another identity with coefficients `c` (absolute, like
+// identity_coefficients). Requires identity_modes.
+std::vector<Vec3> identity_face(const Character& c, std::span<const double> coefficients);
+
+// Eyeball spheres and head pivot of a neutral mesh (as the importer computes them).
+std::array<Eyeball, 2> fit_eyes(const Character& c, std::span<const Vec3> neutral);
+Vec3 head_centre_of(const std::array<Eyeball, 2>& eyes);
 
 // Least-squares sphere through points (used to find the eyeball centres).
 Eyeball fit_sphere(std::span<const Vec3> points);

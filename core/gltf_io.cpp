@@ -266,6 +266,10 @@ std::string character_to_glb(const Character& c) {
   Value::Array coeffs;
   for (double x : c.identity_coefficients) coeffs.emplace_back(x);
   fxr["identity_coefficients"] = Value(std::move(coeffs));
+  // Identity modes: plain accessors no primitive uses (viewers ignore them).
+  Value::Array modes;
+  for (const auto& mode : c.identity_modes) modes.emplace_back(add_vec3_accessor(m, mode, false));
+  if (!modes.empty()) fxr["identity_modes"] = Value(std::move(modes));
   mesh.extras = Value(Value::Object{{"targetNames", Value(std::move(names))}, {"fxr", Value(std::move(fxr))}});
   m.meshes.push_back(mesh);
 
@@ -381,6 +385,12 @@ Character load_character(const std::filesystem::path& path) {
   // tinygltf drops empty arrays, so the generic face has no coefficient list.
   const Value& coeffs = fx.Has("identity_coefficients") ? fx.Get("identity_coefficients") : Value();
   for (size_t i = 0; i < coeffs.ArrayLen(); ++i) c.identity_coefficients.push_back(number(coeffs.Get(static_cast<int>(i)), file));
+  if (fx.Has("identity_modes")) {
+    const Value& modes = fx.Get("identity_modes");
+    for (size_t i = 0; i < modes.ArrayLen(); ++i) {
+      c.identity_modes.push_back(read_vec3(m, static_cast<int>(number(modes.Get(static_cast<int>(i)), file)), file));
+    }
+  }
   try {
     c.validate();
   } catch (const Error& e) {

@@ -278,15 +278,16 @@ std::vector<double> identity_coefficients(const IdentitySpec& spec) {
   return c;
 }
 
-Character import_ict(const fs::path& source, const IdentitySpec& identity) {
+Character import_ict(const fs::path& source, const IdentitySpec& identity, bool with_modes) {
   const IctSource src(source);
   const std::vector<double> coeffs = identity_coefficients(identity);
 
   // One pass: the index, the README and every non-identity mesh (we learn the
   // expression list only from the index), plus the identity modes in use.
   std::set<std::string> modes;
-  for (size_t i = 0; i < coeffs.size(); ++i) {
-    if (coeffs[i] != 0.0) modes.insert(mode_file(static_cast<int>(i)));  // only modes used
+  for (int i = 0; i < kIctIdentityModes; ++i) {
+    const bool used = static_cast<size_t>(i) < coeffs.size() && coeffs[size_t(i)] != 0.0;
+    if (used || with_modes) modes.insert(mode_file(i));  // only the modes needed
   }
   auto files = src.read([&](const std::string& name) {
     if (name.starts_with("identity")) return modes.contains(name);
@@ -380,16 +381,16 @@ Character import_ict(const fs::path& source, const IdentitySpec& identity) {
   c.jaw_right_substitutes = readme_ids<8>(readme, "Right jawline (substitutes 0-7");
   c.jaw_left_substitutes = readme_ids<8>(readme, "Left jawline (substitutes 9-16");
 
-  const char* sclera[2] = {"sclera_left", "sclera_right"};
-  for (int s = 0; s < 2; ++s) {
-    const VertexRange* r = c.find_part(sclera[s]);
-    c.eyes[static_cast<size_t>(s)] =
-        fit_sphere(std::span<const Vec3>(c.neutral.data() + r->first, r->count));
+  c.eyes = fit_eyes(c, c.neutral);
+  c.head_centre = head_centre_of(c.eyes);
+  if (with_modes) {
+    for (int i = 0; i < kIctIdentityModes; ++i) {
+      const auto& mode = meshes.at(mode_file(i));
+      std::vector<Vec3> d(n);
+      for (size_t v = 0; v < n; ++v) d[v] = mode[v] - neutral.vertices[v];
+      c.identity_modes.push_back(std::move(d));
+    }
   }
-  // Head pivot: between the ears, at the height of the eyes' lower edge and
-  // 9 cm behind their centres, roughly where the skull turns on the spine.
-  const Vec3 eyes_mid = 0.5f * (c.eyes[0].centre + c.eyes[1].centre);
-  c.head_centre = eyes_mid + Vec3(0.0f, -0.02f, -0.09f);
   c.validate();
   return c;
 }

@@ -33,6 +33,8 @@ std::vector<double> identity_coefficients(const IdentitySpec& spec);
 std::string arkit_name(const std::string& ict_name);
 
 // Reads the ICT model; throws fxr::Error naming the missing or corrupt file.
-Character import_ict(const std::filesystem::path& source, const IdentitySpec& identity);
+// `with_modes` also keeps the 100 identity modes (datagen draws new faces).
+Character import_ict(const std::filesystem::path& source, const IdentitySpec& identity,
+                     bool with_modes = false);
 
 }  // namespace fxr

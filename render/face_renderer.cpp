@@ -36,8 +36,11 @@ FaceRenderer::FaceRenderer(const Character& character, const RenderConfig& confi
       pool_(config.threads),
       tracer_(drawn_triangles(character, appearance_), character.vertex_count(), config.threads) {
   const size_t n = character.vertex_count();
+  neutral_ = character.neutral;
+  eyes_ = character.eyes;
+  head_centre_ = character.head_centre;
   face_centre_ = Vec3::Zero();
-  for (uint32_t v : character.landmarks) face_centre_ += character.neutral[v];
+  for (uint32_t v : character.landmarks) face_centre_ += neutral_[v];
   face_centre_ /= static_cast<float>(kNumLandmarks);
 
   // CSR adjacency so vertex normals are a parallel gather, not a racy scatter.
@@ -73,6 +76,16 @@ FaceRenderer::FaceRenderer(const Character& character, const RenderConfig& confi
   specular_ = vertex_specular(appearance_, config_.palette);
 }
 
+void FaceRenderer::set_face(std::vector<Vec3> neutral) {
+  if (neutral.size() != character_.vertex_count()) throw Error("set_face: vertex count differs from the character");
+  neutral_ = std::move(neutral);
+  eyes_ = fit_eyes(character_, neutral_);
+  head_centre_ = head_centre_of(eyes_);
+  face_centre_ = Vec3::Zero();
+  for (uint32_t v : character_.landmarks) face_centre_ += neutral_[v];
+  face_centre_ /= static_cast<float>(kNumLandmarks);
+}
+
 void FaceRenderer::rotate_eyes(const Weights& weights) {
   std::array<double, 8> g{};
   for (const auto& [k, w] : weights) {
@@ -92,7 +105,7 @@ void FaceRenderer::rotate_eyes(const Weights& weights) {
                                Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitX()))
                                   .toRotationMatrix()
                                   .cast<float>();
-    const Vec3 c = character_.eyes[s].centre;
+    const Vec3 c = eyes_[s].centre;
     for (uint32_t v : eye_vertices_[s]) positions_[v] = r * (positions_[v] - c) + c;
   }
 }
@@ -119,7 +132,7 @@ void FaceRenderer::update_normals() {
 }
 
 void FaceRenderer::pose_mesh(const Weights& weights) {
-  deform(character_, weights, positions_);
+  deform(character_, neutral_, weights, positions_);
   rotate_eyes(weights);
   update_normals();
   tracer_.set_positions(positions_);
@@ -130,7 +143,7 @@ Camera FaceRenderer::camera(const Pose& pose) const {
   const Eigen::Vector3d eye = target + Eigen::Vector3d(0, 0, config_.distance);
   const int ss = config_.supersample;
   const Camera world = Camera::looking_at(config_.width * ss, config_.height * ss, config_.fov_y_deg, eye, target);
-  return world.in_frame(pose_transform(pose, character_.head_centre.cast<double>()));
+  return world.in_frame(pose_transform(pose, head_centre_.cast<double>()));
 }
 
 std::optional<Hit> FaceRenderer::first_opaque_hit(const Eigen::Vector3f& origin,

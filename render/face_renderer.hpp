@@ -38,6 +38,10 @@ class FaceRenderer {
   // The seed only matters when config.randomize.enabled.
   Frame render(const Weights& weights, const Pose& pose, uint64_t seed = 0);
 
+  // Renders another person of the same topology from now on (a neutral mesh
+  // from Character::identity_face); eyeballs, head pivot and framing follow it.
+  void set_face(std::vector<Vec3> neutral);
+
   // Steps of render(), public for tests and tools.
   void pose_mesh(const Weights& weights);             // deform + eyes + normals + refit
   const std::vector<Vec3>& positions() const { return positions_; }  // model frame
@@ -62,7 +66,9 @@ class FaceRenderer {
   Appearance appearance_;
   WorkerPool pool_;
   RayTracer tracer_;
-  Vec3 face_centre_;
+  std::vector<Vec3> neutral_;          // the face being rendered
+  std::array<Eyeball, 2> eyes_;
+  Vec3 head_centre_, face_centre_;
   std::vector<Vec3> positions_, normals_, face_normals_;
   std::vector<uint32_t> adjacency_offsets_, adjacency_;  // vertex -> drawn triangles
   std::array<std::vector<uint32_t>, 2> eye_vertices_;

@@ -6,7 +6,7 @@ set -euo pipefail
 packages=(
   build-essential cmake ninja-build ccache pkg-config git xz-utils
   libeigen3-dev libyaml-cpp-dev libtinygltf-dev nlohmann-json3-dev libarchive-dev
-  libembree-dev libopencv-dev libhdf5-dev libcli11-dev libspdlog-dev
+  libembree-dev libopencv-dev libhdf5-dev libcli11-dev libspdlog-dev libdlib-dev libdlib-data
   googletest libgtest-dev libgmock-dev
   # OpenMP OpenBLAS: the pthread flavour fights libtorch's threads (design brief).
   libopenblas0-openmp

@@ -39,10 +39,12 @@ void expect_same_character(const Character& a, const Character& b) {
   EXPECT_EQ(a.head_centre, b.head_centre);
   EXPECT_EQ(a.identity, b.identity);
   EXPECT_EQ(a.identity_coefficients, b.identity_coefficients);
+  EXPECT_EQ(a.identity_modes, b.identity_modes);
 }
 
 TEST(Gltf, ImportSaveLoadRoundTripIsExact) {
-  const Character imported = import_ict(test::kIctArchive, {});
+  const Character imported = import_ict(test::kIctArchive, {}, true);
+  ASSERT_EQ(imported.identity_modes.size(), 100u);
   const fs::path file = test::tmp_dir() / "roundtrip.glb";
   save_character(imported, file);
   const Character loaded = load_character(file);
@@ -72,6 +74,13 @@ TEST(Gltf, CoefficientFileEqualsTheSameModeAndModesChangeTheFace) {
   for (size_t v = 0; v < generic.vertex_count(); ++v) max_move = std::max(max_move, (a.neutral[v] - generic.neutral[v]).norm());
   EXPECT_GT(max_move, 0.001f) << "identity mode 3 should change the face by millimetres";
   EXPECT_EQ(a.targets[0].deltas, generic.targets[0].deltas) << "expressions stay the generic deltas";
+  // The modes carried in the generic character rebuild the same face.
+  std::vector<double> c3(100, 0.0);
+  c3[3] = 1.0;
+  const std::vector<Vec3> rebuilt = identity_face(generic, c3);
+  float worst = 0;
+  for (size_t v = 0; v < rebuilt.size(); ++v) worst = std::max(worst, (rebuilt[v] - a.neutral[v]).norm());
+  EXPECT_LT(worst, 1e-6f) << "identity_face(mode 3) vs imported --identity 3";
 }
 
 TEST(Gltf, RandomIdentityIsDeterministicBySeed) {
@@ -94,8 +103,9 @@ TEST(Gltf, ClonedDirectoryImportsLikeTheArchive) {
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
   const Character from_dir = import_ict(dir, {});
   const Character from_model_dir = import_ict(dir / "FaceXModel", {});
-  EXPECT_EQ(character_to_glb(from_dir), character_to_glb(test::ict()));
-  EXPECT_EQ(character_to_glb(from_model_dir), character_to_glb(test::ict()));
+  const std::string from_archive = character_to_glb(import_ict(test::kIctArchive, {}));
+  EXPECT_EQ(character_to_glb(from_dir), from_archive);
+  EXPECT_EQ(character_to_glb(from_model_dir), from_archive);
 
   // A corrupt OBJ is named with its line; a truncated one by its vertex count;
   // a missing one by its name.

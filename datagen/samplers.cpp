@@ -1,0 +1,138 @@
+#include "datagen/samplers.hpp"
+
+#include <algorithm>
+#include <charconv>
+#include <sstream>
+
+#include "core/atomic_file.hpp"
+#include "core/error.hpp"
+
+namespace fxr::datagen {
+namespace {
+
+double truncated_normal(Rng& rng, const AxisSpec& a) {
+  if (a.sigma == 0 || a.limit == 0) return a.mean;
+  for (int i = 0; i < 1000; ++i) {
+    const double x = rng.normal(0, a.sigma);
+    if (std::abs(x) <= a.limit) return a.mean + x;
+  }
+  return a.mean;  // limit far below sigma: practically never reached
+}
+
+double clamp_axis(double v, const AxisSpec& a) { return std::clamp(v, a.mean - a.limit, a.mean + a.limit); }
+
+}  // namespace
+
+std::vector<render::Pose> read_pose_bank(const std::filesystem::path& csv) {
+  std::istringstream in(read_file(csv));
+  std::vector<render::Pose> out;
+  std::string line;
+  for (int n = 1; std::getline(in, line); ++n) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.empty() || line[0] == '#') continue;
+    double v[3];
+    const char* p = line.data();
+    const char* end = p + line.size();
+    bool ok = true;
+    for (int i = 0; i < 3 && ok; ++i) {
+      while (p < end && *p == ' ') ++p;
+      const auto [q, ec] = std::from_chars(p, end, v[i]);
+      ok = ec == std::errc() && std::abs(v[i]) <= 90;
+      p = q;
+      while (p < end && *p == ' ') ++p;
+      if (i < 2) ok = ok && p < end && *p++ == ',';
+    }
+    if (!ok) {
+      if (n == 1 && out.empty()) continue;  // a header
+      throw Error(csv.string() + ":" + std::to_string(n) + ": expected yaw,pitch,roll in degrees");
+    }
+    out.push_back({v[0], v[1], v[2]});
+  }
+  if (out.empty()) throw Error(csv.string() + ": no poses");
+  return out;
+}
+
+PoseSampler::PoseSampler(const PoseSpec& spec) : spec_(spec) {
+  if (spec.source == "bank") {
+    if (spec.bank.empty()) throw Error("datagen: pose.source is bank but pose.bank is not set");
+    bank_ = read_pose_bank(spec.bank);
+  }
+}
+
+render::Pose PoseSampler::sample(Rng& rng) const {
+  if (bank_.empty()) return {truncated_normal(rng, spec_.yaw), truncated_normal(rng, spec_.pitch), truncated_normal(rng, spec_.roll)};
+  const render::Pose& b = bank_[std::min(bank_.size() - 1, static_cast<size_t>(rng.uniform() * double(bank_.size())))];
+  const double j = spec_.bank_jitter_deg;
+  return {clamp_axis(b.yaw_deg + rng.normal(0, j), spec_.yaw), clamp_axis(b.pitch_deg + rng.normal(0, j), spec_.pitch),
+          clamp_axis(b.roll_deg + rng.normal(0, j), spec_.roll)};
+}
+
+ExpressionSampler::ExpressionSampler(const ExpressionSpec& spec, const ReasonableArray& reasonable)
+    : spec_(spec), reasonable_(reasonable) {
+  double total = 0;
+  for (double w : spec.count_weights) count_cdf_.push_back(total += w);
+  for (double& c : count_cdf_) c /= total;
+  // The largest count with non-zero probability must be reachable.
+  int top = 0;
+  for (int n = 1; n <= spec.max_active; ++n) {
+    if (spec.count_weights[size_t(n - 1)] > 0) top = n;
+  }
+  const size_t possible = reasonable.max_compatible();
+  if (possible < static_cast<size_t>(top)) {
+    throw Error("datagen: the Reasonable Array allows at most " + std::to_string(possible) +
+                " targets together, but expression.count_weights asks for " + std::to_string(top));
+  }
+}
+
+Weights ExpressionSampler::sample(Rng& rng) const {
+  if (rng.uniform() < spec_.neutral_fraction) return {};
+  const double u = rng.uniform();
+  int n = 1;
+  while (n < spec_.max_active && u >= count_cdf_[size_t(n - 1)]) ++n;
+  const size_t k = reasonable_.size();
+  std::vector<size_t> chosen;
+  std::vector<size_t> candidates;
+  for (int j = 0; j < n; ++j) {
+    candidates.clear();
+    for (size_t t = 0; t < k; ++t) {
+      if (std::find(chosen.begin(), chosen.end(), t) != chosen.end()) continue;
+      if (std::all_of(chosen.begin(), chosen.end(), [&](size_t c) { return reasonable_.allowed(c, t); })) {
+        candidates.push_back(t);
+      }
+    }
+    if (candidates.empty()) break;
+    chosen.push_back(candidates[std::min(candidates.size() - 1, static_cast<size_t>(rng.uniform() * double(candidates.size())))]);
+  }
+  std::vector<float> w(k, 0.0f);
+  for (size_t t : chosen) w[t] = static_cast<float>(rng.uniform(spec_.min_value, 1.0));
+  // Dependencies: weight(dep) <= weight(req). A missing requirement is added
+  // (if it fits and is reasonable with the rest), else the dependent goes.
+  for (const auto& [dep, req] : reasonable_.requires_rules()) {
+    if (w[dep] == 0) continue;
+    if (w[req] > 0) {
+      w[req] = std::max(w[req], w[dep]);
+      continue;
+    }
+    size_t active = 0;
+    bool fits = true;
+    for (size_t t = 0; t < k; ++t) {
+      if (w[t] > 0) {
+        ++active;
+        fits = fits && reasonable_.allowed(t, req);
+      }
+    }
+    if (fits && active < static_cast<size_t>(spec_.max_active)) {
+      w[req] = static_cast<float>(rng.uniform(w[dep], 1.0));
+      if (w[req] < w[dep]) w[req] = w[dep];
+    } else {
+      w[dep] = 0;
+    }
+  }
+  Weights out;
+  for (size_t t = 0; t < k; ++t) {
+    if (w[t] > 0) out.emplace_back(t, w[t]);
+  }
+  return out;
+}
+
+}  // namespace fxr::datagen

@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.25)
-project(fxr VERSION 0.1.0 LANGUAGES CXX)
+project(fxr VERSION 0.1.0 LANGUAGES C CXX)  # C: FindHDF5 probes with the C compiler
 
 # Build-time matters on a 2-core machine: reuse objects across clean builds.
 find_program(CCACHE_PROGRAM ccache)
@@ -36,6 +36,7 @@ find_package(TinyGLTF REQUIRED)
 find_package(LibArchive REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
 find_package(dlib REQUIRED)
+find_package(HDF5 REQUIRED COMPONENTS C)
 find_package(embree 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(spdlog REQUIRED)
@@ -44,6 +45,7 @@ find_package(nlohmann_json REQUIRED)
 add_subdirectory(core)
 add_subdirectory(render)
 add_subdirectory(face)
+add_subdirectory(datagen)
 add_subdirectory(cli)
 add_subdirectory(bench)
 

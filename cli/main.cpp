@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <nlohmann/json.hpp>
 
+#include "cli/data_commands.hpp"
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/gltf_io.hpp"
@@ -219,6 +220,7 @@ int main(int argc, char** argv) {
   render->add_flag("--draw-landmarks", ra.draw_landmarks,
                    "Draw the landmarks on the image (green visible, red hidden)");
   render->callback([&] { run_render(ra); });
+  const fxr::cli::DataCommands data_commands(app);
 
   try {
     app.parse(argc, argv);

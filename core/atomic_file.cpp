@@ -13,18 +13,30 @@
 
 namespace fxr {
 
-void write_file_atomic(const std::filesystem::path& path, std::string_view bytes) {
+std::filesystem::path temp_path_for(const std::filesystem::path& path) {
   namespace fs = std::filesystem;
   const fs::path dir = path.has_parent_path() ? path.parent_path() : fs::path(".");
   if (!fs::is_directory(dir)) {
-    throw Error("cannot write " + path.string() + ": directory " + dir.string() +
-                " does not exist");
+    throw Error("cannot write " + path.string() + ": directory " + dir.string() + " does not exist");
   }
-  std::string tmp_name = ".";
-  tmp_name += path.filename().string();
-  tmp_name += ".tmp-";
-  tmp_name += std::to_string(::getpid());
-  const fs::path tmp = dir / tmp_name;
+  std::string name = ".";
+  name += path.filename().string();
+  name += ".tmp-";
+  name += std::to_string(::getpid());
+  return dir / name;
+}
+
+void commit_temp(const std::filesystem::path& tmp, const std::filesystem::path& path) {
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) {
+    std::filesystem::remove(tmp, ec);
+    throw Error("cannot write " + path.string() + ": " + ec.message());
+  }
+}
+
+void write_file_atomic(const std::filesystem::path& path, std::string_view bytes) {
+  const std::filesystem::path tmp = temp_path_for(path);
   {
     std::FILE* f = std::fopen(tmp.c_str(), "wb");
     if (!f) {
@@ -35,16 +47,11 @@ void write_file_atomic(const std::filesystem::path& path, std::string_view bytes
     std::fclose(f);
     if (!ok || !flushed) {
       std::error_code ec;
-      fs::remove(tmp, ec);
+      std::filesystem::remove(tmp, ec);
       throw Error("cannot write " + path.string() + ": short write (disk full?)");
     }
   }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) {
-    fs::remove(tmp, ec);
-    throw Error("cannot write " + path.string() + ": " + ec.message());
-  }
+  commit_temp(tmp, path);
 }
 
 void check_writable(const std::filesystem::path& path) {

@@ -10,6 +10,13 @@ namespace fxr {
 // directory is missing or unwritable.
 void write_file_atomic(const std::filesystem::path& path, std::string_view bytes);
 
+// A hidden temporary sibling of `path` (same directory, so rename is atomic),
+// after checking the directory exists. For writers that need a file name
+// (HDF5); finish with commit_temp.
+std::filesystem::path temp_path_for(const std::filesystem::path& path);
+// Renames tmp onto path (removing tmp and throwing on failure).
+void commit_temp(const std::filesystem::path& tmp, const std::filesystem::path& path);
+
 // Fails early (before long work) when `path` could not be written later.
 void check_writable(const std::filesystem::path& path);
 

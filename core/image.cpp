@@ -57,6 +57,13 @@ void draw_points(Image& img, std::span<const Eigen::Vector2f> points,
   }
 }
 
+void draw_points(Image& img, std::span<const Eigen::Vector2f> points, std::array<uint8_t, 3> c, int radius) {
+  cv::Mat rgb(img.height, img.width, CV_8UC3, img.rgb.data());
+  for (const auto& p : points) {
+    cv::circle(rgb, cv::Point2f(p.x(), p.y()), radius, cv::Scalar(c[0], c[1], c[2]), cv::FILLED, cv::LINE_AA);
+  }
+}
+
 Image contact_sheet(const std::vector<Image>& tiles, const std::vector<std::string>& captions,
                     int columns, const std::string& title) {
   if (tiles.empty()) throw Error("contact sheet without tiles");
@@ -66,7 +73,7 @@ Image contact_sheet(const std::vector<Image>& tiles, const std::vector<std::stri
   cv::Mat sheet(title_h + rows * (th + caption_h), columns * tw, CV_8UC3, cv::Scalar(24, 24, 24));
   cv::putText(sheet, title, {8, 25}, cv::FONT_HERSHEY_SIMPLEX, 0.7, cv::Scalar(235, 235, 235), 1,
               cv::LINE_AA);
-  const double scale = std::clamp(tw / 260.0, 0.3, 0.6);
+  const double scale = std::clamp(tw / 400.0, 0.3, 0.5);
   for (size_t i = 0; i < tiles.size(); ++i) {
     const int r = static_cast<int>(i) / columns, col = static_cast<int>(i) % columns;
     const int x = col * tw, y = title_h + r * (th + caption_h);

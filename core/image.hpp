@@ -2,6 +2,7 @@
 // 8-bit RGB images and the few drawing helpers contact sheets need. OpenCV
 // stays inside image.cpp.
 #include <Eigen/Core>
+#include <array>
 #include <cstdint>
 #include <filesystem>
 #include <span>
@@ -27,6 +28,8 @@ Image read_image(const std::filesystem::path& path);
 // Dots at points (green when visible, red when not), radius in pixels.
 void draw_points(Image& img, std::span<const Eigen::Vector2f> points,
                  std::span<const uint8_t> visible, int radius = 2);
+// Dots of one colour (RGB).
+void draw_points(Image& img, std::span<const Eigen::Vector2f> points, std::array<uint8_t, 3> rgb, int radius = 2);
 
 // Tiles of equal size in a grid with a caption under each.
 Image contact_sheet(const std::vector<Image>& tiles, const std::vector<std::string>& captions,

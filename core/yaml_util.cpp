@@ -16,6 +16,14 @@ YamlMap YamlMap::load(const std::filesystem::path& file) {
   }
 }
 
+YamlMap YamlMap::parse(const std::string& text, const std::string& name) {
+  try {
+    return YamlMap(YAML::Load(text), name);
+  } catch (const YAML::Exception& e) {
+    throw Error(name + ": not valid YAML (" + e.msg + " at line " + std::to_string(e.mark.line + 1) + ")");
+  }
+}
+
 bool YamlMap::has(const std::string& key) const { return node_ && node_[key]; }
 
 YamlMap YamlMap::map(const std::string& key) {
@@ -40,7 +48,9 @@ void YamlMap::finish() const {
   if (!node_ || !node_.IsMap()) return;
   for (const auto& kv : node_) {
     const auto key = kv.first.as<std::string>();
-    if (!used_.contains(key)) throw Error(where_ + ": unknown key '" + key + "'");
+    if (!used_.contains(key)) {
+      throw Error(where_ + ": unknown key '" + key + "' (line " + std::to_string(kv.first.Mark().line + 1) + ")");
+    }
   }
 }
 

@@ -17,6 +17,8 @@ class YamlMap {
   // `where` is the file name plus the key path, used in every message.
   YamlMap(YAML::Node node, std::string where);
   static YamlMap load(const std::filesystem::path& file);
+  // From text already read (`name` is used in messages).
+  static YamlMap parse(const std::string& text, const std::string& name);
 
   bool has(const std::string& key) const;
   // Overwrites `out` if the key is present (defaults stay otherwise).
@@ -27,7 +29,8 @@ class YamlMap {
     try {
       out = node_[key].as<T>();
     } catch (const YAML::Exception&) {
-      throw Error(where_ + "." + key + ": wrong type or value");
+      throw Error(where_ + "." + key + " (line " + std::to_string(node_[key].Mark().line + 1) +
+                  "): wrong type or value");
     }
   }
   YamlMap map(const std::string& key);

@@ -34,7 +34,8 @@ void validate(const DatagenConfig& c) {
     throw Error("datagen: face_box must be detector or projected, not '" + c.face_box + "'");
   }
   if (c.image_size < 64 || c.image_size > 2048) throw Error("datagen: image_size must be in [64, 2048]");
-  if (c.max_attempts < 1) throw Error("datagen: max_attempts must be >= 1");
+  if (c.max_attempts < 1 || c.max_attempts > 64) throw Error("datagen: max_attempts must be in [1, 64]");
+  if (c.detect_scale < 0.25 || c.detect_scale > 2) throw Error("datagen: detect_scale must be in [0.25, 2]");
   const auto& e = c.expression;
   if (e.max_active < 1) throw Error("datagen: expression.max_active must be >= 1");
   if (e.count_weights.size() != static_cast<size_t>(e.max_active)) {
@@ -57,15 +58,24 @@ void validate(const DatagenConfig& c) {
 }
 
 DatagenConfig load_datagen_config(const std::filesystem::path& file) {
+  if (!std::filesystem::is_regular_file(file)) throw Error(file.string() + ": no such config file");
+  return parse_datagen_config(read_file(file), file.string(),
+                              std::filesystem::absolute(file).parent_path());
+}
+
+DatagenConfig parse_datagen_config(const std::string& text, const std::string& name,
+                                   const std::filesystem::path& base_dir) {
   DatagenConfig c = default_datagen_config();
-  c.source_text = read_file(file);
-  YamlMap root = YamlMap::load(file);
+  c.source_text = text;
+  c.base_dir = base_dir;
+  YamlMap root = YamlMap::parse(text, std::filesystem::path(name).filename().string());
   root.get("count", c.count);
   root.get("seed", c.seed);
   root.get("image_size", c.image_size);
   root.get("landmarks", c.landmarks);
   root.get("face_box", c.face_box);
   root.get("max_attempts", c.max_attempts);
+  root.get("detect_scale", c.detect_scale);
   YamlMap al = root.map("alignment");
   al.get("size", c.align_size);
   al.get("margin", c.align_margin);
@@ -78,7 +88,7 @@ DatagenConfig load_datagen_config(const std::filesystem::path& file) {
   read_axis(pose, "roll", c.pose.roll);
   std::string bank;
   pose.get("bank", bank);
-  if (!bank.empty()) c.pose.bank = bank;
+  if (!bank.empty()) c.pose.bank = base_dir / bank;
   pose.get("bank_jitter_deg", c.pose.bank_jitter_deg);
   pose.finish();
   YamlMap ex = root.map("expression");
@@ -88,7 +98,7 @@ DatagenConfig load_datagen_config(const std::filesystem::path& file) {
   ex.get("min_value", c.expression.min_value);
   std::string reasonable;
   ex.get("reasonable", reasonable);
-  if (!reasonable.empty()) c.expression.reasonable = reasonable;
+  if (!reasonable.empty()) c.expression.reasonable = base_dir / reasonable;
   ex.finish();
   YamlMap id = root.map("identity");
   id.get("sigma", c.identity.sigma);
@@ -109,7 +119,7 @@ DatagenConfig load_datagen_config(const std::filesystem::path& file) {
   try {
     validate(c);
   } catch (const Error& e) {
-    throw Error(file.string() + ": " + e.what());
+    throw Error(name + ": " + e.what());
   }
   return c;
 }

@@ -29,7 +29,7 @@ struct ExpressionSpec {
 };
 
 struct IdentitySpec {
-  double sigma = 0;      // ICT identity modes c_i ~ N(0, sigma); 0 = the character's own face
+  double sigma = 1.0;    // ICT identity modes c_i ~ N(0, sigma); 0 = the character's own face
   int every = 50;        // a new identity every this many samples
   double generic_scale = 0;    // generic variation: per-region scale jitter (fraction)
   double generic_offset = 0;   // and offset jitter (pixels of the 128 frame)
@@ -42,6 +42,7 @@ struct DatagenConfig {
   std::string landmarks = "detector";  // what /landmarks holds: detector | projected
   std::string face_box = "detector";   // detector | projected (crop from the projected landmarks)
   int max_attempts = 8;                // draws per sample before giving up (detector misses)
+  double detect_scale = 0.75;          // renders are shrunk by this before detection (speed)
   int align_size = 128;
   double align_margin = 0.1;
   bool align_all_points = false;       // fit the similarity on all 68 points, not the rigid ones
@@ -50,11 +51,15 @@ struct DatagenConfig {
   IdentitySpec identity;
   render::RenderConfig render;         // randomize.enabled defaults to true here
   std::string source_text;             // the YAML as given ("" for defaults)
+  std::filesystem::path base_dir;      // relative paths in the YAML are relative to this
 };
 
 DatagenConfig default_datagen_config();
 // Unknown keys and bad values are errors naming the file and key.
 DatagenConfig load_datagen_config(const std::filesystem::path& file);
+// The same from YAML text (as stored in a dataset); paths relative to base_dir.
+DatagenConfig parse_datagen_config(const std::string& text, const std::string& name,
+                                   const std::filesystem::path& base_dir);
 void validate(const DatagenConfig& c);
 
 }  // namespace fxr::datagen

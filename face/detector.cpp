@@ -33,26 +33,21 @@ FaceDetector::FaceDetector() : impl_(std::make_unique<Impl>()) {}
 FaceDetector::~FaceDetector() = default;
 FaceDetector::FaceDetector(FaceDetector&&) noexcept = default;
 
-std::optional<FaceBox> FaceDetector::detect(const Image& img, int upsample) const {
+std::optional<FaceBox> FaceDetector::detect(const Image& img, double scale) const {
   std::vector<dlib::rect_detection> dets;
-  if (upsample == 0) {
+  if (scale == 1.0) {
     impl_->detector(RgbView{&img}, dets, 0.0);
   } else {
-    dlib::array2d<dlib::rgb_pixel> big;
-    dlib::assign_image(big, RgbView{&img});
-    for (int i = 0; i < upsample; ++i) dlib::pyramid_up(big);
-    impl_->detector(big, dets, 0.0);
-    const double f = std::pow(2.0, -upsample);
-    for (auto& d : dets) {
-      d.rect = dlib::rectangle(static_cast<long>(d.rect.left() * f), static_cast<long>(d.rect.top() * f),
-                               static_cast<long>(d.rect.right() * f), static_cast<long>(d.rect.bottom() * f));
-    }
+    dlib::array2d<dlib::rgb_pixel> resized(std::lround(img.height * scale), std::lround(img.width * scale));
+    dlib::resize_image(RgbView{&img}, resized);
+    impl_->detector(resized, dets, 0.0);
   }
   if (dets.empty()) return std::nullopt;
   const auto best = std::max_element(dets.begin(), dets.end(),
                                      [](const auto& a, const auto& b) { return a.detection_confidence < b.detection_confidence; });
-  return FaceBox{static_cast<float>(best->rect.left()), static_cast<float>(best->rect.top()),
-                 static_cast<float>(best->rect.right()), static_cast<float>(best->rect.bottom()),
+  const auto f = static_cast<float>(1.0 / scale);
+  return FaceBox{f * static_cast<float>(best->rect.left()), f * static_cast<float>(best->rect.top()),
+                 f * static_cast<float>(best->rect.right()), f * static_cast<float>(best->rect.bottom()),
                  best->detection_confidence};
 }
 

@@ -24,9 +24,10 @@ class FaceDetector {
   FaceDetector();
   ~FaceDetector();
   FaceDetector(FaceDetector&&) noexcept;
-  // The most confident face, or nullopt. `upsample` doubles the image that many
-  // times first (finds faces under ~80 px).
-  std::optional<FaceBox> detect(const Image& img, int upsample = 0) const;
+  // The most confident face, or nullopt, in `img` pixels. `scale` resizes the
+  // image first: < 1 saves time on large faces (the detector's window is 80
+  // px), 2 finds faces under ~80 px.
+  std::optional<FaceBox> detect(const Image& img, double scale = 1.0) const;
 
  private:
   struct Impl;

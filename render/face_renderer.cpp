@@ -131,11 +131,16 @@ void FaceRenderer::update_normals() {
   });
 }
 
-void FaceRenderer::pose_mesh(const Weights& weights) {
+void FaceRenderer::pose_mesh(const Weights& weights, bool with_normals) {
   deform(character_, neutral_, weights, positions_);
   rotate_eyes(weights);
-  update_normals();
+  if (with_normals) update_normals();
   tracer_.set_positions(positions_);
+}
+
+Landmarks FaceRenderer::project_landmarks(const Weights& weights, const Pose& pose) {
+  pose_mesh(weights, false);  // visibility needs the BVH, shading does not happen
+  return landmarks(camera(pose));
 }
 
 Camera FaceRenderer::camera(const Pose& pose) const {

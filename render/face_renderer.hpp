@@ -38,12 +38,15 @@ class FaceRenderer {
   // The seed only matters when config.randomize.enabled.
   Frame render(const Weights& weights, const Pose& pose, uint64_t seed = 0);
 
+  // Only the landmarks (no image): deform, refit, project. Much cheaper.
+  Landmarks project_landmarks(const Weights& weights, const Pose& pose);
+
   // Renders another person of the same topology from now on (a neutral mesh
   // from Character::identity_face); eyeballs, head pivot and framing follow it.
   void set_face(std::vector<Vec3> neutral);
 
   // Steps of render(), public for tests and tools.
-  void pose_mesh(const Weights& weights);             // deform + eyes + normals + refit
+  void pose_mesh(const Weights& weights, bool with_normals = true);  // deform + eyes + normals + refit
   const std::vector<Vec3>& positions() const { return positions_; }  // model frame
   Camera camera(const Pose& pose) const;              // camera in the model frame
   Landmarks landmarks(const Camera& model_camera) const;

@@ -11,7 +11,7 @@ packages=(
   # OpenMP OpenBLAS: the pthread flavour fights libtorch's threads (design brief).
   libopenblas0-openmp
   # Tests: Blender opens our glTF files; python3 checks CLI outputs.
-  blender python3 python3-numpy
+  blender python3 python3-numpy python3-h5py
 )
 
 missing=()

@@ -5,12 +5,13 @@ set(FXR_TEST_DATA ${CMAKE_BINARY_DIR}/test-data)
 set(FXR_TEST_CHARACTER ${FXR_TEST_DATA}/ict.glb)
 
 add_executable(fxr_tests
-  test_camera.cpp test_character.cpp test_core.cpp test_face.cpp test_gltf.cpp test_render.cpp)
-target_link_libraries(fxr_tests PRIVATE fxr_core fxr_render fxr_face fxr_warnings GTest::gtest_main)
+  test_camera.cpp test_character.cpp test_core.cpp test_datagen.cpp test_face.cpp test_gltf.cpp test_render.cpp)
+target_link_libraries(fxr_tests PRIVATE fxr_core fxr_render fxr_face fxr_datagen fxr_warnings GTest::gtest_main)
 target_compile_definitions(fxr_tests PRIVATE
   FXR_ICT_ARCHIVE="${FXR_ICT_ARCHIVE}"
   FXR_TEST_CHARACTER="${FXR_TEST_CHARACTER}"
-  FXR_TEST_TMP="${FXR_TEST_DATA}/tmp")
+  FXR_TEST_TMP="${FXR_TEST_DATA}/tmp"
+  FXR_CONFIGS_DIR="${PROJECT_SOURCE_DIR}/configs")
 
 # Fixture: the real ICT character, imported once through the real CLI.
 add_test(NAME import_ict_character

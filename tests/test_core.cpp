@@ -78,7 +78,7 @@ TEST(YamlMap, UnknownKeysAndWrongTypesAreErrorsWithTheirPath) {
     cam.finish();
     FAIL() << "unknown key accepted";
   } catch (const Error& e) {
-    EXPECT_EQ(std::string(e.what()), "strict.yaml.camera: unknown key 'fov_y_dge'");
+    EXPECT_EQ(std::string(e.what()), "strict.yaml.camera: unknown key 'fov_y_dge' (line 2)");
   }
   std::ofstream(file) << "width: wide\n";
   YamlMap bad = YamlMap::load(file);

@@ -1,0 +1,272 @@
+#include "cli/data_commands.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+
+#include "core/atomic_file.hpp"
+#include "core/dataset.hpp"
+#include "core/error.hpp"
+#include "core/gltf_io.hpp"
+#include "core/image.hpp"
+#include "datagen/generator.hpp"
+
+namespace fxr::cli {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct DatagenArgs {
+  std::string config, character = "data/characters/ict.glb", out = "data/ds.h5", shard, landmarks, save_images;
+  int count = 0;
+  int64_t seed = -1;
+  bool resume = false;
+  unsigned threads = 0;
+};
+
+datagen::DatagenConfig effective_config(const DatagenArgs& a) {
+  datagen::DatagenConfig cfg = a.config.empty() ? datagen::default_datagen_config() : datagen::load_datagen_config(a.config);
+  if (a.count) cfg.count = a.count;
+  if (a.seed >= 0) cfg.seed = static_cast<uint64_t>(a.seed);
+  if (!a.landmarks.empty()) {
+    if (a.landmarks == "projected") {
+      cfg.landmarks = "projected";
+      cfg.face_box = "projected";  // nothing to detect: the fast path
+    } else if (a.landmarks == "detector" || a.landmarks == "both") {
+      cfg.landmarks = "detector";  // both sets are always stored
+    } else {
+      throw Error("--landmarks: '" + a.landmarks + "' is not detector, projected or both");
+    }
+  }
+  datagen::validate(cfg);
+  return cfg;
+}
+
+void run_datagen(const DatagenArgs& a) {
+  datagen::DatagenConfig cfg = effective_config(a);
+  // CLI overrides become part of the recorded config, so shards, resume and
+  // `dataset show` see the same settings.
+  cfg.source_text += "\n# fxr datagen overrides\ncount: " + std::to_string(cfg.count) + "\nseed: " +
+                     std::to_string(cfg.seed) + "\nlandmarks: " + cfg.landmarks + "\nface_box: " + cfg.face_box + "\n";
+  check_writable(a.out);
+  const Character c = load_character(a.character);
+  datagen::Generator gen(c, a.character, cfg);
+  datagen::RunOptions o;
+  o.out = a.out;
+  if (!a.shard.empty()) std::tie(o.shard, o.shards) = datagen::parse_shard(a.shard);
+  o.resume = a.resume;
+  o.save_images = a.save_images;
+  o.threads = a.threads;
+  spdlog::info("datagen: {} samples{} -> {} (landmarks {}, face box {}, identity sigma {})", cfg.count,
+               o.shards > 1 ? " (shard " + a.shard + ")" : "", a.out, cfg.landmarks, cfg.face_box, cfg.identity.sigma);
+  const datagen::RunReport r = gen.run(o);
+  spdlog::info("wrote {}: {} samples ({} resumed) in {:.1f} s, {:.0f} samples/s; detector misses replaced: {}",
+               a.out, r.samples, r.resumed, r.seconds, r.generated / std::max(1e-9, r.seconds), r.failed_attempts);
+  const double busy = r.t_render + r.t_detect + r.t_predict + r.t_align + r.t_write;
+  if (busy > 0) {
+    spdlog::info("time split: render {:.0f}%, detect {:.0f}%, predict {:.0f}%, align {:.0f}%, write {:.0f}%",
+                 100 * r.t_render / busy, 100 * r.t_detect / busy, 100 * r.t_predict / busy,
+                 100 * r.t_align / busy, 100 * r.t_write / busy);
+  }
+}
+
+void run_info(const std::string& file) {
+  const Dataset d = read_dataset(file);
+  const size_t n = d.count, k = d.targets;
+  std::printf("%s: %zu samples (samples %llu-%llu of %llu), %zu blendshapes\n", file.c_str(), n,
+              static_cast<unsigned long long>(d.first_sample),
+              static_cast<unsigned long long>(d.first_sample + n) - (n ? 1 : 0),
+              static_cast<unsigned long long>(d.total_count), k);
+  std::printf("landmarks: %s, face box: %s, image %lld px, alignment %lld px, seed %llu, character %s\n",
+              d.landmark_source.c_str(), d.face_box_source.c_str(), static_cast<long long>(d.image_size),
+              static_cast<long long>(d.align_size), static_cast<unsigned long long>(d.seed), d.character.c_str());
+  std::printf("settings:");
+  for (const auto& [key, value] : d.settings) std::printf(" %s=%g", key.c_str(), value);
+  std::printf("\n");
+  if (n == 0) return;
+  // Detector misses and detector-vs-projected agreement.
+  size_t draws = 0;
+  for (uint8_t a : d.attempts) draws += a;
+  std::printf("detector: %zu misses in %zu draws (%.2f%%), replaced by new draws\n", draws - n, draws,
+              100.0 * double(draws - n) / double(draws));
+  double err = 0, iod = 0;
+  for (size_t i = 0; i < n; ++i) {
+    for (size_t j = 0; j < 68; ++j) {
+      const size_t o = i * 136 + 2 * j;
+      err += double(std::hypot(d.image_landmarks[o] - d.image_landmarks_projected[o],
+                               d.image_landmarks[o + 1] - d.image_landmarks_projected[o + 1]));
+    }
+    const size_t a = i * 136 + 2 * 36, b = i * 136 + 2 * 45;
+    iod += double(std::hypot(d.image_landmarks_projected[a] - d.image_landmarks_projected[b],
+                             d.image_landmarks_projected[a + 1] - d.image_landmarks_projected[b + 1]));
+  }
+  std::printf("landmarks vs projected: mean %.2f px in the image (%.1f%% of the eye-corner distance)\n",
+              err / double(n * 68), 100.0 * err / 68.0 / std::max(1e-9, iod));
+  std::vector<size_t> hist(k + 1, 0), active(k, 0);
+  for (size_t i = 0; i < n; ++i) {
+    size_t c = 0;
+    for (size_t t = 0; t < k; ++t) {
+      if (d.weights[i * k + t] > 0) {
+        ++c;
+        ++active[t];
+      }
+    }
+    ++hist[c];
+  }
+  std::printf("active targets per sample:");
+  for (size_t c = 0; c <= k; ++c) {
+    if (hist[c]) std::printf("  %zu: %.1f%%", c, 100.0 * double(hist[c]) / double(n));
+  }
+  std::printf("\n");
+  const char* axis[3] = {"yaw", "pitch", "roll"};
+  for (size_t a = 0; a < 3; ++a) {
+    double lo = 1e9, hi = -1e9;
+    double mean = 0, sq = 0;
+    for (size_t i = 0; i < n; ++i) {
+      const double v = d.pose[i * 3 + a];
+      lo = std::min(lo, v);
+      hi = std::max(hi, v);
+      mean += v;
+      sq += v * v;
+    }
+    mean /= double(n);
+    std::printf("%-5s  min %6.1f  max %6.1f  mean %6.2f  sd %5.2f\n", axis[a], lo, hi, mean,
+                std::sqrt(std::max(0.0, sq / double(n) - mean * mean)));
+  }
+  std::printf("activation rate per blendshape:\n");
+  for (size_t t = 0; t < k; ++t) {
+    std::printf("  %-20s %5.1f%%%s", d.blendshape_names[t].c_str(), 100.0 * double(active[t]) / double(n),
+                t % 3 == 2 || t + 1 == k ? "\n" : "");
+  }
+}
+
+struct ShowArgs {
+  std::string file, out, character = "data/characters/ict.glb";
+  std::vector<size_t> indices{0};
+};
+
+void run_show(const ShowArgs& a) {
+  check_writable(a.out);
+  const Dataset d = read_dataset(a.file);
+  for (size_t idx : a.indices) {
+    if (idx < d.first_sample || idx >= d.first_sample + d.count) {
+      throw Error("--index " + std::to_string(idx) + ": the dataset holds samples " + std::to_string(d.first_sample) +
+                  "-" + std::to_string(d.first_sample + d.count - 1));
+    }
+  }
+  const Character c = load_character(a.character);
+  const datagen::DatagenConfig cfg = datagen::parse_datagen_config(d.config, a.file + ":config", d.config_dir);
+  datagen::Generator gen(c, a.character, cfg);
+  std::vector<Image> tiles;
+  std::vector<std::string> captions;
+  for (size_t idx : a.indices) {
+    datagen::Generator::Sample s = gen.sample(idx);
+    const size_t row = idx - d.first_sample;
+    // The regenerated sample must be the stored one (same seed, same code).
+    float worst = 0;
+    for (size_t j = 0; j < 136; ++j) worst = std::max(worst, std::abs(s.data.landmarks[j] - d.landmarks[row * 136 + j]));
+    if (worst > 1e-4f) spdlog::warn("sample {} regenerates {:.3f} px away from the stored one (other fxr version?)", idx, worst);
+    Image img = s.image;
+    std::array<Eigen::Vector2f, 68> det, proj;
+    constexpr std::array<uint8_t, 3> green{40, 255, 40}, red{255, 60, 60}, grey{150, 150, 150};
+    for (size_t j = 0; j < 68; ++j) {
+      det[j] = Eigen::Vector2f(d.image_landmarks[row * 136 + 2 * j], d.image_landmarks[row * 136 + 2 * j + 1]);
+      proj[j] = Eigen::Vector2f(d.image_landmarks_projected[row * 136 + 2 * j], d.image_landmarks_projected[row * 136 + 2 * j + 1]);
+    }
+    draw_points(img, proj, green, 1);
+    draw_points(img, det, red, 1);
+    // Aligned view: the 128 frame scaled to the image height.
+    const int size = img.height;
+    Image aligned(size, size, 30);
+    const float f = static_cast<float>(size) / static_cast<float>(d.align_size);
+    std::array<Eigen::Vector2f, 68> adet, aproj, tmpl;
+    for (size_t j = 0; j < 68; ++j) {
+      adet[j] = f * Eigen::Vector2f(d.landmarks[row * 136 + 2 * j], d.landmarks[row * 136 + 2 * j + 1]);
+      aproj[j] = f * Eigen::Vector2f(d.landmarks_projected[row * 136 + 2 * j], d.landmarks_projected[row * 136 + 2 * j + 1]);
+      tmpl[j] = f * Eigen::Vector2f(d.template_points[2 * j], d.template_points[2 * j + 1]);
+    }
+    draw_points(aligned, tmpl, grey, 1);
+    draw_points(aligned, aproj, green, 2);
+    draw_points(aligned, adet, red, 2);
+    tiles.push_back(std::move(img));
+    tiles.push_back(std::move(aligned));
+    std::string active;
+    for (size_t t = 0; t < d.targets; ++t) {
+      const float w = d.weights[row * d.targets + t];
+      if (w > 0 && active.size() < 30) {
+        char buf[64];
+        std::snprintf(buf, sizeof buf, "%s%s %.2f", active.empty() ? "" : ", ", d.blendshape_names[t].c_str(), double(w));
+        active += buf;
+      }
+    }
+    char pose[96];
+    std::snprintf(pose, sizeof pose, "#%zu pose %.0f,%.0f,%.0f", idx, double(d.pose[row * 3]), double(d.pose[row * 3 + 1]),
+                  double(d.pose[row * 3 + 2]));
+    captions.push_back(pose);
+    captions.push_back(active.empty() ? "neutral" : active);
+  }
+  const int columns = static_cast<int>(std::min<size_t>(4, 2 * a.indices.size()));
+  write_png(contact_sheet(tiles, captions, columns,
+                          "fxr dataset " + fs::path(a.file).filename().string() +
+                              ": render with projected (green) and " + d.landmark_source +
+                              " (red) landmarks | aligned 128 frame (grey: template)"),
+            a.out);
+  spdlog::info("wrote {}", a.out);
+}
+
+}  // namespace
+
+struct DataCommands::Args {
+  DatagenArgs datagen;
+  std::string merge_out;
+  std::vector<std::string> merge_in;
+  std::string info_file;
+  ShowArgs show;
+};
+
+DataCommands::~DataCommands() = default;
+
+DataCommands::DataCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
+  Args& a = *args_;
+  auto* dg = app.add_subcommand("datagen", "Generate the synthetic training set (HDF5)");
+  dg->add_option("--config", a.datagen.config, "Datagen config YAML (see configs/datagen.yaml; default: built-in)");
+  dg->add_option("--character", a.datagen.character, "Character .glb")->capture_default_str();
+  dg->add_option("--count", a.datagen.count, "Samples (overrides the config)")->check(CLI::PositiveNumber);
+  dg->add_option("-o,--out", a.datagen.out, "Output .h5 (written atomically)")->capture_default_str();
+  dg->add_option("--seed", a.datagen.seed, "Seed (overrides the config); sample i depends only on (seed, i)");
+  dg->add_option("--shard", a.datagen.shard, "Generate only shard K of M (K/M); join with `fxr datagen merge`");
+  dg->add_flag("--resume", a.datagen.resume, "Continue an interrupted run from its .parts folder");
+  dg->add_option("--landmarks", a.datagen.landmarks,
+                 "detector (dlib on the render, the default) | projected (mesh landmarks, no render) | both\n"
+                 "(= detector; the projected set is always stored beside)");
+  dg->add_option("--save-images", a.datagen.save_images, "Also write every render as PNG into this folder");
+  dg->add_option("--threads", a.datagen.threads, "Worker threads (default: all cores)");
+  auto* merge = dg->add_subcommand("merge", "Join shard files into the dataset one run would write");
+  merge->add_option("-o,--out", a.merge_out, "Output .h5")->required();
+  merge->add_option("shards", a.merge_in, "Shard .h5 files (any order)")->required();
+  merge->callback([&a] {
+    std::vector<fs::path> files(a.merge_in.begin(), a.merge_in.end());
+    datagen::merge_shards(files, a.merge_out);
+    spdlog::info("wrote {}", a.merge_out);
+  });
+  dg->callback([&a, merge] {
+    if (!merge->parsed()) run_datagen(a.datagen);
+  });
+
+  auto* ds = app.add_subcommand("dataset", "Inspect a dataset");
+  ds->require_subcommand(1);
+  auto* info = ds->add_subcommand("info", "Counts, activation rates, pose ranges, detector statistics");
+  info->add_option("file", a.info_file, "Dataset .h5")->required();
+  info->callback([&a] { run_info(a.info_file); });
+  auto* show = ds->add_subcommand("show", "Picture of samples: render, landmarks, aligned view");
+  show->add_option("file", a.show.file, "Dataset .h5")->required();
+  show->add_option("--index", a.show.indices, "Sample indices (several allowed)")->capture_default_str();
+  show->add_option("-o,--output", a.show.out, "Output .png")->required();
+  show->add_option("--character", a.show.character, "The character the dataset was made with")->capture_default_str();
+  show->callback([&a] { run_show(a.show); });
+}
+
+}  // namespace fxr::cli

@@ -1,0 +1,265 @@
+#include "core/dataset.hpp"
+
+#include <hdf5.h>
+
+#include "core/atomic_file.hpp"
+#include "core/error.hpp"
+
+namespace fxr {
+namespace {
+
+namespace fs = std::filesystem;
+
+// RAII for HDF5 ids.
+class Id {
+ public:
+  Id(hid_t id, herr_t (*close)(hid_t), const std::string& what) : id_(id), close_(close) {
+    if (id < 0) throw Error(what);
+  }
+  ~Id() {
+    if (id_ >= 0) close_(id_);
+  }
+  Id(const Id&) = delete;
+  Id& operator=(const Id&) = delete;
+  operator hid_t() const { return id_; }
+
+ private:
+  hid_t id_;
+  herr_t (*close_)(hid_t);
+};
+
+void check(herr_t r, const std::string& what) {
+  if (r < 0) throw Error(what);
+}
+
+template <typename T>
+hid_t h5_type();
+template <> hid_t h5_type<float>() { return H5T_NATIVE_FLOAT; }
+template <> hid_t h5_type<uint8_t>() { return H5T_NATIVE_UINT8; }
+template <> hid_t h5_type<uint32_t>() { return H5T_NATIVE_UINT32; }
+
+template <typename T>
+void write_array(hid_t file, const std::string& name, const std::vector<T>& data, std::vector<hsize_t> dims,
+                 const std::string& path) {
+  const std::string what = path + ": cannot write /" + name;
+  Id space(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), H5Sclose, what);
+  Id dcpl(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, what);
+  check(H5Pset_obj_track_times(dcpl, false), what);  // no timestamps: same data, same bytes
+  Id set(H5Dcreate2(file, name.c_str(), h5_type<T>(), space, H5P_DEFAULT, dcpl, H5P_DEFAULT), H5Dclose, what);
+  if (!data.empty()) check(H5Dwrite(set, h5_type<T>(), H5S_ALL, H5S_ALL, H5P_DEFAULT, data.data()), what);
+}
+
+template <typename T>
+std::vector<T> read_array(hid_t file, const std::string& name, std::vector<hsize_t> want, const std::string& path) {
+  const std::string what = path + ": no /" + name + " dataset of the expected shape (not an fxr dataset?)";
+  if (H5Lexists(file, name.c_str(), H5P_DEFAULT) <= 0) throw Error(what);
+  Id set(H5Dopen2(file, name.c_str(), H5P_DEFAULT), H5Dclose, what);
+  Id space(H5Dget_space(set), H5Sclose, what);
+  std::vector<hsize_t> dims(want.size());
+  if (H5Sget_simple_extent_ndims(space) != static_cast<int>(want.size())) throw Error(what);
+  H5Sget_simple_extent_dims(space, dims.data(), nullptr);
+  if (dims != want) throw Error(what);
+  size_t n = 1;
+  for (hsize_t d : dims) n *= d;
+  std::vector<T> out(n);
+  if (n) check(H5Dread(set, h5_type<T>(), H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()), path + ": cannot read /" + name);
+  return out;
+}
+
+void write_string_attr(hid_t file, const char* name, const std::string& value, const std::string& path) {
+  const std::string what = path + ": cannot write attribute " + name;
+  Id type(H5Tcopy(H5T_C_S1), H5Tclose, what);
+  check(H5Tset_size(type, H5T_VARIABLE), what);
+  check(H5Tset_cset(type, H5T_CSET_UTF8), what);
+  Id space(H5Screate(H5S_SCALAR), H5Sclose, what);
+  Id attr(H5Acreate2(file, name, type, space, H5P_DEFAULT, H5P_DEFAULT), H5Aclose, what);
+  const char* p = value.c_str();
+  check(H5Awrite(attr, type, &p), what);
+}
+
+void write_strings_attr(hid_t file, const char* name, const std::vector<std::string>& values, const std::string& path) {
+  const std::string what = path + ": cannot write attribute " + name;
+  Id type(H5Tcopy(H5T_C_S1), H5Tclose, what);
+  check(H5Tset_size(type, H5T_VARIABLE), what);
+  check(H5Tset_cset(type, H5T_CSET_UTF8), what);
+  const hsize_t n = values.size();
+  Id space(H5Screate_simple(1, &n, nullptr), H5Sclose, what);
+  Id attr(H5Acreate2(file, name, type, space, H5P_DEFAULT, H5P_DEFAULT), H5Aclose, what);
+  std::vector<const char*> ptrs;
+  for (const auto& v : values) ptrs.push_back(v.c_str());
+  check(H5Awrite(attr, type, ptrs.data()), what);
+}
+
+template <typename T>
+void write_number_attr(hid_t file, const char* name, T value, hid_t type, const std::string& path) {
+  const std::string what = path + ": cannot write attribute " + name;
+  Id space(H5Screate(H5S_SCALAR), H5Sclose, what);
+  Id attr(H5Acreate2(file, name, type, space, H5P_DEFAULT, H5P_DEFAULT), H5Aclose, what);
+  check(H5Awrite(attr, type, &value), what);
+}
+
+std::vector<std::string> read_strings_attr(hid_t file, const char* name, const std::string& path) {
+  const std::string what = path + ": no attribute " + name + " (not an fxr dataset?)";
+  if (H5Aexists(file, name) <= 0) throw Error(what);
+  Id attr(H5Aopen(file, name, H5P_DEFAULT), H5Aclose, what);
+  Id space(H5Aget_space(attr), H5Sclose, what);
+  const hssize_t n = H5Sget_simple_extent_npoints(space);
+  Id type(H5Tcopy(H5T_C_S1), H5Tclose, what);
+  check(H5Tset_size(type, H5T_VARIABLE), what);
+  check(H5Tset_cset(type, H5T_CSET_UTF8), what);
+  std::vector<char*> ptrs(static_cast<size_t>(n), nullptr);
+  check(H5Aread(attr, type, ptrs.data()), what);
+  std::vector<std::string> out;
+  for (char* p : ptrs) out.emplace_back(p ? p : "");
+  H5Dvlen_reclaim(type, space, H5P_DEFAULT, ptrs.data());
+  return out;
+}
+
+std::string read_string_attr(hid_t file, const char* name, const std::string& path) {
+  auto v = read_strings_attr(file, name, path);
+  return v.empty() ? std::string() : v[0];
+}
+
+template <typename T>
+T read_number_attr(hid_t obj, const char* name, hid_t type, const std::string& path) {
+  const std::string what = path + ": no attribute " + name + " (not an fxr dataset?)";
+  if (H5Aexists(obj, name) <= 0) throw Error(what);
+  Id attr(H5Aopen(obj, name, H5P_DEFAULT), H5Aclose, what);
+  T v{};
+  check(H5Aread(attr, type, &v), what);
+  return v;
+}
+
+}  // namespace
+
+void Dataset::resize(size_t n, size_t k) {
+  count = n;
+  targets = k;
+  landmarks.assign(n * 136, 0.0f);
+  landmarks_projected.assign(n * 136, 0.0f);
+  image_landmarks.assign(n * 136, 0.0f);
+  image_landmarks_projected.assign(n * 136, 0.0f);
+  visible.assign(n * 68, 0);
+  weights.assign(n * k, 0.0f);
+  pose.assign(n * 3, 0.0f);
+  face_box.assign(n * 4, 0.0f);
+  attempts.assign(n, 0);
+  identity.assign(n, 0);
+}
+
+void Dataset::append(const Dataset& o) {
+  if (o.targets != targets) throw Error("cannot merge datasets with different blendshape counts");
+  auto cat = [](auto& a, const auto& b) { a.insert(a.end(), b.begin(), b.end()); };
+  cat(landmarks, o.landmarks);
+  cat(landmarks_projected, o.landmarks_projected);
+  cat(image_landmarks, o.image_landmarks);
+  cat(image_landmarks_projected, o.image_landmarks_projected);
+  cat(visible, o.visible);
+  cat(weights, o.weights);
+  cat(pose, o.pose);
+  cat(face_box, o.face_box);
+  cat(attempts, o.attempts);
+  cat(identity, o.identity);
+  count += o.count;
+}
+
+void write_dataset(const Dataset& d, const fs::path& path) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);  // errors become one fxr::Error line
+  const fs::path tmp = temp_path_for(path);
+  const std::string p = path.string();
+  try {
+    Id fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose, p + ": cannot create");
+    check(H5Pset_obj_track_times(fcpl, false), p);
+    Id file(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, fcpl, H5P_DEFAULT), H5Fclose, "cannot write " + p);
+    const hsize_t n = d.count, k = d.targets;
+    write_array(file, "landmarks", d.landmarks, {n, 68, 2}, p);
+    write_array(file, "landmarks_projected", d.landmarks_projected, {n, 68, 2}, p);
+    write_array(file, "image_landmarks", d.image_landmarks, {n, 68, 2}, p);
+    write_array(file, "image_landmarks_projected", d.image_landmarks_projected, {n, 68, 2}, p);
+    write_array(file, "visible", d.visible, {n, 68}, p);
+    write_array(file, "weights", d.weights, {n, k}, p);
+    write_array(file, "pose", d.pose, {n, 3}, p);
+    write_array(file, "face_box", d.face_box, {n, 4}, p);
+    write_array(file, "attempts", d.attempts, {n}, p);
+    write_array(file, "identity", d.identity, {n}, p);
+    write_array(file, "template", d.template_points, {68, 2}, p);
+    write_strings_attr(file, "blendshape_names", d.blendshape_names, p);
+    write_string_attr(file, "landmark_source", d.landmark_source, p);
+    write_string_attr(file, "face_box_source", d.face_box_source, p);
+    write_string_attr(file, "character", d.character, p);
+    write_string_attr(file, "config", d.config, p);
+    write_string_attr(file, "config_dir", d.config_dir, p);
+    write_number_attr<uint64_t>(file, "seed", d.seed, H5T_NATIVE_UINT64, p);
+    write_number_attr<int64_t>(file, "format_version", kDatasetFormatVersion, H5T_NATIVE_INT64, p);
+    write_number_attr<int64_t>(file, "image_size", d.image_size, H5T_NATIVE_INT64, p);
+    write_number_attr<int64_t>(file, "align_size", d.align_size, H5T_NATIVE_INT64, p);
+    write_number_attr<uint64_t>(file, "first_sample", d.first_sample, H5T_NATIVE_UINT64, p);
+    write_number_attr<uint64_t>(file, "total_count", d.total_count, H5T_NATIVE_UINT64, p);
+    std::vector<std::string> keys;
+    for (const auto& [key, value] : d.settings) {
+      write_number_attr<double>(file, key.c_str(), value, H5T_NATIVE_DOUBLE, p);
+      keys.push_back(key);
+    }
+    write_strings_attr(file, "settings", keys, p);
+    check(H5Fflush(file, H5F_SCOPE_GLOBAL), "cannot write " + p);
+  } catch (...) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    throw;
+  }
+  commit_temp(tmp, path);
+}
+
+Dataset read_dataset(const fs::path& path) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  const std::string p = path.string();
+  if (!fs::is_regular_file(path)) throw Error(p + ": no such file");
+  if (H5Fis_hdf5(path.c_str()) <= 0) throw Error(p + ": not an HDF5 file");
+  Id file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose, p + ": cannot open (corrupt HDF5?)");
+  Dataset d;
+  const int64_t version = read_number_attr<int64_t>(file, "format_version", H5T_NATIVE_INT64, p);
+  if (version != kDatasetFormatVersion) {
+    throw Error(p + ": dataset format version " + std::to_string(version) + ", this fxr reads " +
+                std::to_string(kDatasetFormatVersion));
+  }
+  d.blendshape_names = read_strings_attr(file, "blendshape_names", p);
+  d.targets = d.blendshape_names.size();
+  {
+    const std::string what = p + ": no /weights dataset (not an fxr dataset?)";
+    if (H5Lexists(file, "weights", H5P_DEFAULT) <= 0) throw Error(what);
+    Id set(H5Dopen2(file, "weights", H5P_DEFAULT), H5Dclose, what);
+    Id space(H5Dget_space(set), H5Sclose, what);
+    hsize_t dims[2] = {0, 0};
+    if (H5Sget_simple_extent_ndims(space) != 2) throw Error(what);
+    H5Sget_simple_extent_dims(space, dims, nullptr);
+    d.count = dims[0];
+  }
+  const hsize_t n = d.count, k = d.targets;
+  d.landmarks = read_array<float>(file, "landmarks", {n, 68, 2}, p);
+  d.landmarks_projected = read_array<float>(file, "landmarks_projected", {n, 68, 2}, p);
+  d.image_landmarks = read_array<float>(file, "image_landmarks", {n, 68, 2}, p);
+  d.image_landmarks_projected = read_array<float>(file, "image_landmarks_projected", {n, 68, 2}, p);
+  d.visible = read_array<uint8_t>(file, "visible", {n, 68}, p);
+  d.weights = read_array<float>(file, "weights", {n, k}, p);
+  d.pose = read_array<float>(file, "pose", {n, 3}, p);
+  d.face_box = read_array<float>(file, "face_box", {n, 4}, p);
+  d.attempts = read_array<uint8_t>(file, "attempts", {n}, p);
+  d.identity = read_array<uint32_t>(file, "identity", {n}, p);
+  d.template_points = read_array<float>(file, "template", {68, 2}, p);
+  d.landmark_source = read_string_attr(file, "landmark_source", p);
+  d.face_box_source = read_string_attr(file, "face_box_source", p);
+  d.character = read_string_attr(file, "character", p);
+  d.config = read_string_attr(file, "config", p);
+  d.config_dir = read_string_attr(file, "config_dir", p);
+  d.seed = read_number_attr<uint64_t>(file, "seed", H5T_NATIVE_UINT64, p);
+  d.image_size = read_number_attr<int64_t>(file, "image_size", H5T_NATIVE_INT64, p);
+  d.align_size = read_number_attr<int64_t>(file, "align_size", H5T_NATIVE_INT64, p);
+  d.first_sample = read_number_attr<uint64_t>(file, "first_sample", H5T_NATIVE_UINT64, p);
+  d.total_count = read_number_attr<uint64_t>(file, "total_count", H5T_NATIVE_UINT64, p);
+  for (const auto& key : read_strings_attr(file, "settings", p)) {
+    d.settings[key] = read_number_attr<double>(file, key.c_str(), H5T_NATIVE_DOUBLE, p);
+  }
+  return d;
+}
+
+}  // namespace fxr

@@ -1,0 +1,27 @@
+#pragma once
+// Progress for long work: a bar with rate and ETA on a terminal, plain log
+// lines (every few seconds) otherwise. Thread-safe.
+#include <chrono>
+#include <cstdio>
+#include <mutex>
+#include <string>
+
+namespace fxr {
+
+class Progress {
+ public:
+  Progress(std::string what, size_t total, size_t already_done = 0);
+  ~Progress();
+  void advance(size_t n = 1);
+  void finish();
+
+ private:
+  void print(bool final);
+  std::string what_;
+  size_t total_, done_, start_done_;
+  std::chrono::steady_clock::time_point start_, last_print_;
+  bool tty_, finished_ = false;
+  std::mutex mutex_;
+};
+
+}  // namespace fxr

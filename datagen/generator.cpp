@@ -1,0 +1,541 @@
+#include "datagen/generator.hpp"
+
+#include <atomic>
+#include <charconv>
+#include <chrono>
+#include <cstring>
+#include <mutex>
+#include <thread>
+
+#include "core/atomic_file.hpp"
+#include "core/error.hpp"
+#include "core/image.hpp"
+#include "core/progress.hpp"
+#include "core/random.hpp"
+#include "datagen/samplers.hpp"
+#include "face/align.hpp"
+#include "face/detector.hpp"
+#include "render/face_renderer.hpp"
+
+namespace fxr::datagen {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+constexpr uint64_t kAttemptStreams = 64;        // stream = i * 64 + attempt
+constexpr uint64_t kIdentityStream = 1ULL << 62;  // + block index
+constexpr char kPartMagic[8] = {'F', 'X', 'R', 'B', 'L', 'K', '1', '\0'};
+
+uint64_t fnv1a(std::string_view s, uint64_t h = 1469598103934665603ULL) {
+  for (unsigned char c : s) {
+    h ^= c;
+    h *= 1099511628211ULL;
+  }
+  return h;
+}
+
+std::string hex(uint64_t v) {
+  char buf[17];
+  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(v));
+  return buf;
+}
+
+// Landmark regions for the generic (model-free) identity variation.
+constexpr std::pair<int, int> kRegions[] = {{0, 17}, {17, 22}, {22, 27}, {27, 36}, {36, 42}, {42, 48}, {48, 68}};
+
+// A face box like dlib's from the projected landmarks (fitted on 299 detector
+// boxes of random renders: centre shifted up by 8.6% of the landmark extent,
+// side 1.078 times it).
+face::FaceBox box_from_landmarks(const face::Points68& p) {
+  float x0 = 1e9f, x1 = -1e9f, y0 = 1e9f, y1 = -1e9f;
+  for (const auto& q : p) {
+    x0 = std::min(x0, q.x());
+    x1 = std::max(x1, q.x());
+    y0 = std::min(y0, q.y());
+    y1 = std::max(y1, q.y());
+  }
+  const float s = std::max(x1 - x0, y1 - y0);
+  const float cx = 0.5f * (x0 + x1) - 0.011f * s, cy = 0.5f * (y0 + y1) - 0.086f * s, half = 0.539f * s;
+  return {cx - half, cy - half, cx + half, cy + half, 0.0};
+}
+
+struct Timings {
+  double render = 0, detect = 0, predict = 0, align = 0, write = 0;
+  size_t failures = 0;
+  void add(const Timings& o) {
+    render += o.render;
+    detect += o.detect;
+    predict += o.predict;
+    align += o.align;
+    write += o.write;
+    failures += o.failures;
+  }
+};
+
+double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+// Part files: a header, then the block's arrays in Dataset order.
+struct PartHeader {
+  char magic[8];
+  uint64_t config_hash, block, first, count, targets;
+};
+
+template <typename T>
+void put(std::string& out, const std::vector<T>& v) {
+  out.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
+}
+
+template <typename T>
+void take(const std::string& in, size_t& pos, std::vector<T>& v, size_t n) {
+  v.resize(n);
+  std::memcpy(v.data(), in.data() + pos, n * sizeof(T));
+  pos += n * sizeof(T);
+}
+
+size_t part_size(size_t n, size_t k) {
+  return sizeof(PartHeader) + n * (4 * 136 * sizeof(float) + 68 + k * sizeof(float) + 7 * sizeof(float) + 1 + sizeof(uint32_t));
+}
+
+std::string encode_part(const Dataset& d, uint64_t hash, uint64_t block, uint64_t first) {
+  PartHeader h{};
+  std::memcpy(h.magic, kPartMagic, 8);
+  h.config_hash = hash;
+  h.block = block;
+  h.first = first;
+  h.count = d.count;
+  h.targets = d.targets;
+  std::string out(reinterpret_cast<const char*>(&h), sizeof h);
+  put(out, d.landmarks);
+  put(out, d.landmarks_projected);
+  put(out, d.image_landmarks);
+  put(out, d.image_landmarks_projected);
+  put(out, d.visible);
+  put(out, d.weights);
+  put(out, d.pose);
+  put(out, d.face_box);
+  put(out, d.attempts);
+  put(out, d.identity);
+  return out;
+}
+
+Dataset decode_part(const fs::path& file, uint64_t hash, uint64_t block, uint64_t first, size_t n, size_t k) {
+  const std::string in = read_file(file);
+  PartHeader h{};
+  const bool sized = in.size() == part_size(n, k);
+  if (in.size() >= sizeof h) std::memcpy(&h, in.data(), sizeof h);
+  if (!sized || std::memcmp(h.magic, kPartMagic, 8) != 0 || h.block != block || h.first != first || h.count != n ||
+      h.targets != k) {
+    throw Error(file.string() + ": corrupt part file; delete it (or the whole .parts folder) and --resume again");
+  }
+  if (h.config_hash != hash) {
+    throw Error(file.string() + ": made with another config, character or seed; --resume needs the same ones");
+  }
+  Dataset d;
+  d.count = n;
+  d.targets = k;
+  size_t pos = sizeof h;
+  take(in, pos, d.landmarks, n * 136);
+  take(in, pos, d.landmarks_projected, n * 136);
+  take(in, pos, d.image_landmarks, n * 136);
+  take(in, pos, d.image_landmarks_projected, n * 136);
+  take(in, pos, d.visible, n * 68);
+  take(in, pos, d.weights, n * k);
+  take(in, pos, d.pose, n * 3);
+  take(in, pos, d.face_box, n * 4);
+  take(in, pos, d.attempts, n);
+  take(in, pos, d.identity, n);
+  return d;
+}
+
+// Copies sample `from` of src into slot `to` of dst.
+void copy_sample(const Dataset& src, size_t from, Dataset& dst, size_t to) {
+  auto cp = [&](const auto& a, auto& b, size_t per) {
+    std::copy_n(a.begin() + static_cast<std::ptrdiff_t>(from * per), per, b.begin() + static_cast<std::ptrdiff_t>(to * per));
+  };
+  cp(src.landmarks, dst.landmarks, 136);
+  cp(src.landmarks_projected, dst.landmarks_projected, 136);
+  cp(src.image_landmarks, dst.image_landmarks, 136);
+  cp(src.image_landmarks_projected, dst.image_landmarks_projected, 136);
+  cp(src.visible, dst.visible, 68);
+  cp(src.weights, dst.weights, src.targets);
+  cp(src.pose, dst.pose, 3);
+  cp(src.face_box, dst.face_box, 4);
+  cp(src.attempts, dst.attempts, 1);
+  cp(src.identity, dst.identity, 1);
+}
+
+}  // namespace
+
+struct Generator::Impl {
+  const Character& character;
+  std::string character_name;
+  DatagenConfig cfg;
+  ReasonableArray reasonable;
+  PoseSampler poses;
+  std::unique_ptr<ExpressionSampler> expressions;
+  face::AlignmentTemplate tmpl;
+  std::unique_ptr<face::LandmarkPredictor> predictor;
+  uint64_t hash = 0;
+
+  bool needs_image() const { return cfg.landmarks == "detector" || cfg.face_box == "detector"; }
+
+  struct Worker {
+    render::FaceRenderer renderer;
+    face::FaceDetector detector;
+    int64_t identity_block = -1;
+    Worker(const Character& c, const render::RenderConfig& rc) : renderer(c, rc) {}
+  };
+
+  std::unique_ptr<Worker> make_worker() const {
+    render::RenderConfig rc = cfg.render;
+    rc.threads = 1;  // parallel over samples, not pixels
+    return std::make_unique<Worker>(character, rc);
+  }
+
+  uint64_t block_of(uint64_t i) const { return i / static_cast<uint64_t>(cfg.identity.every); }
+
+  void set_identity(Worker& w, uint64_t block) const {
+    if (cfg.identity.sigma <= 0 || w.identity_block == static_cast<int64_t>(block)) return;
+    Rng rng(cfg.seed, kIdentityStream + block);
+    std::vector<double> coeffs(character.identity_modes.size());
+    for (double& x : coeffs) x = rng.normal(0.0, cfg.identity.sigma);
+    w.renderer.set_face(identity_face(character, coeffs));
+    w.identity_block = static_cast<int64_t>(block);
+  }
+
+  // Fills slot `slot` of d with sample i. Returns the image when asked.
+  void make_sample(Worker& w, uint64_t i, Dataset& d, size_t slot, Timings& t, Image* image_out) const {
+    const uint64_t block = block_of(i);
+    set_identity(w, block);
+    const size_t k = character.targets.size();
+    for (int attempt = 0; attempt < cfg.max_attempts; ++attempt) {
+      Rng rng(cfg.seed, i * kAttemptStreams + static_cast<uint64_t>(attempt));
+      const render::Pose pose = poses.sample(rng);
+      const Weights weights = expressions->sample(rng);
+      const uint64_t render_seed = rng.next_u64();
+      std::array<double, 3 * std::size(kRegions)> generic{};
+      for (double& g : generic) g = rng.normal();
+
+      auto t0 = Clock::now();
+      render::Landmarks projected;
+      Image image;
+      if (needs_image() || image_out) {
+        render::Frame f = w.renderer.render(weights, pose, render_seed);
+        projected = f.landmarks;
+        image = std::move(f.image);
+      } else {
+        projected = w.renderer.project_landmarks(weights, pose);
+      }
+      t.render += since(t0);
+
+      t0 = Clock::now();
+      face::FaceBox box;
+      if (cfg.face_box == "detector") {
+        const auto found = w.detector.detect(image, cfg.detect_scale);
+        t.detect += since(t0);
+        if (!found) {
+          ++t.failures;
+          continue;  // a fresh draw replaces it; counted in /attempts
+        }
+        box = *found;
+      } else {
+        box = box_from_landmarks(projected.points);
+      }
+      face::Points68 source = projected.points;
+      if (cfg.landmarks == "detector") {
+        t0 = Clock::now();
+        source = predictor->predict(image, box);
+        t.predict += since(t0);
+      }
+
+      t0 = Clock::now();
+      // One similarity, fitted on the source points, maps both sets.
+      const face::Similarity s = face::fit_similarity(source, tmpl.points, tmpl.fit_indices);
+      face::Points68 a{}, ap{};
+      for (size_t j = 0; j < kNumLandmarks; ++j) {
+        a[j] = s.apply(source[j]);
+        ap[j] = s.apply(projected.points[j]);
+      }
+      if (cfg.identity.generic_scale > 0 || cfg.identity.generic_offset > 0) {
+        for (size_t r = 0; r < std::size(kRegions); ++r) {
+          const auto [lo, hi] = kRegions[r];
+          face::Vec2 centre = face::Vec2::Zero();
+          for (int j = lo; j < hi; ++j) centre += a[size_t(j)];
+          centre /= static_cast<float>(hi - lo);
+          const float scale = static_cast<float>(1.0 + cfg.identity.generic_scale * generic[3 * r]);
+          const face::Vec2 shift(static_cast<float>(cfg.identity.generic_offset * generic[3 * r + 1]),
+                                 static_cast<float>(cfg.identity.generic_offset * generic[3 * r + 2]));
+          for (int j = lo; j < hi; ++j) {
+            a[size_t(j)] = centre + scale * (a[size_t(j)] - centre) + shift;
+            ap[size_t(j)] = centre + scale * (ap[size_t(j)] - centre) + shift;
+          }
+        }
+      }
+      t.align += since(t0);
+
+      for (size_t j = 0; j < kNumLandmarks; ++j) {
+        const size_t o = slot * 136 + 2 * j;
+        d.landmarks[o] = a[j].x();
+        d.landmarks[o + 1] = a[j].y();
+        d.landmarks_projected[o] = ap[j].x();
+        d.landmarks_projected[o + 1] = ap[j].y();
+        d.image_landmarks[o] = source[j].x();
+        d.image_landmarks[o + 1] = source[j].y();
+        d.image_landmarks_projected[o] = projected.points[j].x();
+        d.image_landmarks_projected[o + 1] = projected.points[j].y();
+        d.visible[slot * 68 + j] = projected.visible[j];
+      }
+      std::fill_n(d.weights.begin() + static_cast<std::ptrdiff_t>(slot * k), k, 0.0f);
+      for (const auto& [t_idx, wt] : weights) d.weights[slot * k + t_idx] = wt;
+      d.pose[slot * 3] = static_cast<float>(pose.yaw_deg);
+      d.pose[slot * 3 + 1] = static_cast<float>(pose.pitch_deg);
+      d.pose[slot * 3 + 2] = static_cast<float>(pose.roll_deg);
+      d.face_box[slot * 4] = box.left;
+      d.face_box[slot * 4 + 1] = box.top;
+      d.face_box[slot * 4 + 2] = box.right;
+      d.face_box[slot * 4 + 3] = box.bottom;
+      d.attempts[slot] = static_cast<uint8_t>(attempt + 1);
+      d.identity[slot] = static_cast<uint32_t>(cfg.identity.sigma > 0 ? block : 0);
+      if (image_out) *image_out = std::move(image);
+      return;
+    }
+    throw Error("sample " + std::to_string(i) + ": no face detected in " + std::to_string(cfg.max_attempts) +
+                " draws (poses too extreme for the detector? raise max_attempts or narrow pose limits)");
+  }
+
+  void fill_attributes(Dataset& d) const {
+    for (const auto& t : character.targets) d.blendshape_names.push_back(t.name);
+    d.landmark_source = cfg.landmarks;
+    d.face_box_source = cfg.face_box;
+    d.character = character_name;
+    d.config = cfg.source_text;
+    d.config_dir = cfg.base_dir.string();
+    d.seed = cfg.seed;
+    d.total_count = static_cast<uint64_t>(cfg.count);
+    d.image_size = cfg.image_size;
+    d.align_size = tmpl.size;
+    d.template_points.clear();
+    for (const auto& p : tmpl.points) {
+      d.template_points.push_back(p.x());
+      d.template_points.push_back(p.y());
+    }
+    const auto& e = cfg.expression;
+    d.settings = {{"identity_sigma", cfg.identity.sigma},
+                  {"identity_every", cfg.identity.every},
+                  {"generic_scale", cfg.identity.generic_scale},
+                  {"generic_offset", cfg.identity.generic_offset},
+                  {"max_active", e.max_active},
+                  {"neutral_fraction", e.neutral_fraction},
+                  {"min_value", e.min_value},
+                  {"forbidden_pairs", static_cast<double>(reasonable.forbidden_pairs())},
+                  {"requires_rules", static_cast<double>(reasonable.requires_rules().size())},
+                  {"pose_yaw_sigma", cfg.pose.yaw.sigma},
+                  {"pose_yaw_limit", cfg.pose.yaw.limit},
+                  {"pose_pitch_sigma", cfg.pose.pitch.sigma},
+                  {"pose_pitch_limit", cfg.pose.pitch.limit},
+                  {"pose_roll_sigma", cfg.pose.roll.sigma},
+                  {"pose_roll_limit", cfg.pose.roll.limit},
+                  {"pose_bank_size", static_cast<double>(poses.bank_size())},
+                  {"randomize_render", cfg.render.randomize.enabled ? 1.0 : 0.0},
+                  {"align_all_points", cfg.align_all_points ? 1.0 : 0.0},
+                  {"max_attempts", cfg.max_attempts},
+                  {"detect_scale", cfg.detect_scale}};
+  }
+};
+
+Generator::Generator(const Character& c, const fs::path& character_file, DatagenConfig cfg)
+    : impl_(std::make_unique<Impl>(Impl{c, "", std::move(cfg), ReasonableArray(c.targets.size()),
+                                        PoseSampler(PoseSpec{}), nullptr, {}, nullptr, 0})) {
+  Impl& m = *impl_;
+  validate(m.cfg);
+  const uint64_t file_hash = fnv1a(read_file(character_file));
+  m.character_name = character_file.filename().string() + "#fnv1a=" + hex(file_hash);
+  m.reasonable = ReasonableArray::load(m.cfg.expression.reasonable, c);
+  m.poses = PoseSampler(m.cfg.pose);
+  m.expressions = std::make_unique<ExpressionSampler>(m.cfg.expression, m.reasonable);
+  m.tmpl = face::make_template(c, m.cfg.align_size, m.cfg.align_margin, m.cfg.align_all_points);
+  if (m.cfg.identity.sigma > 0 && c.identity_modes.empty()) {
+    throw Error("datagen: identity.sigma > 0 needs a character with identity modes (re-import it; "
+                "or set identity.sigma: 0)");
+  }
+  if (m.cfg.landmarks == "detector") m.predictor = std::make_unique<face::LandmarkPredictor>();
+  std::string key = m.cfg.source_text + "|" + std::to_string(m.cfg.count) + "|" + std::to_string(m.cfg.seed) + "|" +
+                    m.cfg.landmarks + "|" + m.cfg.face_box + "|" + std::to_string(m.cfg.image_size) + "|" +
+                    hex(file_hash) + "|" + std::to_string(kDatasetFormatVersion);
+  m.hash = fnv1a(key);
+}
+
+Generator::~Generator() = default;
+
+size_t Generator::blocks() const {
+  const auto e = static_cast<size_t>(impl_->cfg.identity.every);
+  return (static_cast<size_t>(impl_->cfg.count) + e - 1) / e;
+}
+
+Generator::Sample Generator::sample(uint64_t index) {
+  auto w = impl_->make_worker();
+  Sample s;
+  s.data.resize(1, impl_->character.targets.size());
+  impl_->fill_attributes(s.data);
+  Timings t;
+  impl_->make_sample(*w, index, s.data, 0, t, &s.image);
+  return s;
+}
+
+RunReport Generator::run(const RunOptions& o) {
+  Impl& m = *impl_;
+  const auto start = Clock::now();
+  if (o.shards < 1 || o.shard < 0 || o.shard >= o.shards) throw Error("--shard: K/M needs 0 <= K < M");
+  const size_t e = static_cast<size_t>(m.cfg.identity.every), n_total = static_cast<size_t>(m.cfg.count);
+  const size_t nb = blocks();
+  const size_t b0 = nb * size_t(o.shard) / size_t(o.shards), b1 = nb * size_t(o.shard + 1) / size_t(o.shards);
+  const size_t first = std::min(n_total, b0 * e), last = std::min(n_total, b1 * e);
+  check_writable(o.out);
+  if (!o.save_images.empty() && !fs::is_directory(o.save_images)) {
+    throw Error("--save-images: " + o.save_images.string() + " is not a directory");
+  }
+  const fs::path parts = fs::path(o.out.string() + ".parts");
+  if (fs::exists(parts) && !o.resume) {
+    throw Error(parts.string() + " exists from an interrupted run: pass --resume to continue it, or delete it");
+  }
+  fs::create_directories(parts);
+  auto part_file = [&](size_t b) {
+    char name[32];
+    std::snprintf(name, sizeof name, "block-%08zu.bin", b);
+    return parts / name;
+  };
+  auto block_range = [&](size_t b) { return std::pair{b * e, std::min(n_total, (b + 1) * e)}; };
+
+  std::vector<size_t> todo;
+  RunReport report;
+  for (size_t b = b0; b < b1; ++b) {
+    if (o.resume && fs::exists(part_file(b))) {
+      const auto [lo, hi] = block_range(b);
+      decode_part(part_file(b), m.hash, b, lo, hi - lo, m.character.targets.size());  // validates
+      report.resumed += hi - lo;
+    } else {
+      todo.push_back(b);
+    }
+  }
+
+  const unsigned threads = o.threads ? o.threads : std::max(1u, std::thread::hardware_concurrency());
+  std::unique_ptr<Progress> progress;
+  if (!o.quiet) progress = std::make_unique<Progress>("datagen", last - first, report.resumed);
+  std::atomic<size_t> next{0};
+  std::mutex mutex;
+  std::exception_ptr error;
+  Timings total;
+  auto work = [&] {
+    try {
+      auto w = m.make_worker();
+      Timings t;
+      for (;;) {
+        const size_t job = next++;
+        if (job >= todo.size()) break;
+        {
+          std::lock_guard lock(mutex);
+          if (error) break;
+        }
+        const size_t b = todo[job];
+        const auto [lo, hi] = block_range(b);
+        Dataset d;
+        d.resize(hi - lo, m.character.targets.size());
+        for (size_t i = lo; i < hi; ++i) {
+          Image img;
+          m.make_sample(*w, i, d, i - lo, t, o.save_images.empty() ? nullptr : &img);
+          if (!o.save_images.empty()) {
+            char name[32];
+            std::snprintf(name, sizeof name, "sample_%07zu.png", i);
+            write_png(img, o.save_images / name);
+          }
+          if (progress) progress->advance();
+        }
+        const auto t0 = Clock::now();
+        write_file_atomic(part_file(b), encode_part(d, m.hash, b, lo));
+        t.write += since(t0);
+      }
+      std::lock_guard lock(mutex);
+      total.add(t);
+    } catch (...) {
+      std::lock_guard lock(mutex);
+      if (!error) error = std::current_exception();
+    }
+  };
+  std::vector<std::thread> pool;
+  for (unsigned i = 1; i < threads; ++i) pool.emplace_back(work);
+  work();
+  for (auto& th : pool) th.join();
+  if (error) std::rethrow_exception(error);  // part files stay for --resume
+  if (progress) progress->finish();
+
+  // Assemble the shard (or the whole set) from the part files, in order.
+  const auto t0 = Clock::now();
+  Dataset out;
+  out.resize(last - first, m.character.targets.size());
+  m.fill_attributes(out);
+  out.first_sample = first;
+  for (size_t b = b0; b < b1; ++b) {
+    const auto [lo, hi] = block_range(b);
+    const Dataset part = decode_part(part_file(b), m.hash, b, lo, hi - lo, m.character.targets.size());
+    for (size_t i = 0; i < part.count; ++i) copy_sample(part, i, out, lo - first + i);
+  }
+  write_dataset(out, o.out);
+  fs::remove_all(parts);
+  total.write += since(t0);
+
+  report.samples = last - first;
+  report.generated = report.samples - report.resumed;
+  for (size_t i = 0; i < out.count; ++i) report.failed_attempts += out.attempts[i] - 1u;
+  report.seconds = since(start);
+  report.t_render = total.render;
+  report.t_detect = total.detect;
+  report.t_predict = total.predict;
+  report.t_align = total.align;
+  report.t_write = total.write;
+  return report;
+}
+
+std::pair<int, int> parse_shard(const std::string& text) {
+  const size_t slash = text.find('/');
+  int k = -1, m = -1;
+  bool ok = slash != std::string::npos;
+  if (ok) {
+    const auto [p1, e1] = std::from_chars(text.data(), text.data() + slash, k);
+    const auto [p2, e2] = std::from_chars(text.data() + slash + 1, text.data() + text.size(), m);
+    ok = e1 == std::errc() && e2 == std::errc() && p1 == text.data() + slash && p2 == text.data() + text.size();
+  }
+  if (!ok || m < 1 || k < 0 || k >= m) throw Error("--shard: '" + text + "' is not K/M with 0 <= K < M");
+  return {k, m};
+}
+
+void merge_shards(const std::vector<fs::path>& files, const fs::path& out) {
+  if (files.empty()) throw Error("datagen merge: no shard files given");
+  check_writable(out);
+  std::vector<Dataset> shards;
+  for (const auto& f : files) shards.push_back(read_dataset(f));
+  std::sort(shards.begin(), shards.end(), [](const Dataset& a, const Dataset& b) { return a.first_sample < b.first_sample; });
+  Dataset merged = shards[0];
+  uint64_t expect = shards[0].count;
+  if (shards[0].first_sample != 0) throw Error("datagen merge: no shard starts at sample 0 (shard 0 missing?)");
+  for (size_t i = 1; i < shards.size(); ++i) {
+    const Dataset& s = shards[i];
+    if (s.config != merged.config || s.config_dir != merged.config_dir || s.seed != merged.seed || s.character != merged.character ||
+        s.total_count != merged.total_count || s.landmark_source != merged.landmark_source ||
+        s.face_box_source != merged.face_box_source) {
+      throw Error("datagen merge: " + files[i].string() + " comes from another run (config, seed or character differ)");
+    }
+    if (s.first_sample != expect) {
+      throw Error("datagen merge: samples " + std::to_string(expect) + ".. are missing (or a shard is repeated)");
+    }
+    merged.append(s);
+    expect += s.count;
+  }
+  if (expect != merged.total_count) {
+    throw Error("datagen merge: the shards hold " + std::to_string(expect) + " of " +
+                std::to_string(merged.total_count) + " samples");
+  }
+  write_dataset(merged, out);
+}
+
+}  // namespace fxr::datagen

@@ -1,0 +1,65 @@
+#pragma once
+// The synthetic dataset generator. Sample i depends only on (seed, i): its
+// draws come from Rng(seed, i) (and a fresh stream per replacement attempt),
+// its identity from its block i / identity.every. Blocks of samples are the
+// unit of work, of resume (one part file each) and of sharding.
+#include <filesystem>
+#include <functional>
+#include <optional>
+#include <string>
+
+#include "core/character.hpp"
+#include "core/dataset.hpp"
+#include "core/image.hpp"
+#include "datagen/config.hpp"
+
+namespace fxr::datagen {
+
+struct RunOptions {
+  std::filesystem::path out;
+  int shard = 0, shards = 1;      // --shard K/M
+  bool resume = false;
+  std::filesystem::path save_images;  // empty: none
+  unsigned threads = 0;           // 0: all cores
+  bool quiet = false;             // no progress output (tests)
+};
+
+struct RunReport {
+  size_t samples = 0, generated = 0, resumed = 0;
+  size_t failed_attempts = 0;     // detector misses replaced by new draws
+  double seconds = 0;
+  // Time split (seconds summed over workers).
+  double t_render = 0, t_detect = 0, t_predict = 0, t_align = 0, t_write = 0;
+};
+
+class Generator {
+ public:
+  // `character_file` is recorded in the dataset (name + content hash).
+  Generator(const Character& c, const std::filesystem::path& character_file, DatagenConfig cfg);
+  ~Generator();
+
+  // Generates this run's share of samples into opts.out (atomically; part
+  // files beside it make --resume possible after a kill).
+  RunReport run(const RunOptions& opts);
+
+  // One sample, exactly as run() makes it; the image too (for `dataset show`).
+  struct Sample {
+    Dataset data;  // count 1
+    Image image;   // empty in projected-only mode
+  };
+  Sample sample(uint64_t index);
+
+  size_t blocks() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// Concatenates shard files (any order) into the dataset one run would write.
+void merge_shards(const std::vector<std::filesystem::path>& shards, const std::filesystem::path& out);
+
+// Parses "K/M".
+std::pair<int, int> parse_shard(const std::string& text);
+
+}  // namespace fxr::datagen

@@ -1,0 +1,284 @@
+// Datagen: the Reasonable Array, samplers over 100k draws, configs, and the
+// generator's determinism, shards and file format.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+
+#include "core/atomic_file.hpp"
+#include "core/dataset.hpp"
+#include "core/error.hpp"
+#include "datagen/config.hpp"
+#include "datagen/generator.hpp"
+#include "datagen/reasonable.hpp"
+#include "datagen/samplers.hpp"
+#include "test_util.hpp"
+
+namespace fxr::datagen {
+namespace {
+
+namespace fs = std::filesystem;
+
+const fs::path kConfigs = FXR_CONFIGS_DIR;
+
+std::string error_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "no error";
+}
+
+fs::path write_tmp(const std::string& name, const std::string& text) {
+  const fs::path p = test::tmp_dir() / name;
+  std::ofstream(p) << text;
+  return p;
+}
+
+TEST(Reasonable, IctArrayLoadsWithItsRules) {
+  const Character& c = test::ict();
+  const ReasonableArray r = ReasonableArray::load(kConfigs / "reasonable.yaml", c);
+  EXPECT_EQ(r.size(), 53u);
+  EXPECT_EQ(r.forbidden_pairs(), 34u);
+  const size_t blink = *c.find_target("eyeBlinkLeft"), wide = *c.find_target("eyeWideLeft");
+  EXPECT_FALSE(r.allowed(blink, wide));
+  EXPECT_FALSE(r.allowed(wide, blink));
+  EXPECT_TRUE(r.allowed(blink, *c.find_target("eyeWideRight")));
+  ASSERT_EQ(r.requires_rules().size(), 1u);
+  EXPECT_EQ(r.requires_rules()[0].first, *c.find_target("mouthClose"));
+  EXPECT_EQ(r.requires_rules()[0].second, *c.find_target("jawOpen"));
+  EXPECT_GE(r.max_compatible(), 5u);
+}
+
+TEST(Reasonable, BadFilesNameTheProblem) {
+  const Character& c = test::ict();
+  const auto unknown = write_tmp("r1.yaml", "exclusive_pairs:\n  - [jawOpen, jawOpn]\n");
+  EXPECT_EQ(error_of([&] { ReasonableArray::load(unknown, c); }),
+            "r1.yaml: exclusive_pairs[0]: 'jawOpn' is not a blendshape of the character");
+  const auto self = write_tmp("r2.yaml", "exclusive_pairs:\n  - [jawOpen, jawOpen]\n");
+  EXPECT_NE(error_of([&] { ReasonableArray::load(self, c); }).find("cannot exclude itself"), std::string::npos);
+  const auto contradiction = write_tmp("r3.yaml", "exclusive_pairs:\n  - [mouthClose, jawOpen]\nrequires:\n  mouthClose: jawOpen\n");
+  EXPECT_NE(error_of([&] { ReasonableArray::load(contradiction, c); }).find("but the pair is excluded"), std::string::npos);
+  const auto typo = write_tmp("r4.yaml", "exclusive_pair: []\n");
+  EXPECT_EQ(error_of([&] { ReasonableArray::load(typo, c); }), "r4.yaml: unknown key 'exclusive_pair' (line 1)");
+}
+
+TEST(Reasonable, PostProcessingZeroesTheSmallerOfAnUnreasonablePair) {
+  ReasonableArray r(4);
+  r.forbid(0, 1);
+  std::vector<float> w{0.3f, 0.7f, 0.5f, 0.0f};
+  r.apply(w);
+  EXPECT_EQ(w, (std::vector<float>{0.0f, 0.7f, 0.5f, 0.0f}));
+}
+
+TEST(Samplers, ExpressionsObeyEveryConstraintOver100kDraws) {
+  const Character& c = test::ict();
+  const ReasonableArray r = ReasonableArray::load(kConfigs / "reasonable.yaml", c);
+  ExpressionSpec spec;
+  const ExpressionSampler s(spec, r);
+  const size_t close = *c.find_target("mouthClose"), jaw = *c.find_target("jawOpen");
+  std::vector<size_t> counts(7, 0);
+  size_t with_close = 0;
+  for (uint64_t i = 0; i < 100000; ++i) {
+    Rng rng(5, i);
+    const Weights w = s.sample(rng);
+    ASSERT_LE(w.size(), 5u);
+    ++counts[w.size()];
+    float w_close = 0, w_jaw = 0;
+    for (size_t a = 0; a < w.size(); ++a) {
+      ASSERT_GT(w[a].second, 0.0f);
+      ASSERT_LE(w[a].second, 1.0f);
+      if (a) {
+        ASSERT_LT(w[a - 1].first, w[a].first) << "sorted, no repeats";
+      }
+      for (size_t b = a + 1; b < w.size(); ++b) {
+        ASSERT_TRUE(r.allowed(w[a].first, w[b].first)) << c.targets[w[a].first].name << " + " << c.targets[w[b].first].name;
+      }
+      if (w[a].first == close) w_close = w[a].second;
+      if (w[a].first == jaw) w_jaw = w[a].second;
+    }
+    ASSERT_LE(w_close, w_jaw) << "mouthClose <= jawOpen";
+    with_close += w_close > 0;
+  }
+  EXPECT_NEAR(double(counts[0]) / 1e5, 0.05, 0.005) << "neutral_fraction";
+  for (size_t n = 1; n <= 5; ++n) EXPECT_GT(counts[n], 15000u) << "count " << n;
+  EXPECT_GT(with_close, 1000u) << "mouthClose still occurs (with jawOpen)";
+}
+
+TEST(Samplers, ImpossibleDistributionsAreErrors) {
+  ReasonableArray all_exclusive(6);
+  for (size_t a = 0; a < 6; ++a)
+    for (size_t b = a + 1; b < 6; ++b) all_exclusive.forbid(a, b);
+  ExpressionSpec spec;  // asks for up to 5 together
+  EXPECT_NE(error_of([&] { ExpressionSampler(spec, all_exclusive); }).find("allows at most 1"), std::string::npos);
+  spec.max_active = 1;
+  spec.count_weights = {1};
+  EXPECT_NO_THROW(ExpressionSampler(spec, all_exclusive));
+}
+
+TEST(Samplers, PosesStayInsideTheirLimitsOver100kDraws) {
+  PoseSpec spec;
+  const PoseSampler s(spec);
+  double sum = 0, sq = 0;
+  for (uint64_t i = 0; i < 100000; ++i) {
+    Rng rng(7, i);
+    const render::Pose p = s.sample(rng);
+    ASSERT_LE(std::abs(p.yaw_deg), spec.yaw.limit);
+    ASSERT_LE(std::abs(p.pitch_deg), spec.pitch.limit);
+    ASSERT_LE(std::abs(p.roll_deg), spec.roll.limit);
+    sum += p.yaw_deg;
+    sq += p.yaw_deg * p.yaw_deg;
+  }
+  EXPECT_NEAR(sum / 1e5, 0.0, 0.3);
+  EXPECT_NEAR(std::sqrt(sq / 1e5), 17.3, 0.5) << "sigma 18 truncated at 45";
+  // A bank: draws stay near its poses and inside the limits.
+  spec.source = "bank";
+  spec.bank = write_tmp("bank.csv", "yaw,pitch,roll\n10,5,0\n-44,0,3\n");
+  const PoseSampler b(spec);
+  EXPECT_EQ(b.bank_size(), 2u);
+  for (uint64_t i = 0; i < 10000; ++i) {
+    Rng rng(8, i);
+    const render::Pose p = b.sample(rng);
+    ASSERT_LE(std::abs(p.yaw_deg), spec.yaw.limit);
+    ASSERT_TRUE(std::abs(p.yaw_deg - 10) < 12 || std::abs(p.yaw_deg + 44) < 12) << p.yaw_deg;
+  }
+  spec.bank = write_tmp("bad.csv", "10,5,0\n10,x,0\n");
+  EXPECT_EQ(error_of([&] { PoseSampler{spec}; }), spec.bank.string() + ":2: expected yaw,pitch,roll in degrees");
+}
+
+TEST(Config, DefaultsFileMatchesBuiltInsAndBadKeysAreNamed) {
+  const DatagenConfig file = load_datagen_config(kConfigs / "datagen.yaml");
+  const DatagenConfig def = default_datagen_config();
+  EXPECT_EQ(file.count, def.count);
+  EXPECT_EQ(file.image_size, def.image_size);
+  EXPECT_EQ(file.identity.sigma, def.identity.sigma);
+  EXPECT_EQ(file.expression.count_weights, def.expression.count_weights);
+  EXPECT_EQ(file.pose.yaw.sigma, def.pose.yaw.sigma);
+  EXPECT_EQ(file.render.randomize.enabled, def.render.randomize.enabled);
+  EXPECT_EQ(file.detect_scale, def.detect_scale);
+  EXPECT_EQ(file.expression.reasonable, kConfigs / "reasonable.yaml");
+
+  const auto typo = write_tmp("d1.yaml", "count: 10\npose:\n  yaw: {sigma: 5, limt: 3}\n");
+  EXPECT_EQ(error_of([&] { load_datagen_config(typo); }), "d1.yaml.pose.yaw: unknown key 'limt' (line 3)");
+  const auto type = write_tmp("d2.yaml", "count: many\n");
+  EXPECT_EQ(error_of([&] { load_datagen_config(type); }), "d2.yaml.count (line 1): wrong type or value");
+  const auto zero = write_tmp("d3.yaml", "expression:\n  max_active: 0\n  count_weights: []\n");
+  EXPECT_NE(error_of([&] { load_datagen_config(zero); }).find("max_active must be >= 1"), std::string::npos);
+}
+
+// Small, fast runs: projected landmarks (no detector) unless stated.
+DatagenConfig small_config(int count, const std::string& landmarks = "projected") {
+  DatagenConfig c = default_datagen_config();
+  c.count = count;
+  c.seed = 3;
+  c.image_size = 128;
+  c.render.width = c.render.height = 128;
+  c.identity.every = 10;
+  c.landmarks = landmarks;
+  c.face_box = landmarks;
+  c.expression.reasonable = kConfigs / "reasonable.yaml";
+  c.source_text = "# test config " + landmarks;
+  return c;
+}
+
+RunOptions options(const fs::path& out, unsigned threads = 2) {
+  RunOptions o;
+  o.out = out;
+  o.threads = threads;
+  o.quiet = true;
+  return o;
+}
+
+TEST(Generator, SameSeedSameBytesWhateverTheThreads) {
+  const Character& c = test::ict();
+  Generator g(c, test::kCharacterFile, small_config(45));
+  const fs::path a = test::tmp_dir() / "g_a.h5", b = test::tmp_dir() / "g_b.h5";
+  const RunReport r = g.run(options(a, 2));
+  EXPECT_EQ(r.samples, 45u);
+  g.run(options(b, 1));
+  EXPECT_EQ(read_file(a), read_file(b));
+  EXPECT_FALSE(fs::exists(a.string() + ".parts")) << "parts folder removed after success";
+  const Dataset d = read_dataset(a);
+  ASSERT_EQ(d.count, 45u);
+  EXPECT_EQ(d.identity[0], 0u);
+  EXPECT_EQ(d.identity[44], 4u) << "a new identity every 10 samples";
+  // Sample i regenerates alone exactly as in the run.
+  const Generator::Sample s = g.sample(17);
+  for (size_t j = 0; j < 136; ++j) ASSERT_EQ(s.data.landmarks[j], d.landmarks[17 * 136 + j]);
+  for (size_t t = 0; t < d.targets; ++t) ASSERT_EQ(s.data.weights[t], d.weights[17 * d.targets + t]);
+  // Aligned landmarks live in the 128 frame; the rigid points sit near the template.
+  double sum = 0, worst = 0;
+  for (size_t i = 0; i < d.count; ++i) {
+    for (int j : {36, 39, 42, 45, 30}) {
+      const double dx = d.landmarks[i * 136 + 2 * size_t(j)] - d.template_points[2 * size_t(j)];
+      const double dy = d.landmarks[i * 136 + 2 * size_t(j) + 1] - d.template_points[2 * size_t(j) + 1];
+      sum += std::hypot(dx, dy);
+      worst = std::max(worst, std::hypot(dx, dy));
+    }
+  }
+  EXPECT_LT(sum / double(d.count * 5), 5.0) << "eye corners and nose tip sit near the template (pixels)";
+  EXPECT_LT(worst, 25.0);
+}
+
+TEST(Generator, ShardsMergeToTheSingleRunByteForByte) {
+  const Character& c = test::ict();
+  Generator g(c, test::kCharacterFile, small_config(53));
+  const fs::path whole = test::tmp_dir() / "s_whole.h5";
+  g.run(options(whole));
+  std::vector<fs::path> shards;
+  for (int k = 0; k < 3; ++k) {
+    RunOptions o = options(test::tmp_dir() / ("s_" + std::to_string(k) + ".h5"));
+    o.shard = k;
+    o.shards = 3;
+    g.run(o);
+    shards.push_back(o.out);
+  }
+  const fs::path merged = test::tmp_dir() / "s_merged.h5";
+  merge_shards({shards[2], shards[0], shards[1]}, merged);
+  EXPECT_EQ(read_file(whole), read_file(merged));
+  EXPECT_NE(error_of([&] { merge_shards({shards[0], shards[2]}, merged); }).find("are missing"), std::string::npos);
+  EXPECT_NE(error_of([&] { merge_shards({shards[0], shards[1]}, merged); }).find("hold"), std::string::npos);
+  EXPECT_EQ(read_file(whole), read_file(merged)) << "a failed merge leaves the old output alone";
+}
+
+TEST(Generator, DetectorRunsRecordMissesAndAgreeWithTheMesh) {
+  const Character& c = test::ict();
+  DatagenConfig cfg = small_config(40, "detector");
+  cfg.image_size = cfg.render.width = cfg.render.height = 256;
+  Generator g(c, test::kCharacterFile, cfg);
+  const fs::path out = test::tmp_dir() / "det.h5";
+  const RunReport r = g.run(options(out));
+  const Dataset d = read_dataset(out);
+  EXPECT_EQ(d.landmark_source, "detector");
+  size_t draws = 0;
+  for (uint8_t a : d.attempts) {
+    ASSERT_GE(a, 1);
+    draws += a;
+  }
+  EXPECT_EQ(draws - d.count, r.failed_attempts);
+  double err = 0;
+  for (size_t k = 0; k < d.landmarks.size(); k += 2) {
+    err += std::hypot(double(d.landmarks[k] - d.landmarks_projected[k]), double(d.landmarks[k + 1] - d.landmarks_projected[k + 1]));
+  }
+  err /= double(d.count * 68);
+  EXPECT_LT(err, 5.0) << "mean detector-vs-projected distance in the 128 frame";
+  EXPECT_GT(err, 0.2) << "detector points are not the projected ones";
+}
+
+TEST(Generator, ResumeRefusesForeignOrCorruptParts) {
+  const Character& c = test::ict();
+  Generator g(c, test::kCharacterFile, small_config(30));
+  const fs::path out = test::tmp_dir() / "r.h5";
+  fs::remove_all(out.string() + ".parts");
+  fs::create_directories(out.string() + ".parts");
+  EXPECT_NE(error_of([&] { g.run(options(out)); }).find("pass --resume"), std::string::npos);
+  write_file_atomic(out.string() + ".parts/block-00000001.bin", "garbage");
+  RunOptions o = options(out);
+  o.resume = true;
+  EXPECT_NE(error_of([&] { g.run(o); }).find("corrupt part file"), std::string::npos);
+  fs::remove_all(out.string() + ".parts");
+}
+
+}  // namespace
+}  // namespace fxr::datagen

@@ -1,5 +1,6 @@
 // fxr: the single command-line entry point. Subcommands are thin: they parse
 // flags, call the modules and report errors as one line with a non-zero exit.
+#include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
 #include <CLI/CLI.hpp>
@@ -166,6 +167,8 @@ int main(int argc, char** argv) {
                "Import a rigged character, render it, and (in later stages) train a\n"
                "landmarks-to-blendshapes network and drive the character from video."};
   app.require_subcommand(1);
+  // Log lines go to stderr; stdout carries only data (`character info --names`).
+  spdlog::set_default_logger(spdlog::stderr_color_mt("fxr"));
   spdlog::set_pattern("[%H:%M:%S] %v");
 
   auto* character = app.add_subcommand("character", "Character files (import)");

@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
-# Benchmarks (figures printed, never asserted). Usage: scripts/bench.sh render
-#   render: renders/s and Mrays/s at 256x256 and 512x512 on 1 and 2 threads,
-#           median of 300 frames, each a new expression and pose.
+# Benchmarks (figures printed, never asserted). Usage: scripts/bench.sh render|datagen
+#   render:  renders/s and Mrays/s at 256x256 and 512x512 on 1 and 2 threads,
+#            median of 300 frames, each a new expression and pose.
+#   datagen: samples/s of `fxr datagen` with detector landmarks (render + dlib
+#            detection + 68-point prediction) and with projected landmarks (no
+#            image), with the time split; COUNT samples each (default 3000).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 what=${1:-render}
@@ -20,5 +23,15 @@ case "$what" in
       done
     done
     ;;
-  *) echo "usage: scripts/bench.sh render" >&2; exit 2 ;;
+  datagen)
+    count=${COUNT:-3000}
+    tmp=$(mktemp -d)
+    trap 'rm -rf "$tmp"' EXIT
+    echo "fxr datagen benchmark on $(nproc) cores, $count samples a mode (default config)"
+    for mode in detector projected; do
+      build/cli/fxr datagen --config configs/datagen.yaml --character "$character" --count "$count" \
+        --landmarks "$mode" -o "$tmp/$mode.h5" 2>&1 | grep -E "wrote|time split" | sed "s/^/$mode: /"
+    done
+    ;;
+  *) echo "usage: scripts/bench.sh render|datagen" >&2; exit 2 ;;
 esac

@@ -37,3 +37,8 @@ add_test(NAME blender_opens_character
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/blender_opens_character.sh $<TARGET_FILE:fxr>
                  ${FXR_TEST_CHARACTER} ${PROJECT_SOURCE_DIR}/scripts/blender_check_glb.py)
 set_tests_properties(blender_opens_character PROPERTIES FIXTURES_REQUIRED ict)
+
+add_test(NAME cli_datagen
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_datagen.sh $<TARGET_FILE:fxr>
+                 ${FXR_TEST_CHARACTER} ${FXR_TEST_DATA}/cli-datagen ${PROJECT_SOURCE_DIR}/configs)
+set_tests_properties(cli_datagen PROPERTIES FIXTURES_REQUIRED ict)

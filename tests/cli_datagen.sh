@@ -1,0 +1,100 @@
+#!/usr/bin/env bash
+# fxr datagen end to end: a real kill -9 and --resume give the same bytes as an
+# uninterrupted run; the file reads in h5py with the documented names and
+# shapes; dataset info/show work; bad input is one clear line.
+# Usage: cli_datagen.sh FXR CHARACTER.glb WORKDIR CONFIGS_DIR
+set -u
+fxr=$1 character=$2 work=$3 configs=$4
+rm -rf "$work" && mkdir -p "$work"
+fail() { echo "FAIL: $*"; exit 1; }
+
+cat > "$work/fast.yaml" <<YAML
+image_size: 128
+landmarks: projected
+face_box: projected
+identity: {sigma: 1.0, every: 10}
+expression: {reasonable: $configs/reasonable.yaml}
+YAML
+
+# Reference run, then the same run killed mid-way and resumed.
+"$fxr" datagen --config "$work/fast.yaml" --character "$character" --count 4000 --seed 5 -o "$work/ref.h5" 2>/dev/null \
+  || fail "reference run"
+"$fxr" datagen --config "$work/fast.yaml" --character "$character" --count 4000 --seed 5 -o "$work/cut.h5" 2>/dev/null &
+pid=$!
+for _ in $(seq 1 400); do
+  [ "$(ls "$work/cut.h5.parts" 2>/dev/null | grep -c block)" -ge 20 ] && break
+  sleep 0.01
+done
+kill -9 $pid 2>/dev/null; wait $pid 2>/dev/null
+[ -e "$work/cut.h5" ] && fail "a killed run left a complete-looking cut.h5"
+parts=$(ls "$work/cut.h5.parts" 2>/dev/null | grep -c block)
+[ "$parts" -ge 1 ] && [ "$parts" -lt 400 ] || fail "expected a partial run, found $parts of 400 blocks"
+"$fxr" datagen --config "$work/fast.yaml" --character "$character" --count 4000 --seed 5 -o "$work/cut.h5" --resume 2>"$work/resume.log" \
+  || { cat "$work/resume.log"; fail "resume"; }
+grep -q "resumed" "$work/resume.log" || fail "resume did not report resumed samples"
+cmp -s "$work/ref.h5" "$work/cut.h5" || fail "kill + resume differs from the uninterrupted run"
+echo "ok: killed after $parts/400 blocks, resumed to the same bytes"
+
+# h5py reads the documented layout.
+/usr/bin/python3 - "$work/ref.h5" <<'PY' || fail "h5py check"
+import sys, h5py, numpy as np
+f = h5py.File(sys.argv[1], "r")
+n = 4000
+want = {"landmarks": (n, 68, 2), "landmarks_projected": (n, 68, 2), "image_landmarks": (n, 68, 2),
+        "image_landmarks_projected": (n, 68, 2), "visible": (n, 68), "weights": (n, 53), "pose": (n, 3),
+        "face_box": (n, 4), "attempts": (n,), "identity": (n,), "template": (68, 2)}
+for name, shape in want.items():
+    assert f[name].shape == shape, (name, f[name].shape)
+assert f["landmarks"].dtype == np.float32 and f["weights"].dtype == np.float32 and f["visible"].dtype == np.uint8
+names = [s.decode() if isinstance(s, bytes) else s for s in f.attrs["blendshape_names"]]
+assert len(names) == 53 and names[0] == "browDownLeft" and "jawOpen" in names, names[:3]
+a = f.attrs
+src = a["landmark_source"]
+assert (src.decode() if isinstance(src, bytes) else src) == "projected"
+assert int(a["seed"]) == 5 and int(a["format_version"]) == 1 and int(a["total_count"]) == n
+assert float(a["identity_sigma"]) == 1.0
+w = f["weights"][:]
+assert (w >= 0).all() and (w <= 1).all() and ((w > 0).sum(1) <= 5).all()
+lm = f["landmarks"][:]
+assert lm.min() > -20 and lm.max() < 148, (lm.min(), lm.max())
+print("ok: h5py reads", len(want), "datasets; weights in [0,1], <= 5 active")
+PY
+
+"$fxr" dataset info "$work/ref.h5" > "$work/info.txt" || fail "dataset info"
+grep -q "4000 samples" "$work/info.txt" || fail "info lacks the count"
+grep -q "activation rate per blendshape" "$work/info.txt" || fail "info lacks activation rates"
+"$fxr" dataset show "$work/ref.h5" --character "$character" --index 0 3999 -o "$work/show.png" 2>/dev/null || fail "dataset show"
+[ -s "$work/show.png" ] || fail "show wrote nothing"
+echo "ok: dataset info and show"
+
+# Bad input: one line, non-zero exit, nothing left behind.
+expect_error() {
+  local what=$1 want=$2 out=$3
+  shift 3
+  local err rc
+  err=$("$@" 2>&1 >/dev/null | grep -v '^\[')
+  rc=${PIPESTATUS[0]}
+  "$@" >/dev/null 2>&1 && fail "$what: exit 0"
+  [ "$(printf '%s\n' "$err" | grep -c .)" -eq 1 ] || fail "$what: expected one error line, got: $err"
+  case "$err" in *"$want"*) ;; *) fail "$what: '$err' lacks '$want'" ;; esac
+  [ -n "$out" ] && [ -e "$out" ] && fail "$what: left $out"
+  echo "ok: $what -> $err"
+}
+printf 'count: 10\npose:\n  yaw: {sigma: 5, limt: 3}\n' > "$work/typo.yaml"
+printf 'expression:\n  max_active: 0\n  count_weights: []\n' > "$work/zero.yaml"
+printf 'exclusive_pairs:\n  - [jawOpen, jawOpn]\n' > "$work/badr.yaml"
+printf "expression: {reasonable: $work/badr.yaml}\n" > "$work/badref.yaml"
+o=$work/bad.h5
+expect_error "unknown config key" "unknown key 'limt' (line 3)" "$o" "$fxr" datagen --config "$work/typo.yaml" --character "$character" -o "$o"
+expect_error "max_active 0" "max_active must be >= 1" "$o" "$fxr" datagen --config "$work/zero.yaml" --character "$character" -o "$o"
+expect_error "unknown name in the Reasonable Array" "'jawOpn' is not a blendshape" "$o" "$fxr" datagen --config "$work/badref.yaml" --character "$character" -o "$o"
+expect_error "unwritable output" "does not exist" "" "$fxr" datagen --config "$work/fast.yaml" --character "$character" -o /nonexistent-dir/ds.h5
+expect_error "bad shard" "--shard" "$o" "$fxr" datagen --config "$work/fast.yaml" --character "$character" -o "$o" --shard 3/2
+expect_error "bad landmarks mode" "--landmarks" "$o" "$fxr" datagen --config "$work/fast.yaml" --character "$character" -o "$o" --landmarks mesh
+mkdir -p "$o.parts" && printf 'junk' > "$o.parts/block-00000000.bin"
+expect_error "corrupt part file on --resume" "corrupt part file" "$o" "$fxr" datagen --config "$work/fast.yaml" --character "$character" -o "$o" --count 40 --resume
+[ -e "$o.parts/block-00000000.bin" ] || fail "the corrupt part was deleted behind the user's back"
+rm -rf "$o.parts"
+printf 'not hdf5' > "$work/junk.h5"
+expect_error "dataset info on a non-dataset" "not an HDF5 file" "" "$fxr" dataset info "$work/junk.h5"
+echo "datagen cli ok"

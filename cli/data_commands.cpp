@@ -12,6 +12,10 @@
 #include "core/error.hpp"
 #include "core/gltf_io.hpp"
 #include "core/image.hpp"
+#include "core/progress.hpp"
+#include "core/video.hpp"
+#include "face/detector.hpp"
+#include "face/head_pose.hpp"
 #include "datagen/generator.hpp"
 
 namespace fxr::cli {
@@ -210,11 +214,47 @@ void run_show(const ShowArgs& a) {
   }
   const int columns = static_cast<int>(std::min<size_t>(4, 2 * a.indices.size()));
   write_png(contact_sheet(tiles, captions, columns,
-                          "fxr dataset " + fs::path(a.file).filename().string() +
-                              ": render with projected (green) and " + d.landmark_source +
-                              " (red) landmarks | aligned 128 frame (grey: template)"),
+                          fs::path(a.file).filename().string() + ": projected (green), " + d.landmark_source +
+                              " (red); aligned frame, grey = template"),
             a.out);
   spdlog::info("wrote {}", a.out);
+}
+
+struct PosesArgs {
+  std::string input, out, character = "data/characters/ict.glb";
+  double focal = 0;
+};
+
+void run_poses(const PosesArgs& a) {
+  check_writable(a.out);
+  const Character c = load_character(a.character);
+  FrameSource frames(a.input);
+  const face::FaceDetector detector;
+  const face::LandmarkPredictor predictor;
+  const face::Model68 model = face::detector_landmarks(c, detector, predictor);
+  const long total = frames.frame_count();
+  Progress progress("poses", total > 0 ? static_cast<size_t>(total) : 0);
+  std::string csv = "yaw,pitch,roll\n";
+  size_t seen = 0, found = 0;
+  while (auto img = frames.next()) {
+    ++seen;
+    progress.advance();
+    const auto box = detector.detect(*img, img->width > 800 ? 0.5 : 1.0);
+    if (!box) continue;
+    const face::Points68 pts = predictor.predict(*img, *box);
+    // Unknown camera: a focal length of one image width (~53 deg) suits webcams.
+    const double f = a.focal > 0 ? a.focal : img->width;
+    const auto pose = face::estimate_pose(pts, model, {f, 0.5 * img->width - 0.5, 0.5 * img->height - 0.5});
+    if (!pose || std::abs(pose->yaw_deg) > 90 || std::abs(pose->pitch_deg) > 90 || std::abs(pose->roll_deg) > 90) continue;
+    char line[96];
+    std::snprintf(line, sizeof line, "%.2f,%.2f,%.2f\n", pose->yaw_deg, pose->pitch_deg, pose->roll_deg);
+    csv += line;
+    ++found;
+  }
+  if (found == 0) throw Error(a.input + ": no face found in any of " + std::to_string(seen) + " frames");
+  progress.finish();
+  write_file_atomic(a.out, csv);
+  spdlog::info("wrote {}: {} poses from {} frames ({} without a face)", a.out, found, seen, seen - found);
 }
 
 }  // namespace
@@ -225,6 +265,7 @@ struct DataCommands::Args {
   std::vector<std::string> merge_in;
   std::string info_file;
   ShowArgs show;
+  PosesArgs poses;
 };
 
 DataCommands::~DataCommands() = default;
@@ -267,6 +308,15 @@ DataCommands::DataCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
   show->add_option("-o,--output", a.show.out, "Output .png")->required();
   show->add_option("--character", a.show.character, "The character the dataset was made with")->capture_default_str();
   show->callback([&a] { run_show(a.show); });
+
+  auto* poses = app.add_subcommand("poses", "Head-pose banks from real footage");
+  poses->require_subcommand(1);
+  auto* est = poses->add_subcommand("estimate", "Estimate head poses (face stage + PnP) into a CSV pose bank");
+  est->add_option("--input", a.poses.input, "Video file, image, or folder of images")->required();
+  est->add_option("-o,--output", a.poses.out, "Output CSV (yaw,pitch,roll in degrees)")->required();
+  est->add_option("--character", a.poses.character, "Character whose 3D landmarks PnP fits")->capture_default_str();
+  est->add_option("--focal", a.poses.focal, "Focal length in pixels (default: the image width)");
+  est->callback([&a] { run_poses(a.poses); });
 }
 
 }  // namespace fxr::cli

@@ -15,7 +15,7 @@ Progress::Progress(std::string what, size_t total, size_t already_done)
       last_print_(start_),
       tty_(::isatty(STDERR_FILENO) == 1) {}
 
-Progress::~Progress() { finish(); }
+Progress::~Progress() = default;  // an unfinished run (an error) prints no summary
 
 void Progress::advance(size_t n) {
   std::lock_guard lock(mutex_);

@@ -13,6 +13,7 @@ class Progress {
   Progress(std::string what, size_t total, size_t already_done = 0);
   ~Progress();
   void advance(size_t n = 1);
+  // Prints the final line; only on success (the destructor stays quiet).
   void finish();
 
  private:

@@ -16,9 +16,21 @@ struct PinholeIntrinsics {
 // yaw/pitch/roll of R = Ry(yaw) Rx(-pitch) Rz(roll) (degrees).
 render::Pose pose_from_rotation(const Eigen::Matrix3d& world_from_model);
 
-// Solves for the head's rotation given points of the neutral character's
-// landmarks; uses the points that expressions hardly move.
-std::optional<render::Pose> estimate_pose(const Points68& points, const Character& c,
+using Model68 = std::array<Vec3, kNumLandmarks>;
+
+// The character's 3D landmarks as its mesh vertices (exact projected points).
+Model68 vertex_landmarks(const Character& c);
+
+// The 3D points where the detector puts its 68 landmarks on the character: dlib
+// on neutral renders at a few poses, each point cast back onto the mesh and
+// averaged. PnP on detector points against this model has no convention bias
+// (the mesh's vertices sit up to a few mm from where dlib puts e.g. the jaw).
+Model68 detector_landmarks(const Character& c, const class FaceDetector& detector,
+                           const class LandmarkPredictor& predictor);
+
+// Solves for the head's rotation given the image points of `model`; uses the
+// points that expressions hardly move.
+std::optional<render::Pose> estimate_pose(const Points68& points, const Model68& model,
                                           const PinholeIntrinsics& k);
 
 }  // namespace fxr::face

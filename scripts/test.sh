@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
-# Sets up, builds and runs the whole test suite (unit, integration, CLI, Blender).
+# Sets up, fetches the real test footage, builds and runs the whole test suite
+# (unit, integration, CLI, Blender, real video).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
+scripts/fetch_media.sh
 scripts/build.sh
 cd build
 ctest --output-on-failure -j "$(nproc)"

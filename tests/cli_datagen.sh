@@ -98,3 +98,37 @@ rm -rf "$o.parts"
 printf 'not hdf5' > "$work/junk.h5"
 expect_error "dataset info on a non-dataset" "not an HDF5 file" "" "$fxr" dataset info "$work/junk.h5"
 echo "datagen cli ok"
+
+# fxr poses estimate: renders at known poses come back within a few degrees, and
+# the CSV works as a datagen pose bank.
+mkdir -p "$work/poses" "$work/blank"
+for p in -30,0,0 -15,5,0 0,0,0 10,-10,5 20,8,-5 30,0,0; do
+  "$fxr" render --character "$character" --pose="$p" --size 256 -o "$work/poses/p_$p.png" 2>/dev/null || fail "render $p"
+done
+# The render camera: 256 px over a 16 deg vertical field of view.
+focal=$(/usr/bin/python3 -c "import math; print(128 / math.tan(math.radians(8)))")
+"$fxr" poses estimate --character "$character" --input "$work/poses" -o "$work/poses.csv" --focal "$focal" 2>/dev/null \
+  || fail "poses estimate"
+/usr/bin/python3 - "$work/poses.csv" <<'PY' || fail "estimated poses"
+import sys
+rows = [list(map(float, l.split(","))) for l in open(sys.argv[1]).read().split("\n")[1:] if l]
+# Folder order: p_-15, p_-30, p_0, p_10, p_20, p_30 (sorted by name).
+want = [(-15, 5, 0), (-30, 0, 0), (0, 0, 0), (10, -10, 5), (20, 8, -5), (30, 0, 0)]
+assert len(rows) == 6, rows
+worst = max(abs(a - b) for r, w in zip(rows, want) for a, b in zip(r, w))
+assert worst < 4.0, (worst, rows)
+print("ok: poses estimate within %.1f deg of the rendered poses" % worst)
+PY
+cat > "$work/bank.yaml" <<YAML
+image_size: 128
+landmarks: projected
+face_box: projected
+pose: {source: bank, bank: $work/poses.csv}
+expression: {reasonable: $configs/reasonable.yaml}
+YAML
+"$fxr" datagen --config "$work/bank.yaml" --character "$character" --count 50 -o "$work/bank.h5" 2>/dev/null || fail "datagen with a pose bank"
+"$fxr" dataset info "$work/bank.h5" | grep -q "pose_bank_size=6" || fail "bank size not recorded"
+"$fxr" render --character "$character" --size 64 --pose=0,0,0 -o "$work/blank/tiny.png" 2>/dev/null  # face too small to detect
+expect_error "no face in any frame" "no face found in any of 1 frames" "$work/none.csv" \
+  "$fxr" poses estimate --character "$character" --input "$work/blank" -o "$work/none.csv"
+echo "poses ok"

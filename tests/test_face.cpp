@@ -71,7 +71,7 @@ TEST(HeadPose, PnpRecoversTheRenderedPose) {
     for (size_t i = 0; i < 68; ++i) {  // the exact ICT vertices, not jaw substitutes
       pts[i] = cam.project(c.neutral[c.landmarks[i]].cast<double>()).cast<float>();
     }
-    const auto got = estimate_pose(pts, c, {cam.focal(), cam.cx(), cam.cy()});
+    const auto got = estimate_pose(pts, vertex_landmarks(c), {cam.focal(), cam.cx(), cam.cy()});
     ASSERT_TRUE(got);
     EXPECT_NEAR(got->yaw_deg, want.yaw_deg, 0.05);
     EXPECT_NEAR(got->pitch_deg, want.pitch_deg, 0.05);

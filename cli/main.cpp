@@ -57,7 +57,6 @@ void run_import(const ImportArgs& a) {
   fxr::check_writable(a.out);
   const auto spec = fxr::parse_identity(a.identity, a.sigma);
   const auto t0 = std::chrono::steady_clock::now();
-  spdlog::info("reading ICT-FaceKit from {}", a.ict);
   const fxr::Character c = fxr::import_ict(a.ict, spec, !a.no_modes);
   fxr::save_character(c, a.out);
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

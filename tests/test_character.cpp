@@ -38,14 +38,7 @@ TEST(Weights, ParsesNamesAndValues) {
 
 TEST(Weights, RejectsUnknownNamesRangeAndGarbage) {
   const Character c = tetrahedron();
-  auto message = [&](const char* text) {
-    try {
-      parse_weights(c, text);
-    } catch (const Error& e) {
-      return std::string(e.what());
-    }
-    return std::string("no error");
-  };
+  auto message = [&](const char* text) { return test::error_of([&] { parse_weights(c, text); }); };
   EXPECT_EQ(message("jawOpn=0.5"), "--weights: unknown blendshape 'jawOpn'");
   EXPECT_EQ(message("jawOpen=1.5"), "--weights: jawOpen=1.5 is outside [0,1]");
   EXPECT_EQ(message("jawOpen=-0.1"), "--weights: jawOpen=-0.1 is outside [0,1]");

@@ -21,14 +21,7 @@ namespace fs = std::filesystem;
 
 const fs::path kConfigs = FXR_CONFIGS_DIR;
 
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "no error";
-}
+using test::error_of;
 
 fs::path write_tmp(const std::string& name, const std::string& text) {
   const fs::path p = test::tmp_dir() / name;

@@ -109,14 +109,7 @@ TEST(Gltf, ClonedDirectoryImportsLikeTheArchive) {
 
   // A corrupt OBJ is named with its line; a truncated one by its vertex count;
   // a missing one by its name.
-  auto error_of_import = [&] {
-    try {
-      import_ict(dir, {});
-    } catch (const Error& e) {
-      return std::string(e.what());
-    }
-    return std::string("no error");
-  };
+  auto error_of_import = [&] { return test::error_of([&] { import_ict(dir, {}); }); };
   const fs::path jaw = dir / "FaceXModel" / "jawOpen.obj";
   const std::string good = read_file(jaw);
   write_file_atomic(jaw, good.substr(0, good.size() / 2) + "\nv 1.0 oops 2.0\n");
@@ -130,14 +123,7 @@ TEST(Gltf, ClonedDirectoryImportsLikeTheArchive) {
   fs::remove_all(dir);
 }
 
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "no error";
-}
+using test::error_of;
 
 TEST(Gltf, BadSourcesAndFilesGiveOneClearError) {
   const fs::path tmp = test::tmp_dir();

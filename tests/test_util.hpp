@@ -1,8 +1,11 @@
 #pragma once
 // Paths the build passes in, and the character the fixture imported.
 #include <filesystem>
+#include <functional>
+#include <string>
 
 #include "core/character.hpp"
+#include "core/error.hpp"
 #include "core/gltf_io.hpp"
 
 namespace fxr::test {
@@ -19,6 +22,16 @@ inline std::filesystem::path tmp_dir() {
 inline const Character& ict() {
   static const Character c = load_character(kCharacterFile);
   return c;
+}
+
+// The message of the fxr::Error `f` throws, or "no error".
+inline std::string error_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "no error";
 }
 
 }  // namespace fxr::test

@@ -259,6 +259,29 @@ TEST(Generator, DetectorRunsRecordMissesAndAgreeWithTheMesh) {
   EXPECT_GT(err, 0.2) << "detector points are not the projected ones";
 }
 
+TEST(Generator, GenericIdentityVariationMovesOnlyTheAlignedShape) {
+  const Character& c = test::ict();
+  DatagenConfig plain = small_config(20);
+  DatagenConfig varied = plain;
+  varied.identity.generic_scale = 0.05;
+  varied.identity.generic_offset = 1.0;
+  const fs::path a = test::tmp_dir() / "gen_plain.h5", b = test::tmp_dir() / "gen_varied.h5";
+  Generator(c, test::kCharacterFile, plain).run(options(a));
+  Generator(c, test::kCharacterFile, varied).run(options(b));
+  const Dataset p = read_dataset(a), v = read_dataset(b);
+  EXPECT_EQ(p.weights, v.weights);
+  EXPECT_EQ(p.pose, v.pose);
+  EXPECT_EQ(p.image_landmarks, v.image_landmarks) << "the render is the same; only the aligned shape varies";
+  double moved = 0;
+  for (size_t k = 0; k < p.landmarks.size(); k += 2) {
+    moved += std::hypot(double(p.landmarks[k] - v.landmarks[k]), double(p.landmarks[k + 1] - v.landmarks[k + 1]));
+  }
+  moved /= double(p.count * 68);
+  EXPECT_GT(moved, 0.3);
+  EXPECT_LT(moved, 6.0);
+  EXPECT_EQ(v.settings.at("generic_scale"), 0.05);
+}
+
 TEST(Generator, ResumeRefusesForeignOrCorruptParts) {
   const Character& c = test::ict();
   Generator g(c, test::kCharacterFile, small_config(30));

@@ -9,8 +9,9 @@ landmarks: detector      # /landmarks from dlib on the render (detector) or the 
 face_box: detector       # the box the 68-point predictor starts from: dlib's detector, or
                          # one derived from the projected landmarks (projected: no detection)
 max_attempts: 8          # draws per sample when the detector misses (counted in /attempts)
-detect_scale: 0.62       # shrink renders before face detection: its window is 80 px and
-                         # faces here are ~160 px; 0.62 is 24% faster than 0.75, same misses
+detect_face_px: 100      # scale renders so the face is this wide for detection: dlib's
+                         # window is 80 px; at 256 px (faces ~160 px) this is 0.62x, 24%
+                         # faster than 0.75x with the same miss rate
 
 alignment:
   size: 128              # the network's frame

@@ -35,7 +35,7 @@ void validate(const DatagenConfig& c) {
   }
   if (c.image_size < 64 || c.image_size > 2048) throw Error("datagen: image_size must be in [64, 2048]");
   if (c.max_attempts < 1 || c.max_attempts > 64) throw Error("datagen: max_attempts must be in [1, 64]");
-  if (c.detect_scale < 0.25 || c.detect_scale > 2) throw Error("datagen: detect_scale must be in [0.25, 2]");
+  if (c.detect_face_px < 80 || c.detect_face_px > 400) throw Error("datagen: detect_face_px must be in [80, 400]");
   const auto& e = c.expression;
   if (e.max_active < 1) throw Error("datagen: expression.max_active must be >= 1");
   if (e.count_weights.size() != static_cast<size_t>(e.max_active)) {
@@ -75,7 +75,7 @@ DatagenConfig parse_datagen_config(const std::string& text, const std::string& n
   root.get("landmarks", c.landmarks);
   root.get("face_box", c.face_box);
   root.get("max_attempts", c.max_attempts);
-  root.get("detect_scale", c.detect_scale);
+  root.get("detect_face_px", c.detect_face_px);
   YamlMap al = root.map("alignment");
   al.get("size", c.align_size);
   al.get("margin", c.align_margin);

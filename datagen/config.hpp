@@ -42,7 +42,7 @@ struct DatagenConfig {
   std::string landmarks = "detector";  // what /landmarks holds: detector | projected
   std::string face_box = "detector";   // detector | projected (crop from the projected landmarks)
   int max_attempts = 8;                // draws per sample before giving up (detector misses)
-  double detect_scale = 0.62;          // renders are shrunk by this before detection (speed)
+  double detect_face_px = 100;         // renders are scaled so the face is this wide for detection
   int align_size = 128;
   double align_margin = 0.1;
   bool align_all_points = false;       // fit the similarity on all 68 points, not the rigid ones

@@ -232,7 +232,10 @@ struct Generator::Impl {
       t0 = Clock::now();
       face::FaceBox box;
       if (cfg.face_box == "detector") {
-        const auto found = w.detector.detect(image, cfg.detect_scale);
+        // Scale the render so the face is about detect_face_px wide: dlib's
+        // window is 80 px, and every pyramid level above that is wasted time.
+        const double scale = std::clamp(cfg.detect_face_px / double(box_from_landmarks(projected.points).width()), 0.25, 2.0);
+        const auto found = w.detector.detect(image, scale);
         t.detect += since(t0);
         if (!found) {
           ++t.failures;
@@ -340,7 +343,7 @@ struct Generator::Impl {
                   {"randomize_render", cfg.render.randomize.enabled ? 1.0 : 0.0},
                   {"align_all_points", cfg.align_all_points ? 1.0 : 0.0},
                   {"max_attempts", cfg.max_attempts},
-                  {"detect_scale", cfg.detect_scale}};
+                  {"detect_face_px", cfg.detect_face_px}};
   }
 };
 

@@ -67,6 +67,15 @@ grep -q "activation rate per blendshape" "$work/info.txt" || fail "info lacks ac
 [ -s "$work/show.png" ] || fail "show wrote nothing"
 echo "ok: dataset info and show"
 
+# --save-images keeps every render, named by sample index.
+mkdir -p "$work/images"
+printf "image_size: 128\nidentity: {every: 10}\nexpression: {reasonable: $configs/reasonable.yaml}\n" > "$work/det.yaml"
+"$fxr" datagen --config "$work/det.yaml" --character "$character" --count 12 -o "$work/img.h5" --save-images "$work/images" \
+  2>/dev/null || fail "datagen --save-images"
+[ "$(ls "$work/images" | grep -c '^sample_.*\.png$')" -eq 12 ] || fail "expected 12 saved renders, got $(ls "$work/images")"
+[ -f "$work/images/sample_0000011.png" ] || fail "renders are not named by sample index"
+echo "ok: --save-images wrote 12 renders"
+
 # Bad input: one line, non-zero exit, nothing left behind.
 expect_error() {
   local what=$1 want=$2 out=$3

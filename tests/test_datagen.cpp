@@ -149,7 +149,7 @@ TEST(Config, DefaultsFileMatchesBuiltInsAndBadKeysAreNamed) {
   EXPECT_EQ(file.expression.count_weights, def.expression.count_weights);
   EXPECT_EQ(file.pose.yaw.sigma, def.pose.yaw.sigma);
   EXPECT_EQ(file.render.randomize.enabled, def.render.randomize.enabled);
-  EXPECT_EQ(file.detect_scale, def.detect_scale);
+  EXPECT_EQ(file.detect_face_px, def.detect_face_px);
   EXPECT_EQ(file.expression.reasonable, kConfigs / "reasonable.yaml");
 
   const auto typo = write_tmp("d1.yaml", "count: 10\npose:\n  yaw: {sigma: 5, limt: 3}\n");

@@ -170,7 +170,7 @@ int main(int argc, char** argv) {
   spdlog::set_default_logger(spdlog::stderr_color_mt("fxr"));
   spdlog::set_pattern("[%H:%M:%S] %v");
 
-  auto* character = app.add_subcommand("character", "Character files (import)");
+  auto* character = app.add_subcommand("character", "Character files (import, info)");
   character->require_subcommand(1);
   ImportArgs ia;
   auto* imp = character->add_subcommand("import", "Import ICT-FaceKit into an fxr character (.glb)");

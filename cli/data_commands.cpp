@@ -278,7 +278,8 @@ DataCommands::DataCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
   dg->add_option("--count", a.datagen.count, "Samples (overrides the config)")->check(CLI::PositiveNumber);
   dg->add_option("-o,--out", a.datagen.out, "Output .h5 (written atomically)")->capture_default_str();
   dg->add_option("--seed", a.datagen.seed, "Seed (overrides the config); sample i depends only on (seed, i)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(CLI::Validator([](std::string& v) { return v.starts_with("-") ? std::string("must be >= 0") : std::string(); },
+                             "SEED"));
   dg->add_option("--shard", a.datagen.shard, "Generate only shard K of M (K/M); join with `fxr datagen merge`");
   dg->add_flag("--resume", a.datagen.resume, "Continue an interrupted run from its .parts folder");
   dg->add_option("--landmarks", a.datagen.landmarks,

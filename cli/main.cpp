@@ -227,7 +227,9 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    if (e.get_exit_code() == 0) return app.exit(e);  // --help
+    std::fprintf(stderr, "fxr: error: %s (see --help)\n", e.what());
+    return e.get_exit_code();
   } catch (const fxr::Error& e) {
     std::fprintf(stderr, "fxr: error: %s\n", e.what());
     return 1;

@@ -77,6 +77,9 @@ expect_error "unknown config key" "unknown key 'fov_y_dge'" "$p" -- "$fxr" rende
 expect_error "invalid config yaml" "not valid YAML" "$p" -- "$fxr" render --character "$character" --config "$work/badyaml.yaml" -o "$p"
 expect_error "missing config" "no such config file" "$p" -- "$fxr" render --character "$character" --config "$work/none.yaml" -o "$p"
 
+expect_error "unknown flag" "fxr: error:" "$p" -- "$fxr" render --character "$character" -o "$p" --bogus
+expect_error "bad flag value" "--size" "$p" -- "$fxr" render --character "$character" -o "$p" --size big
+
 # A failed run must not touch an existing output.
 printf 'previous result' > "$p"
 "$fxr" render --character "$character" --weights jawOpen=2 -o "$p" 2>/dev/null

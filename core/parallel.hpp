@@ -18,8 +18,6 @@ class WorkerPool {
   WorkerPool(const WorkerPool&) = delete;
   WorkerPool& operator=(const WorkerPool&) = delete;
 
-  unsigned size() const { return static_cast<unsigned>(workers_.size()) + 1; }
-
   // Calls fn(i) for i in [0, n), on the pool and the calling thread; returns when
   // all are done. The first exception thrown by fn is rethrown here.
   void parallel_for(size_t n, const std::function<void(size_t)>& fn);

@@ -22,8 +22,6 @@ struct FrameSource::Impl {
   cv::VideoCapture video;
   std::vector<std::filesystem::path> files;
   size_t next_file = 0;
-  long frame = 0;
-  std::string last;
 };
 
 FrameSource::FrameSource(const std::filesystem::path& input) : impl_(std::make_unique<Impl>()) {
@@ -47,27 +45,20 @@ FrameSource::~FrameSource() = default;
 std::optional<Image> FrameSource::next() {
   if (!impl_->files.empty()) {
     if (impl_->next_file >= impl_->files.size()) return std::nullopt;
-    const auto& p = impl_->files[impl_->next_file++];
-    impl_->last = p.filename().string();
-    return read_image(p);
+    return read_image(impl_->files[impl_->next_file++]);
   }
   cv::Mat bgr;
   if (!impl_->video.read(bgr) || bgr.empty()) return std::nullopt;
-  impl_->last = std::to_string(impl_->frame++);
   Image img(bgr.cols, bgr.rows);
   cv::Mat rgb(img.height, img.width, CV_8UC3, img.rgb.data());
   cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
   return img;
 }
 
-double FrameSource::fps() const { return impl_->files.empty() ? impl_->video.get(cv::CAP_PROP_FPS) : 0.0; }
-
 long FrameSource::frame_count() const {
   if (!impl_->files.empty()) return static_cast<long>(impl_->files.size());
   const double n = impl_->video.get(cv::CAP_PROP_FRAME_COUNT);
   return n > 0 ? static_cast<long>(n) : -1;
 }
-
-const std::string& FrameSource::name_of_last() const { return impl_->last; }
 
 }  // namespace fxr

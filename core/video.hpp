@@ -4,7 +4,6 @@
 #include <filesystem>
 #include <memory>
 #include <optional>
-#include <string>
 
 #include "core/image.hpp"
 
@@ -17,9 +16,7 @@ class FrameSource {
   ~FrameSource();
   // The next frame, or nullopt at the end.
   std::optional<Image> next();
-  double fps() const;            // 0 for image folders
   long frame_count() const;      // best guess, -1 unknown
-  const std::string& name_of_last() const;  // file name (folders) or frame number
 
  private:
   struct Impl;

@@ -63,8 +63,12 @@ PY
 "$fxr" dataset info "$work/ref.h5" > "$work/info.txt" || fail "dataset info"
 grep -q "4000 samples" "$work/info.txt" || fail "info lacks the count"
 grep -q "activation rate per blendshape" "$work/info.txt" || fail "info lacks activation rates"
-"$fxr" dataset show "$work/ref.h5" --character "$character" --index 0 3999 -o "$work/show.png" 2>/dev/null || fail "dataset show"
+"$fxr" dataset show "$work/ref.h5" --character "$character" --index 0 3999 -o "$work/show.png" 2>"$work/show.log" \
+  || { cat "$work/show.log"; fail "dataset show"; }
 [ -s "$work/show.png" ] || fail "show wrote nothing"
+grep -q "regenerates" "$work/show.log" && fail "dataset show regenerated other samples than the file holds"
+"$fxr" dataset show "$work/ref.h5" --character "$character" --index 4000 -o "$work/show2.png" 2>/dev/null \
+  && fail "dataset show accepted an index past the end"
 echo "ok: dataset info and show"
 
 # --save-images keeps every render, named by sample index.

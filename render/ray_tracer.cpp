@@ -161,8 +161,7 @@ void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surfac
           valid[i] = (px < w && py < h) ? -1 : 0;
           Eigen::Vector3f d = r * Eigen::Vector3f((static_cast<float>(px) - cx) * inv_f,
                                                   (static_cast<float>(py) - cy) * inv_f, 1.0f);
-          d.normalize();
-          dirs[size_t(i)] = d;
+          dirs[size_t(i)] = d;  // unnormalised: Embree does not need it, t scales with |d|
           rh.ray.org_x[i] = origin.x(); rh.ray.org_y[i] = origin.y(); rh.ray.org_z[i] = origin.z();
           rh.ray.dir_x[i] = d.x(); rh.ray.dir_y[i] = d.y(); rh.ray.dir_z[i] = d.z();
           rh.ray.tnear[i] = 0; rh.ray.tfar[i] = std::numeric_limits<float>::infinity();
@@ -185,11 +184,12 @@ void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surfac
           const Triangle& t = triangles_[rh.hit.primID[i]];
           const float u = rh.hit.u[i], v = rh.hit.v[i], w0 = 1 - u - v;
           Eigen::Vector3f n = w0 * s.normals[t[0]] + u * s.normals[t[1]] + v * s.normals[t[2]];
-          n.normalize();
+          n *= 1.0f / std::sqrt(n.squaredNorm());  // one division, not three
           const Eigen::Vector3f& d = dirs[size_t(i)];
           if (n.dot(d) > 0) n = -n;  // shade the side we see (lashes are open strips)
           nrm[size_t(i)] = n;
           pos[size_t(i)] = origin + rh.ray.tfar[i] * d;
+          dirs[size_t(i)] = d * (1.0f / std::sqrt(d.squaredNorm()));  // unit view ray for the highlight
           alb[size_t(i)] = w0 * s.albedo[t[0]] + u * s.albedo[t[1]] + v * s.albedo[t[2]];
           spec[size_t(i)] = w0 * s.specular[t[0]] + u * s.specular[t[1]] + v * s.specular[t[2]];
           colour[size_t(i)] = lighting.ambient * alb[size_t(i)];
@@ -203,6 +203,7 @@ void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surfac
             ndotl[i] = hit[i] ? nrm[size_t(i)].dot(light.direction) : 0.0f;
             svalid[i] = (ndotl[i] > 0 && light.shadows) ? -1 : 0;
             any |= svalid[i] != 0;
+            if (!light.shadows) continue;  // no packet to fill
             const Eigen::Vector3f o = hit[i] ? Eigen::Vector3f(pos[size_t(i)] + kShadowBias * nrm[size_t(i)]) : origin;
             sr.org_x[i] = o.x(); sr.org_y[i] = o.y(); sr.org_z[i] = o.z();
             sr.dir_x[i] = light.direction.x(); sr.dir_y[i] = light.direction.y(); sr.dir_z[i] = light.direction.z();
@@ -221,7 +222,8 @@ void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surfac
             const size_t k = size_t(i);
             colour[k] += light.intensity * ndotl[i] * alb[k];
             if (spec[k] > 0) {
-              const Eigen::Vector3f hv = (light.direction - dirs[k]).normalized();
+              Eigen::Vector3f hv = light.direction - dirs[k];
+              hv *= 1.0f / std::sqrt(hv.squaredNorm());
               float nh = std::max(0.0f, nrm[k].dot(hv));
               for (int p = 0; p < 5; ++p) nh *= nh;  // Blinn-Phong exponent 32, no pow()
               colour[k] += Eigen::Vector3f::Constant(light.intensity * spec[k] * nh);

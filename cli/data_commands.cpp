@@ -99,13 +99,9 @@ void run_info(const std::string& file) {
   double err = 0, iod = 0;
   for (size_t i = 0; i < n; ++i) {
     for (size_t j = 0; j < 68; ++j) {
-      const size_t o = i * 136 + 2 * j;
-      err += double(std::hypot(d.image_landmarks[o] - d.image_landmarks_projected[o],
-                               d.image_landmarks[o + 1] - d.image_landmarks_projected[o + 1]));
+      err += double((landmark(d.image_landmarks, i, j) - landmark(d.image_landmarks_projected, i, j)).norm());
     }
-    const size_t a = i * 136 + 2 * 36, b = i * 136 + 2 * 45;
-    iod += double(std::hypot(d.image_landmarks_projected[a] - d.image_landmarks_projected[b],
-                             d.image_landmarks_projected[a + 1] - d.image_landmarks_projected[b + 1]));
+    iod += double((landmark(d.image_landmarks_projected, i, 36) - landmark(d.image_landmarks_projected, i, 45)).norm());
   }
   std::printf("landmarks vs projected: mean %.2f px in the image (%.1f%% of the eye-corner distance)\n",
               err / double(n * 68), 100.0 * err / 68.0 / std::max(1e-9, iod));
@@ -177,8 +173,8 @@ void run_show(const ShowArgs& a) {
     std::array<Eigen::Vector2f, 68> det, proj;
     constexpr std::array<uint8_t, 3> green{40, 255, 40}, red{255, 60, 60}, grey{150, 150, 150};
     for (size_t j = 0; j < 68; ++j) {
-      det[j] = Eigen::Vector2f(d.image_landmarks[row * 136 + 2 * j], d.image_landmarks[row * 136 + 2 * j + 1]);
-      proj[j] = Eigen::Vector2f(d.image_landmarks_projected[row * 136 + 2 * j], d.image_landmarks_projected[row * 136 + 2 * j + 1]);
+      det[j] = landmark(d.image_landmarks, row, j);
+      proj[j] = landmark(d.image_landmarks_projected, row, j);
     }
     draw_points(img, proj, green, 1);
     draw_points(img, det, red, 1);
@@ -188,9 +184,9 @@ void run_show(const ShowArgs& a) {
     const float f = static_cast<float>(size) / static_cast<float>(d.align_size);
     std::array<Eigen::Vector2f, 68> adet, aproj, tmpl;
     for (size_t j = 0; j < 68; ++j) {
-      adet[j] = f * Eigen::Vector2f(d.landmarks[row * 136 + 2 * j], d.landmarks[row * 136 + 2 * j + 1]);
-      aproj[j] = f * Eigen::Vector2f(d.landmarks_projected[row * 136 + 2 * j], d.landmarks_projected[row * 136 + 2 * j + 1]);
-      tmpl[j] = f * Eigen::Vector2f(d.template_points[2 * j], d.template_points[2 * j + 1]);
+      adet[j] = f * landmark(d.landmarks, row, j);
+      aproj[j] = f * landmark(d.landmarks_projected, row, j);
+      tmpl[j] = f * landmark(d.template_points, 0, j);
     }
     draw_points(aligned, tmpl, grey, 1);
     draw_points(aligned, aproj, green, 2);

@@ -135,31 +135,12 @@ T read_number_attr(hid_t obj, const char* name, hid_t type, const std::string& p
 void Dataset::resize(size_t n, size_t k) {
   count = n;
   targets = k;
-  landmarks.assign(n * 136, 0.0f);
-  landmarks_projected.assign(n * 136, 0.0f);
-  image_landmarks.assign(n * 136, 0.0f);
-  image_landmarks_projected.assign(n * 136, 0.0f);
-  visible.assign(n * 68, 0);
-  weights.assign(n * k, 0.0f);
-  pose.assign(n * 3, 0.0f);
-  face_box.assign(n * 4, 0.0f);
-  attempts.assign(n, 0);
-  identity.assign(n, 0);
+  for_each_field([&](const char*, auto& v, const std::vector<size_t>& shape) { v.assign(n * per_sample(shape), 0); });
 }
 
 void Dataset::append(const Dataset& o) {
   if (o.targets != targets) throw Error("cannot merge datasets with different blendshape counts");
-  auto cat = [](auto& a, const auto& b) { a.insert(a.end(), b.begin(), b.end()); };
-  cat(landmarks, o.landmarks);
-  cat(landmarks_projected, o.landmarks_projected);
-  cat(image_landmarks, o.image_landmarks);
-  cat(image_landmarks_projected, o.image_landmarks_projected);
-  cat(visible, o.visible);
-  cat(weights, o.weights);
-  cat(pose, o.pose);
-  cat(face_box, o.face_box);
-  cat(attempts, o.attempts);
-  cat(identity, o.identity);
+  zip_fields(*this, o, [](auto& a, const auto& b, const std::vector<size_t>&) { a.insert(a.end(), b.begin(), b.end()); });
   count += o.count;
 }
 
@@ -171,17 +152,12 @@ void write_dataset(const Dataset& d, const fs::path& path) {
     Id fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose, p + ": cannot create");
     check(H5Pset_obj_track_times(fcpl, false), p);
     Id file(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, fcpl, H5P_DEFAULT), H5Fclose, "cannot write " + p);
-    const hsize_t n = d.count, k = d.targets;
-    write_array(file, "landmarks", d.landmarks, {n, 68, 2}, p);
-    write_array(file, "landmarks_projected", d.landmarks_projected, {n, 68, 2}, p);
-    write_array(file, "image_landmarks", d.image_landmarks, {n, 68, 2}, p);
-    write_array(file, "image_landmarks_projected", d.image_landmarks_projected, {n, 68, 2}, p);
-    write_array(file, "visible", d.visible, {n, 68}, p);
-    write_array(file, "weights", d.weights, {n, k}, p);
-    write_array(file, "pose", d.pose, {n, 3}, p);
-    write_array(file, "face_box", d.face_box, {n, 4}, p);
-    write_array(file, "attempts", d.attempts, {n}, p);
-    write_array(file, "identity", d.identity, {n}, p);
+    const hsize_t n = d.count;
+    d.for_each_field([&](const char* name, const auto& v, const std::vector<size_t>& shape) {
+      std::vector<hsize_t> dims{n};
+      dims.insert(dims.end(), shape.begin(), shape.end());
+      write_array(file, name, v, dims, p);
+    });
     write_array(file, "template", d.template_points, {68, 2}, p);
     write_strings_attr(file, "blendshape_names", d.blendshape_names, p);
     write_string_attr(file, "landmark_source", d.landmark_source, p);
@@ -234,17 +210,12 @@ Dataset read_dataset(const fs::path& path) {
     H5Sget_simple_extent_dims(space, dims, nullptr);
     d.count = dims[0];
   }
-  const hsize_t n = d.count, k = d.targets;
-  d.landmarks = read_array<float>(file, "landmarks", {n, 68, 2}, p);
-  d.landmarks_projected = read_array<float>(file, "landmarks_projected", {n, 68, 2}, p);
-  d.image_landmarks = read_array<float>(file, "image_landmarks", {n, 68, 2}, p);
-  d.image_landmarks_projected = read_array<float>(file, "image_landmarks_projected", {n, 68, 2}, p);
-  d.visible = read_array<uint8_t>(file, "visible", {n, 68}, p);
-  d.weights = read_array<float>(file, "weights", {n, k}, p);
-  d.pose = read_array<float>(file, "pose", {n, 3}, p);
-  d.face_box = read_array<float>(file, "face_box", {n, 4}, p);
-  d.attempts = read_array<uint8_t>(file, "attempts", {n}, p);
-  d.identity = read_array<uint32_t>(file, "identity", {n}, p);
+  const hsize_t n = d.count;
+  d.for_each_field([&](const char* name, auto& v, const std::vector<size_t>& shape) {
+    std::vector<hsize_t> dims{n};
+    dims.insert(dims.end(), shape.begin(), shape.end());
+    v = read_array<typename std::decay_t<decltype(v)>::value_type>(file, name, dims, p);
+  });
   d.template_points = read_array<float>(file, "template", {68, 2}, p);
   d.landmark_source = read_string_attr(file, "landmark_source", p);
   d.face_box_source = read_string_attr(file, "face_box_source", p);

@@ -15,6 +15,7 @@
 // Attributes: blendshape_names, landmark_source, face_box_source, character,
 // config (the YAML used), config_dir, seed, format_version, image_size, align_size,
 // first_sample, total_count, and numeric settings (identity_sigma, ...).
+#include <Eigen/Core>
 #include <cstdint>
 #include <filesystem>
 #include <map>
@@ -45,7 +46,50 @@ struct Dataset {
   void resize(size_t n, size_t k);
   // Appends another dataset's samples (same targets); used by merge.
   void append(const Dataset& other);
+
+  // Calls f(name, array, per_sample_shape) for every per-sample array, in file
+  // order; the one list that resizing, merging, HDF5 and part files share.
+  template <typename F>
+  void for_each_field(F&& f) {
+    members(targets, [&](const char* name, auto m, const std::vector<size_t>& shape) { f(name, this->*m, shape); });
+  }
+  template <typename F>
+  void for_each_field(F&& f) const {
+    members(targets, [&](const char* name, auto m, const std::vector<size_t>& shape) { f(name, this->*m, shape); });
+  }
+  // Calls f(dst_array, src_array, per_sample_shape) for each field of both.
+  template <typename F>
+  static void zip_fields(Dataset& dst, const Dataset& src, F&& f) {
+    members(dst.targets, [&](const char*, auto m, const std::vector<size_t>& shape) { f(dst.*m, src.*m, shape); });
+  }
+
+ private:
+  template <typename F>
+  static void members(size_t targets, F&& f) {
+    f("landmarks", &Dataset::landmarks, {68, 2});
+    f("landmarks_projected", &Dataset::landmarks_projected, {68, 2});
+    f("image_landmarks", &Dataset::image_landmarks, {68, 2});
+    f("image_landmarks_projected", &Dataset::image_landmarks_projected, {68, 2});
+    f("visible", &Dataset::visible, {68});
+    f("weights", &Dataset::weights, {targets});
+    f("pose", &Dataset::pose, {3});
+    f("face_box", &Dataset::face_box, {4});
+    f("attempts", &Dataset::attempts, {});
+    f("identity", &Dataset::identity, {});
+  }
 };
+
+// Landmark j of sample i in a [N,68,2] field (i = 0 for /template).
+inline Eigen::Vector2f landmark(const std::vector<float>& field, size_t i, size_t j) {
+  return {field[i * 136 + 2 * j], field[i * 136 + 2 * j + 1]};
+}
+
+// Values per sample of a field with this per-sample shape.
+inline size_t per_sample(const std::vector<size_t>& shape) {
+  size_t n = 1;
+  for (size_t d : shape) n *= d;
+  return n;
+}
 
 // Atomic (temp + rename); the same Dataset always gives the same bytes.
 void write_dataset(const Dataset& d, const std::filesystem::path& path);

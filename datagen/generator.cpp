@@ -81,20 +81,12 @@ struct PartHeader {
   uint64_t config_hash, block, first, count, targets;
 };
 
-template <typename T>
-void put(std::string& out, const std::vector<T>& v) {
-  out.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
-}
-
-template <typename T>
-void take(const std::string& in, size_t& pos, std::vector<T>& v, size_t n) {
-  v.resize(n);
-  std::memcpy(v.data(), in.data() + pos, n * sizeof(T));
-  pos += n * sizeof(T);
-}
-
-size_t part_size(size_t n, size_t k) {
-  return sizeof(PartHeader) + n * (4 * 136 * sizeof(float) + 68 + k * sizeof(float) + 7 * sizeof(float) + 1 + sizeof(uint32_t));
+size_t part_size(const Dataset& d) {
+  size_t bytes = sizeof(PartHeader);
+  d.for_each_field([&](const char*, const auto& v, const std::vector<size_t>& shape) {
+    bytes += d.count * per_sample(shape) * sizeof(typename std::decay_t<decltype(v)>::value_type);
+  });
+  return bytes;
 }
 
 std::string encode_part(const Dataset& d, uint64_t hash, uint64_t block, uint64_t first) {
@@ -106,23 +98,18 @@ std::string encode_part(const Dataset& d, uint64_t hash, uint64_t block, uint64_
   h.count = d.count;
   h.targets = d.targets;
   std::string out(reinterpret_cast<const char*>(&h), sizeof h);
-  put(out, d.landmarks);
-  put(out, d.landmarks_projected);
-  put(out, d.image_landmarks);
-  put(out, d.image_landmarks_projected);
-  put(out, d.visible);
-  put(out, d.weights);
-  put(out, d.pose);
-  put(out, d.face_box);
-  put(out, d.attempts);
-  put(out, d.identity);
+  d.for_each_field([&](const char*, const auto& v, const std::vector<size_t>&) {
+    out.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(v[0]));
+  });
   return out;
 }
 
 Dataset decode_part(const fs::path& file, uint64_t hash, uint64_t block, uint64_t first, size_t n, size_t k) {
   const std::string in = read_file(file);
+  Dataset d;
+  d.resize(n, k);
   PartHeader h{};
-  const bool sized = in.size() == part_size(n, k);
+  const bool sized = in.size() == part_size(d);
   if (in.size() >= sizeof h) std::memcpy(&h, in.data(), sizeof h);
   if (!sized || std::memcmp(h.magic, kPartMagic, 8) != 0 || h.block != block || h.first != first || h.count != n ||
       h.targets != k) {
@@ -131,38 +118,20 @@ Dataset decode_part(const fs::path& file, uint64_t hash, uint64_t block, uint64_
   if (h.config_hash != hash) {
     throw Error(file.string() + ": made with another config, character or seed; --resume needs the same ones");
   }
-  Dataset d;
-  d.count = n;
-  d.targets = k;
   size_t pos = sizeof h;
-  take(in, pos, d.landmarks, n * 136);
-  take(in, pos, d.landmarks_projected, n * 136);
-  take(in, pos, d.image_landmarks, n * 136);
-  take(in, pos, d.image_landmarks_projected, n * 136);
-  take(in, pos, d.visible, n * 68);
-  take(in, pos, d.weights, n * k);
-  take(in, pos, d.pose, n * 3);
-  take(in, pos, d.face_box, n * 4);
-  take(in, pos, d.attempts, n);
-  take(in, pos, d.identity, n);
+  d.for_each_field([&](const char*, auto& v, const std::vector<size_t>&) {
+    std::memcpy(v.data(), in.data() + pos, v.size() * sizeof(v[0]));
+    pos += v.size() * sizeof(v[0]);
+  });
   return d;
 }
 
-// Copies sample `from` of src into slot `to` of dst.
+// Copies sample `from` of src into slot `to` of dst (same targets).
 void copy_sample(const Dataset& src, size_t from, Dataset& dst, size_t to) {
-  auto cp = [&](const auto& a, auto& b, size_t per) {
-    std::copy_n(a.begin() + static_cast<std::ptrdiff_t>(from * per), per, b.begin() + static_cast<std::ptrdiff_t>(to * per));
-  };
-  cp(src.landmarks, dst.landmarks, 136);
-  cp(src.landmarks_projected, dst.landmarks_projected, 136);
-  cp(src.image_landmarks, dst.image_landmarks, 136);
-  cp(src.image_landmarks_projected, dst.image_landmarks_projected, 136);
-  cp(src.visible, dst.visible, 68);
-  cp(src.weights, dst.weights, src.targets);
-  cp(src.pose, dst.pose, 3);
-  cp(src.face_box, dst.face_box, 4);
-  cp(src.attempts, dst.attempts, 1);
-  cp(src.identity, dst.identity, 1);
+  Dataset::zip_fields(dst, src, [&](auto& d, const auto& s, const std::vector<size_t>& shape) {
+    const size_t per = per_sample(shape);
+    std::copy_n(s.begin() + static_cast<std::ptrdiff_t>(from * per), per, d.begin() + static_cast<std::ptrdiff_t>(to * per));
+  });
 }
 
 }  // namespace

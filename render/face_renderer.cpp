@@ -36,12 +36,7 @@ FaceRenderer::FaceRenderer(const Character& character, const RenderConfig& confi
       pool_(config.threads),
       tracer_(drawn_triangles(character, appearance_), character.vertex_count(), config.threads) {
   const size_t n = character.vertex_count();
-  neutral_ = character.neutral;
-  eyes_ = character.eyes;
-  head_centre_ = character.head_centre;
-  face_centre_ = Vec3::Zero();
-  for (uint32_t v : character.landmarks) face_centre_ += neutral_[v];
-  face_centre_ /= static_cast<float>(kNumLandmarks);
+  adopt_face(character.neutral, character.eyes, character.head_centre);
 
   // CSR adjacency so vertex normals are a parallel gather, not a racy scatter.
   const auto& tris = tracer_.triangles();
@@ -78,9 +73,15 @@ FaceRenderer::FaceRenderer(const Character& character, const RenderConfig& confi
 
 void FaceRenderer::set_face(std::vector<Vec3> neutral) {
   if (neutral.size() != character_.vertex_count()) throw Error("set_face: vertex count differs from the character");
+  const auto eyes = fit_eyes(character_, neutral);
+  adopt_face(std::move(neutral), eyes, head_centre_of(eyes));
+}
+
+void FaceRenderer::adopt_face(std::vector<Vec3> neutral, const std::array<Eyeball, 2>& eyes, const Vec3& head_centre) {
   neutral_ = std::move(neutral);
-  eyes_ = fit_eyes(character_, neutral_);
-  head_centre_ = head_centre_of(eyes_);
+  eyes_ = eyes;
+  head_centre_ = head_centre;
+  // The camera aims at the centroid of the 68 landmark vertices.
   face_centre_ = Vec3::Zero();
   for (uint32_t v : character_.landmarks) face_centre_ += neutral_[v];
   face_centre_ /= static_cast<float>(kNumLandmarks);

@@ -59,6 +59,7 @@ class FaceRenderer {
     Vec3 skin;
   };
   Scene scene_for(uint64_t seed) const;
+  void adopt_face(std::vector<Vec3> neutral, const std::array<Eyeball, 2>& eyes, const Vec3& head_centre);
   void rotate_eyes(const Weights& weights);
   std::optional<Hit> first_opaque_hit(const Eigen::Vector3f& origin, const Eigen::Vector3f& dir) const;
   bool visible(const Eigen::Vector3f& origin, const Vec3& p) const;

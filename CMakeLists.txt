@@ -41,11 +41,13 @@ find_package(embree 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(nlohmann_json REQUIRED)
+find_package(Torch REQUIRED)
 
 add_subdirectory(core)
 add_subdirectory(render)
 add_subdirectory(face)
 add_subdirectory(datagen)
+add_subdirectory(train)
 add_subdirectory(cli)
 add_subdirectory(bench)
 

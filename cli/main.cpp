@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli/data_commands.hpp"
+#include "cli/train_commands.hpp"
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/gltf_io.hpp"
@@ -223,6 +224,7 @@ int main(int argc, char** argv) {
                    "Draw the landmarks on the image (green visible, red hidden)");
   render->callback([&] { run_render(ra); });
   const fxr::cli::DataCommands data_commands(app);
+  const fxr::cli::TrainCommands train_commands(app);
 
   try {
     app.parse(argc, argv);

@@ -186,6 +186,33 @@ void write_dataset(const Dataset& d, const fs::path& path) {
   commit_temp(tmp, path);
 }
 
+void write_predictions(const fs::path& path, const std::vector<std::string>& names, const std::vector<float>& predicted,
+                       const std::vector<float>& truth, const std::vector<uint32_t>& index, const std::string& model,
+                       const std::string& data) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  const hsize_t n = index.size(), k = names.size();
+  if (predicted.size() != n * k || truth.size() != n * k) throw Error("write_predictions: sizes do not match");
+  const fs::path tmp = temp_path_for(path);
+  const std::string p = path.string();
+  try {
+    Id fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose, p + ": cannot create");
+    check(H5Pset_obj_track_times(fcpl, false), p);
+    Id file(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, fcpl, H5P_DEFAULT), H5Fclose, "cannot write " + p);
+    write_array(file, "weights", predicted, {n, k}, p);
+    write_array(file, "truth", truth, {n, k}, p);
+    write_array(file, "index", index, {n}, p);
+    write_strings_attr(file, "blendshape_names", names, p);
+    write_string_attr(file, "model", model, p);
+    write_string_attr(file, "data", data, p);
+    check(H5Fflush(file, H5F_SCOPE_GLOBAL), "cannot write " + p);
+  } catch (...) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    throw;
+  }
+  commit_temp(tmp, path);
+}
+
 Dataset read_dataset(const fs::path& path) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
   const std::string p = path.string();

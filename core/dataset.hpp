@@ -96,4 +96,11 @@ void write_dataset(const Dataset& d, const std::filesystem::path& path);
 // Throws fxr::Error naming the file when it is not an fxr dataset.
 Dataset read_dataset(const std::filesystem::path& path);
 
+// Predicted weights for samples of a dataset (`fxr predict`): /weights [N,K]
+// predicted, /truth [N,K] the dataset's, /index uint32 [N] sample indices;
+// attributes blendshape_names, model, data. Atomic.
+void write_predictions(const std::filesystem::path& path, const std::vector<std::string>& names,
+                       const std::vector<float>& predicted, const std::vector<float>& truth,
+                       const std::vector<uint32_t>& index, const std::string& model, const std::string& data);
+
 }  // namespace fxr

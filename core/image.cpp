@@ -1,6 +1,8 @@
 #include "core/image.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -85,6 +87,86 @@ Image contact_sheet(const std::vector<Image>& tiles, const std::vector<std::stri
     }
   }
   return from_bgr(sheet);
+}
+
+}  // namespace fxr
+
+namespace fxr {
+
+Image line_chart(const std::vector<Curve>& curves, const std::string& title, const std::string& x_label,
+                 const std::string& y_label, bool log_y, int width, int height) {
+  // Drawn in RGB directly (colours are given as RGB; the PNG writer swaps).
+  Image img(width, height, 255);
+  cv::Mat m(height, width, CV_8UC3, img.rgb.data());
+  const int left = 90, right = 180, top = 40, bottom = 60;
+  const int pw = width - left - right, ph = height - top - bottom;
+  double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
+  auto ty = [&](double y) { return log_y ? std::log10(y) : y; };
+  for (const auto& c : curves) {
+    for (size_t i = 0; i < c.x.size(); ++i) {
+      if (log_y && !(c.y[i] > 0)) throw Error("line_chart: log scale needs y > 0 ('" + c.label + "')");
+      x0 = std::min(x0, c.x[i]);
+      x1 = std::max(x1, c.x[i]);
+      y0 = std::min(y0, ty(c.y[i]));
+      y1 = std::max(y1, ty(c.y[i]));
+    }
+  }
+  if (x0 > x1) x0 = 0, x1 = 1, y0 = 0, y1 = 1;
+  if (x1 - x0 < 1e-12) x1 = x0 + 1;
+  if (y1 - y0 < 1e-12) y0 -= 0.5, y1 += 0.5;
+  const double pad = 0.05 * (y1 - y0);
+  y0 -= pad;
+  y1 += pad;
+  auto px = [&](double x) { return left + static_cast<int>(std::lround((x - x0) / (x1 - x0) * pw)); };
+  auto py = [&](double y) { return top + ph - static_cast<int>(std::lround((ty(y) - y0) / (y1 - y0) * ph)); };
+  const cv::Scalar black(0, 0, 0), grey(215, 215, 215);
+  const int font = cv::FONT_HERSHEY_SIMPLEX;
+  // Ticks: integer x (epochs), y at decades (log) or 5 even steps.
+  const int xstep = std::max(1, static_cast<int>(std::ceil((x1 - x0) / 10)));
+  for (int x = static_cast<int>(std::ceil(x0)); x <= static_cast<int>(x1); x += xstep) {
+    cv::line(m, {px(x), top}, {px(x), top + ph}, grey, 1);
+    cv::putText(m, std::to_string(x), {px(x) - 6, top + ph + 18}, font, 0.45, black, 1, cv::LINE_AA);
+  }
+  std::vector<double> yticks;
+  if (log_y) {
+    for (int e = static_cast<int>(std::floor(y0)); e <= static_cast<int>(std::ceil(y1)); ++e)
+      for (int mnt : {1, 2, 5}) {
+        const double v = std::log10(mnt) + e;
+        if (v >= y0 && v <= y1) yticks.push_back(std::pow(10.0, v));
+      }
+  } else {
+    for (int i = 0; i <= 5; ++i) yticks.push_back(y0 + (y1 - y0) * i / 5);
+  }
+  for (double y : yticks) {
+    cv::line(m, {left, py(y)}, {left + pw, py(y)}, grey, 1);
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.3g", y);
+    cv::putText(m, buf, {8, py(y) + 4}, font, 0.45, black, 1, cv::LINE_AA);
+  }
+  cv::rectangle(m, {left, top}, {left + pw, top + ph}, black, 1);
+  for (size_t c = 0; c < curves.size(); ++c) {
+    const auto& cu = curves[c];
+    const cv::Scalar col(cu.rgb[0], cu.rgb[1], cu.rgb[2]);
+    for (size_t i = 1; i < cu.x.size(); ++i) {
+      const cv::Point a(px(cu.x[i - 1]), py(cu.y[i - 1])), b(px(cu.x[i]), py(cu.y[i]));
+      if (!cu.dashed) {
+        cv::line(m, a, b, col, 2, cv::LINE_AA);
+        continue;
+      }
+      for (int s = 0; s < 8; s += 2) {  // four dashes a segment
+        const cv::Point2d d(b - a);
+        cv::line(m, a + cv::Point(d * (s / 8.0)), a + cv::Point(d * ((s + 1) / 8.0)), col, 2, cv::LINE_AA);
+      }
+    }
+    for (size_t i = 0; i < cu.x.size(); ++i) cv::circle(m, {px(cu.x[i]), py(cu.y[i])}, 2, col, -1, cv::LINE_AA);
+    const int ly = top + 16 + 22 * static_cast<int>(c);
+    cv::line(m, {left + pw + 12, ly - 4}, {left + pw + 40, ly - 4}, col, 2, cv::LINE_AA);
+    cv::putText(m, cu.label, {left + pw + 46, ly}, font, 0.45, black, 1, cv::LINE_AA);
+  }
+  cv::putText(m, title, {left, top - 14}, font, 0.6, black, 1, cv::LINE_AA);
+  cv::putText(m, x_label, {left + pw / 2 - 20, height - 18}, font, 0.5, black, 1, cv::LINE_AA);
+  cv::putText(m, y_label, {8, top - 14}, font, 0.45, black, 1, cv::LINE_AA);
+  return img;
 }
 
 }  // namespace fxr

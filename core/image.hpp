@@ -35,4 +35,16 @@ void draw_points(Image& img, std::span<const Eigen::Vector2f> points, std::array
 Image contact_sheet(const std::vector<Image>& tiles, const std::vector<std::string>& captions,
                     int columns, const std::string& title);
 
+
+// A line chart (loss curves): one polyline per curve, a legend, axes with
+// ticks; log-scale y when asked (every y must then be > 0).
+struct Curve {
+  std::string label;
+  std::vector<double> x, y;
+  std::array<uint8_t, 3> rgb{0, 0, 0};
+  bool dashed = false;
+};
+Image line_chart(const std::vector<Curve>& curves, const std::string& title, const std::string& x_label,
+                 const std::string& y_label, bool log_y, int width = 900, int height = 560);
+
 }  // namespace fxr

@@ -9,6 +9,7 @@
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "core/hash.hpp"
 #include "core/image.hpp"
 #include "core/progress.hpp"
 #include "core/random.hpp"
@@ -26,20 +27,6 @@ using Clock = std::chrono::steady_clock;
 constexpr uint64_t kAttemptStreams = 64;        // stream = i * 64 + attempt
 constexpr uint64_t kIdentityStream = 1ULL << 62;  // + block index
 constexpr char kPartMagic[8] = {'F', 'X', 'R', 'B', 'L', 'K', '1', '\0'};
-
-uint64_t fnv1a(std::string_view s, uint64_t h = 1469598103934665603ULL) {
-  for (unsigned char c : s) {
-    h ^= c;
-    h *= 1099511628211ULL;
-  }
-  return h;
-}
-
-std::string hex(uint64_t v) {
-  char buf[17];
-  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(v));
-  return buf;
-}
 
 // Landmark regions for the generic (model-free) identity variation.
 constexpr std::pair<int, int> kRegions[] = {{0, 17}, {17, 22}, {22, 27}, {27, 36}, {36, 42}, {42, 48}, {48, 68}};
@@ -162,14 +149,11 @@ struct Generator::Impl {
     return std::make_unique<Worker>(character, rc);
   }
 
-  uint64_t block_of(uint64_t i) const { return i / static_cast<uint64_t>(cfg.identity.every); }
+  uint64_t block_of(uint64_t i) const { return identity_block(cfg, i); }
 
   void set_identity(Worker& w, uint64_t block) const {
     if (cfg.identity.sigma <= 0 || w.identity_block == static_cast<int64_t>(block)) return;
-    Rng rng(cfg.seed, kIdentityStream + block);
-    std::vector<double> coeffs(character.identity_modes.size());
-    for (double& x : coeffs) x = rng.normal(0.0, cfg.identity.sigma);
-    w.renderer.set_face(identity_face(character, coeffs));
+    w.renderer.set_face(identity_face(character, identity_coefficients(cfg, block, character.identity_modes.size())));
     w.identity_block = static_cast<int64_t>(block);
   }
 
@@ -315,6 +299,18 @@ struct Generator::Impl {
                   {"detect_face_px", cfg.detect_face_px}};
   }
 };
+
+uint64_t identity_block(const DatagenConfig& cfg, uint64_t sample) {
+  return sample / static_cast<uint64_t>(cfg.identity.every);
+}
+
+std::vector<double> identity_coefficients(const DatagenConfig& cfg, uint64_t block, size_t modes) {
+  std::vector<double> coeffs(modes, 0.0);
+  if (cfg.identity.sigma <= 0) return coeffs;
+  Rng rng(cfg.seed, kIdentityStream + block);
+  for (double& x : coeffs) x = rng.normal(0.0, cfg.identity.sigma);
+  return coeffs;
+}
 
 Generator::Generator(const Character& c, const fs::path& character_file, DatagenConfig cfg)
     : impl_(std::make_unique<Impl>(Impl{c, "", std::move(cfg), ReasonableArray(c.targets.size()),

@@ -7,6 +7,7 @@
 #include <functional>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "core/character.hpp"
 #include "core/dataset.hpp"
@@ -55,6 +56,12 @@ class Generator {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+// The identity block of sample i, and the ICT identity coefficients of a
+// block (all zero when identity.sigma is 0): how a sample's face is rebuilt
+// outside the generator (the landmark reprojection metric).
+uint64_t identity_block(const DatagenConfig& cfg, uint64_t sample);
+std::vector<double> identity_coefficients(const DatagenConfig& cfg, uint64_t block, size_t modes);
 
 // Concatenates shard files (any order) into the dataset one run would write.
 void merge_shards(const std::vector<std::filesystem::path>& shards, const std::filesystem::path& out);

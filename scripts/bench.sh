@@ -1,10 +1,14 @@
 #!/usr/bin/env bash
-# Benchmarks (figures printed, never asserted). Usage: scripts/bench.sh render|datagen
+# Benchmarks (figures printed, never asserted). Usage: scripts/bench.sh render|datagen|train
 #   render:  renders/s and Mrays/s at 256x256 and 512x512 on 1 and 2 threads,
 #            median of 300 frames, each a new expression and pose.
 #   datagen: samples/s of `fxr datagen` with detector landmarks (render + dlib
 #            detection + 68-point prediction) and with projected landmarks (no
 #            image), with the time split; COUNT samples each (default 3000).
+#   train:   training samples/s (batch 16, one thread, noise + alignment
+#            included) of none, conv and full in C++ and of the Python
+#            reference of full (scripts/reference_train.py, Debian's
+#            python3-torch), side by side in ROUNDS rounds (default 3); medians.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 what=${1:-render}
@@ -33,5 +37,27 @@ case "$what" in
         --landmarks "$mode" -o "$tmp/$mode.h5" 2>&1 | grep -E "wrote|time split" | sed "s/^/$mode: /"
     done
     ;;
-  *) echo "usage: scripts/bench.sh render|datagen" >&2; exit 2 ;;
+  train)
+    rounds=${ROUNDS:-3}
+    tmp=$(mktemp -d)
+    trap 'rm -rf "$tmp"' EXIT
+    # Speed does not depend on the content: a quick projected set.
+    build/cli/fxr datagen --config configs/datagen.yaml --character "$character" --count 10000 --landmarks projected \
+      -o "$tmp/d.h5" 2>/dev/null
+    echo "fxr train benchmark on $(nproc) cores: 8,000 training samples, 2 epochs a run, batch 16, 1 thread, $rounds rounds"
+    for r in $(seq 1 "$rounds"); do
+      for v in none conv full; do
+        rm -rf "$tmp/$v"
+        build/cli/fxr train --data "$tmp/d.h5" --variant "$v" --epochs 2 --out "$tmp/$v" --character "$character" 2>&1 |
+          sed -n 's/.*epoch 2\/2: .*, \([0-9]*\) samples\/s/\1/p' >> "$tmp/$v.rate"
+      done
+      /usr/bin/python3 scripts/reference_train.py --data "$tmp/d.h5" --run "$tmp/full" --epochs 2 2>/dev/null >> "$tmp/python.rate"
+    done
+    median() { sort -n "$1" | awk '{a[NR]=$1} END {print (NR % 2) ? a[(NR+1)/2] : (a[NR/2] + a[NR/2+1]) / 2}'; }
+    for v in none conv full; do printf 'C++ %-5s %8.0f samples/s\n' "$v" "$(median "$tmp/$v.rate")"; done
+    printf 'Python full %6.0f samples/s (reference)\n' "$(median "$tmp/python.rate")"
+    awk -v c="$(median "$tmp/full.rate")" -v p="$(median "$tmp/python.rate")" \
+      'BEGIN {printf "C++ full / Python full: %.2fx\n", c / p}'
+    ;;
+  *) echo "usage: scripts/bench.sh render|datagen|train" >&2; exit 2 ;;
 esac

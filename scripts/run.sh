@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# The main job on built-in defaults: set up, build, import the ICT character and
-# render a contact sheet of its 53 expressions and a few head poses.
+# The main job on built-in defaults: set up, build, import the ICT character,
+# render a contact sheet of its 53 expressions and a few head poses, generate
+# the 30k-sample synthetic dataset (~4.5 min) and train the `full` network on
+# it (~3 min). Interrupted? Run it again: datagen and training resume.
 #   ICT source: $FXR_ICT (default ../shared/assets/ict-facekit.tar.xz, or pass a
 #   clone of the ICT-FaceKit repository).
 set -euo pipefail
@@ -8,7 +10,10 @@ cd "$(dirname "$0")/.."
 ict=${FXR_ICT:-../shared/assets/ict-facekit.tar.xz}
 scripts/setup.sh
 scripts/build.sh
-mkdir -p data/characters
-build/cli/fxr character import --ict "$ict" -o data/characters/ict.glb
-build/cli/fxr render --character data/characters/ict.glb --sheet --size 256 -o data/sheet.png
-echo "run: open data/sheet.png"
+fxr=build/cli/fxr
+mkdir -p data/characters runs
+[ -f data/characters/ict.glb ] || $fxr character import --ict "$ict" -o data/characters/ict.glb
+$fxr render --character data/characters/ict.glb --sheet --size 256 -o data/sheet.png
+[ -f data/ds.h5 ] || $fxr datagen --config configs/datagen.yaml --character data/characters/ict.glb -o data/ds.h5 --resume
+$fxr train --data data/ds.h5 --config configs/train.yaml --out runs/full --character data/characters/ict.glb --resume
+echo "run: open data/sheet.png and runs/full/curves.png; test figures in runs/full/metrics.json"

@@ -10,6 +10,8 @@ packages=(
   googletest libgtest-dev libgmock-dev
   # OpenMP OpenBLAS: the pthread flavour fights libtorch's threads (design brief).
   libopenblas0-openmp
+  # Training (issue 4): libtorch, and Debian's PyTorch for the speed reference.
+  libtorch-dev python3-torch
   # Tests: Blender opens our glTF files; python3 checks CLI outputs.
   blender python3 python3-numpy python3-h5py
 )

@@ -6,7 +6,7 @@
 set -u
 fxr=$1 character=$2 work=$3 configs=$4
 rm -rf "$work" && mkdir -p "$work"
-fail() { echo "FAIL: $*"; exit 1; }
+source "$(dirname "$0")/cli_lib.sh"
 
 cat > "$work/fast.yaml" <<YAML
 image_size: 128
@@ -81,18 +81,6 @@ printf "image_size: 128\nidentity: {every: 10}\nexpression: {reasonable: $config
 echo "ok: --save-images wrote 12 renders"
 
 # Bad input: one line, non-zero exit, nothing left behind.
-expect_error() {
-  local what=$1 want=$2 out=$3
-  shift 3
-  local err rc
-  err=$("$@" 2>&1 >/dev/null | grep -v '^\[')
-  rc=${PIPESTATUS[0]}
-  "$@" >/dev/null 2>&1 && fail "$what: exit 0"
-  [ "$(printf '%s\n' "$err" | grep -c .)" -eq 1 ] || fail "$what: expected one error line, got: $err"
-  case "$err" in *"$want"*) ;; *) fail "$what: '$err' lacks '$want'" ;; esac
-  [ -n "$out" ] && [ -e "$out" ] && fail "$what: left $out"
-  echo "ok: $what -> $err"
-}
 printf 'count: 10\npose:\n  yaw: {sigma: 5, limt: 3}\n' > "$work/typo.yaml"
 printf 'expression:\n  max_active: 0\n  count_weights: []\n' > "$work/zero.yaml"
 printf 'exclusive_pairs:\n  - [jawOpen, jawOpn]\n' > "$work/badr.yaml"

@@ -1,0 +1,170 @@
+#include "cli/train_commands.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <cstdio>
+#include <numeric>
+
+#include "core/atomic_file.hpp"
+#include "core/dataset.hpp"
+#include "core/error.hpp"
+#include "train/ablation.hpp"
+#include "train/trainer.hpp"
+
+namespace fxr::cli {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Flags shared by train and ablate; they override the config file.
+struct CommonArgs {
+  std::string config, data, out, character = "data/characters/ict.glb", landmarks;
+  int epochs = 0;
+  double noise = -1;
+  int64_t seed = -1;
+  bool resume = false;
+
+  void add(CLI::App* c) {
+    c->add_option("--data", data, "Dataset .h5 (fxr datagen)")->required();
+    c->add_option("--config", config, "Training config YAML (see configs/train.yaml; default: built-in)");
+    c->add_option("--epochs", epochs, "Epochs (overrides the config)")->check(CLI::PositiveNumber);
+    c->add_option("--landmarks", landmarks, "dataset (its /landmarks) | projected (/landmarks_projected)");
+    c->add_option("--noise", noise, "Training landmark noise, fraction of the eye-corner distance")
+        ->check(CLI::Range(0.0, 0.5));
+    c->add_option("--seed", seed, "Seed for init, split, shuffle and noise")->check(CLI::NonNegativeNumber);
+    c->add_option("--character", character, "Character the dataset was made with (reprojection metric)")
+        ->capture_default_str();
+    c->add_flag("--resume", resume, "Continue the run in --out (same data and config) to the same result");
+  }
+
+  train::TrainConfig config_with_overrides() const {
+    train::TrainConfig c = config.empty() ? train::default_train_config() : train::load_train_config(config);
+    if (epochs) c.epochs = epochs;
+    if (!landmarks.empty()) c.landmarks = landmarks;
+    if (noise >= 0) c.noise_iod = noise;
+    if (seed >= 0) c.seed = static_cast<uint64_t>(seed);
+    return c;
+  }
+};
+
+struct TrainArgs : CommonArgs {
+  std::string variant;
+};
+
+struct PredictArgs {
+  std::string model, data, out, split = "all";
+};
+
+struct AblateArgs : CommonArgs {
+  unsigned parallel = 2;
+  std::string same_face, unseen;
+};
+
+void print_eval(const char* what, const train::Evaluation& e) {
+  std::printf("%s: %zu samples, weight MSE %.5f, active MSE %.5f", what, e.samples, e.mse_all, e.mse_active);
+  if (e.reprojection >= 0) std::printf(", landmark reprojection %.3f px^2", e.reprojection);
+  std::printf("\n");
+}
+
+void run_train(const TrainArgs& a) {
+  train::TrainConfig cfg = a.config_with_overrides();
+  if (!a.variant.empty()) cfg.variant = a.variant;
+  train::validate(cfg);
+  train::TrainOptions o;
+  o.data = a.data;
+  o.out = a.out;
+  o.character = a.character;
+  o.resume = a.resume;
+  if (!fs::exists(o.character)) throw Error(a.character + ": no such character (needed for the reprojection metric)");
+  const train::TrainReport r = train::train(cfg, o);
+  std::printf("%s: %lld parameters, %zu epochs (best %d), %.0f s training\n", cfg.variant.c_str(),
+              static_cast<long long>(r.parameters), r.log.size(), r.best_epoch, r.train_seconds);
+  print_eval("test split", r.test);
+}
+
+void run_predict(const PredictArgs& a) {
+  const train::Model m(a.model);
+  const Dataset d = read_dataset(a.data);
+  if (d.blendshape_names != m.blendshape_names()) {
+    throw Error(a.data + ": its blendshapes differ from the model's (" + std::to_string(d.targets) + " vs " +
+                std::to_string(m.blendshape_names().size()) + ")");
+  }
+  check_writable(a.out);
+  std::vector<size_t> samples;
+  if (a.split == "all") {
+    samples.resize(d.count);
+    std::iota(samples.begin(), samples.end(), 0);
+  } else {
+    const auto& s = m.split();
+    samples = a.split == "train" ? s.train : a.split == "val" ? s.val : s.test;
+    if (samples.empty()) throw Error(a.model + ": the run has no '" + a.split + "' split");
+    if (samples.back() >= d.count) throw Error(a.data + ": fewer samples than the run's split (another dataset?)");
+  }
+  std::vector<float> x(samples.size() * 136), truth(samples.size() * d.targets);
+  std::vector<uint32_t> index;
+  for (size_t s = 0; s < samples.size(); ++s) {
+    std::copy_n(&d.landmarks[samples[s] * 136], 136, &x[s * 136]);
+    std::copy_n(&d.weights[samples[s] * d.targets], d.targets, &truth[s * d.targets]);
+    index.push_back(static_cast<uint32_t>(samples[s]));
+  }
+  const std::vector<float> pred = m.predict(x.data(), samples.size());
+  write_predictions(a.out, d.blendshape_names, pred, truth, index, fs::absolute(a.model).string(),
+                    fs::absolute(a.data).string());
+  print_eval(("predictions (" + a.split + ")").c_str(), train::weight_errors(d, samples, pred));
+  spdlog::info("wrote {}", a.out);
+}
+
+}  // namespace
+
+struct TrainCommands::Args {
+  TrainArgs train;
+  PredictArgs predict;
+  AblateArgs ablate;
+};
+
+TrainCommands::~TrainCommands() = default;
+
+TrainCommands::TrainCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
+  Args& a = *args_;
+  auto* tr = app.add_subcommand("train", "Train a landmarks-to-weights network (none, conv or full)");
+  a.train.add(tr);
+  tr->add_option("--variant", a.train.variant, "none | conv | full (overrides the config; default full)");
+  tr->add_option("-o,--out", a.train.out, "Run directory (model.json, best.pt, last.pt, log.csv, metrics.json)")
+      ->required();
+  tr->callback([&a] { run_train(a.train); });
+
+  auto* pr = app.add_subcommand("predict", "Predict blendshape weights for a dataset with a trained model");
+  pr->add_option("--model", a.predict.model, "Run directory made by fxr train")->required();
+  pr->add_option("--data", a.predict.data, "Dataset .h5")->required();
+  pr->add_option("-o,--out", a.predict.out, "Output .h5: /weights predicted, /truth, /index")->required();
+  pr->add_option("--split", a.predict.split, "all | train | val | test (the run's split)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"all", "train", "val", "test"}));
+  pr->callback([&a] { run_predict(a.predict); });
+
+  auto* ab = app.add_subcommand("ablate", "Grouping ablation: none, conv, full + least-squares baseline");
+  a.ablate.add(ab);
+  ab->add_option("-o,--out", a.ablate.out, "Output folder (one run directory per variant, ablation.md/csv, curves.png)")
+      ->required();
+  ab->add_option("--parallel", a.ablate.parallel, "Runs trained at once (one core each)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 16));
+  auto* dom = ab->add_subcommand("domain", "Domain study: full trained on data differing in one factor, tested on unseen identities");
+  dom->fallthrough();  // the ablate flags (--data, --out, ...) may follow `domain`
+  dom->add_option("--unseen", a.ablate.unseen, "Test dataset of unseen identities (datagen with another --seed)")->required();
+  dom->add_option("--same-face", a.ablate.same_face, "Dataset like --data but identity sigma 0 (row skipped without)");
+  ab->callback([&a, dom] {
+    const AblateArgs& x = a.ablate;
+    train::TrainConfig cfg = x.config_with_overrides();
+    if (!fs::exists(x.character)) throw Error(x.character + ": no such character (needed for the reprojection metric)");
+    if (dom->parsed()) {
+      train::DomainOptions o{x.data, x.same_face, x.unseen, x.out, x.character, cfg, x.resume, x.parallel};
+      train::run_domain(o);
+    } else {
+      train::AblationOptions o{x.data, x.out, x.character, cfg, x.resume, x.parallel};
+      train::run_ablation(o);
+    }
+  });
+}
+
+}  // namespace fxr::cli

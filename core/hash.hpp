@@ -1,0 +1,25 @@
+#pragma once
+// FNV-1a, 64 bit: a content fingerprint recorded in outputs (which character a
+// dataset was made with, which dataset a model was trained on). Not for security.
+#include <cstdint>
+#include <cstdio>
+#include <string>
+#include <string_view>
+
+namespace fxr {
+
+inline uint64_t fnv1a(std::string_view s, uint64_t h = 1469598103934665603ULL) {
+  for (unsigned char c : s) {
+    h ^= c;
+    h *= 1099511628211ULL;
+  }
+  return h;
+}
+
+inline std::string hex(uint64_t v) {
+  char buf[17];
+  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(v));
+  return buf;
+}
+
+}  // namespace fxr

@@ -1,0 +1,121 @@
+#!/usr/bin/env bash
+# fxr train / predict / ablate end to end on a small real dataset: the run
+# directory's files, predictions readable in h5py, the ablation tables, and
+# bad input as one clear line.
+# Usage: cli_train.sh FXR CHARACTER.glb WORKDIR CONFIGS_DIR
+set -u
+fxr=$1 character=$2 work=$3 configs=$4
+rm -rf "$work" && mkdir -p "$work"
+source "$(dirname "$0")/cli_lib.sh"
+
+cat > "$work/fast.yaml" <<YAML
+image_size: 128
+landmarks: projected
+face_box: projected
+identity: {sigma: 1.0, every: 50}
+expression: {reasonable: $configs/reasonable.yaml}
+YAML
+"$fxr" datagen --config "$work/fast.yaml" --character "$character" --count 1500 --seed 7 -o "$work/d.h5" 2>/dev/null \
+  || fail "datagen"
+"$fxr" datagen --config "$work/fast.yaml" --character "$character" --count 300 --seed 8 -o "$work/unseen.h5" 2>/dev/null \
+  || fail "datagen unseen"
+printf 'regions: %s/regions.yaml\nlr: 1.0e-3\n' "$configs" > "$work/train.yaml"
+
+"$fxr" train --data "$work/d.h5" --config "$work/train.yaml" --out "$work/full" --epochs 2 --character "$character" \
+  >"$work/train.out" 2>"$work/train.log" || { cat "$work/train.log"; fail "train"; }
+grep -q "full epoch 2/2: loss" "$work/train.log" || fail "no per-epoch log line"
+grep -q "landmark reprojection" "$work/train.out" || fail "no test summary"
+for f in model.json split.json best.pt last.pt log.csv curves.png metrics.json per_target.csv; do
+  [ -s "$work/full/$f" ] || fail "run directory lacks $f"
+done
+/usr/bin/python3 - "$work" <<'PY' || fail "run directory contents"
+import sys, json, csv
+w = sys.argv[1]
+m = json.load(open(f"{w}/full/model.json"))
+assert m["variant"] == "full" and m["epochs_done"] == 2 and len(m["log"]) == 2, m["epochs_done"]
+assert len(m["blendshape_names"]) == 53 and len(m["alignment"]["points"]) == 68
+s = json.load(open(f"{w}/full/split.json"))
+n = len(s["train"]) + len(s["val"]) + len(s["test"])
+assert n == 1500 and not set(s["train"]) & set(s["test"]), n
+rows = list(csv.DictReader(open(f"{w}/full/log.csv")))
+assert [r["epoch"] for r in rows] == ["1", "2"] and float(rows[1]["loss"]) < float(rows[0]["loss"]), rows
+met = json.load(open(f"{w}/full/metrics.json"))
+assert met["samples"] == len(s["test"]) and 0 < met["mse_all"] < 0.2 and met["reprojection_px2"] > 0, met
+assert len(met["per_target_mse"]) == 53 and len(met["reprojection_per_region_px2"]) == 8
+assert open(f"{w}/full/curves.png", "rb").read(8) == b"\x89PNG\r\n\x1a\n"
+print("ok: run directory", met["mse_all"], met["reprojection_px2"])
+PY
+
+# predict: every sample, then the run's test split; h5py reads both.
+"$fxr" predict --model "$work/full" --data "$work/d.h5" -o "$work/pred.h5" >"$work/pred.out" 2>/dev/null || fail "predict"
+"$fxr" predict --model "$work/full" --data "$work/d.h5" -o "$work/pred_test.h5" --split test >/dev/null 2>&1 || fail "predict test"
+/usr/bin/python3 - "$work" <<'PY' || fail "predictions"
+import sys, json, h5py, numpy as np
+w = sys.argv[1]
+with h5py.File(f"{w}/pred.h5") as p, h5py.File(f"{w}/d.h5") as d, h5py.File(f"{w}/pred_test.h5") as t:
+    assert p["weights"].shape == (1500, 53) and (p["weights"][()] > 0).all() and (p["weights"][()] < 1).all()
+    assert np.array_equal(p["truth"][()], d["weights"][()])
+    assert list(p.attrs["blendshape_names"]) == list(d.attrs["blendshape_names"])
+    test = json.load(open(f"{w}/full/split.json"))["test"]
+    assert list(t["index"][()]) == test
+    assert np.abs(t["weights"][()] - p["weights"][()][test]).max() < 1e-6  # same model (batching moves last bits)
+    mse = ((t["weights"][()] - t["truth"][()]) ** 2).mean()
+    met = json.load(open(f"{w}/full/metrics.json"))
+    assert abs(mse - met["mse_all"]) < 1e-6, (mse, met["mse_all"])
+print("ok: predictions")
+PY
+
+# The ablation, one epoch each: tables with every variant and both references.
+"$fxr" ablate --data "$work/d.h5" --config "$work/train.yaml" --out "$work/ablation" --epochs 1 --character "$character" \
+  2>"$work/ablate.log" || { tail -5 "$work/ablate.log"; fail "ablate"; }
+[ "$(wc -l < "$work/ablation/ablation.csv")" -eq 6 ] || fail "ablation.csv rows"
+for v in none conv full "least squares" "mean weights"; do
+  grep -q "^| $v |" "$work/ablation/ablation.md" || fail "ablation.md lacks $v"
+done
+[ -s "$work/ablation/curves.png" ] && [ -s "$work/ablation/conv/best.pt" ] || fail "ablation outputs"
+cp "$work/ablation/ablation.csv" "$work/ablation1.csv"
+"$fxr" ablate --data "$work/d.h5" --config "$work/train.yaml" --out "$work/ablation" --epochs 1 --character "$character" \
+  --resume 2>"$work/ablate2.log" || fail "ablate --resume"
+grep -q "epoch" "$work/ablate2.log" && fail "ablate --resume retrained finished runs"
+cmp -s "$work/ablation/ablation.csv" "$work/ablation1.csv" || fail "ablate --resume changed the table"
+"$fxr" ablate domain --unseen "$work/unseen.h5" --data "$work/d.h5" --config "$work/train.yaml" --out "$work/domain" \
+  --epochs 1 --character "$character" 2>"$work/domain.log" || { tail -5 "$work/domain.log"; fail "ablate domain"; }
+for r in reference projected no_noise; do grep -q "^| $r |" "$work/domain/domain.md" || fail "domain.md lacks $r"; done
+grep -q "^| jawOpen |" "$work/domain/domain.md" || fail "domain.md lacks per-target rows"
+echo "ok: ablation and domain tables"
+
+# Bad input: one line, non-zero exit.
+/usr/bin/python3 - "$work" <<'PY'
+import sys, h5py, numpy as np
+w = sys.argv[1]
+with h5py.File(f"{w}/d.h5") as d:
+    for name, edit in (("nolandmarks", "drop"), ("nan", "nan")):
+        with h5py.File(f"{w}/{name}.h5", "w") as o:
+            for k, v in d.attrs.items():
+                o.attrs[k] = v
+            for k in d:
+                if edit == "drop" and k == "landmarks":
+                    continue
+                a = d[k][()]
+                if edit == "nan" and k == "landmarks":
+                    a[5, 3, 0] = np.nan
+                o[k] = a
+PY
+sed '/  jawOpen: mouth/d' "$configs/regions.yaml" > "$work/regions_other.yaml"
+printf 'regions: regions_other.yaml\n' > "$work/other.yaml"
+printf 'epochs: 1\nbatchsize: 4\n' > "$work/typo.yaml"
+o="$work/bad"
+expect_error "unknown variant" "unknown network variant 'huge'" "$o" "$fxr" train --data "$work/d.h5" --variant huge --out "$o" --character "$character"
+expect_error "missing HDF5 dataset" "no /landmarks dataset" "$o" "$fxr" train --data "$work/nolandmarks.h5" --out "$o" --character "$character"
+expect_error "NaN landmarks" "sample 5 has a non-finite value" "$o" "$fxr" train --data "$work/nan.h5" --config "$work/train.yaml" --out "$o" --character "$character"
+expect_error "other blendshape set" "'jawOpen' of the data is not mapped" "$o" "$fxr" train --data "$work/d.h5" --config "$work/other.yaml" --out "$o" --character "$character"
+expect_error "unknown config key" "batchsize" "$o" "$fxr" train --data "$work/d.h5" --config "$work/typo.yaml" --out "$o" --character "$character"
+expect_error "missing dataset file" "no such file" "$o" "$fxr" train --data "$work/none.h5" --out "$o" --character "$character"
+expect_error "resume as another variant" "holds a 'full' run, not 'conv'" "" "$fxr" train --data "$work/d.h5" --config "$work/train.yaml" --variant conv --out "$work/full" --resume --character "$character"
+expect_error "run exists" "already holds a run" "" "$fxr" train --data "$work/d.h5" --config "$work/train.yaml" --out "$work/full" --character "$character"
+cp -r "$work/full" "$work/mixed" && cp "$work/ablation/conv/best.pt" "$work/mixed/best.pt"
+expect_error "checkpoint of another variant" "a checkpoint of another variant?" "$work/p.h5" "$fxr" predict --model "$work/mixed" --data "$work/d.h5" -o "$work/p.h5"
+printf 'not a checkpoint' > "$work/mixed/best.pt"
+expect_error "corrupt checkpoint" "not a torch checkpoint" "$work/p.h5" "$fxr" predict --model "$work/mixed" --data "$work/d.h5" -o "$work/p.h5"
+expect_error "no run directory" "no such run directory" "$work/p.h5" "$fxr" predict --model "$work/nothing" --data "$work/d.h5" -o "$work/p.h5"
+echo "PASS"

@@ -1,0 +1,263 @@
+#include "train/ablation.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <cstdio>
+#include <exception>
+#include <mutex>
+#include <numeric>
+#include <thread>
+
+#include "core/atomic_file.hpp"
+#include "core/error.hpp"
+#include "core/gltf_io.hpp"
+#include "core/image.hpp"
+
+namespace fxr::train {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Job {
+  std::string name;
+  TrainConfig config;
+  fs::path data;
+  TrainReport report;
+};
+
+// Runs the jobs, `parallel` at a time; each trains on its own thread with one
+// torch thread, so results are those of sequential runs.
+void run_jobs(std::vector<Job>& jobs, const fs::path& out, const fs::path& character, bool resume, unsigned parallel) {
+  std::mutex m;
+  size_t next = 0;
+  std::exception_ptr error;
+  auto worker = [&] {
+    for (;;) {
+      size_t j;
+      {
+        std::lock_guard lock(m);
+        if (next >= jobs.size() || error) return;
+        j = next++;
+      }
+      try {
+        TrainOptions o;
+        o.data = jobs[j].data;
+        o.out = out / jobs[j].name;
+        o.character = character;
+        o.quiet = true;
+        o.log_prefix = "[" + jobs[j].name + "] ";
+        // A finished run is reused; an unfinished one continues.
+        o.resume = resume;
+        jobs[j].report = train(jobs[j].config, o);
+      } catch (...) {
+        std::lock_guard lock(m);
+        if (!error) error = std::current_exception();
+      }
+    }
+  };
+  std::vector<std::thread> threads;
+  for (unsigned t = 0; t < std::max(1u, parallel); ++t) threads.emplace_back(worker);
+  for (auto& t : threads) t.join();
+  if (error) std::rethrow_exception(error);
+}
+
+// Fixed-point with `digits` decimals ("%.*f").
+std::string fmt(double v, int digits) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*f", digits, v);
+  return buf;
+}
+
+// " value |" (appended piecewise: GCC 12 warns falsely on the chained form).
+std::string cell(double v, int digits) {
+  std::string s = " ";
+  s += fmt(v, digits);
+  s += " |";
+  return s;
+}
+
+Evaluation reference(const Dataset& d, const std::vector<size_t>& samples, const std::vector<float>& pred,
+                     const Character& c, const std::vector<std::vector<int>>& regions) {
+  Evaluation e = weight_errors(d, samples, pred);
+  add_reprojection(e, d, samples, pred, c, regions);
+  return e;
+}
+
+std::vector<float> mean_prediction(const Dataset& d, const std::vector<size_t>& train, size_t n) {
+  std::vector<double> mean(d.targets, 0.0);
+  for (size_t i : train)
+    for (size_t t = 0; t < d.targets; ++t) mean[t] += static_cast<double>(d.weights[i * d.targets + t]);
+  std::vector<float> out(n * d.targets);
+  for (size_t s = 0; s < n; ++s)
+    for (size_t t = 0; t < d.targets; ++t) out[s * d.targets + t] = static_cast<float>(mean[t] / static_cast<double>(train.size()));
+  return out;
+}
+
+const std::array<std::array<uint8_t, 3>, 6> kColours{{{31, 119, 180}, {255, 127, 14}, {44, 160, 44},
+                                                      {214, 39, 40}, {148, 103, 189}, {140, 86, 75}}};
+
+void write_curves(const fs::path& file, const std::vector<Job>& jobs, const std::string& title) {
+  std::vector<Curve> curves;
+  for (size_t j = 0; j < jobs.size(); ++j) {
+    Curve tr{jobs[j].name + " train", {}, {}, kColours[j % kColours.size()], false};
+    Curve va{jobs[j].name + " val", {}, {}, kColours[j % kColours.size()], true};
+    for (const auto& e : jobs[j].report.log) {
+      tr.x.push_back(e.epoch);
+      tr.y.push_back(std::max(e.loss, 1e-12));
+      va.x.push_back(e.epoch);
+      va.y.push_back(std::max(e.val_loss, 1e-12));
+    }
+    curves.push_back(tr);
+    curves.push_back(va);
+  }
+  write_png(line_chart(curves, title, "epoch", "loss (MSE + 0.1 active MSE)", true), file);
+}
+
+std::vector<std::vector<int>> regions_of(const fs::path& run, std::vector<std::string>* names = nullptr) {
+  const Model m(run);
+  if (names) *names = m.region_names();
+  return m.region_points();
+}
+
+}  // namespace
+
+void run_ablation(const AblationOptions& opts) {
+  fs::create_directories(opts.out);
+  check_writable(opts.out / "ablation.md");
+  if (opts.character.empty()) throw Error("ablate: the character is needed for the reprojection metric");
+  const Character c = load_character(opts.character);
+  std::vector<Job> jobs;
+  for (const char* v : {"none", "conv", "full"}) {
+    Job j{v, opts.config, opts.data, {}};
+    j.config.variant = v;
+    jobs.push_back(j);
+  }
+  spdlog::info("ablate: training none, conv and full ({} epochs, {} at a time)", opts.config.epochs, opts.parallel);
+  run_jobs(jobs, opts.out, opts.character, opts.resume, opts.parallel);
+
+  // References on the same test split.
+  const Dataset d = read_dataset(opts.data);
+  const Split split = make_split(d, opts.config);
+  std::vector<std::string> region_names;
+  const auto regions = regions_of(opts.out / "full", &region_names);
+  spdlog::info("ablate: least-squares baseline on {} test samples", split.test.size());
+  const LeastSquaresBaseline ls(c, dataset_template(d));
+  const Evaluation e_ls = reference(d, split.test, ls.solve_all(d, d.landmarks, split.test), c, regions);
+  const Evaluation e_mean = reference(d, split.test, mean_prediction(d, split.train, split.test.size()), c, regions);
+
+  std::string csv = "variant,parameters,epochs,train_seconds,test_mse,test_active_mse,reprojection_px2\n";
+  std::string md =
+      "# Grouping ablation\n\n"
+      "Dataset `" + opts.data.filename().string() + "` (" + std::to_string(d.count) + " samples, landmarks: " +
+      d.landmark_source + "), test split " + std::to_string(split.test.size()) +
+      " samples of unseen identity blocks. Lower is better in every column. Reprojection: the sample's face at its "
+      "pose with predicted and with true weights, landmarks projected and aligned, mean squared distance in px^2 of "
+      "the 128x128 frame.\n\n"
+      "| variant | parameters | epochs (best) | train time | test MSE | active MSE | reprojection (px^2) |\n"
+      "|---|---:|---:|---:|---:|---:|---:|\n";
+  auto row = [&](const std::string& name, const std::string& params, const std::string& epochs,
+                 const std::string& seconds, const Evaluation& e) {
+    csv += name + "," + params + "," + epochs + "," + seconds + "," + fmt(e.mse_all, 6) + "," +
+           fmt(e.mse_active, 6) + "," + fmt(e.reprojection, 4) + "\n";
+    md += "| " + name + " | " + params + " | " + epochs + " | " + (seconds.empty() ? "-" : seconds + " s") + " | " +
+          fmt(e.mse_all, 5) + " | " + fmt(e.mse_active, 5) + " | " + fmt(e.reprojection, 3) + " |\n";
+  };
+  for (const auto& j : jobs) {
+    const auto& r = j.report;
+    row(j.name, std::to_string(r.parameters), std::to_string(r.log.size()) + " (" + std::to_string(r.best_epoch) + ")",
+        fmt(r.train_seconds, 0), r.test);
+  }
+  row("least squares", "0", "", "", e_ls);
+  row("mean weights", "0", "", "", e_mean);
+  md += "\nReprojection error per region (px^2):\n\n| variant |";
+  for (const auto& n : region_names) md += " " + n + " |";
+  md += "\n|---|";
+  for (size_t r = 0; r < region_names.size(); ++r) md += "---:|";
+  md += "\n";
+  auto region_row = [&](const std::string& name, const Evaluation& e) {
+    md += "| " + name + " |";
+    for (double x : e.reprojection_per_region) md += cell(x, 3);
+    md += "\n";
+  };
+  for (const auto& j : jobs) region_row(j.name, j.report.test);
+  region_row("least squares", e_ls);
+  region_row("mean weights", e_mean);
+  write_file_atomic(opts.out / "ablation.csv", csv);
+  write_file_atomic(opts.out / "ablation.md", md);
+  write_curves(opts.out / "curves.png", jobs, "grouping ablation: train (solid) and validation (dashed) loss");
+  spdlog::info("ablate: wrote {}", (opts.out / "ablation.md").string());
+}
+
+void run_domain(const DomainOptions& opts) {
+  fs::create_directories(opts.out);
+  check_writable(opts.out / "domain.md");
+  if (opts.character.empty()) throw Error("ablate domain: the character is needed for the reprojection metric");
+  const Character c = load_character(opts.character);
+  const Dataset unseen = read_dataset(opts.unseen);
+  std::vector<Job> jobs;
+  std::vector<std::string> what;
+  auto add = [&](const std::string& name, const std::string& description, const fs::path& data, TrainConfig cfg) {
+    cfg.variant = "full";
+    jobs.push_back({name, cfg, data, {}});
+    what.push_back(description);
+  };
+  add("reference", "detector landmarks, random identities, noise " + fmt(opts.config.noise_iod, 2), opts.data,
+      opts.config);
+  TrainConfig projected = opts.config;
+  projected.landmarks = "projected";
+  add("projected", "mesh-projected landmarks instead of detected ones", opts.data, projected);
+  if (!opts.same_face.empty()) add("one_face", "identity sigma 0 (the character's own face only)", opts.same_face, opts.config);
+  TrainConfig quiet = opts.config;
+  quiet.noise_iod = 0;
+  add("no_noise", "no landmark noise in training", opts.data, quiet);
+  spdlog::info("ablate domain: training {} runs of full ({} epochs)", jobs.size(), opts.config.epochs);
+  run_jobs(jobs, opts.out, opts.character, opts.resume, opts.parallel);
+
+  std::vector<size_t> all(unseen.count);
+  std::iota(all.begin(), all.end(), 0);
+  std::vector<Evaluation> evals;
+  std::vector<std::string> region_names;
+  for (const auto& j : jobs) {
+    const Model m(opts.out / j.name);
+    if (m.blendshape_names() != unseen.blendshape_names) {
+      throw Error(opts.unseen.string() + ": its blendshapes differ from the model's");
+    }
+    region_names = m.region_names();
+    const std::vector<float> pred = m.predict(unseen.landmarks.data(), unseen.count);
+    Evaluation e = weight_errors(unseen, all, pred);
+    add_reprojection(e, unseen, all, pred, c, m.region_points());
+    evals.push_back(e);
+  }
+  std::string md =
+      "# Domain study: one factor at a time\n\n"
+      "`full` trained as in the ablation; every row differs from `reference` in one factor. Tested on `" +
+      opts.unseen.filename().string() + "` (" + std::to_string(unseen.count) +
+      " samples, identities drawn from another seed, never trained on; its detector landmarks are the input, as "
+      "on real video).\n\n| run | what differs | val loss (own data) | unseen MSE | unseen active MSE | "
+      "reprojection (px^2) |\n|---|---|---:|---:|---:|---:|\n";
+  std::string csv = "run,unseen_mse,unseen_active_mse,reprojection_px2\n";
+  for (size_t j = 0; j < jobs.size(); ++j) {
+    const auto& r = jobs[j].report;
+    const double val = r.best_epoch > 0 ? r.log[static_cast<size_t>(r.best_epoch - 1)].val_loss : 0.0;
+    md += "| " + jobs[j].name + " | " + what[j] + " | " + fmt(val, 5) + " | " + fmt(evals[j].mse_all, 5) +
+          " | " + fmt(evals[j].mse_active, 5) + " | " + fmt(evals[j].reprojection, 3) + " |\n";
+    csv += jobs[j].name + "," + fmt(evals[j].mse_all, 6) + "," + fmt(evals[j].mse_active, 6) + "," +
+           fmt(evals[j].reprojection, 4) + "\n";
+  }
+  md += "\nPer-target MSE on the unseen identities:\n\n| target |";
+  for (const auto& j : jobs) md += " " + j.name + " |";
+  md += "\n|---|";
+  for (size_t j = 0; j < jobs.size(); ++j) md += "---:|";
+  md += "\n";
+  for (size_t t = 0; t < unseen.targets; ++t) {
+    md += "| " + unseen.blendshape_names[t] + " |";
+    for (const auto& e : evals) md += cell(e.per_target[t], 5);
+    md += "\n";
+  }
+  write_file_atomic(opts.out / "domain.csv", csv);
+  write_file_atomic(opts.out / "domain.md", md);
+  write_curves(opts.out / "curves.png", jobs, "domain study (full): train (solid) and validation (dashed) loss");
+  spdlog::info("ablate domain: wrote {}", (opts.out / "domain.md").string());
+}
+
+}  // namespace fxr::train

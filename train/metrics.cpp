@@ -1,0 +1,222 @@
+#include "train/metrics.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+
+#include "core/error.hpp"
+#include "core/parallel.hpp"
+#include "datagen/config.hpp"
+#include "datagen/generator.hpp"
+#include "render/face_renderer.hpp"
+
+namespace fxr::train {
+namespace {
+
+face::Points68 points_of(const float* p) {
+  face::Points68 out;
+  for (int j = 0; j < kNumLandmarks; ++j) out[static_cast<size_t>(j)] = {p[2 * j], p[2 * j + 1]};
+  return out;
+}
+
+Weights sparse(const float* w, size_t k) {
+  Weights out;
+  for (size_t t = 0; t < k; ++t) {
+    if (w[t] > 1e-5f) out.emplace_back(t, w[t]);
+  }
+  return out;
+}
+
+}  // namespace
+
+face::AlignmentTemplate dataset_template(const Dataset& d) {
+  face::AlignmentTemplate t;
+  t.size = static_cast<int>(d.align_size);
+  t.points = points_of(d.template_points.data());
+  const auto it = d.settings.find("align_all_points");
+  if (it != d.settings.end() && it->second > 0.5) {
+    for (int j = 0; j < kNumLandmarks; ++j) t.fit_indices.push_back(j);
+  } else {
+    const auto rigid = face::rigid_landmarks();
+    t.fit_indices.assign(rigid.begin(), rigid.end());
+  }
+  return t;
+}
+
+Evaluation weight_errors(const Dataset& d, const std::vector<size_t>& samples, const std::vector<float>& pred) {
+  const size_t k = d.targets;
+  if (pred.size() != samples.size() * k) throw Error("evaluate: prediction count does not match the samples");
+  Evaluation e;
+  e.samples = samples.size();
+  e.per_target.assign(k, 0.0);
+  double all = 0, active = 0;
+  size_t n_active = 0;
+  for (size_t s = 0; s < samples.size(); ++s) {
+    const float* truth = &d.weights[samples[s] * k];
+    for (size_t t = 0; t < k; ++t) {
+      const double err = static_cast<double>(pred[s * k + t]) - static_cast<double>(truth[t]);
+      all += err * err;
+      e.per_target[t] += err * err;
+      if (truth[t] > 0) {
+        active += err * err;
+        ++n_active;
+      }
+    }
+  }
+  const double n = static_cast<double>(std::max<size_t>(1, samples.size()));
+  e.mse_all = all / (n * static_cast<double>(k));
+  e.mse_active = n_active ? active / static_cast<double>(n_active) : 0.0;
+  for (double& x : e.per_target) x /= n;
+  return e;
+}
+
+void add_reprojection(Evaluation& e, const Dataset& d, const std::vector<size_t>& samples,
+                      const std::vector<float>& pred, const Character& character,
+                      const std::vector<std::vector<int>>& regions, unsigned threads) {
+  const size_t k = d.targets;
+  if (character.targets.size() != k) throw Error("evaluate: the character's blendshapes differ from the dataset's");
+  for (size_t t = 0; t < k; ++t) {
+    if (character.targets[t].name != d.blendshape_names[t]) {
+      throw Error("evaluate: the character's blendshape " + std::to_string(t) + " is '" + character.targets[t].name +
+                  "', the dataset's '" + d.blendshape_names[t] + "' (another character?)");
+    }
+  }
+  // The camera comes from the recorded config; seed, identity and size from
+  // the file's own attributes (they hold even for datasets made in code).
+  datagen::DatagenConfig cfg = datagen::parse_datagen_config(d.config, "the dataset's config", d.config_dir);
+  cfg.seed = d.seed;
+  const auto sigma = d.settings.find("identity_sigma");
+  cfg.identity.sigma = sigma != d.settings.end() ? sigma->second : 0.0;
+  const face::AlignmentTemplate tmpl = dataset_template(d);
+  if (cfg.identity.sigma > 0 && character.identity_modes.empty()) {
+    throw Error("evaluate: the dataset has random identities but the character has no identity modes");
+  }
+  // Samples sorted by identity block, so each worker rebuilds a face once a block.
+  std::vector<size_t> order(samples.size());
+  for (size_t s = 0; s < order.size(); ++s) order[s] = s;
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    return d.identity[samples[a]] < d.identity[samples[b]];
+  });
+  if (threads == 0) threads = std::max(1u, std::thread::hardware_concurrency());
+  const size_t chunks = std::min<size_t>(threads, std::max<size_t>(1, order.size()));
+  std::vector<double> per_sample(samples.size()), per_region(samples.size() * regions.size());
+  WorkerPool pool(static_cast<unsigned>(chunks));
+  render::RenderConfig rc = cfg.render;
+  rc.threads = 1;
+  rc.width = rc.height = static_cast<int>(d.image_size);
+  pool.parallel_for(chunks, [&](size_t c) {
+    render::FaceRenderer renderer(character, rc);
+    int64_t face_block = -1;
+    const size_t lo = order.size() * c / chunks, hi = order.size() * (c + 1) / chunks;
+    for (size_t o = lo; o < hi; ++o) {
+      const size_t s = order[o], i = samples[s];
+      if (cfg.identity.sigma > 0 && face_block != static_cast<int64_t>(d.identity[i])) {
+        face_block = d.identity[i];
+        renderer.set_face(identity_face(
+            character, datagen::identity_coefficients(cfg, d.identity[i], character.identity_modes.size())));
+      }
+      const render::Pose pose{d.pose[3 * i], d.pose[3 * i + 1], d.pose[3 * i + 2]};
+      auto aligned = [&](const float* w) {
+        const render::Landmarks lm = renderer.project_landmarks(sparse(w, k), pose);
+        face::Points68 p;
+        for (size_t j = 0; j < p.size(); ++j) p[j] = lm.points[j];
+        return face::align(p, tmpl);
+      };
+      const face::Points68 a = aligned(&pred[s * k]), b = aligned(&d.weights[i * k]);
+      double sum = 0;
+      for (size_t j = 0; j < a.size(); ++j) sum += static_cast<double>((a[j] - b[j]).squaredNorm());
+      per_sample[s] = sum / static_cast<double>(a.size());
+      for (size_t r = 0; r < regions.size(); ++r) {
+        double rs = 0;
+        for (int j : regions[r]) rs += static_cast<double>((a[static_cast<size_t>(j)] - b[static_cast<size_t>(j)]).squaredNorm());
+        per_region[s * regions.size() + r] = rs / static_cast<double>(std::max<size_t>(1, regions[r].size()));
+      }
+    }
+  });
+  double total = 0;
+  for (double x : per_sample) total += x;
+  e.reprojection = total / static_cast<double>(std::max<size_t>(1, samples.size()));
+  e.reprojection_per_region.assign(regions.size(), 0.0);
+  for (size_t s = 0; s < samples.size(); ++s)
+    for (size_t r = 0; r < regions.size(); ++r) e.reprojection_per_region[r] += per_region[s * regions.size() + r];
+  for (double& x : e.reprojection_per_region) x /= static_cast<double>(std::max<size_t>(1, samples.size()));
+}
+
+LeastSquaresBaseline::LeastSquaresBaseline(const Character& character, const face::AlignmentTemplate& t)
+    : k_(character.targets.size()) {
+  render::RenderConfig rc;
+  rc.threads = 1;
+  render::FaceRenderer renderer(character, rc);
+  const render::Pose frontal{};
+  auto project = [&](const Weights& w) {
+    const render::Landmarks lm = renderer.project_landmarks(w, frontal);
+    face::Points68 p;
+    for (size_t j = 0; j < p.size(); ++j) p[j] = lm.points[j];
+    return p;
+  };
+  const face::Points68 neutral = project({});
+  // One similarity for every target (the neutral's), so displacements stay
+  // in the frame the network's inputs are aligned into.
+  const face::Similarity s = face::fit_similarity(neutral, t.points, t.fit_indices);
+  base_.resize(136);
+  for (size_t j = 0; j < neutral.size(); ++j) {
+    const face::Vec2 q = s.apply(neutral[j]);
+    base_[2 * j] = q.x();
+    base_[2 * j + 1] = q.y();
+  }
+  basis_.assign(136 * k_, 0.0);
+  for (size_t c = 0; c < k_; ++c) {
+    const face::Points68 p = project({{c, 1.0f}});
+    for (size_t j = 0; j < p.size(); ++j) {
+      const face::Vec2 q = s.apply(p[j]);
+      basis_[c * 136 + 2 * j] = static_cast<double>(q.x()) - base_[2 * j];
+      basis_[c * 136 + 2 * j + 1] = static_cast<double>(q.y()) - base_[2 * j + 1];
+    }
+  }
+  gram_.assign(k_ * k_, 0.0);
+  for (size_t a = 0; a < k_; ++a)
+    for (size_t b = 0; b < k_; ++b) {
+      double sum = 0;
+      for (size_t r = 0; r < 136; ++r) sum += basis_[a * 136 + r] * basis_[b * 136 + r];
+      gram_[a * k_ + b] = sum;
+    }
+}
+
+std::vector<float> LeastSquaresBaseline::solve(const float* aligned) const {
+  // Minimise |base + B w - x|^2 over w in [0,1]^K: coordinate descent with
+  // the gradient g = G w - B^T (x - base) kept up to date.
+  std::vector<double> g(k_), w(k_, 0.0);
+  for (size_t c = 0; c < k_; ++c) {
+    double sum = 0;
+    for (size_t r = 0; r < 136; ++r) sum += basis_[c * 136 + r] * (static_cast<double>(aligned[r]) - base_[r]);
+    g[c] = -sum;
+  }
+  for (int sweep = 0; sweep < 200; ++sweep) {
+    double change = 0;
+    for (size_t c = 0; c < k_; ++c) {
+      const double gcc = gram_[c * k_ + c];
+      if (gcc <= 1e-12) continue;  // a target that moves no landmark
+      const double next = std::clamp(w[c] - g[c] / gcc, 0.0, 1.0), delta = next - w[c];
+      if (delta == 0) continue;
+      w[c] = next;
+      for (size_t a = 0; a < k_; ++a) g[a] += gram_[a * k_ + c] * delta;
+      change = std::max(change, std::abs(delta));
+    }
+    if (change < 1e-7) break;
+  }
+  return {w.begin(), w.end()};
+}
+
+std::vector<float> LeastSquaresBaseline::solve_all(const Dataset& d, const std::vector<float>& landmarks,
+                                                   const std::vector<size_t>& samples) const {
+  if (d.targets != k_) throw Error("least squares: the character's blendshapes differ from the dataset's");
+  std::vector<float> out(samples.size() * k_);
+  WorkerPool pool;
+  pool.parallel_for(samples.size(), [&](size_t s) {
+    const std::vector<float> w = solve(&landmarks[samples[s] * 136]);
+    std::copy(w.begin(), w.end(), out.begin() + static_cast<std::ptrdiff_t>(s * k_));
+  });
+  return out;
+}
+
+}  // namespace fxr::train

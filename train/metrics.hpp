@@ -1,0 +1,60 @@
+#pragma once
+// Test-split metrics for predicted blendshape weights, and the non-learned
+// least-squares baseline every learned model is compared with.
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/character.hpp"
+#include "core/dataset.hpp"
+#include "face/align.hpp"
+
+namespace fxr::train {
+
+struct Evaluation {
+  size_t samples = 0;
+  double mse_all = 0;     // mean over samples and targets of (pred - truth)^2
+  double mse_active = 0;  // the same over entries whose truth is > 0
+  std::vector<double> per_target;  // mean squared error per target
+  // Landmark reprojection error (px^2 in the align frame): the sample's face
+  // at its pose with the predicted and with the true weights, both projected
+  // and aligned to the template, mean squared point distance. The synthetic
+  // counterpart of the paper's landmark-similarity metric. -1 when not computed.
+  double reprojection = -1;
+  std::vector<double> reprojection_per_region;  // same, per landmark region (regions.yaml order)
+};
+
+// The alignment a dataset was made with (its template and fit points).
+face::AlignmentTemplate dataset_template(const Dataset& d);
+
+// Weight errors of `pred` (samples.size() x K) against the dataset's weights.
+Evaluation weight_errors(const Dataset& d, const std::vector<size_t>& samples, const std::vector<float>& pred);
+
+// Adds the reprojection error to `e`. `character` must be the one the
+// dataset was made with (its identity modes rebuild each sample's face).
+// `regions` are point lists for the per-region figures.
+void add_reprojection(Evaluation& e, const Dataset& d, const std::vector<size_t>& samples,
+                      const std::vector<float>& pred, const Character& character,
+                      const std::vector<std::vector<int>>& regions, unsigned threads = 0);
+
+// Box-constrained least squares of the weights to aligned landmarks, with the
+// character's own linear landmark model: frontal neutral landmarks plus each
+// target's landmark displacement (at weight 1), aligned like the data. Weights
+// in [0,1], solved by exact coordinate descent. Identity is unknown to it, as
+// to the network.
+class LeastSquaresBaseline {
+ public:
+  LeastSquaresBaseline(const Character& character, const face::AlignmentTemplate& t);
+  // aligned: 68*2 floats in the template frame -> K weights.
+  std::vector<float> solve(const float* aligned) const;
+  std::vector<float> solve_all(const Dataset& d, const std::vector<float>& landmarks,
+                               const std::vector<size_t>& samples) const;
+
+ private:
+  size_t k_;
+  std::vector<double> base_;  // 136: neutral landmarks
+  std::vector<double> basis_;  // 136 x K column-major displacement
+  std::vector<double> gram_;   // K x K
+};
+
+}  // namespace fxr::train

@@ -1,0 +1,282 @@
+#include "train/network.hpp"
+
+#include <cmath>
+
+#include "core/error.hpp"
+#include "core/random.hpp"
+
+namespace fxr::train {
+namespace {
+
+constexpr double kSlope = 0.01;  // LeakyReLU, paper
+
+torch::Tensor leaky(const torch::Tensor& x) { return torch::leaky_relu(x, kSlope); }
+
+torch::Tensor index_tensor(const std::vector<int64_t>& v) {
+  return torch::tensor(v, torch::dtype(torch::kLong));
+}
+
+// x [N,in] @ w[out,in]^T + b
+torch::Tensor linear(const torch::Tensor& x, const torch::Tensor& w, const torch::Tensor& b) {
+  return torch::addmm(b, x, w.t());
+}
+
+// Fills `t`'s slice [offset, offset+count) (flat) with U(-a, a), a from Xavier.
+void xavier(torch::Tensor& t, Rng& rng, double fan_in, double fan_out) {
+  const double a = std::sqrt(6.0 / (fan_in + fan_out));
+  auto acc = t.accessor<float, 1>();
+  for (int64_t i = 0; i < acc.size(0); ++i) acc[i] = static_cast<float>(rng.uniform(-a, a));
+}
+
+}  // namespace
+
+Variant parse_variant(const std::string& name) {
+  if (name == "none") return Variant::None;
+  if (name == "conv") return Variant::Conv;
+  if (name == "full") return Variant::Full;
+  throw Error("unknown network variant '" + name + "' (none, conv or full)");
+}
+
+std::string variant_name(Variant v) {
+  switch (v) {
+    case Variant::None: return "none";
+    case Variant::Conv: return "conv";
+    case Variant::Full: return "full";
+  }
+  return "?";
+}
+
+torch::Tensor LandmarkNetImpl::add(const std::string& name, std::vector<int64_t> shape) {
+  return register_parameter(name, torch::zeros(shape));
+}
+
+LandmarkNetImpl::LandmarkNetImpl(Variant variant, const RegionMap& regions, const NetworkSizes& sizes, int align_size)
+    : variant_(variant), regions_(regions), sizes_(sizes), half_size_(0.5f * static_cast<float>(align_size)),
+      k_(static_cast<int64_t>(regions.target_names.size())) {
+  if (sizes.kernel % 2 == 0) throw Error("network: conv kernel must be odd (same-length padding)");
+  const int64_t m = sizes.mlp_hidden, h = sizes.hidden;
+  if (variant == Variant::None) {
+    mlp_w_ = {add("mlp0_w", {m, 136}), add("mlp1_w", {m, m}), add("mlp2_w", {k_, m})};
+    mlp_b_ = {add("mlp0_b", {m}), add("mlp1_b", {m}), add("mlp2_b", {k_})};
+    return;
+  }
+  r_ = static_cast<int64_t>(regions.regions.size());
+  l_ = static_cast<int64_t>(regions.max_region_points());
+  std::vector<int64_t> idx;
+  std::vector<float> mask;
+  for (const auto& reg : regions.regions) {
+    for (int64_t j = 0; j < l_; ++j) {
+      const bool real = j < static_cast<int64_t>(reg.points.size());
+      idx.push_back(real ? reg.points[static_cast<size_t>(j)] : 0);
+      mask.push_back(real ? 1.f : 0.f);
+    }
+  }
+  point_index_ = register_buffer("point_index", index_tensor(idx));
+  // [1,R,1,L]: broadcasts over batch and channels.
+  // [1,R,1,L]: broadcasts over batch and channels of the [N,R,C,L] conv layout.
+  conv_mask_ = register_buffer("conv_mask", torch::tensor(mask).view({1, r_, 1, l_}));
+  const int64_t c1 = sizes.conv1, c2 = sizes.conv2, kw = sizes.kernel;
+  // Grouped convs (group = region) over the regions' channels.
+  conv1_w_ = add("conv1_w", {r_ * c1, 2, kw});
+  conv1_b_ = add("conv1_b", {r_ * c1});
+  conv2_w_ = add("conv2_w", {r_ * c2, c1, kw});
+  conv2_b_ = add("conv2_b", {r_ * c2});
+  region_w_ = add("region_w", {r_, c2 * l_, h});  // rows (channel, position); padded positions stay zero
+  region_b_ = add("region_b", {r_, 1, h});
+  if (variant == Variant::Conv) {
+    mlp_w_ = {add("mlp0_w", {m, r_ * h}), add("mlp1_w", {k_, m})};
+    mlp_b_ = {add("mlp0_b", {m}), add("mlp1_b", {k_})};
+    return;
+  }
+  g_ = static_cast<int64_t>(regions.groups.size());
+  gr_ = static_cast<int64_t>(std::max<size_t>(1, regions.max_group_regions()));
+  std::vector<int64_t> gidx;
+  std::vector<float> gmask;
+  for (const auto& grp : regions.groups) {
+    for (int64_t j = 0; j < gr_; ++j) {
+      const bool real = j < static_cast<int64_t>(grp.regions.size());
+      gidx.push_back(real ? grp.regions[static_cast<size_t>(j)] : 0);
+      gmask.push_back(real ? 1.f : 0.f);
+    }
+  }
+  if (g_ > 0) {
+    group_index_ = register_buffer("group_index", index_tensor(gidx));
+    group_mask_ = register_buffer("group_mask", torch::tensor(gmask).view({g_, gr_, 1, 1}));
+    group_w_ = add("group_w", {g_, gr_ * h, h});
+    group_b_ = add("group_b", {g_, 1, h});
+  }
+  std::vector<int64_t> tidx(regions.target_source.begin(), regions.target_source.end());
+  target_index_ = register_buffer("target_index", index_tensor(tidx));
+  const int64_t hh = sizes.head_hidden;
+  head1_w_ = add("head1_w", {k_, h, hh});
+  head1_b_ = add("head1_b", {k_, 1, hh});
+  head2_w_ = add("head2_w", {k_, hh, 1});
+  head2_b_ = add("head2_b", {k_, 1, 1});
+}
+
+torch::Tensor LandmarkNetImpl::normalise(const torch::Tensor& landmarks) const {
+  return (landmarks - half_size_) / half_size_;
+}
+
+torch::Tensor LandmarkNetImpl::regions_rnh(const torch::Tensor& x) const {
+  const int64_t n = x.size(0), c1 = sizes_.conv1, c2 = sizes_.conv2, pad = sizes_.kernel / 2;
+  // [N,68,2] -> [N,R,2,L], padding zeroed; regions are the conv groups.
+  torch::Tensor t = x.index_select(1, point_index_).view({n, r_, l_, 2}).permute({0, 1, 3, 2}) * conv_mask_;
+  t = leaky(torch::conv1d(t.reshape({n, r_ * 2, l_}), conv1_w_, conv1_b_, 1, pad, 1, r_));
+  t = (t.view({n, r_, c1, l_}) * conv_mask_).view({n, r_ * c1, l_});
+  t = leaky(torch::conv1d(t, conv2_w_, conv2_b_, 1, pad, 1, r_));
+  t = (t.view({n, r_, c2, l_}) * conv_mask_).view({n, r_, c2 * l_}).transpose(0, 1);  // [R,N,C2*L]
+  return leaky(torch::baddbmm(region_b_, t, region_w_));                            // [R,N,H]
+}
+
+torch::Tensor LandmarkNetImpl::groups_gnh(const torch::Tensor& rv) const {
+  const int64_t n = rv.size(1), h = sizes_.hidden;
+  const torch::Tensor t = rv.index_select(0, group_index_).view({g_, gr_, n, h}) * group_mask_;
+  return leaky(torch::baddbmm(group_b_, t.permute({0, 2, 1, 3}).reshape({g_, n, gr_ * h}), group_w_));  // [G,N,H]
+}
+
+torch::Tensor LandmarkNetImpl::region_features(const torch::Tensor& normalised) const {
+  return regions_rnh(normalised).permute({1, 0, 2});
+}
+
+torch::Tensor LandmarkNetImpl::group_features(const torch::Tensor& region_vectors) const {
+  return groups_gnh(region_vectors.permute({1, 0, 2})).permute({1, 0, 2});
+}
+
+torch::Tensor LandmarkNetImpl::forward(const torch::Tensor& landmarks) {
+  if (landmarks.dim() != 3 || landmarks.size(1) != 68 || landmarks.size(2) != 2) {
+    throw Error("network: landmarks must be [N,68,2]");
+  }
+  const torch::Tensor x = normalise(landmarks);
+  const int64_t n = x.size(0);
+  if (variant_ == Variant::None) {
+    torch::Tensor t = x.reshape({n, 136});
+    t = leaky(linear(t, mlp_w_[0], mlp_b_[0]));
+    t = leaky(linear(t, mlp_w_[1], mlp_b_[1]));
+    return torch::sigmoid(linear(t, mlp_w_[2], mlp_b_[2]));
+  }
+  const torch::Tensor rv = regions_rnh(x);
+  if (variant_ == Variant::Conv) {
+    torch::Tensor t = leaky(linear(rv.permute({1, 0, 2}).reshape({n, -1}), mlp_w_[0], mlp_b_[0]));
+    return torch::sigmoid(linear(t, mlp_w_[1], mlp_b_[1]));
+  }
+  const torch::Tensor sources = g_ > 0 ? torch::cat({rv, groups_gnh(rv)}, 0) : rv;  // [S,N,H]
+  const torch::Tensor per_target = sources.index_select(0, target_index_);        // [K,N,H]
+  const torch::Tensor hid = leaky(torch::baddbmm(head1_b_, per_target, head1_w_));  // [K,N,hh]
+  return torch::sigmoid(torch::baddbmm(head2_b_, hid, head2_w_).view({k_, n}).t());
+}
+
+void LandmarkNetImpl::initialise(uint64_t seed) {
+  torch::NoGradGuard no_grad;
+  Rng rng(seed, 0x1417);
+  for (auto& p : parameters()) p.zero_();
+  // Draws one Xavier block into rows [row0, row0+rows) of the flat view.
+  auto fill = [&](torch::Tensor& t, int64_t offset, int64_t count, double fan_in, double fan_out) {
+    torch::Tensor block = torch::empty({count});
+    xavier(block, rng, fan_in, fan_out);
+    t.view({-1}).narrow(0, offset, count).copy_(block);
+  };
+  auto fill_all = [&](torch::Tensor& t, double fan_in, double fan_out) { fill(t, 0, t.numel(), fan_in, fan_out); };
+  for (auto& w : mlp_w_) fill_all(w, static_cast<double>(w.size(1)), static_cast<double>(w.size(0)));
+  if (variant_ == Variant::None) return;
+  const int64_t c1 = sizes_.conv1, c2 = sizes_.conv2, kw = sizes_.kernel, h = sizes_.hidden;
+  fill_all(conv1_w_, 2.0 * kw, static_cast<double>(c1 * kw));
+  fill_all(conv2_w_, static_cast<double>(c1 * kw), static_cast<double>(c2 * kw));
+  for (int64_t r = 0; r < r_; ++r) {
+    const auto len = static_cast<int64_t>(regions_.regions[static_cast<size_t>(r)].points.size());
+    // region_w[r] is [C2*L, H] with row c*L + l; only l < len are real inputs.
+    for (int64_t c = 0; c < c2; ++c) {
+      fill(region_w_, (r * c2 * l_ + c * l_) * h, len * h, static_cast<double>(c2 * len), static_cast<double>(h));
+    }
+  }
+  if (variant_ == Variant::Conv) return;
+  for (int64_t g = 0; g < g_; ++g) {
+    const auto members = static_cast<int64_t>(regions_.groups[static_cast<size_t>(g)].regions.size());
+    fill(group_w_, g * gr_ * h * h, members * h * h, static_cast<double>(members * h), static_cast<double>(h));
+  }
+  fill_all(head1_w_, static_cast<double>(h), static_cast<double>(sizes_.head_hidden));
+  fill_all(head2_w_, static_cast<double>(sizes_.head_hidden), 1.0);
+}
+
+FusedAdam::FusedAdam(std::vector<torch::Tensor> params, const Options& o) : params_(std::move(params)), o_(o) {
+  for (const auto& p : params_) {
+    if (!p.is_contiguous() || p.scalar_type() != torch::kFloat) throw Error("FusedAdam: parameters must be contiguous float");
+    m_.push_back(torch::zeros_like(p));
+    v_.push_back(torch::zeros_like(p));
+  }
+}
+
+void FusedAdam::step() {
+  ++step_;
+  const double bc1 = 1 - std::pow(o_.beta1, static_cast<double>(step_));
+  const double bc2 = 1 - std::pow(o_.beta2, static_cast<double>(step_));
+  const auto b1 = static_cast<float>(o_.beta1), b2 = static_cast<float>(o_.beta2);
+  const auto a1 = static_cast<float>(1 - o_.beta1), a2 = static_cast<float>(1 - o_.beta2);
+  const auto wd = static_cast<float>(o_.weight_decay), eps = static_cast<float>(o_.eps);
+  const auto sqrt_bc2 = static_cast<float>(std::sqrt(bc2)), step_size = static_cast<float>(-o_.lr / bc1);
+  torch::NoGradGuard no_grad;
+  for (size_t i = 0; i < params_.size(); ++i) {
+    torch::Tensor& g = params_[i].mutable_grad();
+    if (!g.defined()) throw Error("FusedAdam: a parameter has no gradient (step before backward?)");
+    float* p = params_[i].data_ptr<float>();
+    float* gr = g.data_ptr<float>();
+    float* m = m_[i].data_ptr<float>();
+    float* v = v_[i].data_ptr<float>();
+    const int64_t n = params_[i].numel();
+    for (int64_t j = 0; j < n; ++j) {
+      const float grad = gr[j] + wd * p[j];
+      m[j] = m[j] * b1 + a1 * grad;
+      v[j] = v[j] * b2 + a2 * grad * grad;
+      const float denom = std::sqrt(v[j]) / sqrt_bc2 + eps;
+      p[j] = p[j] + step_size * (m[j] / denom);
+      gr[j] = 0.f;
+    }
+  }
+}
+
+void FusedAdam::save(torch::serialize::OutputArchive& a) const {
+  a.write("step", torch::tensor(step_));
+  for (size_t i = 0; i < params_.size(); ++i) {
+    a.write("m" + std::to_string(i), m_[i]);
+    a.write("v" + std::to_string(i), v_[i]);
+  }
+}
+
+void FusedAdam::load(torch::serialize::InputArchive& a) {
+  torch::Tensor step;
+  a.read("step", step);
+  step_ = step.item<int64_t>();
+  for (size_t i = 0; i < params_.size(); ++i) {
+    torch::Tensor m, v;
+    a.read("m" + std::to_string(i), m);
+    a.read("v" + std::to_string(i), v);
+    if (!m.sizes().equals(m_[i].sizes()) || !v.sizes().equals(v_[i].sizes())) {
+      throw Error("FusedAdam: optimizer state does not fit the parameters");
+    }
+    m_[i].copy_(m);
+    v_[i].copy_(v);
+  }
+}
+
+std::array<torch::Tensor, 3> loss_terms(const torch::Tensor& pred, const torch::Tensor& truth, double w_all,
+                                        double w_active) {
+  const torch::Tensor sq = (pred - truth).square();
+  const torch::Tensor mask = (truth > 0).to(torch::kFloat);
+  const torch::Tensor all = sq.mean();
+  const torch::Tensor active = (sq * mask).sum() / mask.sum().clamp_min(1.0);
+  return {w_all * all + w_active * active, all, active};
+}
+
+int64_t LandmarkNetImpl::parameter_count() const {
+  int64_t total = 0;
+  for (const auto& p : parameters()) total += p.numel();
+  if (variant_ == Variant::None) return total;
+  // Subtract the padded (always zero) rows.
+  const int64_t c2 = sizes_.conv2, h = sizes_.hidden;
+  for (const auto& reg : regions_.regions) total -= c2 * (l_ - static_cast<int64_t>(reg.points.size())) * h;
+  if (variant_ != Variant::Full) return total;
+  for (const auto& grp : regions_.groups) total -= (gr_ - static_cast<int64_t>(grp.regions.size())) * h * h;
+  return total;
+}
+
+}  // namespace fxr::train

@@ -1,0 +1,111 @@
+#pragma once
+// Training a landmarks-to-weights network on an fxr dataset, the trained model
+// ("run directory") and prediction with it. No torch in this header.
+//
+// A run directory holds:
+//   model.json    variant, sizes, regions, blendshape names, alignment template,
+//                 dataset hash, training config; epochs done, best epoch
+//   split.json    the train/val/test sample indices (deterministic by seed)
+//   last.pt       model + Adam state after the last finished epoch (--resume)
+//   best.pt       the model of the epoch with the lowest validation loss
+//   log.csv       one row per epoch; curves.png the same as a picture
+//   metrics.json  test-split figures of best.pt (written when training ends)
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/dataset.hpp"
+#include "face/align.hpp"
+#include "train/metrics.hpp"
+#include "train/variant.hpp"
+
+namespace fxr::train {
+
+struct TrainConfig {
+  std::string variant = "full";
+  int epochs = 30;
+  int batch = 16;
+  double lr = 5e-5;
+  int lr_halve_every = 3;  // lr *= 0.5 every this many epochs
+  double beta1 = 0.5, beta2 = 0.999, eps = 1e-10, weight_decay = 1e-7;
+  double loss_all = 1.0, loss_active = 0.1;  // MSE(all) and MSE(entries with truth > 0)
+  double noise_iod = 0.03;  // landmark noise sigma before alignment, fraction of the outer eye-corner distance
+  std::string landmarks = "dataset";  // dataset (its /landmarks) | projected (/landmarks_projected)
+  double val_fraction = 0.1, test_fraction = 0.1;
+  uint64_t seed = 1;
+  int threads = 1;  // torch intra-op threads: batch 16 is fastest on one
+  std::filesystem::path regions = "configs/regions.yaml";
+  NetworkSizes sizes;
+  std::string source_text;  // the YAML as given
+};
+
+TrainConfig default_train_config();
+TrainConfig load_train_config(const std::filesystem::path& file);
+TrainConfig parse_train_config(const std::string& text, const std::string& name, const std::filesystem::path& base_dir);
+void validate(const TrainConfig& c);
+
+struct TrainOptions {
+  std::filesystem::path data, out;
+  std::filesystem::path character;  // for the reprojection metric; empty: skip it
+  bool resume = false;
+  bool quiet = false;       // no progress bar (tests, ablation)
+  std::string log_prefix;   // prepended to per-epoch log lines
+};
+
+struct EpochLog {
+  int epoch = 0;  // 1-based
+  double loss = 0, loss_all = 0, loss_active = 0;  // training, mean over batches
+  double val_loss = 0, val_mse = 0, lr = 0, samples_per_s = 0, seconds = 0;
+};
+
+struct TrainReport {
+  std::vector<EpochLog> log;
+  int best_epoch = 0;
+  int64_t parameters = 0;
+  double train_seconds = 0;  // epochs only, summed over runs when resumed
+  Evaluation test;
+};
+
+// Trains (or resumes) into opts.out; throws fxr::Error with one clear line on
+// bad input (unknown variant, blendshapes not in the regions file, NaN
+// landmarks, a run of another variant or dataset in opts.out without...).
+TrainReport train(const TrainConfig& cfg, const TrainOptions& opts);
+
+// Reads the report of a finished run directory.
+TrainReport read_report(const std::filesystem::path& run);
+
+// The train/val/test split of a run (or of a dataset and config).
+struct Split {
+  std::vector<size_t> train, val, test;
+};
+Split make_split(const Dataset& d, const TrainConfig& cfg);
+
+// A trained model loaded from a run directory (best.pt).
+class Model {
+ public:
+  explicit Model(const std::filesystem::path& run);
+  ~Model();
+  Model(Model&&) noexcept;
+  // aligned: n x 68 x 2 floats in the template frame -> n x K weights.
+  std::vector<float> predict(const float* aligned, size_t n) const;
+  const std::vector<std::string>& blendshape_names() const;
+  Variant variant() const;
+  const face::AlignmentTemplate& alignment() const;
+  int64_t parameter_count() const;
+  const Split& split() const;
+  // The regions' point lists (for per-region figures).
+  std::vector<std::vector<int>> region_points() const;
+  std::vector<std::string> region_names() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// Landmarks of a dataset field, aligned for the network (the dataset's
+// /landmarks or /landmarks_projected per cfg.landmarks).
+const std::vector<float>& training_landmarks(const Dataset& d, const std::string& which);
+
+}  // namespace fxr::train

@@ -5,7 +5,8 @@
 variant: full            # none | conv | full (--variant overrides)
 epochs: 30
 batch: 16
-lr: 5.0e-5
+lr: 1.0e-3               # the paper: 5e-5, which leaves every variant at the mean-weights
+                         # predictor after 30 epochs here (README, "Training"); 1e-3 is Adam's usual
 lr_halve_every: 3        # the learning rate halves every this many epochs
 adam: {beta1: 0.5, beta2: 0.999, eps: 1.0e-10, weight_decay: 1.0e-7}
 loss:

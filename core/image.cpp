@@ -98,7 +98,7 @@ Image line_chart(const std::vector<Curve>& curves, const std::string& title, con
   // Drawn in RGB directly (colours are given as RGB; the PNG writer swaps).
   Image img(width, height, 255);
   cv::Mat m(height, width, CV_8UC3, img.rgb.data());
-  const int left = 90, right = 180, top = 40, bottom = 60;
+  const int left = 90, right = 180, top = 56, bottom = 60;
   const int pw = width - left - right, ph = height - top - bottom;
   double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
   auto ty = [&](double y) { return log_y ? std::log10(y) : y; };
@@ -134,6 +134,10 @@ Image line_chart(const std::vector<Curve>& curves, const std::string& title, con
         const double v = std::log10(mnt) + e;
         if (v >= y0 && v <= y1) yticks.push_back(std::pow(10.0, v));
       }
+    if (yticks.size() < 3) {  // a narrow range: evenly spaced in log space
+      yticks.clear();
+      for (int i = 0; i <= 5; ++i) yticks.push_back(std::pow(10.0, y0 + (y1 - y0) * i / 5));
+    }
   } else {
     for (int i = 0; i <= 5; ++i) yticks.push_back(y0 + (y1 - y0) * i / 5);
   }
@@ -160,12 +164,15 @@ Image line_chart(const std::vector<Curve>& curves, const std::string& title, con
     }
     for (size_t i = 0; i < cu.x.size(); ++i) cv::circle(m, {px(cu.x[i]), py(cu.y[i])}, 2, col, -1, cv::LINE_AA);
     const int ly = top + 16 + 22 * static_cast<int>(c);
-    cv::line(m, {left + pw + 12, ly - 4}, {left + pw + 40, ly - 4}, col, 2, cv::LINE_AA);
+    for (int x = 0; x < 28; x += cu.dashed ? 8 : 28) {
+      cv::line(m, {left + pw + 12 + x, ly - 4}, {left + pw + 12 + std::min(28, x + (cu.dashed ? 4 : 28)), ly - 4}, col, 2,
+               cv::LINE_AA);
+    }
     cv::putText(m, cu.label, {left + pw + 46, ly}, font, 0.45, black, 1, cv::LINE_AA);
   }
-  cv::putText(m, title, {left, top - 14}, font, 0.6, black, 1, cv::LINE_AA);
+  cv::putText(m, title, {8, 22}, font, 0.6, black, 1, cv::LINE_AA);
   cv::putText(m, x_label, {left + pw / 2 - 20, height - 18}, font, 0.5, black, 1, cv::LINE_AA);
-  cv::putText(m, y_label, {8, top - 14}, font, 0.45, black, 1, cv::LINE_AA);
+  cv::putText(m, y_label + (log_y ? " (log scale)" : ""), {8, top - 12}, font, 0.45, black, 1, cv::LINE_AA);
   return img;
 }
 

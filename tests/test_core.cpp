@@ -6,6 +6,8 @@
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "core/hash.hpp"
+#include "core/image.hpp"
 #include "core/random.hpp"
 #include "core/yaml_util.hpp"
 #include "test_util.hpp"
@@ -87,4 +89,32 @@ TEST(YamlMap, UnknownKeysAndWrongTypesAreErrorsWithTheirPath) {
 }
 
 }  // namespace
+}  // namespace fxr
+
+namespace fxr {
+
+// The loss-curve chart draws each curve in its colour, inside the plot, and
+// refuses a log scale it cannot draw.
+TEST(LineChart, DrawsCurvesInTheirColoursAndRejectsNonPositiveLogValues) {
+  const Curve red{"a", {1, 2, 3}, {0.05, 0.045, 0.042}, {230, 20, 20}, false};
+  const Curve blue{"b", {1, 2, 3}, {0.06, 0.05, 0.049}, {20, 20, 230}, true};
+  const Image img = line_chart({red, blue}, "t", "epoch", "loss", true, 600, 400);
+  ASSERT_EQ(img.width, 600);
+  ASSERT_EQ(img.height, 400);
+  size_t reds = 0, blues = 0;
+  for (int y = 0; y < img.height; ++y)
+    for (int x = 0; x < img.width; ++x) {
+      const uint8_t* p = img.at(x, y);
+      reds += p[0] == 230 && p[1] == 20 && p[2] == 20;
+      blues += p[0] == 20 && p[1] == 20 && p[2] == 230;
+    }
+  EXPECT_GT(reds, 200u);
+  EXPECT_GT(blues, 100u);
+  EXPECT_LT(blues, reds);  // dashed: fewer pixels
+  const Curve bad{"c", {1}, {0.0}, {0, 0, 0}, false};
+  EXPECT_NE(test::error_of([&] { line_chart({bad}, "t", "x", "y", true); }).find("needs y > 0"), std::string::npos);
+  EXPECT_EQ(fnv1a(""), 1469598103934665603ULL);
+  EXPECT_EQ(hex(fnv1a("a")), "af63dc4c8601ec8c");
+}
+
 }  // namespace fxr

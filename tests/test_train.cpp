@@ -181,8 +181,9 @@ TEST(Network, BatchedRegionsGroupsAndHeadsEqualTheLoopForm) {
       const auto& pts = m.regions[r].points;
       const auto len = static_cast<int64_t>(pts.size()), ri = static_cast<int64_t>(r);
       torch::Tensor t = xn.index_select(1, torch::tensor(std::vector<int64_t>(pts.begin(), pts.end()))).permute({0, 2, 1});
-      t = torch::leaky_relu(torch::conv1d(t, param(net, "conv1_w").narrow(0, ri * c1, c1),
-                                          param(net, "conv1_b").narrow(0, ri * c1, c1), 1, 1), 0.01);
+      // conv1 is stored as [R, (tap, coordinate), C1]; as a conv weight [C1, 2, k]:
+      const torch::Tensor w1 = param(net, "conv1_w")[ri].view({3, 2, c1}).permute({2, 1, 0});
+      t = torch::leaky_relu(torch::conv1d(t, w1, param(net, "conv1_b")[ri].view({c1}), 1, 1), 0.01);
       t = torch::leaky_relu(torch::conv1d(t, param(net, "conv2_w").narrow(0, ri * c2, c2),
                                           param(net, "conv2_b").narrow(0, ri * c2, c2), 1, 1), 0.01);
       const torch::Tensor w = param(net, "region_w")[ri].view({c2, l, h}).narrow(1, 0, len).reshape({c2 * len, h});
@@ -203,11 +204,15 @@ TEST(Network, BatchedRegionsGroupsAndHeadsEqualTheLoopForm) {
     }
     std::vector<torch::Tensor> outputs;
     for (size_t t = 0; t < m.target_source.size(); ++t) {
-      const auto ti = static_cast<int64_t>(t);
-      const torch::Tensor& src = sources[static_cast<size_t>(m.target_source[t])];
-      const torch::Tensor hid =
-          torch::leaky_relu(src.matmul(param(net, "head1_w")[ti]) + param(net, "head1_b")[ti], 0.01);
-      outputs.push_back(torch::sigmoid(hid.matmul(param(net, "head2_w")[ti]) + param(net, "head2_b")[ti]).view({-1}));
+      const int s = m.target_source[t];
+      int64_t i = 0;  // the target's place among its source's heads
+      for (size_t u = 0; u < t; ++u) i += m.target_source[u] == s;
+      const std::string src_name = m.source_name(s);
+      const int64_t hh = z.head_hidden;
+      const torch::Tensor w1 = param(net, "head1_w_" + src_name).narrow(1, i * hh, hh);
+      const torch::Tensor b1 = param(net, "head1_b_" + src_name).narrow(0, i * hh, hh);
+      const torch::Tensor hid = torch::leaky_relu(sources[static_cast<size_t>(s)].matmul(w1) + b1, 0.01);
+      outputs.push_back(torch::sigmoid(hid.matmul(param(net, "head2_w_" + src_name)[i]) + param(net, "head2_b_" + src_name)[i]));
     }
     const torch::Tensor loop = torch::stack(outputs, 1);
     EXPECT_LT((net->forward(x) - loop).abs().max().item<float>(), 1e-6f);
@@ -360,29 +365,37 @@ TEST(Metrics, ReprojectionIsZeroForTheTruthAndGrowsWithTheError) {
   EXPECT_NEAR(e1.mse_all, e0.mse_all / 4, 1e-9);  // half the error, a quarter of the square
 }
 
-// Landmarks made by the character's own frontal linear model are solved back.
-TEST(Metrics, LeastSquaresRecoversWeightsFromFrontalLandmarks) {
+// Landmarks of the character itself, frontal and turned, are solved back: the
+// camera fit absorbs the pose.
+TEST(Metrics, LeastSquaresRecoversWeightsAtAnyPose) {
   const Character& c = test::ict();
   const face::AlignmentTemplate t = face::make_template(c);
-  const LeastSquaresBaseline ls(c, t);
+  const LeastSquaresBaseline ls(c);
   render::RenderConfig rc;
   rc.threads = 1;
   render::FaceRenderer r(c, rc);
   const size_t jaw = *c.find_target("jawOpen"), smile = *c.find_target("mouthSmileLeft"),
                brow = *c.find_target("browInnerUpRight");
-  const auto lm = r.project_landmarks({{jaw, 0.5f}, {smile, 0.7f}, {brow, 0.4f}}, {});
+  for (const render::Pose pose : {render::Pose{}, render::Pose{25, -8, 5}}) {
+  const auto lm = r.project_landmarks({{jaw, 0.5f}, {smile, 0.7f}, {brow, 0.4f}}, pose);
   face::Points68 p;
   for (size_t j = 0; j < p.size(); ++j) p[j] = lm.points[j];
   const face::Points68 a = face::align(p, t);
   std::vector<float> flat;
   for (const auto& q : a) flat.insert(flat.end(), {q.x(), q.y()});
   const std::vector<float> w = ls.solve(flat.data());
-  EXPECT_NEAR(w[jaw], 0.5f, 0.08f);
-  EXPECT_NEAR(w[smile], 0.7f, 0.15f);
-  EXPECT_NEAR(w[brow], 0.4f, 0.1f);
-  for (float x : w) {
-    EXPECT_GE(x, 0.f);
-    EXPECT_LE(x, 1.f);
+  // Turned, the orthographic camera's perspective error (~1-2 px) costs accuracy.
+  const float slack = pose.yaw_deg == 0 ? 1.0f : 2.5f;
+  EXPECT_NEAR(w[jaw], 0.5f, 0.05f * slack);
+  EXPECT_NEAR(w[smile], 0.7f, 0.08f * slack);
+  EXPECT_NEAR(w[brow], 0.4f, 0.1f * slack);
+  float others = 0;
+  for (size_t k = 0; k < w.size(); ++k) {
+    EXPECT_GE(w[k], 0.f);
+    EXPECT_LE(w[k], 1.f);
+    if (k != jaw && k != smile && k != brow) others = std::max(others, w[k]);
+  }
+  EXPECT_LT(others, 0.15f) << "yaw " << pose.yaw_deg;
   }
 }
 

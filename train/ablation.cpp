@@ -141,7 +141,7 @@ void run_ablation(const AblationOptions& opts) {
   std::vector<std::string> region_names;
   const auto regions = regions_of(opts.out / "full", &region_names);
   spdlog::info("ablate: least-squares baseline on {} test samples", split.test.size());
-  const LeastSquaresBaseline ls(c, dataset_template(d));
+  const LeastSquaresBaseline ls(c);
   const Evaluation e_ls = reference(d, split.test, ls.solve_all(d, d.landmarks, split.test), c, regions);
   const Evaluation e_mean = reference(d, split.test, mean_prediction(d, split.train, split.test.size()), c, regions);
 

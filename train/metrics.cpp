@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <Eigen/SVD>
 #include <map>
 
 #include "core/error.hpp"
@@ -142,67 +143,96 @@ void add_reprojection(Evaluation& e, const Dataset& d, const std::vector<size_t>
   for (double& x : e.reprojection_per_region) x /= static_cast<double>(std::max<size_t>(1, samples.size()));
 }
 
-LeastSquaresBaseline::LeastSquaresBaseline(const Character& character, const face::AlignmentTemplate& t)
-    : k_(character.targets.size()) {
-  render::RenderConfig rc;
-  rc.threads = 1;
-  render::FaceRenderer renderer(character, rc);
-  const render::Pose frontal{};
-  auto project = [&](const Weights& w) {
-    const render::Landmarks lm = renderer.project_landmarks(w, frontal);
-    face::Points68 p;
-    for (size_t j = 0; j < p.size(); ++j) p[j] = lm.points[j];
-    return p;
-  };
-  const face::Points68 neutral = project({});
-  // One similarity for every target (the neutral's), so displacements stay
-  // in the frame the network's inputs are aligned into.
-  const face::Similarity s = face::fit_similarity(neutral, t.points, t.fit_indices);
-  base_.resize(136);
-  for (size_t j = 0; j < neutral.size(); ++j) {
-    const face::Vec2 q = s.apply(neutral[j]);
-    base_[2 * j] = q.x();
-    base_[2 * j + 1] = q.y();
+namespace {
+constexpr int kFirstInner = 17;  // the jaw contour 0-16 is not fitted
+// L1 penalty on the weights (px^2 of the 128 frame, half-squared residual).
+// Without it the many near-collinear targets explain the camera model's
+// ~1 px perspective error with large weights of targets that barely move a
+// landmark (eyeLook*, the brow pairs); expressions are sparse anyway.
+constexpr double kSparsity = 5.0;
+}
+
+LeastSquaresBaseline::LeastSquaresBaseline(const Character& character) : k_(character.targets.size()) {
+  const size_t n = kNumLandmarks - kFirstInner;
+  std::vector<int> slot(character.neutral.size(), -1);
+  for (size_t j = 0; j < n; ++j) {
+    const uint32_t v = character.landmarks[kFirstInner + j];
+    points_.push_back(character.neutral[v].cast<double>());
+    slot[v] = static_cast<int>(j);
   }
-  basis_.assign(136 * k_, 0.0);
+  deltas_.assign(k_ * n, Eigen::Vector3d::Zero());
   for (size_t c = 0; c < k_; ++c) {
-    const face::Points68 p = project({{c, 1.0f}});
-    for (size_t j = 0; j < p.size(); ++j) {
-      const face::Vec2 q = s.apply(p[j]);
-      basis_[c * 136 + 2 * j] = static_cast<double>(q.x()) - base_[2 * j];
-      basis_[c * 136 + 2 * j + 1] = static_cast<double>(q.y()) - base_[2 * j + 1];
+    const SparseTarget& t = character.targets[c];
+    for (size_t i = 0; i < t.indices.size(); ++i) {
+      const int j = slot[t.indices[i]];
+      if (j >= 0) deltas_[c * n + static_cast<size_t>(j)] = t.deltas[i].cast<double>();
     }
   }
-  gram_.assign(k_ * k_, 0.0);
-  for (size_t a = 0; a < k_; ++a)
-    for (size_t b = 0; b < k_; ++b) {
-      double sum = 0;
-      for (size_t r = 0; r < 136; ++r) sum += basis_[a * 136 + r] * basis_[b * 136 + r];
-      gram_[a * k_ + b] = sum;
-    }
 }
 
 std::vector<float> LeastSquaresBaseline::solve(const float* aligned) const {
-  // Minimise |base + B w - x|^2 over w in [0,1]^K: coordinate descent with
-  // the gradient g = G w - B^T (x - base) kept up to date.
-  std::vector<double> g(k_), w(k_, 0.0);
-  for (size_t c = 0; c < k_; ++c) {
-    double sum = 0;
-    for (size_t r = 0; r < 136; ++r) sum += basis_[c * 136 + r] * (static_cast<double>(aligned[r]) - base_[r]);
-    g[c] = -sum;
+  const size_t n = points_.size();
+  std::vector<Eigen::Vector2d> q(n);
+  Eigen::Vector2d q_mean = Eigen::Vector2d::Zero();
+  for (size_t j = 0; j < n; ++j) {
+    q[j] = {aligned[2 * (kFirstInner + j)], aligned[2 * (kFirstInner + j) + 1]};
+    q_mean += q[j] / static_cast<double>(n);
   }
-  for (int sweep = 0; sweep < 200; ++sweep) {
-    double change = 0;
-    for (size_t c = 0; c < k_; ++c) {
-      const double gcc = gram_[c * k_ + c];
-      if (gcc <= 1e-12) continue;  // a target that moves no landmark
-      const double next = std::clamp(w[c] - g[c] / gcc, 0.0, 1.0), delta = next - w[c];
-      if (delta == 0) continue;
-      w[c] = next;
-      for (size_t a = 0; a < k_; ++a) g[a] += gram_[a * k_ + c] * delta;
-      change = std::max(change, std::abs(delta));
+  std::vector<double> w(k_, 0.0), gram(k_ * k_), g(k_);
+  std::vector<Eigen::Vector2d> basis(k_ * n);
+  std::vector<Eigen::Vector3d> y(n);
+  for (int round = 0; round < 8; ++round) {
+    // Camera: affine least squares of q on the current 3D points, then the
+    // nearest scaled rotation (rows orthonormal, one scale).
+    Eigen::Vector3d y_mean = Eigen::Vector3d::Zero();
+    for (size_t j = 0; j < n; ++j) {
+      y[j] = points_[j];
+      for (size_t c = 0; c < k_; ++c) y[j] += w[c] * deltas_[c * n + j];
+      y_mean += y[j] / static_cast<double>(n);
     }
-    if (change < 1e-7) break;
+    Eigen::Matrix3d yy = Eigen::Matrix3d::Zero();
+    Eigen::Matrix<double, 2, 3> qy = Eigen::Matrix<double, 2, 3>::Zero();
+    for (size_t j = 0; j < n; ++j) {
+      const Eigen::Vector3d a = y[j] - y_mean;
+      yy += a * a.transpose();
+      qy += (q[j] - q_mean) * a.transpose();
+    }
+    const Eigen::Matrix<double, 2, 3> affine = qy * yy.inverse();
+    Eigen::JacobiSVD<Eigen::Matrix<double, 2, 3>> svd(affine, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    const double scale = svd.singularValues().mean();
+    const Eigen::Matrix<double, 2, 3> cam = scale * svd.matrixU() * svd.matrixV().leftCols<2>().transpose();
+    const Eigen::Vector2d t = q_mean - cam * y_mean;
+    // Weights: minimise 1/2 sum_j |q_j - t - cam (X_j + sum_c w_c D_cj)|^2
+    // + kSparsity sum_c w_c over w in [0,1]; g is the gradient.
+    for (size_t c = 0; c < k_; ++c)
+      for (size_t j = 0; j < n; ++j) basis[c * n + j] = cam * deltas_[c * n + j];
+    for (size_t a = 0; a < k_; ++a) {
+      double rhs = 0;
+      for (size_t j = 0; j < n; ++j) rhs += basis[a * n + j].dot(q[j] - t - cam * points_[j]);
+      for (size_t b = a; b < k_; ++b) {
+        double sum = 0;
+        for (size_t j = 0; j < n; ++j) sum += basis[a * n + j].dot(basis[b * n + j]);
+        gram[a * k_ + b] = gram[b * k_ + a] = sum;
+      }
+      g[a] = -rhs;
+    }
+    for (size_t a = 0; a < k_; ++a) {
+      g[a] += kSparsity;
+      for (size_t b = 0; b < k_; ++b) g[a] += gram[a * k_ + b] * w[b];
+    }
+    for (int sweep = 0; sweep < 100; ++sweep) {
+      double change = 0;
+      for (size_t c = 0; c < k_; ++c) {
+        const double gcc = gram[c * k_ + c];
+        if (gcc <= 1e-12) continue;  // a target that moves no fitted landmark
+        const double next = std::clamp(w[c] - g[c] / gcc, 0.0, 1.0), delta = next - w[c];
+        if (delta == 0) continue;
+        w[c] = next;
+        for (size_t a = 0; a < k_; ++a) g[a] += gram[a * k_ + c] * delta;
+        change = std::max(change, std::abs(delta));
+      }
+      if (change < 1e-6) break;
+    }
   }
   return {w.begin(), w.end()};
 }

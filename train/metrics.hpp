@@ -37,24 +37,26 @@ void add_reprojection(Evaluation& e, const Dataset& d, const std::vector<size_t>
                       const std::vector<float>& pred, const Character& character,
                       const std::vector<std::vector<int>>& regions, unsigned threads = 0);
 
-// Box-constrained least squares of the weights to aligned landmarks, with the
-// character's own linear landmark model: frontal neutral landmarks plus each
-// target's landmark displacement (at weight 1), aligned like the data. Weights
-// in [0,1], solved by exact coordinate descent. Identity is unknown to it, as
-// to the network.
+// Box-constrained least squares of the weights to aligned landmarks with the
+// character's own linear landmark model: its 3D landmark vertices plus each
+// target's displacement of them, seen by a scaled orthographic camera fitted
+// jointly (so head pose is explained by the camera, not by blendshapes).
+// Alternates the camera fit (affine least squares, projected onto a scaled
+// rotation) and the weights (exact coordinate descent, weights in [0,1]).
+// The jaw contour (0-16) is left out: on a turned head it is a silhouette,
+// not fixed vertices. Identity is unknown to it, as to the network.
 class LeastSquaresBaseline {
  public:
-  LeastSquaresBaseline(const Character& character, const face::AlignmentTemplate& t);
-  // aligned: 68*2 floats in the template frame -> K weights.
+  explicit LeastSquaresBaseline(const Character& character);
+  // aligned: 68*2 floats -> K weights.
   std::vector<float> solve(const float* aligned) const;
   std::vector<float> solve_all(const Dataset& d, const std::vector<float>& landmarks,
                                const std::vector<size_t>& samples) const;
 
  private:
   size_t k_;
-  std::vector<double> base_;  // 136: neutral landmarks
-  std::vector<double> basis_;  // 136 x K column-major displacement
-  std::vector<double> gram_;   // K x K
+  std::vector<Eigen::Vector3d> points_;  // landmarks 17..67 of the neutral
+  std::vector<Eigen::Vector3d> deltas_;  // [k * points + j]
 };
 
 }  // namespace fxr::train

@@ -12,6 +12,13 @@ constexpr double kSlope = 0.01;  // LeakyReLU, paper
 
 torch::Tensor leaky(const torch::Tensor& x) { return torch::leaky_relu(x, kSlope); }
 
+// prefix + name, appended (GCC 12 warns falsely on "literal" + string).
+std::string joined(const char* prefix, const std::string& name) {
+  std::string s(prefix);
+  s += name;
+  return s;
+}
+
 torch::Tensor index_tensor(const std::vector<int64_t>& v) {
   return torch::tensor(v, torch::dtype(torch::kLong));
 }
@@ -62,23 +69,30 @@ LandmarkNetImpl::LandmarkNetImpl(Variant variant, const RegionMap& regions, cons
   }
   r_ = static_cast<int64_t>(regions.regions.size());
   l_ = static_cast<int64_t>(regions.max_region_points());
-  std::vector<int64_t> idx;
+  const int64_t c1 = sizes.conv1, c2 = sizes.conv2, kw = sizes.kernel, pad = kw / 2;
+  // The first conv's windows, gathered straight from the landmarks: region r,
+  // position l, tap j reads point l + j - pad of the region, or point 68 (a
+  // zero appended to the input) past the region's ends. The landmarks need no
+  // gradient, so this costs no backward, unlike libtorch's conv.
+  std::vector<int64_t> taps;
   std::vector<float> mask;
   for (const auto& reg : regions.regions) {
-    for (int64_t j = 0; j < l_; ++j) {
-      const bool real = j < static_cast<int64_t>(reg.points.size());
-      idx.push_back(real ? reg.points[static_cast<size_t>(j)] : 0);
-      mask.push_back(real ? 1.f : 0.f);
+    const auto len = static_cast<int64_t>(reg.points.size());
+    for (int64_t l = 0; l < l_; ++l) {
+      mask.push_back(l < len ? 1.f : 0.f);
+      for (int64_t j = 0; j < kw; ++j) {
+        const int64_t q = l + j - pad;
+        taps.push_back(l < len && q >= 0 && q < len ? reg.points[static_cast<size_t>(q)] : 68);
+      }
     }
   }
-  point_index_ = register_buffer("point_index", index_tensor(idx));
-  // [1,R,1,L]: broadcasts over batch and channels.
+  tap_index_ = register_buffer("tap_index", index_tensor(taps));
   // [1,R,1,L]: broadcasts over batch and channels of the [N,R,C,L] conv layout.
   conv_mask_ = register_buffer("conv_mask", torch::tensor(mask).view({1, r_, 1, l_}));
-  const int64_t c1 = sizes.conv1, c2 = sizes.conv2, kw = sizes.kernel;
-  // Grouped convs (group = region) over the regions' channels.
-  conv1_w_ = add("conv1_w", {r_ * c1, 2, kw});
-  conv1_b_ = add("conv1_b", {r_ * c1});
+  // conv1 as a batched matmul over regions, rows (tap, coordinate); conv2 a
+  // grouped conv (group = region).
+  conv1_w_ = add("conv1_w", {r_, kw * 2, c1});
+  conv1_b_ = add("conv1_b", {r_, 1, c1});
   conv2_w_ = add("conv2_w", {r_ * c2, c1, kw});
   conv2_b_ = add("conv2_b", {r_ * c2});
   region_w_ = add("region_w", {r_, c2 * l_, h});  // rows (channel, position); padded positions stay zero
@@ -105,13 +119,31 @@ LandmarkNetImpl::LandmarkNetImpl(Variant variant, const RegionMap& regions, cons
     group_w_ = add("group_w", {g_, gr_ * h, h});
     group_b_ = add("group_b", {g_, 1, h});
   }
-  std::vector<int64_t> tidx(regions.target_source.begin(), regions.target_source.end());
-  target_index_ = register_buffer("target_index", index_tensor(tidx));
+  // Heads, stacked per source: the targets read from one region or group
+  // share its vector, so their first layers are one matmul [H, K_s*hh].
+  // (libtorch's CPU bmm runs one gemm call per batch entry, forward and
+  // twice backward: 53 entries cost more than the rest of the network.)
   const int64_t hh = sizes.head_hidden;
-  head1_w_ = add("head1_w", {k_, h, hh});
-  head1_b_ = add("head1_b", {k_, 1, hh});
-  head2_w_ = add("head2_w", {k_, hh, 1});
-  head2_b_ = add("head2_b", {k_, 1, 1});
+  std::vector<int64_t> order;  // targets in source order -> original index
+  for (int s = 0; s < static_cast<int>(regions.sources()); ++s) {
+    Heads hd;
+    hd.source = s;
+    for (size_t t = 0; t < regions.target_source.size(); ++t) {
+      if (regions.target_source[t] == s) hd.targets.push_back(static_cast<int64_t>(t));
+    }
+    if (hd.targets.empty()) continue;
+    const auto ks = static_cast<int64_t>(hd.targets.size());
+    const std::string name = regions.source_name(s);
+    hd.w1 = add(joined("head1_w_", name), {h, ks * hh});
+    hd.b1 = add(joined("head1_b_", name), {ks * hh});
+    hd.w2 = add(joined("head2_w_", name), {ks, hh});
+    hd.b2 = add(joined("head2_b_", name), {ks});
+    order.insert(order.end(), hd.targets.begin(), hd.targets.end());
+    heads_.push_back(std::move(hd));
+  }
+  std::vector<int64_t> inverse(order.size());
+  for (size_t i = 0; i < order.size(); ++i) inverse[static_cast<size_t>(order[i])] = static_cast<int64_t>(i);
+  unsort_ = register_buffer("unsort", index_tensor(inverse));
 }
 
 torch::Tensor LandmarkNetImpl::normalise(const torch::Tensor& landmarks) const {
@@ -120,10 +152,12 @@ torch::Tensor LandmarkNetImpl::normalise(const torch::Tensor& landmarks) const {
 
 torch::Tensor LandmarkNetImpl::regions_rnh(const torch::Tensor& x) const {
   const int64_t n = x.size(0), c1 = sizes_.conv1, c2 = sizes_.conv2, pad = sizes_.kernel / 2;
-  // [N,68,2] -> [N,R,2,L], padding zeroed; regions are the conv groups.
-  torch::Tensor t = x.index_select(1, point_index_).view({n, r_, l_, 2}).permute({0, 1, 3, 2}) * conv_mask_;
-  t = leaky(torch::conv1d(t.reshape({n, r_ * 2, l_}), conv1_w_, conv1_b_, 1, pad, 1, r_));
-  t = (t.view({n, r_, c1, l_}) * conv_mask_).view({n, r_ * c1, l_});
+  // [N,69,2] -> windows [R, N*L, k*2] -> conv1 [R,N*L,C1] -> [N,R*C1,L], padding zeroed.
+  const torch::Tensor padded = torch::cat({x, torch::zeros({n, 1, 2}, x.options())}, 1);
+  const torch::Tensor windows = padded.index_select(1, tap_index_).view({n, r_, l_ * sizes_.kernel * 2});
+  torch::Tensor t = torch::baddbmm(conv1_b_, windows.transpose(0, 1).reshape({r_, n * l_, sizes_.kernel * 2}), conv1_w_);
+  t = leaky(t).view({r_, n, l_, c1}).permute({1, 0, 3, 2}) * conv_mask_;  // [N,R,C1,L]
+  t = t.reshape({n, r_ * c1, l_});
   t = leaky(torch::conv1d(t, conv2_w_, conv2_b_, 1, pad, 1, r_));
   t = (t.view({n, r_, c2, l_}) * conv_mask_).view({n, r_, c2 * l_}).transpose(0, 1);  // [R,N,C2*L]
   return leaky(torch::baddbmm(region_b_, t, region_w_));                            // [R,N,H]
@@ -160,10 +194,16 @@ torch::Tensor LandmarkNetImpl::forward(const torch::Tensor& landmarks) {
     torch::Tensor t = leaky(linear(rv.permute({1, 0, 2}).reshape({n, -1}), mlp_w_[0], mlp_b_[0]));
     return torch::sigmoid(linear(t, mlp_w_[1], mlp_b_[1]));
   }
-  const torch::Tensor sources = g_ > 0 ? torch::cat({rv, groups_gnh(rv)}, 0) : rv;  // [S,N,H]
-  const torch::Tensor per_target = sources.index_select(0, target_index_);        // [K,N,H]
-  const torch::Tensor hid = leaky(torch::baddbmm(head1_b_, per_target, head1_w_));  // [K,N,hh]
-  return torch::sigmoid(torch::baddbmm(head2_b_, hid, head2_w_).view({k_, n}).t());
+  const torch::Tensor gv = g_ > 0 ? groups_gnh(rv) : torch::Tensor();
+  std::vector<torch::Tensor> outs;
+  for (const Heads& hd : heads_) {
+    const auto s = static_cast<int64_t>(hd.source);
+    const torch::Tensor src = s < r_ ? rv[s] : gv[s - r_];  // [N,H]
+    const auto ks = static_cast<int64_t>(hd.targets.size());
+    const torch::Tensor hid = leaky(torch::addmm(hd.b1, src, hd.w1)).view({n, ks, sizes_.head_hidden});
+    outs.push_back((hid * hd.w2).sum(2) + hd.b2);  // [N,K_s]
+  }
+  return torch::sigmoid(torch::cat(outs, 1).index_select(1, unsort_));
 }
 
 void LandmarkNetImpl::initialise(uint64_t seed) {
@@ -180,7 +220,7 @@ void LandmarkNetImpl::initialise(uint64_t seed) {
   for (auto& w : mlp_w_) fill_all(w, static_cast<double>(w.size(1)), static_cast<double>(w.size(0)));
   if (variant_ == Variant::None) return;
   const int64_t c1 = sizes_.conv1, c2 = sizes_.conv2, kw = sizes_.kernel, h = sizes_.hidden;
-  fill_all(conv1_w_, 2.0 * kw, static_cast<double>(c1 * kw));
+  fill_all(conv1_w_, 2.0 * kw, static_cast<double>(c1 * kw));  // the conv's fans
   fill_all(conv2_w_, static_cast<double>(c1 * kw), static_cast<double>(c2 * kw));
   for (int64_t r = 0; r < r_; ++r) {
     const auto len = static_cast<int64_t>(regions_.regions[static_cast<size_t>(r)].points.size());
@@ -194,8 +234,10 @@ void LandmarkNetImpl::initialise(uint64_t seed) {
     const auto members = static_cast<int64_t>(regions_.groups[static_cast<size_t>(g)].regions.size());
     fill(group_w_, g * gr_ * h * h, members * h * h, static_cast<double>(members * h), static_cast<double>(h));
   }
-  fill_all(head1_w_, static_cast<double>(h), static_cast<double>(sizes_.head_hidden));
-  fill_all(head2_w_, static_cast<double>(sizes_.head_hidden), 1.0);
+  for (Heads& hd : heads_) {
+    fill_all(hd.w1, static_cast<double>(h), static_cast<double>(sizes_.head_hidden));
+    fill_all(hd.w2, static_cast<double>(sizes_.head_hidden), 1.0);
+  }
 }
 
 FusedAdam::FusedAdam(std::vector<torch::Tensor> params, const Options& o) : params_(std::move(params)), o_(o) {

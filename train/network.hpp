@@ -9,7 +9,7 @@
 //
 // Every per-region, per-group and per-target piece is one slice of a stacked
 // tensor, so a forward pass is a handful of batched ops (grouped conv1d,
-// bmm), not a loop over 53 modules. Regions of different lengths are zero-padded to
+// bmm, one matmul per source for the heads), not a loop over 53 modules. Regions of different lengths are zero-padded to
 // the longest and masked after each conv, which makes the padded form equal
 // to running each region's own conv on its own points (tests/test_train.cpp).
 #include <torch/torch.h>
@@ -57,11 +57,17 @@ class LandmarkNetImpl : public torch::nn::Module {
   NetworkSizes sizes_;
   float half_size_;
   int64_t k_, r_ = 0, g_ = 0, l_ = 0, gr_ = 0;  // targets, regions, groups, max points, max regions a group
-  torch::Tensor point_index_, conv_mask_;  // gather regions, zero the padding
-  torch::Tensor group_index_, group_mask_, target_index_;
+  torch::Tensor tap_index_, conv_mask_;  // gather conv1's windows, zero the padding
+  torch::Tensor group_index_, group_mask_, unsort_;
   // none: mlp; conv: convs + mlp; full: convs + group + heads.
   torch::Tensor conv1_w_, conv1_b_, conv2_w_, conv2_b_, region_w_, region_b_;
-  torch::Tensor group_w_, group_b_, head1_w_, head1_b_, head2_w_, head2_b_;
+  torch::Tensor group_w_, group_b_;
+  struct Heads {  // the targets of one source; their heads side by side
+    int source = 0;
+    std::vector<int64_t> targets;  // original indices
+    torch::Tensor w1, b1, w2, b2;  // [H, K_s*hh], [K_s*hh], [K_s, hh], [K_s]
+  };
+  std::vector<Heads> heads_;
   std::vector<torch::Tensor> mlp_w_, mlp_b_;
 };
 TORCH_MODULE(LandmarkNet);
@@ -93,5 +99,6 @@ class FusedAdam {
 // weights whose truth is > 0; 0 when none is). Returns {loss, all, active}.
 std::array<torch::Tensor, 3> loss_terms(const torch::Tensor& pred, const torch::Tensor& truth, double w_all,
                                         double w_active);
+
 
 }  // namespace fxr::train

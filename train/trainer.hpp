@@ -27,7 +27,7 @@ struct TrainConfig {
   std::string variant = "full";
   int epochs = 30;
   int batch = 16;
-  double lr = 5e-5;
+  double lr = 1e-3;  // the paper: 5e-5 (too slow here; README)
   int lr_halve_every = 3;  // lr *= 0.5 every this many epochs
   double beta1 = 0.5, beta2 = 0.999, eps = 1e-10, weight_decay = 1e-7;
   double loss_all = 1.0, loss_active = 0.1;  // MSE(all) and MSE(entries with truth > 0)

@@ -279,8 +279,8 @@ void FusedAdam::step() {
 void FusedAdam::save(torch::serialize::OutputArchive& a) const {
   a.write("step", torch::tensor(step_));
   for (size_t i = 0; i < params_.size(); ++i) {
-    a.write("m" + std::to_string(i), m_[i]);
-    a.write("v" + std::to_string(i), v_[i]);
+    a.write(joined("m", std::to_string(i)), m_[i]);
+    a.write(joined("v", std::to_string(i)), v_[i]);
   }
 }
 
@@ -290,8 +290,8 @@ void FusedAdam::load(torch::serialize::InputArchive& a) {
   step_ = step.item<int64_t>();
   for (size_t i = 0; i < params_.size(); ++i) {
     torch::Tensor m, v;
-    a.read("m" + std::to_string(i), m);
-    a.read("v" + std::to_string(i), v);
+    a.read(joined("m", std::to_string(i)), m);
+    a.read(joined("v", std::to_string(i)), v);
     if (!m.sizes().equals(m_[i].sizes()) || !v.sizes().equals(v_[i].sizes())) {
       throw Error("FusedAdam: optimizer state does not fit the parameters");
     }

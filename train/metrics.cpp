@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <Eigen/SVD>
 #include <map>
 
 #include "core/error.hpp"
@@ -198,9 +197,14 @@ std::vector<float> LeastSquaresBaseline::solve(const float* aligned) const {
       qy += (q[j] - q_mean) * a.transpose();
     }
     const Eigen::Matrix<double, 2, 3> affine = qy * yy.inverse();
-    Eigen::JacobiSVD<Eigen::Matrix<double, 2, 3>> svd(affine, Eigen::ComputeFullU | Eigen::ComputeFullV);
-    const double scale = svd.singularValues().mean();
-    const Eigen::Matrix<double, 2, 3> cam = scale * svd.matrixU() * svd.matrixV().leftCols<2>().transpose();
+    // Nearest scaled rotation in closed form: with A = M M^T (2x2),
+    // sqrt(A) = (A + sqrt(det A) I) / (s1 + s2) and s1 + s2 = sqrt(tr A + 2 sqrt(det A)),
+    // s1, s2 the singular values of M; the rows of sqrt(A)^-1 M are orthonormal.
+    const Eigen::Matrix2d gram2 = affine * affine.transpose();
+    const double root_det = std::sqrt(std::max(0.0, gram2.determinant()));
+    const double sigma_sum = std::sqrt(gram2.trace() + 2 * root_det);
+    const Eigen::Matrix2d root = (gram2 + root_det * Eigen::Matrix2d::Identity()) / sigma_sum;
+    const Eigen::Matrix<double, 2, 3> cam = 0.5 * sigma_sum * (root.inverse() * affine);
     const Eigen::Vector2d t = q_mean - cam * y_mean;
     // Weights: minimise 1/2 sum_j |q_j - t - cam (X_j + sum_c w_c D_cj)|^2
     // + kSparsity sum_c w_c over w in [0,1]; g is the gradient.

@@ -1,5 +1,7 @@
 #include "core/dataset.hpp"
 
+#include <functional>
+
 #include <hdf5.h>
 
 #include "core/atomic_file.hpp"
@@ -130,6 +132,26 @@ T read_number_attr(hid_t obj, const char* name, hid_t type, const std::string& p
   return v;
 }
 
+// Creates `path` atomically (a temporary sibling, renamed when `body` has
+// written everything), without object timestamps: same data, same bytes.
+void write_h5_atomic(const fs::path& path, const std::function<void(hid_t, const std::string&)>& body) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);  // errors become one fxr::Error line
+  const fs::path tmp = temp_path_for(path);
+  const std::string p = path.string();
+  try {
+    Id fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose, p + ": cannot create");
+    check(H5Pset_obj_track_times(fcpl, false), p);
+    Id file(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, fcpl, H5P_DEFAULT), H5Fclose, "cannot write " + p);
+    body(file, p);
+    check(H5Fflush(file, H5F_SCOPE_GLOBAL), "cannot write " + p);
+  } catch (...) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    throw;
+  }
+  commit_temp(tmp, path);
+}
+
 }  // namespace
 
 void Dataset::resize(size_t n, size_t k) {
@@ -145,13 +167,7 @@ void Dataset::append(const Dataset& o) {
 }
 
 void write_dataset(const Dataset& d, const fs::path& path) {
-  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);  // errors become one fxr::Error line
-  const fs::path tmp = temp_path_for(path);
-  const std::string p = path.string();
-  try {
-    Id fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose, p + ": cannot create");
-    check(H5Pset_obj_track_times(fcpl, false), p);
-    Id file(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, fcpl, H5P_DEFAULT), H5Fclose, "cannot write " + p);
+  write_h5_atomic(path, [&](hid_t file, const std::string& p) {
     const hsize_t n = d.count;
     d.for_each_field([&](const char* name, const auto& v, const std::vector<size_t>& shape) {
       std::vector<hsize_t> dims{n};
@@ -177,40 +193,22 @@ void write_dataset(const Dataset& d, const fs::path& path) {
       keys.push_back(key);
     }
     write_strings_attr(file, "settings", keys, p);
-    check(H5Fflush(file, H5F_SCOPE_GLOBAL), "cannot write " + p);
-  } catch (...) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
-    throw;
-  }
-  commit_temp(tmp, path);
+  });
 }
 
 void write_predictions(const fs::path& path, const std::vector<std::string>& names, const std::vector<float>& predicted,
                        const std::vector<float>& truth, const std::vector<uint32_t>& index, const std::string& model,
                        const std::string& data) {
-  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
   const hsize_t n = index.size(), k = names.size();
   if (predicted.size() != n * k || truth.size() != n * k) throw Error("write_predictions: sizes do not match");
-  const fs::path tmp = temp_path_for(path);
-  const std::string p = path.string();
-  try {
-    Id fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose, p + ": cannot create");
-    check(H5Pset_obj_track_times(fcpl, false), p);
-    Id file(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, fcpl, H5P_DEFAULT), H5Fclose, "cannot write " + p);
+  write_h5_atomic(path, [&](hid_t file, const std::string& p) {
     write_array(file, "weights", predicted, {n, k}, p);
     write_array(file, "truth", truth, {n, k}, p);
     write_array(file, "index", index, {n}, p);
     write_strings_attr(file, "blendshape_names", names, p);
     write_string_attr(file, "model", model, p);
     write_string_attr(file, "data", data, p);
-    check(H5Fflush(file, H5F_SCOPE_GLOBAL), "cannot write " + p);
-  } catch (...) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
-    throw;
-  }
-  commit_temp(tmp, path);
+  });
 }
 
 Dataset read_dataset(const fs::path& path) {

@@ -8,7 +8,7 @@
 
 namespace fxr {
 
-inline uint64_t fnv1a(std::string_view s, uint64_t h = 1469598103934665603ULL) {
+inline uint64_t fnv1a(std::string_view s, uint64_t h = 0xcbf29ce484222325ULL) {
   for (unsigned char c : s) {
     h ^= c;
     h *= 1099511628211ULL;

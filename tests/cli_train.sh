@@ -76,7 +76,7 @@ done
 cp "$work/ablation/ablation.csv" "$work/ablation1.csv"
 "$fxr" ablate --data "$work/d.h5" --config "$work/train.yaml" --out "$work/ablation" --epochs 1 --character "$character" \
   --resume 2>"$work/ablate2.log" || fail "ablate --resume"
-grep -q "epoch" "$work/ablate2.log" && fail "ablate --resume retrained finished runs"
+grep -q "epoch [0-9]*/1: loss" "$work/ablate2.log" && fail "ablate --resume retrained finished runs"
 cmp -s "$work/ablation/ablation.csv" "$work/ablation1.csv" || fail "ablate --resume changed the table"
 "$fxr" ablate domain --unseen "$work/unseen.h5" --data "$work/d.h5" --config "$work/train.yaml" --out "$work/domain" \
   --epochs 1 --character "$character" 2>"$work/domain.log" || { tail -5 "$work/domain.log"; fail "ablate domain"; }

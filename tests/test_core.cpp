@@ -113,7 +113,7 @@ TEST(LineChart, DrawsCurvesInTheirColoursAndRejectsNonPositiveLogValues) {
   EXPECT_LT(blues, reds);  // dashed: fewer pixels
   const Curve bad{"c", {1}, {0.0}, {0, 0, 0}, false};
   EXPECT_NE(test::error_of([&] { line_chart({bad}, "t", "x", "y", true); }).find("needs y > 0"), std::string::npos);
-  EXPECT_EQ(fnv1a(""), 1469598103934665603ULL);
+  EXPECT_EQ(fnv1a(""), 0xcbf29ce484222325ULL);  // the standard offset basis
   EXPECT_EQ(hex(fnv1a("a")), "af63dc4c8601ec8c");
 }
 

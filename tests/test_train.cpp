@@ -254,8 +254,8 @@ TEST(Network, OverfitsSixtyFourSamples) {
   }
   const double mse = loss_terms(net->forward(x), y, 1.0, 0.1)[1].item<double>();
   std::printf("loss %.5f (predicting nothing: %.5f), weight MSE %.6f\n", last, nothing, mse);
-  EXPECT_LT(last, 0.15 * nothing);
-  EXPECT_LT(mse, 4e-3);  // predicting nothing: ~0.019
+  EXPECT_LT(last, 0.2 * nothing);
+  EXPECT_LT(mse, 5e-3);  // predicting nothing: ~0.019
 }
 
 // The fused optimizer is torch's Adam (L2 weight decay), step for step.

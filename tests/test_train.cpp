@@ -317,7 +317,8 @@ TEST(Trainer, ResumedRunEqualsAnUninterruptedOneAndCheckpointsPredictIdentically
   }
   const Evaluation e = weight_errors(d, ma.split().test, test_pred);
   EXPECT_NEAR(e.mse_all, whole.test.mse_all, 1e-9);
-  EXPECT_NEAR(read_report(a).test.mse_all, whole.test.mse_all, 1e-9);
+  const auto metrics = nlohmann::json::parse(read_file(a / "metrics.json"));
+  EXPECT_NEAR(metrics["mse_all"].get<double>(), whole.test.mse_all, 1e-9);
   // Another variant cannot continue this run.
   o.out = a;
   EXPECT_NE(error_of([&] { train(fast_config("conv", 4), o); }).find("holds a 'full' run, not 'conv'"), std::string::npos);

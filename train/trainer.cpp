@@ -67,17 +67,6 @@ json evaluation_json(const Evaluation& e, const std::vector<std::string>& names,
           {"per_target_mse", per_target}};
 }
 
-Evaluation evaluation_from(const json& j, const std::vector<std::string>& names) {
-  Evaluation e;
-  e.samples = j.at("samples");
-  e.mse_all = j.at("mse_all");
-  e.mse_active = j.at("mse_active");
-  e.reprojection = j.at("reprojection_px2");
-  for (const auto& n : names) e.per_target.push_back(j.at("per_target_mse").at(n));
-  for (const auto& [k, v] : j.at("reprojection_per_region_px2").items()) e.reprojection_per_region.push_back(v);
-  return e;
-}
-
 json log_json(const std::vector<EpochLog>& log) {
   json a = json::array();
   for (const auto& e : log) {
@@ -159,6 +148,11 @@ void check_finite(const std::vector<float>& v, const std::string& what, size_t p
       throw Error(what + ": sample " + std::to_string(i / per_sample) + " has a non-finite value (NaN or inf)");
     }
   }
+}
+
+// The dataset field a run trains on: /landmarks or /landmarks_projected.
+const std::vector<float>& training_landmarks(const Dataset& d, const std::string& which) {
+  return which == "projected" ? d.landmarks_projected : d.landmarks;
 }
 
 face::Points68 points_of(const float* p) {
@@ -342,9 +336,6 @@ void validate(const TrainConfig& c) {
   need(s.kernel >= 1 && s.kernel % 2 == 1, "network.kernel must be odd");
 }
 
-const std::vector<float>& training_landmarks(const Dataset& d, const std::string& which) {
-  return which == "projected" ? d.landmarks_projected : d.landmarks;
-}
 
 Split make_split(const Dataset& d, const TrainConfig& cfg) {
   // Units are identity blocks, so no test face was seen in training; with one
@@ -570,20 +561,6 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
   return report;
 }
 
-TrainReport read_report(const fs::path& run) {
-  const RunFiles files{run};
-  const json meta = read_json(files.model());
-  TrainReport r;
-  r.log = log_from(meta.at("log"));
-  r.best_epoch = meta.at("best_epoch");
-  r.parameters = meta.at("parameters");
-  r.train_seconds = meta.at("train_seconds");
-  if (fs::exists(files.metrics())) {
-    r.test = evaluation_from(read_json(files.metrics()), meta.at("blendshape_names").get<std::vector<std::string>>());
-  }
-  return r;
-}
-
 struct Model::Impl {
   Variant variant;
   std::vector<std::string> names;
@@ -631,9 +608,7 @@ std::vector<float> Model::predict(const float* aligned, size_t n) const {
 }
 
 const std::vector<std::string>& Model::blendshape_names() const { return impl_->names; }
-Variant Model::variant() const { return impl_->variant; }
 const face::AlignmentTemplate& Model::alignment() const { return impl_->alignment; }
-int64_t Model::parameter_count() const { return impl_->net->parameter_count(); }
 const Split& Model::split() const { return impl_->split; }
 std::vector<std::vector<int>> Model::region_points() const { return points_of_regions(impl_->regions); }
 std::vector<std::string> Model::region_names() const { return names_of_regions(impl_->regions); }

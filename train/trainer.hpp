@@ -69,12 +69,10 @@ struct TrainReport {
 };
 
 // Trains (or resumes) into opts.out; throws fxr::Error with one clear line on
-// bad input (unknown variant, blendshapes not in the regions file, NaN
-// landmarks, a run of another variant or dataset in opts.out without...).
+// bad input: an unknown variant, blendshapes the regions file does not map,
+// NaN landmarks, a run of another variant, dataset or config in opts.out, or
+// any run there without opts.resume.
 TrainReport train(const TrainConfig& cfg, const TrainOptions& opts);
-
-// Reads the report of a finished run directory.
-TrainReport read_report(const std::filesystem::path& run);
 
 // The train/val/test split of a run (or of a dataset and config).
 struct Split {
@@ -91,9 +89,8 @@ class Model {
   // aligned: n x 68 x 2 floats in the template frame -> n x K weights.
   std::vector<float> predict(const float* aligned, size_t n) const;
   const std::vector<std::string>& blendshape_names() const;
-  Variant variant() const;
+  // The frame its inputs must be aligned into (retargeting, ONNX metadata).
   const face::AlignmentTemplate& alignment() const;
-  int64_t parameter_count() const;
   const Split& split() const;
   // The regions' point lists (for per-region figures).
   std::vector<std::vector<int>> region_points() const;
@@ -103,9 +100,5 @@ class Model {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
-
-// Landmarks of a dataset field, aligned for the network (the dataset's
-// /landmarks or /landmarks_projected per cfg.landmarks).
-const std::vector<float>& training_landmarks(const Dataset& d, const std::string& which);
 
 }  // namespace fxr::train

@@ -8,7 +8,9 @@
 #include "core/atomic_file.hpp"
 #include "core/dataset.hpp"
 #include "core/error.hpp"
+#include "datagen/reasonable.hpp"
 #include "train/ablation.hpp"
+#include "train/onnx_export.hpp"
 #include "train/trainer.hpp"
 
 namespace fxr::cli {
@@ -52,7 +54,15 @@ struct TrainArgs : CommonArgs {
 };
 
 struct PredictArgs {
-  std::string model, data, out, split = "all";
+  std::string model, data, out, split = "all", reasonable = "configs/reasonable.yaml";
+  bool postprocess = false;
+  size_t batch = 1024;
+};
+
+struct ExportArgs {
+  std::string model, out, reasonable = "configs/reasonable.yaml";
+  int opset = 13;
+  bool postprocess = false;
 };
 
 struct AblateArgs : CommonArgs {
@@ -82,12 +92,38 @@ void run_train(const TrainArgs& a) {
   print_eval("test split", r.test);
 }
 
-void run_predict(const PredictArgs& a) {
+void run_export(const ExportArgs& a) {
   const train::Model m(a.model);
+  train::ExportOptions o;
+  o.opset = a.opset;
+  o.with_postprocess = a.postprocess;
+  if (a.postprocess) {
+    const auto r = datagen::ReasonableArray::load(a.reasonable, m.blendshape_names());
+    const int k = static_cast<int>(m.blendshape_names().size());
+    for (int x = 0; x < k; ++x)
+      for (int y = x + 1; y < k; ++y)
+        if (!r.allowed(static_cast<size_t>(x), static_cast<size_t>(y))) o.forbidden_pairs.emplace_back(x, y);
+  }
+  train::export_onnx(m, a.out, o);
+  spdlog::info("wrote {} ({} variant, opset {}{})", a.out, train::variant_name(m.variant()), a.opset,
+               a.postprocess ? ", with Reasonable-Array post-processing" : "");
+}
+
+void run_predict(const PredictArgs& a) {
+  // A run directory runs through libtorch, an .onnx file through OpenCV dnn.
+  const bool onnx = fs::path(a.model).extension() == ".onnx";
+  std::unique_ptr<train::Model> m;
+  std::unique_ptr<train::OnnxModel> om;
+  if (onnx) {
+    om = std::make_unique<train::OnnxModel>(a.model);
+  } else {
+    m = std::make_unique<train::Model>(a.model);
+  }
+  const std::vector<std::string>& names = onnx ? om->blendshape_names() : m->blendshape_names();
   const Dataset d = read_dataset(a.data);
-  if (d.blendshape_names != m.blendshape_names()) {
+  if (d.blendshape_names != names) {
     throw Error(a.data + ": its blendshapes differ from the model's (" + std::to_string(d.targets) + " vs " +
-                std::to_string(m.blendshape_names().size()) + ")");
+                std::to_string(names.size()) + ")");
   }
   check_writable(a.out);
   std::vector<size_t> samples;
@@ -95,7 +131,8 @@ void run_predict(const PredictArgs& a) {
     samples.resize(d.count);
     std::iota(samples.begin(), samples.end(), 0);
   } else {
-    const auto& s = m.split();
+    if (onnx) throw Error("--split needs a run directory (an .onnx file carries no split); use --split all");
+    const auto& s = m->split();
     samples = a.split == "train" ? s.train : a.split == "val" ? s.val : s.test;
     if (samples.empty()) throw Error(a.model + ": the run has no '" + a.split + "' split");
     if (samples.back() >= d.count) throw Error(a.data + ": fewer samples than the run's split (another dataset?)");
@@ -107,7 +144,16 @@ void run_predict(const PredictArgs& a) {
     std::copy_n(&d.weights[samples[s] * d.targets], d.targets, &truth[s * d.targets]);
     index.push_back(static_cast<uint32_t>(samples[s]));
   }
-  const std::vector<float> pred = m.predict(x.data(), samples.size());
+  std::vector<float> pred = onnx ? om->predict(x.data(), samples.size(), a.batch) : m->predict(x.data(), samples.size());
+  if (a.postprocess) {  // the C++ Reasonable-Array zeroing, per sample
+    const auto r = datagen::ReasonableArray::load(a.reasonable, names);
+    std::vector<float> w(names.size());
+    for (size_t s = 0; s < samples.size(); ++s) {
+      std::copy_n(&pred[s * names.size()], names.size(), w.begin());
+      r.apply(w);
+      std::copy(w.begin(), w.end(), pred.begin() + static_cast<std::ptrdiff_t>(s * names.size()));
+    }
+  }
   write_predictions(a.out, d.blendshape_names, pred, truth, index, fs::absolute(a.model).string(),
                     fs::absolute(a.data).string());
   print_eval(("predictions (" + a.split + ")").c_str(), train::weight_errors(d, samples, pred));
@@ -119,6 +165,7 @@ void run_predict(const PredictArgs& a) {
 struct TrainCommands::Args {
   TrainArgs train;
   PredictArgs predict;
+  ExportArgs export_onnx;
   AblateArgs ablate;
 };
 
@@ -134,13 +181,28 @@ TrainCommands::TrainCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
   tr->callback([&a] { run_train(a.train); });
 
   auto* pr = app.add_subcommand("predict", "Predict blendshape weights for a dataset with a trained model");
-  pr->add_option("--model", a.predict.model, "Run directory made by fxr train")->required();
+  pr->add_option("--model", a.predict.model, "Run directory made by fxr train (libtorch), or an .onnx file (OpenCV dnn)")
+      ->required();
   pr->add_option("--data", a.predict.data, "Dataset .h5")->required();
   pr->add_option("-o,--out", a.predict.out, "Output .h5: /weights predicted, /truth, /index")->required();
   pr->add_option("--split", a.predict.split, "all | train | val | test (the run's split)")
       ->capture_default_str()
       ->check(CLI::IsMember({"all", "train", "val", "test"}));
+  pr->add_flag("--postprocess", a.predict.postprocess,
+               "Zero the smaller weight of each active pair the Reasonable Array forbids");
+  pr->add_option("--reasonable", a.predict.reasonable, "Reasonable Array for --postprocess")->capture_default_str();
+  pr->add_option("--batch", a.predict.batch, "Batch size for an .onnx model")->capture_default_str()->check(CLI::Range(1, 1 << 20));
   pr->callback([&a] { run_predict(a.predict); });
+
+  auto* ex = app.add_subcommand("export-onnx", "Export a trained model to ONNX (checked, shape-inferred)");
+  ex->add_option("--model", a.export_onnx.model, "Run directory made by fxr train")->required();
+  ex->add_option("-o,--out", a.export_onnx.out, "Output .onnx (written atomically)")->required();
+  ex->add_option("--opset", a.export_onnx.opset, "ONNX opset (the graph needs >= 11)")->capture_default_str();
+  ex->add_flag("--with-postprocess", a.export_onnx.postprocess,
+               "Append the Reasonable-Array zeroing (smaller weight of each forbidden active pair)");
+  ex->add_option("--reasonable", a.export_onnx.reasonable, "Reasonable Array for --with-postprocess")
+      ->capture_default_str();
+  ex->callback([&a] { run_export(a.export_onnx); });
 
   auto* ab = app.add_subcommand("ablate", "Grouping ablation: none, conv, full + least-squares baseline");
   a.ablate.add(ab);

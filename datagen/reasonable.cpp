@@ -29,13 +29,19 @@ size_t ReasonableArray::forbidden_pairs() const {
 }
 
 ReasonableArray ReasonableArray::load(const std::filesystem::path& file, const Character& c) {
+  std::vector<std::string> names;
+  for (const auto& t : c.targets) names.push_back(t.name);
+  return load(file, names);
+}
+
+ReasonableArray ReasonableArray::load(const std::filesystem::path& file, const std::vector<std::string>& names) {
   YamlMap root = YamlMap::load(file);
-  ReasonableArray r(c.targets.size());
+  ReasonableArray r(names.size());
   const std::string where = file.filename().string();
   auto index = [&](const std::string& name, const std::string& ctx) {
-    const auto k = c.find_target(name);
-    if (!k) throw Error(where + ": " + ctx + ": '" + name + "' is not a blendshape of the character");
-    return *k;
+    const auto it = std::find(names.begin(), names.end(), name);
+    if (it == names.end()) throw Error(where + ": " + ctx + ": '" + name + "' is not a blendshape of the character");
+    return static_cast<size_t>(it - names.begin());
   };
   std::vector<std::vector<std::string>> pairs, groups;
   root.get("exclusive_pairs", pairs);

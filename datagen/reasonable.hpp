@@ -16,6 +16,8 @@ class ReasonableArray {
   explicit ReasonableArray(size_t targets = 0);
   // Throws fxr::Error naming the file and the unknown name or bad entry.
   static ReasonableArray load(const std::filesystem::path& file, const Character& c);
+  // The same by blendshape names (a trained model knows only its names).
+  static ReasonableArray load(const std::filesystem::path& file, const std::vector<std::string>& names);
 
   size_t size() const { return n_; }
   bool allowed(size_t a, size_t b) const { return allowed_[a * n_ + b] != 0; }

@@ -12,6 +12,9 @@ packages=(
   libopenblas0-openmp
   # Training (issue 4): libtorch, and Debian's PyTorch for the speed reference.
   libtorch-dev python3-torch
+  # ONNX export (issue 5): libonnx protobuf classes and checker (Node 20 + npm, on the
+  # machine already, run onnxruntime-node in the tests).
+  libonnx-dev libprotobuf-dev protobuf-compiler
   # Tests: Blender opens our glTF files; python3 checks CLI outputs.
   blender python3 python3-numpy python3-h5py
 )

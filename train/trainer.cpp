@@ -563,6 +563,8 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
 
 struct Model::Impl {
   Variant variant;
+  NetworkSizes sizes;
+  std::string data_hash;
   std::vector<std::string> names;
   face::AlignmentTemplate alignment;
   RegionMap regions;
@@ -580,8 +582,9 @@ Model::Model(const fs::path& run) : impl_(std::make_unique<Impl>()) {
     impl_->names = meta.at("blendshape_names").get<std::vector<std::string>>();
     impl_->alignment = template_from(meta.at("alignment"));
     impl_->regions = parse_region_map(meta.at("regions_yaml"), run.string() + "/model.json regions", impl_->names);
-    const NetworkSizes sizes = sizes_from(meta.at("network"));
-    impl_->net = LandmarkNet(impl_->variant, impl_->regions, sizes, impl_->alignment.size);
+    impl_->sizes = sizes_from(meta.at("network"));
+    impl_->data_hash = meta.at("data_hash");
+    impl_->net = LandmarkNet(impl_->variant, impl_->regions, impl_->sizes, impl_->alignment.size);
     if (fs::exists(files.split())) {
       const json s = read_json(files.split());
       impl_->split = {s.at("train"), s.at("val"), s.at("test")};
@@ -610,6 +613,23 @@ std::vector<float> Model::predict(const float* aligned, size_t n) const {
 const std::vector<std::string>& Model::blendshape_names() const { return impl_->names; }
 const face::AlignmentTemplate& Model::alignment() const { return impl_->alignment; }
 const Split& Model::split() const { return impl_->split; }
+Variant Model::variant() const { return impl_->variant; }
+const RegionMap& Model::regions() const { return impl_->regions; }
+const NetworkSizes& Model::sizes() const { return impl_->sizes; }
+const std::string& Model::data_hash() const { return impl_->data_hash; }
+
+std::vector<NamedArray> Model::arrays() const {
+  std::vector<NamedArray> out;
+  auto add = [&](const std::string& name, const torch::Tensor& t) {
+    const torch::Tensor f = t.to(torch::kFloat).contiguous();
+    NamedArray a{name, f.sizes().vec(), {}};
+    a.values.assign(f.data_ptr<float>(), f.data_ptr<float>() + f.numel());
+    out.push_back(std::move(a));
+  };
+  for (const auto& p : impl_->net->named_parameters()) add(p.key(), p.value());
+  for (const auto& b : impl_->net->named_buffers()) add(b.key(), b.value());
+  return out;
+}
 std::vector<std::vector<int>> Model::region_points() const { return points_of_regions(impl_->regions); }
 std::vector<std::string> Model::region_names() const { return names_of_regions(impl_->regions); }
 

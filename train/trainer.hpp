@@ -19,6 +19,7 @@
 #include "core/dataset.hpp"
 #include "face/align.hpp"
 #include "train/metrics.hpp"
+#include "train/regions.hpp"
 #include "train/variant.hpp"
 
 namespace fxr::train {
@@ -80,6 +81,13 @@ struct Split {
 };
 Split make_split(const Dataset& d, const TrainConfig& cfg);
 
+// A parameter or buffer of a trained network as plain floats (row-major).
+struct NamedArray {
+  std::string name;
+  std::vector<int64_t> shape;
+  std::vector<float> values;
+};
+
 // A trained model loaded from a run directory (best.pt).
 class Model {
  public:
@@ -91,6 +99,12 @@ class Model {
   const std::vector<std::string>& blendshape_names() const;
   // The frame its inputs must be aligned into (retargeting, ONNX metadata).
   const face::AlignmentTemplate& alignment() const;
+  Variant variant() const;
+  const RegionMap& regions() const;
+  const NetworkSizes& sizes() const;
+  const std::string& data_hash() const;  // of the dataset it was trained on
+  // Every parameter and buffer by name (what the ONNX writer exports).
+  std::vector<NamedArray> arrays() const;
   const Split& split() const;
   // The regions' point lists (for per-region figures).
   std::vector<std::vector<int>> region_points() const;

@@ -1,0 +1,428 @@
+#include "train/onnx_export.hpp"
+
+#include <onnx/checker.h>
+#include <onnx/onnx_pb.h>
+#include <onnx/shape_inference/implementation.h>
+
+#include <map>
+#include <nlohmann/json.hpp>
+#include <opencv2/core/utils/logger.hpp>
+#include <opencv2/dnn.hpp>
+
+#include "core/atomic_file.hpp"
+#include "core/error.hpp"
+
+namespace fxr::train {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr float kSlope = 0.01f;  // LeakyReLU, as the network
+
+// Nodes and initialisers, each output named after its node.
+class Graph {
+ public:
+  explicit Graph(onnx::GraphProto* g) : g_(g) {}
+
+  std::string constant(const std::string& name, const std::vector<int64_t>& shape, const std::vector<float>& v) {
+    onnx::TensorProto* t = g_->add_initializer();
+    t->set_name(name);
+    t->set_data_type(onnx::TensorProto::FLOAT);
+    for (int64_t d : shape) t->add_dims(d);
+    t->set_raw_data(std::string(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(float)));
+    return name;
+  }
+  std::string ints(const std::string& name, const std::vector<int64_t>& v, bool scalar = false) {
+    onnx::TensorProto* t = g_->add_initializer();
+    t->set_name(name);
+    t->set_data_type(onnx::TensorProto::INT64);
+    if (!scalar) t->add_dims(static_cast<int64_t>(v.size()));
+    for (int64_t x : v) t->add_int64_data(x);
+    return name;
+  }
+  onnx::NodeProto* op(const std::string& type, const std::vector<std::string>& in, const std::string& out = "") {
+    onnx::NodeProto* n = g_->add_node();
+    n->set_op_type(type);
+    for (const auto& i : in) n->add_input(i);
+    n->add_output(out.empty() ? type + "_" + std::to_string(g_->node_size()) : out);
+    n->set_name(n->output(0));
+    return n;
+  }
+  std::string apply(const std::string& type, const std::vector<std::string>& in, const std::string& out = "") {
+    return op(type, in, out)->output(0);
+  }
+  static void attr(onnx::NodeProto* n, const std::string& name, int64_t v) {
+    auto* a = n->add_attribute();
+    a->set_name(name);
+    a->set_type(onnx::AttributeProto::INT);
+    a->set_i(v);
+  }
+  static void attr(onnx::NodeProto* n, const std::string& name, float v) {
+    auto* a = n->add_attribute();
+    a->set_name(name);
+    a->set_type(onnx::AttributeProto::FLOAT);
+    a->set_f(v);
+  }
+  static void attr(onnx::NodeProto* n, const std::string& name, const std::vector<int64_t>& v) {
+    auto* a = n->add_attribute();
+    a->set_name(name);
+    a->set_type(onnx::AttributeProto::INTS);
+    for (int64_t x : v) a->add_ints(x);
+  }
+
+  std::string leaky(const std::string& x) {
+    onnx::NodeProto* n = op("LeakyRelu", {x});
+    attr(n, "alpha", kSlope);
+    return n->output(0);
+  }
+  // Reshape keeping the batch (0 = copy the input's dimension).
+  std::string reshape(const std::string& x, std::vector<int64_t> rest) {
+    rest.insert(rest.begin(), 0);
+    return apply("Reshape", {x, ints("shape_" + std::to_string(g_->node_size()), rest)});
+  }
+  // y = x W^T + b with W [out, in].
+  std::string gemm(const std::string& x, const std::string& w, const std::string& b) {
+    onnx::NodeProto* n = op("Gemm", {x, w, b});
+    attr(n, "transB", int64_t{1});
+    return n->output(0);
+  }
+  // Grouped 1D conv over [N, C, L].
+  std::string conv(const std::string& x, const std::string& w, const std::string& b, int64_t groups, int64_t kernel) {
+    onnx::NodeProto* n = op("Conv", {x, w, b});
+    attr(n, "group", groups);
+    attr(n, "kernel_shape", std::vector<int64_t>{kernel});
+    attr(n, "pads", std::vector<int64_t>{kernel / 2, kernel / 2});
+    return n->output(0);
+  }
+
+ private:
+  onnx::GraphProto* g_;
+};
+
+// The trained arrays by name.
+class Arrays {
+ public:
+  explicit Arrays(std::vector<NamedArray> a) {
+    for (auto& x : a) map_.emplace(x.name, std::move(x));
+  }
+  const NamedArray& operator[](const std::string& name) const {
+    const auto it = map_.find(name);
+    if (it == map_.end()) throw Error("export-onnx: the checkpoint has no '" + name + "'");
+    return it->second;
+  }
+  bool has(const std::string& name) const { return map_.count(name) > 0; }
+
+ private:
+  std::map<std::string, NamedArray> map_;
+};
+
+// [B, I, O] -> [B*O, I, 1]: batched matmul weights as grouped 1x1 conv weights.
+std::vector<float> as_conv_weight(const NamedArray& w) {
+  const int64_t b = w.shape[0], in = w.shape[1], o = w.shape[2];
+  std::vector<float> out(w.values.size());
+  for (int64_t g = 0; g < b; ++g)
+    for (int64_t i = 0; i < in; ++i)
+      for (int64_t j = 0; j < o; ++j) out[static_cast<size_t>((g * o + j) * in + i)] = w.values[static_cast<size_t>((g * in + i) * o + j)];
+  return out;
+}
+
+std::vector<float> transposed(const NamedArray& w) {  // [R, C] -> [C, R]
+  const int64_t r = w.shape[0], c = w.shape[1];
+  std::vector<float> out(w.values.size());
+  for (int64_t i = 0; i < r; ++i)
+    for (int64_t j = 0; j < c; ++j) out[static_cast<size_t>(j * r + i)] = w.values[static_cast<size_t>(i * c + j)];
+  return out;
+}
+
+// The region stack: [N,68,2] normalised -> [N, R*H] (flat region vectors).
+std::string regions_graph(Graph& g, const Arrays& a, const std::string& xn, const Model& m) {
+  const NetworkSizes& z = m.sizes();
+  const auto r = static_cast<int64_t>(m.regions().regions.size()), l = static_cast<int64_t>(m.regions().max_region_points());
+  const int64_t k = z.kernel, c1 = z.conv1, c2 = z.conv2, h = z.hidden;
+  // conv1's windows by a 0/1 selection matrix (tap 68 = past the region: zero).
+  const NamedArray& taps = a["tap_index"];
+  const auto n_taps = static_cast<int64_t>(taps.values.size());
+  std::vector<float> select(static_cast<size_t>(136 * n_taps * 2), 0.f);
+  for (int64_t i = 0; i < n_taps; ++i) {
+    const auto t = static_cast<int64_t>(taps.values[static_cast<size_t>(i)]);
+    if (t >= 68) continue;
+    select[static_cast<size_t>((2 * t) * n_taps * 2 + 2 * i)] = 1.f;
+    select[static_cast<size_t>((2 * t + 1) * n_taps * 2 + 2 * i + 1)] = 1.f;
+  }
+  std::string t = g.apply("Reshape", {xn, g.ints("flat136", {-1, 136})});
+  t = g.apply("MatMul", {t, g.constant("tap_select", {136, n_taps * 2}, select)});
+  t = g.reshape(t, {r, l, k * 2});
+  onnx::NodeProto* tr = g.op("Transpose", {t});
+  Graph::attr(tr, "perm", std::vector<int64_t>{0, 1, 3, 2});
+  t = g.reshape(tr->output(0), {r * k * 2, l});
+  t = g.leaky(g.conv(t, g.constant("conv1_w", {r * c1, k * 2, 1}, as_conv_weight(a["conv1_w"])),
+                     g.constant("conv1_b", {r * c1}, a["conv1_b"].values), r, 1));
+  // Padded positions zeroed, as the network's mask (full-shape constants:
+  // OpenCV 4.6 broadcasts only over the batch).
+  const NamedArray& mask = a["conv_mask"];  // [1,R,1,L]
+  auto full_mask = [&](int64_t channels, const std::string& name) {
+    std::vector<float> v;
+    for (int64_t ri = 0; ri < r; ++ri)
+      for (int64_t c = 0; c < channels; ++c)
+        for (int64_t li = 0; li < l; ++li) v.push_back(mask.values[static_cast<size_t>(ri * l + li)]);
+    return g.constant(name, {1, r * channels, l}, v);
+  };
+  t = g.apply("Mul", {t, full_mask(c1, "mask1")});
+  t = g.leaky(g.conv(t, g.constant("conv2_w", {r * c2, c1, k}, a["conv2_w"].values),
+                     g.constant("conv2_b", {r * c2}, a["conv2_b"].values), r, k));
+  t = g.apply("Mul", {t, full_mask(c2, "mask2")});
+  t = g.reshape(t, {r * c2 * l, 1});
+  t = g.leaky(g.conv(t, g.constant("region_w", {r * h, c2 * l, 1}, as_conv_weight(a["region_w"])),
+                     g.constant("region_b", {r * h}, a["region_b"].values), r, 1));
+  return g.reshape(t, {r * h});
+}
+
+std::string concat(Graph& g, const std::vector<std::string>& parts) {
+  onnx::NodeProto* n = g.op("Concat", parts);
+  Graph::attr(n, "axis", int64_t{1});
+  return n->output(0);
+}
+
+// Groups and per-target heads of `full`: [N, R*H] -> [N, K] logits.
+std::string full_graph(Graph& g, const Arrays& a, const std::string& rv, const Model& m) {
+  const RegionMap& regions = m.regions();
+  const NetworkSizes& z = m.sizes();
+  const auto r = static_cast<int64_t>(regions.regions.size()), gn = static_cast<int64_t>(regions.groups.size());
+  const int64_t h = z.hidden, hh = z.head_hidden;
+  const auto k = static_cast<int64_t>(regions.target_names.size());
+  std::string sources = rv;
+  if (gn > 0) {
+    const auto gr = static_cast<int64_t>(std::max<size_t>(1, regions.max_group_regions()));
+    std::vector<float> select(static_cast<size_t>(r * h * gn * gr * h), 0.f);
+    for (int64_t gi = 0; gi < gn; ++gi) {
+      const auto& members = regions.groups[static_cast<size_t>(gi)].regions;
+      for (size_t j = 0; j < members.size(); ++j)
+        for (int64_t e = 0; e < h; ++e) {
+          const int64_t row = members[j] * h + e, col = (gi * gr + static_cast<int64_t>(j)) * h + e;
+          select[static_cast<size_t>(row * gn * gr * h + col)] = 1.f;
+        }
+    }
+    std::string t = g.apply("MatMul", {rv, g.constant("group_select", {r * h, gn * gr * h}, select)});
+    t = g.reshape(t, {gn * gr * h, 1});
+    t = g.leaky(g.conv(t, g.constant("group_w", {gn * h, gr * h, 1}, as_conv_weight(a["group_w"])),
+                       g.constant("group_b", {gn * h}, a["group_b"].values), gn, 1));
+    sources = concat(g, {rv, g.reshape(t, {gn * h})});
+  }
+  sources = g.reshape(sources, {r + gn, h});
+  // One Gemm per source for its targets' first layers, a grouped 1x1 conv for
+  // their second; outputs in source order, put back by a permutation matmul.
+  std::vector<std::string> outs;
+  std::vector<int64_t> order;
+  for (int s = 0; s < static_cast<int>(regions.sources()); ++s) {
+    const std::string name = regions.source_name(s);
+    if (!a.has("head1_w_" + name)) continue;
+    const NamedArray& w1 = a["head1_w_" + name];  // [H, K_s*hh]
+    const int64_t ks = w1.shape[1] / hh;
+    onnx::NodeProto* pick = g.op("Gather", {sources, g.ints("source_" + name, {s}, true)});
+    Graph::attr(pick, "axis", int64_t{1});
+    std::string t = g.leaky(g.gemm(pick->output(0), g.constant("head1_w_" + name, {ks * hh, h}, transposed(w1)),
+                                   g.constant("head1_b_" + name, {ks * hh}, a["head1_b_" + name].values)));
+    t = g.conv(g.reshape(t, {ks * hh, 1}), g.constant("head2_w_" + name, {ks, hh, 1}, a["head2_w_" + name].values),
+               g.constant("head2_b_" + name, {ks}, a["head2_b_" + name].values), ks, 1);
+    outs.push_back(g.reshape(t, {ks}));
+    for (size_t t2 = 0; t2 < regions.target_source.size(); ++t2) {
+      if (regions.target_source[t2] == s) order.push_back(static_cast<int64_t>(t2));
+    }
+  }
+  std::vector<float> perm(static_cast<size_t>(k * k), 0.f);
+  for (size_t i = 0; i < order.size(); ++i) perm[i * static_cast<size_t>(k) + static_cast<size_t>(order[i])] = 1.f;
+  return g.apply("MatMul", {concat(g, outs), g.constant("unsort", {k, k}, perm)});
+}
+
+// The Reasonable-Array zeroing, pair by pair in apply()'s order: where both
+// weights of a forbidden pair are > 0, the smaller (the second on a tie)
+// becomes 0. Arithmetic on 0/1 indicators (Relu(Sign(.))), so it runs in
+// OpenCV dnn too, and exact: each weight is multiplied by exactly 0 or 1.
+std::string postprocess_graph(Graph& g, std::string w, int64_t k, const std::vector<std::pair<int, int>>& pairs) {
+  auto step = [&](const std::string& x) { return g.apply("Relu", {g.apply("Sign", {x})}); };  // 1 if x > 0 else 0
+  for (size_t i = 0; i < pairs.size(); ++i) {
+    const auto [pa, pb] = pairs[i];
+    const std::string id = std::to_string(i);
+    auto column = [&](int c, const std::string& tag) {  // [N,1]
+      onnx::NodeProto* n = g.op("Gather", {w, g.ints("col" + tag + id, {c}, true)});
+      Graph::attr(n, "axis", int64_t{1});
+      return g.reshape(n->output(0), {1});
+    };
+    const std::string wa = column(pa, "a"), wb = column(pb, "b");
+    const std::string both = g.apply("Mul", {step(wa), step(wb)});
+    const std::string a_smaller = step(g.apply("Sub", {wb, wa}));
+    const std::string za = g.apply("Mul", {both, a_smaller});
+    const std::string zb = g.apply("Sub", {both, za});
+    // drop [N,K] = [za zb] @ [e_a; e_b]; w - w * drop (all exact: 0/1 factors).
+    std::vector<float> e(static_cast<size_t>(2 * k), 0.f);
+    e[static_cast<size_t>(pa)] = 1.f;
+    e[static_cast<size_t>(k + pb)] = 1.f;
+    const std::string drop = g.apply("MatMul", {concat(g, {za, zb}), g.constant("e" + id, {2, k}, e)});
+    w = g.apply("Sub", {w, g.apply("Mul", {w, drop})});
+  }
+  return w;
+}
+
+void add_meta(onnx::ModelProto& m, const std::string& key, const std::string& value) {
+  auto* p = m.add_metadata_props();
+  p->set_key(key);
+  p->set_value(value);
+}
+
+}  // namespace
+
+void check_onnx(const std::string& bytes, const std::string& what) {
+  onnx::ModelProto m;
+  if (!m.ParseFromString(bytes)) throw Error(what + ": not an ONNX model (protobuf does not parse)");
+  try {
+    onnx::checker::check_model(m);
+    onnx::ShapeInferenceOptions strict{true, 1, false};
+    onnx::shape_inference::InferShapes(m, onnx::OpSchemaRegistry::Instance(), strict);
+  } catch (const std::exception& e) {
+    std::string msg = e.what();
+    if (const auto nl = msg.find('\n'); nl != std::string::npos) msg = msg.substr(0, nl);
+    throw Error(what + ": the ONNX checker rejects it: " + msg);
+  }
+}
+
+void export_onnx(const Model& model, const fs::path& out, const ExportOptions& opts) {
+  if (opts.opset < kMinOpset) {
+    throw Error("export-onnx: opset " + std::to_string(opts.opset) + " is too old, the graph needs >= " +
+                std::to_string(kMinOpset));
+  }
+  if (opts.opset > 17) throw Error("export-onnx: opset " + std::to_string(opts.opset) + " is newer than libonnx 1.12 knows (17)");
+  check_writable(out);
+  const Arrays a(model.arrays());
+  const auto k = static_cast<int64_t>(model.blendshape_names().size());
+  onnx::ModelProto m;
+  m.set_ir_version(8);
+  m.set_producer_name("fxr");
+  m.set_producer_version(FXR_VERSION);
+  auto* opset = m.add_opset_import();
+  opset->set_domain("");
+  opset->set_version(opts.opset);
+  onnx::GraphProto* gp = m.mutable_graph();
+  gp->set_name("fxr_" + variant_name(model.variant()));
+  Graph g(gp);
+  auto io = [&](onnx::ValueInfoProto* v, const std::string& name, std::vector<int64_t> dims) {
+    v->set_name(name);
+    auto* t = v->mutable_type()->mutable_tensor_type();
+    t->set_elem_type(onnx::TensorProto::FLOAT);
+    auto* shape = t->mutable_shape();
+    shape->add_dim()->set_dim_param("N");
+    for (int64_t d : dims) shape->add_dim()->set_dim_value(d);
+  };
+  io(gp->add_input(), "landmarks", {68, 2});
+  io(gp->add_output(), "weights", {k});
+  const float half = 0.5f * static_cast<float>(model.alignment().size);
+  const std::string xn = g.apply("Mul", {g.apply("Sub", {"landmarks", g.constant("half", {1}, {half})}),
+                                         g.constant("inv_half", {1}, {1.f / half})});
+  std::string logits;
+  switch (model.variant()) {
+    case Variant::None: {
+      std::string t = g.apply("Reshape", {xn, g.ints("flat136", {-1, 136})});
+      for (int i = 0; i < 3; ++i) {
+        const NamedArray& w = a["mlp" + std::to_string(i) + "_w"];
+        t = g.gemm(t, g.constant("mlp" + std::to_string(i) + "_w", w.shape, w.values),
+                   g.constant("mlp" + std::to_string(i) + "_b", a["mlp" + std::to_string(i) + "_b"].shape,
+                              a["mlp" + std::to_string(i) + "_b"].values));
+        if (i < 2) t = g.leaky(t);
+      }
+      logits = t;
+      break;
+    }
+    case Variant::Conv: {
+      std::string t = regions_graph(g, a, xn, model);
+      for (int i = 0; i < 2; ++i) {
+        const NamedArray& w = a["mlp" + std::to_string(i) + "_w"];
+        t = g.gemm(t, g.constant("mlp" + std::to_string(i) + "_w", w.shape, w.values),
+                   g.constant("mlp" + std::to_string(i) + "_b", a["mlp" + std::to_string(i) + "_b"].shape,
+                              a["mlp" + std::to_string(i) + "_b"].values));
+        if (i < 1) t = g.leaky(t);
+      }
+      logits = t;
+      break;
+    }
+    case Variant::Full:
+      logits = full_graph(g, a, regions_graph(g, a, xn, model), model);
+      break;
+  }
+  if (opts.with_postprocess) {
+    postprocess_graph(g, g.apply("Sigmoid", {logits}), k, opts.forbidden_pairs);
+    gp->mutable_node(gp->node_size() - 1)->set_output(0, "weights");
+  } else {
+    g.apply("Sigmoid", {logits}, "weights");
+  }
+  nlohmann::json names = model.blendshape_names(), tmpl;
+  tmpl["size"] = model.alignment().size;
+  tmpl["fit_indices"] = model.alignment().fit_indices;
+  for (const auto& p : model.alignment().points) tmpl["points"].push_back({p.x(), p.y()});
+  add_meta(m, "blendshape_names", names.dump());
+  add_meta(m, "variant", variant_name(model.variant()));
+  add_meta(m, "fxr_version", FXR_VERSION);
+  add_meta(m, "alignment_template", tmpl.dump());
+  add_meta(m, "dataset_hash", "fnv1a:" + model.data_hash());
+  add_meta(m, "postprocess", opts.with_postprocess ? "reasonable_array" : "none");
+  add_meta(m, "input", "landmarks [N,68,2]: the 68 iBUG points aligned (similarity fit on alignment_template's "
+                       "fit_indices) into the template's size x size frame, pixels");
+  std::string bytes;
+  if (!m.SerializeToString(&bytes)) throw Error("export-onnx: cannot serialise the model");
+  check_onnx(bytes, out.string());
+  write_file_atomic(out, bytes);
+}
+
+struct OnnxModel::Impl {
+  mutable cv::dnn::Net net;
+  std::vector<std::string> names;
+  std::map<std::string, std::string> meta;
+};
+
+OnnxModel::OnnxModel(const fs::path& file) : impl_(std::make_unique<Impl>()) {
+  // Failures become one fxr::Error line; OpenCV's own log would add more.
+  cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);
+  const std::string bytes = read_file(file);
+  onnx::ModelProto m;
+  if (!m.ParseFromString(bytes)) throw Error(file.string() + ": not an ONNX model");
+  for (const auto& p : m.metadata_props()) impl_->meta[p.key()] = p.value();
+  try {
+    impl_->names = nlohmann::json::parse(impl_->meta.at("blendshape_names")).get<std::vector<std::string>>();
+  } catch (const std::exception&) {
+    throw Error(file.string() + ": no blendshape_names metadata (not exported by fxr export-onnx?)");
+  }
+  try {
+    impl_->net = cv::dnn::readNetFromONNX(bytes.data(), bytes.size());
+  } catch (const cv::Exception& e) {
+    std::string msg = e.msg;  // OpenCV's messages span lines: keep the node's
+    const auto node = msg.find("Node [");
+    if (node != std::string::npos) msg = msg.substr(node);
+    if (const auto nl = msg.find('\n'); nl != std::string::npos) msg = msg.substr(0, nl);
+    throw Error(file.string() + ": OpenCV dnn cannot load it: " + msg);
+  }
+}
+
+OnnxModel::~OnnxModel() = default;
+OnnxModel::OnnxModel(OnnxModel&&) noexcept = default;
+
+std::vector<float> OnnxModel::predict(const float* aligned, size_t n, size_t batch) const {
+  const size_t k = impl_->names.size();
+  std::vector<float> out(n * k);
+  for (size_t b = 0; b < n; b += batch) {
+    const int m = static_cast<int>(std::min(batch, n - b));
+    const int dims[3] = {m, 68, 2};
+    const cv::Mat in(3, dims, CV_32F, const_cast<float*>(aligned + b * 136));
+    impl_->net.setInput(in, "landmarks");
+    const cv::Mat y = impl_->net.forward("weights");
+    if (y.total() != static_cast<size_t>(m) * k) throw Error("onnx: the model's output is not [N,K]");
+    std::copy_n(y.ptr<float>(), static_cast<size_t>(m) * k, out.begin() + static_cast<std::ptrdiff_t>(b * k));
+  }
+  return out;
+}
+
+const std::vector<std::string>& OnnxModel::blendshape_names() const { return impl_->names; }
+
+std::string OnnxModel::metadata(const std::string& key) const {
+  const auto it = impl_->meta.find(key);
+  return it == impl_->meta.end() ? "" : it->second;
+}
+
+}  // namespace fxr::train

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Benchmarks (figures printed, never asserted). Usage: scripts/bench.sh render|datagen|train
+# Benchmarks (figures printed, never asserted). Usage: scripts/bench.sh render|datagen|train|infer
 #   render:  renders/s and Mrays/s at 256x256 and 512x512 on 1 and 2 threads,
 #            median of 300 frames, each a new expression and pose.
 #   datagen: samples/s of `fxr datagen` with detector landmarks (render + dlib
@@ -9,6 +9,8 @@
 #            included) of none, conv and full in C++ and of the Python
 #            reference of full (scripts/reference_train.py, Debian's
 #            python3-torch), side by side in ROUNDS rounds (default 3); medians.
+#   infer:   inference samples/s of a trained full model at batch 1 and 256
+#            through libtorch, OpenCV dnn and onnxruntime (npm), one thread each.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 what=${1:-render}
@@ -59,5 +61,22 @@ case "$what" in
     awk -v c="$(median "$tmp/full.rate")" -v p="$(median "$tmp/python.rate")" \
       'BEGIN {printf "C++ full / Python full: %.2fx\n", c / p}'
     ;;
-  *) echo "usage: scripts/bench.sh render|datagen|train" >&2; exit 2 ;;
+  infer)
+    tmp=$(mktemp -d)
+    trap 'rm -rf "$tmp"' EXIT
+    scripts/fetch_onnxruntime.sh >/dev/null
+    build/cli/fxr datagen --config configs/datagen.yaml --character "$character" --count 2048 --landmarks projected \
+      -o "$tmp/d.h5" 2>/dev/null
+    build/cli/fxr train --data "$tmp/d.h5" --epochs 1 --out "$tmp/full" --character "$character" >/dev/null 2>&1
+    build/cli/fxr export-onnx --model "$tmp/full" -o "$tmp/full.onnx" 2>/dev/null
+    /usr/bin/python3 -c "import h5py,sys; h5py.File(sys.argv[1])['landmarks'][()].astype('<f4').tofile(sys.argv[2])" \
+      "$tmp/d.h5" "$tmp/x.f32"
+    echo "fxr inference benchmark (full, 2,048 landmark sets, one thread each):"
+    for b in 1 256; do
+      build/bench/fxr_infer_bench "$tmp/full" "$tmp/full.onnx" "$tmp/d.h5" "$b" 2048 3
+      printf 'batch %s: onnxruntime %s samples/s\n' "$b" \
+        "$(NODE_PATH=data/node/node_modules node scripts/onnxruntime_predict.js "$tmp/full.onnx" "$tmp/x.f32" "$tmp/y.f32" "$b" 3 | cut -d. -f1)"
+    done
+    ;;
+  *) echo "usage: scripts/bench.sh render|datagen|train|infer" >&2; exit 2 ;;
 esac

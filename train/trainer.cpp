@@ -561,6 +561,8 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
   return report;
 }
 
+void set_torch_threads(int threads) { torch::set_num_threads(threads); }
+
 struct Model::Impl {
   Variant variant;
   NetworkSizes sizes;

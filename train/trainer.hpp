@@ -81,6 +81,10 @@ struct Split {
 };
 Split make_split(const Dataset& d, const TrainConfig& cfg);
 
+// libtorch's intra-op threads for Model::predict (benchmarks compare runtimes
+// on one thread each).
+void set_torch_threads(int threads);
+
 // A parameter or buffer of a trained network as plain floats (row-major).
 struct NamedArray {
   std::string name;

@@ -177,6 +177,16 @@ std::string regions_graph(Graph& g, const Arrays& a, const std::string& xn, cons
   return g.reshape(t, {r * h});
 }
 
+// The shared MLP of none and conv: mlp0..mlp{layers-1}, LeakyReLU between.
+std::string mlp(Graph& g, const Arrays& a, std::string t, int layers) {
+  for (int i = 0; i < layers; ++i) {
+    const std::string w = "mlp" + std::to_string(i) + "_w", b = "mlp" + std::to_string(i) + "_b";
+    t = g.gemm(t, g.constant(w, a[w].shape, a[w].values), g.constant(b, a[b].shape, a[b].values));
+    if (i + 1 < layers) t = g.leaky(t);
+  }
+  return t;
+}
+
 std::string concat(Graph& g, const std::vector<std::string>& parts) {
   onnx::NodeProto* n = g.op("Concat", parts);
   Graph::attr(n, "axis", int64_t{1});
@@ -319,30 +329,12 @@ void export_onnx(const Model& model, const fs::path& out, const ExportOptions& o
                                          g.constant("inv_half", {1}, {1.f / half})});
   std::string logits;
   switch (model.variant()) {
-    case Variant::None: {
-      std::string t = g.apply("Reshape", {xn, g.ints("flat136", {-1, 136})});
-      for (int i = 0; i < 3; ++i) {
-        const NamedArray& w = a["mlp" + std::to_string(i) + "_w"];
-        t = g.gemm(t, g.constant("mlp" + std::to_string(i) + "_w", w.shape, w.values),
-                   g.constant("mlp" + std::to_string(i) + "_b", a["mlp" + std::to_string(i) + "_b"].shape,
-                              a["mlp" + std::to_string(i) + "_b"].values));
-        if (i < 2) t = g.leaky(t);
-      }
-      logits = t;
+    case Variant::None:
+      logits = mlp(g, a, g.apply("Reshape", {xn, g.ints("flat136", {-1, 136})}), 3);
       break;
-    }
-    case Variant::Conv: {
-      std::string t = regions_graph(g, a, xn, model);
-      for (int i = 0; i < 2; ++i) {
-        const NamedArray& w = a["mlp" + std::to_string(i) + "_w"];
-        t = g.gemm(t, g.constant("mlp" + std::to_string(i) + "_w", w.shape, w.values),
-                   g.constant("mlp" + std::to_string(i) + "_b", a["mlp" + std::to_string(i) + "_b"].shape,
-                              a["mlp" + std::to_string(i) + "_b"].values));
-        if (i < 1) t = g.leaky(t);
-      }
-      logits = t;
+    case Variant::Conv:
+      logits = mlp(g, a, regions_graph(g, a, xn, model), 2);
       break;
-    }
     case Variant::Full:
       logits = full_graph(g, a, regions_graph(g, a, xn, model), model);
       break;

@@ -74,6 +74,19 @@ AlignmentTemplate make_template(const Character& c, int size, double margin, boo
   return t;
 }
 
+Points68 points_from(const float* xy) {
+  Points68 out;
+  for (size_t j = 0; j < out.size(); ++j) out[j] = {xy[2 * j], xy[2 * j + 1]};
+  return out;
+}
+
+void write_points(const Points68& points, float* xy) {
+  for (size_t j = 0; j < points.size(); ++j) {
+    xy[2 * j] = points[j].x();
+    xy[2 * j + 1] = points[j].y();
+  }
+}
+
 Points68 align(const Points68& points, const AlignmentTemplate& t) {
   const Similarity s = fit_similarity(points, t.points, t.fit_indices);
   Points68 out{};

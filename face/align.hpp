@@ -46,4 +46,9 @@ AlignmentTemplate make_template(const Character& c, int size = 128, double margi
 // The 68 points in the template frame.
 Points68 align(const Points68& points, const AlignmentTemplate& t);
 
+// 68 points from / into 136 interleaved floats (x0 y0 x1 y1 ...), the layout
+// of the dataset's landmark fields and of the network's input.
+Points68 points_from(const float* xy);
+void write_points(const Points68& points, float* xy);
+
 }  // namespace fxr::face

@@ -7,8 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/atomic_file.hpp"
-#include "datagen/generator.hpp"
-#include "test_util.hpp"
+#include "test_data.hpp"
 #include "train/onnx_export.hpp"
 
 namespace fxr::train {
@@ -49,22 +48,11 @@ TEST(Onnx, ExportCarriesMetadataAndInfersToBatchByTargets) {
   const fs::path dir = test::tmp_dir() / "onnx_meta";
   fs::remove_all(dir);
   fs::create_directories(dir);
-  datagen::DatagenConfig c = datagen::default_datagen_config();
-  c.count = 300;
-  c.image_size = 128;
-  c.render.width = c.render.height = 128;
-  c.landmarks = c.face_box = "projected";
-  c.expression.reasonable = fs::path(FXR_CONFIGS_DIR) / "reasonable.yaml";
-  datagen::Generator gen(test::ict(), test::kCharacterFile, c);
-  datagen::RunOptions ro;
-  ro.out = dir / "d.h5";
-  ro.quiet = true;
-  gen.run(ro);
   TrainConfig tc;
   tc.epochs = 1;
   tc.regions = fs::path(FXR_CONFIGS_DIR) / "regions.yaml";
   TrainOptions to;
-  to.data = dir / "d.h5";
+  to.data = test::small_dataset("onnx_meta", 300);
   to.out = dir / "run";
   to.quiet = true;
   train(tc, to);

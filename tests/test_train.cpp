@@ -5,9 +5,8 @@
 #include <nlohmann/json.hpp>
 
 #include "core/atomic_file.hpp"
-#include "datagen/generator.hpp"
 #include "render/face_renderer.hpp"
-#include "test_util.hpp"
+#include "test_data.hpp"
 #include "train/metrics.hpp"
 #include "train/network.hpp"
 #include "train/trainer.hpp"
@@ -26,25 +25,7 @@ RegionMap ict_regions() {
   return load_region_map(kConfigs / "regions.yaml", names);
 }
 
-// A small projected-landmark dataset (no detector: fast), made once per name.
-fs::path small_dataset(const std::string& name, int count, double identity_sigma = 1.0) {
-  const fs::path out = test::tmp_dir() / (name + ".h5");
-  datagen::DatagenConfig c = datagen::default_datagen_config();
-  c.count = count;
-  c.seed = 5;
-  c.image_size = 128;
-  c.render.width = c.render.height = 128;
-  c.identity.every = 20;
-  c.identity.sigma = identity_sigma;
-  c.landmarks = c.face_box = "projected";
-  c.expression.reasonable = kConfigs / "reasonable.yaml";
-  datagen::Generator g(test::ict(), test::kCharacterFile, c);
-  datagen::RunOptions o;
-  o.out = out;
-  o.quiet = true;
-  g.run(o);
-  return out;
-}
+using test::small_dataset;
 
 TrainConfig fast_config(const std::string& variant, int epochs) {
   TrainConfig c;
@@ -378,25 +359,22 @@ TEST(Metrics, LeastSquaresRecoversWeightsAtAnyPose) {
   const size_t jaw = *c.find_target("jawOpen"), smile = *c.find_target("mouthSmileLeft"),
                brow = *c.find_target("browInnerUpRight");
   for (const render::Pose pose : {render::Pose{}, render::Pose{25, -8, 5}}) {
-  const auto lm = r.project_landmarks({{jaw, 0.5f}, {smile, 0.7f}, {brow, 0.4f}}, pose);
-  face::Points68 p;
-  for (size_t j = 0; j < p.size(); ++j) p[j] = lm.points[j];
-  const face::Points68 a = face::align(p, t);
-  std::vector<float> flat;
-  for (const auto& q : a) flat.insert(flat.end(), {q.x(), q.y()});
-  const std::vector<float> w = ls.solve(flat.data());
-  // Turned, the orthographic camera's perspective error (~1-2 px) costs accuracy.
-  const float slack = pose.yaw_deg == 0 ? 1.0f : 2.5f;
-  EXPECT_NEAR(w[jaw], 0.5f, 0.05f * slack);
-  EXPECT_NEAR(w[smile], 0.7f, 0.08f * slack);
-  EXPECT_NEAR(w[brow], 0.4f, 0.1f * slack);
-  float others = 0;
-  for (size_t k = 0; k < w.size(); ++k) {
-    EXPECT_GE(w[k], 0.f);
-    EXPECT_LE(w[k], 1.f);
-    if (k != jaw && k != smile && k != brow) others = std::max(others, w[k]);
-  }
-  EXPECT_LT(others, 0.15f) << "yaw " << pose.yaw_deg;
+    std::vector<float> flat(136);
+    face::write_points(face::align(r.project_landmarks({{jaw, 0.5f}, {smile, 0.7f}, {brow, 0.4f}}, pose).points, t),
+                       flat.data());
+    const std::vector<float> w = ls.solve(flat.data());
+    // Turned, the orthographic camera's perspective error (~1-2 px) costs accuracy.
+    const float slack = pose.yaw_deg == 0 ? 1.0f : 2.5f;
+    EXPECT_NEAR(w[jaw], 0.5f, 0.05f * slack);
+    EXPECT_NEAR(w[smile], 0.7f, 0.08f * slack);
+    EXPECT_NEAR(w[brow], 0.4f, 0.1f * slack);
+    float others = 0;
+    for (size_t k = 0; k < w.size(); ++k) {
+      EXPECT_GE(w[k], 0.f);
+      EXPECT_LE(w[k], 1.f);
+      if (k != jaw && k != smile && k != brow) others = std::max(others, w[k]);
+    }
+    EXPECT_LT(others, 0.15f) << "yaw " << pose.yaw_deg;
   }
 }
 

@@ -113,12 +113,6 @@ void write_curves(const fs::path& file, const std::vector<Job>& jobs, const std:
   write_png(line_chart(curves, title, "epoch", "loss (MSE + 0.1 active MSE)", true), file);
 }
 
-std::vector<std::vector<int>> regions_of(const fs::path& run, std::vector<std::string>* names = nullptr) {
-  const Model m(run);
-  if (names) *names = m.region_names();
-  return m.region_points();
-}
-
 }  // namespace
 
 void run_ablation(const AblationOptions& opts) {
@@ -138,8 +132,9 @@ void run_ablation(const AblationOptions& opts) {
   // References on the same test split.
   const Dataset d = read_dataset(opts.data);
   const Split split = make_split(d, opts.config);
-  std::vector<std::string> region_names;
-  const auto regions = regions_of(opts.out / "full", &region_names);
+  const RegionMap region_map = Model(opts.out / "full").regions();
+  const std::vector<std::string> region_names = region_map.region_names();
+  const auto regions = region_map.point_lists();
   spdlog::info("ablate: least-squares baseline on {} test samples", split.test.size());
   const LeastSquaresBaseline ls(c);
   const Evaluation e_ls = reference(d, split.test, ls.solve_all(d, d.landmarks, split.test), c, regions);
@@ -216,16 +211,14 @@ void run_domain(const DomainOptions& opts) {
   std::vector<size_t> all(unseen.count);
   std::iota(all.begin(), all.end(), 0);
   std::vector<Evaluation> evals;
-  std::vector<std::string> region_names;
   for (const auto& j : jobs) {
     const Model m(opts.out / j.name);
     if (m.blendshape_names() != unseen.blendshape_names) {
       throw Error(opts.unseen.string() + ": its blendshapes differ from the model's");
     }
-    region_names = m.region_names();
     const std::vector<float> pred = m.predict(unseen.landmarks.data(), unseen.count);
     Evaluation e = weight_errors(unseen, all, pred);
-    add_reprojection(e, unseen, all, pred, c, m.region_points());
+    add_reprojection(e, unseen, all, pred, c, m.regions().point_lists());
     evals.push_back(e);
   }
   std::string md =

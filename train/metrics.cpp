@@ -13,12 +13,6 @@
 namespace fxr::train {
 namespace {
 
-face::Points68 points_of(const float* p) {
-  face::Points68 out;
-  for (int j = 0; j < kNumLandmarks; ++j) out[static_cast<size_t>(j)] = {p[2 * j], p[2 * j + 1]};
-  return out;
-}
-
 Weights sparse(const float* w, size_t k) {
   Weights out;
   for (size_t t = 0; t < k; ++t) {
@@ -32,7 +26,7 @@ Weights sparse(const float* w, size_t k) {
 face::AlignmentTemplate dataset_template(const Dataset& d) {
   face::AlignmentTemplate t;
   t.size = static_cast<int>(d.align_size);
-  t.points = points_of(d.template_points.data());
+  t.points = face::points_from(d.template_points.data());
   const auto it = d.settings.find("align_all_points");
   if (it != d.settings.end() && it->second > 0.5) {
     for (int j = 0; j < kNumLandmarks; ++j) t.fit_indices.push_back(j);
@@ -117,10 +111,7 @@ void add_reprojection(Evaluation& e, const Dataset& d, const std::vector<size_t>
       }
       const render::Pose pose{d.pose[3 * i], d.pose[3 * i + 1], d.pose[3 * i + 2]};
       auto aligned = [&](const float* w) {
-        const render::Landmarks lm = renderer.project_landmarks(sparse(w, k), pose);
-        face::Points68 p;
-        for (size_t j = 0; j < p.size(); ++j) p[j] = lm.points[j];
-        return face::align(p, tmpl);
+        return face::align(renderer.project_landmarks(sparse(w, k), pose).points, tmpl);
       };
       const face::Points68 a = aligned(&pred[s * k]), b = aligned(&d.weights[i * k]);
       double sum = 0;

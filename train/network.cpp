@@ -28,7 +28,7 @@ torch::Tensor linear(const torch::Tensor& x, const torch::Tensor& w, const torch
   return torch::addmm(b, x, w.t());
 }
 
-// Fills `t`'s slice [offset, offset+count) (flat) with U(-a, a), a from Xavier.
+// Fills the 1D tensor `t` with U(-a, a), a from Xavier's fans.
 void xavier(torch::Tensor& t, Rng& rng, double fan_in, double fan_out) {
   const double a = std::sqrt(6.0 / (fan_in + fan_out));
   auto acc = t.accessor<float, 1>();
@@ -171,10 +171,6 @@ torch::Tensor LandmarkNetImpl::groups_gnh(const torch::Tensor& rv) const {
 
 torch::Tensor LandmarkNetImpl::region_features(const torch::Tensor& normalised) const {
   return regions_rnh(normalised).permute({1, 0, 2});
-}
-
-torch::Tensor LandmarkNetImpl::group_features(const torch::Tensor& region_vectors) const {
-  return groups_gnh(region_vectors.permute({1, 0, 2})).permute({1, 0, 2});
 }
 
 torch::Tensor LandmarkNetImpl::forward(const torch::Tensor& landmarks) {

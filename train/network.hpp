@@ -31,8 +31,6 @@ class LandmarkNetImpl : public torch::nn::Module {
   torch::Tensor forward(const torch::Tensor& landmarks);
   // [N,R,H]: each region's hidden vector (conv and full).
   torch::Tensor region_features(const torch::Tensor& normalised) const;
-  // [N,G,H]: each group's hidden vector from the region vectors [N,R,H] (full).
-  torch::Tensor group_features(const torch::Tensor& region_vectors) const;
   // Landmarks mapped to about [-1,1] (what every variant sees first).
   torch::Tensor normalise(const torch::Tensor& landmarks) const;
 
@@ -41,10 +39,6 @@ class LandmarkNetImpl : public torch::nn::Module {
   void initialise(uint64_t seed);
   // Learnable values, padding excluded.
   int64_t parameter_count() const;
-
-  Variant variant() const { return variant_; }
-  const RegionMap& regions() const { return regions_; }
-  const NetworkSizes& sizes() const { return sizes_; }
 
  private:
   torch::Tensor add(const std::string& name, std::vector<int64_t> shape);
@@ -87,7 +81,6 @@ class FusedAdam {
   void step();
   void save(torch::serialize::OutputArchive& a) const;
   void load(torch::serialize::InputArchive& a);
-  int64_t steps() const { return step_; }
 
  private:
   std::vector<torch::Tensor> params_, m_, v_;

@@ -29,6 +29,18 @@ size_t RegionMap::max_region_points() const {
   return m;
 }
 
+std::vector<std::vector<int>> RegionMap::point_lists() const {
+  std::vector<std::vector<int>> out;
+  for (const auto& r : regions) out.push_back(r.points);
+  return out;
+}
+
+std::vector<std::string> RegionMap::region_names() const {
+  std::vector<std::string> out;
+  for (const auto& r : regions) out.push_back(r.name);
+  return out;
+}
+
 size_t RegionMap::max_group_regions() const {
   size_t m = 0;
   for (const auto& g : groups) m = std::max(m, g.regions.size());

@@ -28,6 +28,9 @@ struct RegionMap {
   size_t sources() const { return regions.size() + groups.size(); }
   std::string source_name(int s) const;
   size_t max_region_points() const;
+  // Each region's points, and its names, in file order (per-region figures).
+  std::vector<std::vector<int>> point_lists() const;
+  std::vector<std::string> region_names() const;
   size_t max_group_regions() const;
 };
 

@@ -8,6 +8,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <numeric>
+#include <span>
 #include <sstream>
 
 #include "core/atomic_file.hpp"
@@ -142,7 +143,7 @@ void load_net(LandmarkNet& net, torch::serialize::InputArchive& a, const fs::pat
   }
 }
 
-void check_finite(const std::vector<float>& v, const std::string& what, size_t per_sample) {
+void check_finite(std::span<const float> v, const std::string& what, size_t per_sample) {
   for (size_t i = 0; i < v.size(); ++i) {
     if (!std::isfinite(v[i])) {
       throw Error(what + ": sample " + std::to_string(i / per_sample) + " has a non-finite value (NaN or inf)");
@@ -155,30 +156,20 @@ const std::vector<float>& training_landmarks(const Dataset& d, const std::string
   return which == "projected" ? d.landmarks_projected : d.landmarks;
 }
 
-face::Points68 points_of(const float* p) {
-  face::Points68 out;
-  for (size_t j = 0; j < out.size(); ++j) out[j] = {p[2 * j], p[2 * j + 1]};
-  return out;
-}
-
 // Gaussian noise of sigma (fraction of the outer eye-corner distance) added to
 // aligned landmarks, then aligned again. The same in distribution as noise
 // added before alignment: alignment is a similarity fit, which commutes with
 // similarity transforms, and isotropic noise scaled with the face stays
 // isotropic. Works for every dataset (no need for the unaligned points).
 void noisy_align(const float* in, float* out, double sigma_iod, Rng& rng, const face::AlignmentTemplate& t) {
-  face::Points68 p = points_of(in);
+  face::Points68 p = face::points_from(in);
   const double iod = static_cast<double>((p[45] - p[36]).norm());
   const double sigma = sigma_iod * iod;
   for (auto& q : p) {
     q.x() += static_cast<float>(rng.normal(0.0, sigma));
     q.y() += static_cast<float>(rng.normal(0.0, sigma));
   }
-  const face::Points68 a = face::align(p, t);
-  for (size_t j = 0; j < a.size(); ++j) {
-    out[2 * j] = a[j].x();
-    out[2 * j + 1] = a[j].y();
-  }
+  face::write_points(face::align(p, t), out);
 }
 
 struct RunFiles {
@@ -209,39 +200,33 @@ face::AlignmentTemplate template_from(const json& j) {
   return t;
 }
 
-std::vector<std::vector<int>> points_of_regions(const RegionMap& m) {
-  std::vector<std::vector<int>> out;
-  for (const auto& r : m.regions) out.push_back(r.points);
-  return out;
-}
-
-std::vector<std::string> names_of_regions(const RegionMap& m) {
-  std::vector<std::string> out;
-  for (const auto& r : m.regions) out.push_back(r.name);
-  return out;
-}
-
 torch::Tensor view(const std::vector<float>& v, size_t offset, std::vector<int64_t> shape) {
   return torch::from_blob(const_cast<float*>(v.data() + offset), shape, torch::kFloat);
 }
 
 // Predictions of `net` for the samples (rows of `landmarks`), in batches.
-std::vector<float> run_net(LandmarkNet& net, const std::vector<float>& landmarks, const std::vector<size_t>& samples,
-                           size_t k) {
+// Predictions of `net` for n contiguous landmark sets (n x 136 floats), in
+// batches, read in place.
+std::vector<float> run_net(LandmarkNet& net, const float* landmarks, size_t n, size_t k) {
   torch::NoGradGuard no_grad;
   net->eval();
-  std::vector<float> out(samples.size() * k), batch;
+  std::vector<float> out(n * k);
   constexpr size_t kBatch = 1024;
-  for (size_t b = 0; b < samples.size(); b += kBatch) {
-    const size_t n = std::min(kBatch, samples.size() - b);
-    batch.resize(n * 136);
-    for (size_t s = 0; s < n; ++s) {
-      std::copy_n(&landmarks[samples[b + s] * 136], 136, &batch[s * 136]);
-    }
-    const torch::Tensor p = net->forward(view(batch, 0, {static_cast<int64_t>(n), 68, 2})).contiguous();
-    std::copy_n(p.data_ptr<float>(), n * k, &out[b * k]);
+  for (size_t b = 0; b < n; b += kBatch) {
+    const auto m = static_cast<int64_t>(std::min(kBatch, n - b));
+    const torch::Tensor x = torch::from_blob(const_cast<float*>(landmarks + b * 136), {m, 68, 2}, torch::kFloat);
+    const torch::Tensor p = net->forward(x).contiguous();
+    std::copy_n(p.data_ptr<float>(), static_cast<size_t>(m) * k, &out[b * k]);
   }
   return out;
+}
+
+// The same for the samples (rows of `landmarks`) of a split.
+std::vector<float> run_net(LandmarkNet& net, const std::vector<float>& landmarks, const std::vector<size_t>& samples,
+                           size_t k) {
+  std::vector<float> rows(samples.size() * 136);
+  for (size_t s = 0; s < samples.size(); ++s) std::copy_n(&landmarks[samples[s] * 136], 136, &rows[s * 136]);
+  return run_net(net, rows.data(), samples.size(), k);
 }
 
 void write_curves(const fs::path& file, const std::vector<EpochLog>& log, const std::string& title) {
@@ -549,9 +534,9 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
   report.test = weight_errors(d, split.test, pred);
   if (!opts.character.empty()) {
     const Character c = load_character(opts.character);
-    add_reprojection(report.test, d, split.test, pred, c, points_of_regions(regions));
+    add_reprojection(report.test, d, split.test, pred, c, regions.point_lists());
   }
-  write_json(files.metrics(), evaluation_json(report.test, d.blendshape_names, names_of_regions(regions)));
+  write_json(files.metrics(), evaluation_json(report.test, d.blendshape_names, regions.region_names()));
   std::string pt = "target,region_or_group,test_mse\n";
   for (size_t t = 0; t < k; ++t) {
     pt += d.blendshape_names[t] + "," + regions.source_name(regions.target_source[t]) + "," +
@@ -605,11 +590,8 @@ Model::~Model() = default;
 Model::Model(Model&&) noexcept = default;
 
 std::vector<float> Model::predict(const float* aligned, size_t n) const {
-  std::vector<float> all(aligned, aligned + n * 136);
-  std::vector<size_t> samples(n);
-  std::iota(samples.begin(), samples.end(), 0);
-  check_finite(all, "predict: landmarks", 136);
-  return run_net(impl_->net, all, samples, impl_->names.size());
+  check_finite({aligned, n * 136}, "predict: landmarks", 136);
+  return run_net(impl_->net, aligned, n, impl_->names.size());
 }
 
 const std::vector<std::string>& Model::blendshape_names() const { return impl_->names; }
@@ -632,7 +614,5 @@ std::vector<NamedArray> Model::arrays() const {
   for (const auto& b : impl_->net->named_buffers()) add(b.key(), b.value());
   return out;
 }
-std::vector<std::vector<int>> Model::region_points() const { return points_of_regions(impl_->regions); }
-std::vector<std::string> Model::region_names() const { return names_of_regions(impl_->regions); }
 
 }  // namespace fxr::train

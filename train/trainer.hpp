@@ -110,9 +110,6 @@ class Model {
   // Every parameter and buffer by name (what the ONNX writer exports).
   std::vector<NamedArray> arrays() const;
   const Split& split() const;
-  // The regions' point lists (for per-region figures).
-  std::vector<std::vector<int>> region_points() const;
-  std::vector<std::string> region_names() const;
 
  private:
   struct Impl;

@@ -239,7 +239,10 @@ TEST(Network, OverfitsSixtyFourSamples) {
   EXPECT_LT(mse, 5e-3);  // predicting nothing: ~0.019
 }
 
-// The fused optimizer is torch's Adam (L2 weight decay), step for step.
+// The fused optimizer is torch's Adam (L2 weight decay), step for step. Each
+// step starts both from the same parameters: compared over many steps, float
+// rounding that differs between CPUs (torch's kernels are vectorised for the
+// host) is amplified by training itself, and the test would measure that.
 TEST(Network, FusedAdamEqualsTorchAdam) {
   const RegionMap m = ict_regions();
   LandmarkNet a(Variant::Full, m, NetworkSizes{}, 128), b(Variant::Full, m, NetworkSizes{}, 128);
@@ -255,11 +258,14 @@ TEST(Network, FusedAdamEqualsTorchAdam) {
     ref.zero_grad();
     loss_terms(b->forward(x), y, 1.0, 0.1)[0].backward();
     ref.step();
-  }
-  for (size_t i = 0; i < a->parameters().size(); ++i) {
-    const torch::Tensor pa = a->parameters()[i], pb = b->parameters()[i];
-    EXPECT_LT((pa - pb).abs().max().item<float>(), 1e-5f) << i;
-    EXPECT_EQ(a->parameters()[i].grad().abs().sum().item<float>(), 0.f);  // left zero for the next backward
+    for (size_t i = 0; i < a->parameters().size(); ++i) {
+      const torch::Tensor pa = a->parameters()[i], pb = b->parameters()[i];
+      // One step moves a parameter by up to lr (1e-3); the two must agree to rounding.
+      EXPECT_LT((pa - pb).abs().max().item<float>(), 1e-6f) << "step " << step << " parameter " << i;
+      EXPECT_EQ(pa.grad().abs().sum().item<float>(), 0.f);  // left zero for the next backward
+      torch::NoGradGuard no_grad;
+      pb.copy_(pa);
+    }
   }
 }
 

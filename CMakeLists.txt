@@ -50,6 +50,7 @@ add_subdirectory(render)
 add_subdirectory(face)
 add_subdirectory(datagen)
 add_subdirectory(train)
+add_subdirectory(retarget)
 add_subdirectory(cli)
 add_subdirectory(bench)
 

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli/data_commands.hpp"
+#include "cli/retarget_commands.hpp"
 #include "cli/train_commands.hpp"
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
@@ -225,6 +226,7 @@ int main(int argc, char** argv) {
   render->callback([&] { run_render(ra); });
   const fxr::cli::DataCommands data_commands(app);
   const fxr::cli::TrainCommands train_commands(app);
+  const fxr::cli::RetargetCommands retarget_commands(app);
 
   try {
     app.parse(argc, argv);

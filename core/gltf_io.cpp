@@ -2,6 +2,7 @@
 
 #include <tiny_gltf.h>
 
+#include <algorithm>
 #include <cstring>
 #include <sstream>
 
@@ -162,7 +163,69 @@ Vec3 vec3_of(const Value& v, const std::string& file) {
 
 }  // namespace
 
-std::string character_to_glb(const Character& c) {
+// Float data of `count` elements of `type` as an accessor (with the min/max
+// an animation input needs).
+int add_float_accessor(tinygltf::Model& m, const float* data, size_t count, int type, size_t components,
+                       bool bounds) {
+  tinygltf::Accessor acc;
+  acc.bufferView = add_view(m, data, count * components * sizeof(float));
+  acc.componentType = TINYGLTF_COMPONENT_TYPE_FLOAT;
+  acc.count = count;
+  acc.type = type;
+  if (bounds && count) {
+    acc.minValues = {*std::min_element(data, data + count)};
+    acc.maxValues = {*std::max_element(data, data + count)};
+  }
+  m.accessors.push_back(acc);
+  return static_cast<int>(m.accessors.size()) - 1;
+}
+
+void add_animation(tinygltf::Model& m, const Character& c, const CharacterAnimation& a) {
+  const size_t keys = a.times.size();
+  if (keys == 0) throw Error("animation: no keys");
+  if (a.weights.size() != keys * c.targets.size()) throw Error("animation: weights do not fit keys x targets");
+  if (!a.rotations.empty() && a.rotations.size() != keys) throw Error("animation: rotations do not fit the keys");
+  // The pivot node at the head centre rotates; the mesh node under it is
+  // shifted back, so the head turns about its own centre as in the renderer.
+  tinygltf::Node& mesh_node = m.nodes[0];
+  const Vec3& h = c.head_centre;
+  mesh_node.translation = {-h.x(), -h.y(), -h.z()};
+  tinygltf::Node pivot;
+  pivot.name = "head_pivot";
+  pivot.translation = {h.x(), h.y(), h.z()};
+  pivot.children = {0};
+  m.nodes.push_back(pivot);
+  m.scenes[0].nodes = {1};
+
+  tinygltf::Animation anim;
+  anim.name = "retarget";
+  const int input = add_float_accessor(m, a.times.data(), keys, TINYGLTF_TYPE_SCALAR, 1, true);
+  tinygltf::AnimationSampler weights;
+  weights.input = input;
+  weights.output = add_float_accessor(m, a.weights.data(), a.weights.size(), TINYGLTF_TYPE_SCALAR, 1, false);
+  weights.interpolation = "LINEAR";
+  anim.samplers.push_back(weights);
+  tinygltf::AnimationChannel wc;
+  wc.sampler = 0;
+  wc.target_node = 0;
+  wc.target_path = "weights";
+  anim.channels.push_back(wc);
+  if (!a.rotations.empty()) {
+    tinygltf::AnimationSampler rot;
+    rot.input = input;
+    rot.output = add_float_accessor(m, a.rotations[0].data(), keys, TINYGLTF_TYPE_VEC4, 4, false);
+    rot.interpolation = "LINEAR";
+    anim.samplers.push_back(rot);
+    tinygltf::AnimationChannel rc;
+    rc.sampler = 1;
+    rc.target_node = 1;
+    rc.target_path = "rotation";
+    anim.channels.push_back(rc);
+  }
+  m.animations.push_back(anim);
+}
+
+std::string character_to_glb(const Character& c, const CharacterAnimation* animation) {
   c.validate();
   tinygltf::Model m;
   m.asset.version = "2.0";
@@ -281,6 +344,7 @@ std::string character_to_glb(const Character& c) {
   scene.nodes = {0};
   m.scenes.push_back(scene);
   m.defaultScene = 0;
+  if (animation) add_animation(m, c, *animation);
 
   std::ostringstream out;
   tinygltf::TinyGLTF writer;

@@ -5,6 +5,7 @@
 // (landmarks, jaw substitutes, parts, eyeballs, head centre, identity).
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include "core/character.hpp"
 
@@ -12,8 +13,18 @@ namespace fxr {
 
 inline constexpr int kCharacterFormatVersion = 1;
 
-// Serialises to GLB bytes (deterministic: same character, same bytes).
-std::string character_to_glb(const Character& c);
+// An animation of the character: per key, every target's morph weight (in the
+// character's order) and optionally the head's rotation about head_centre.
+struct CharacterAnimation {
+  std::vector<float> times;                  // seconds, ascending
+  std::vector<float> weights;                // times.size() x targets
+  std::vector<Eigen::Vector4f> rotations;    // empty, or one xyzw quaternion per key
+};
+
+// Serialises to GLB bytes (deterministic: same character, same bytes). With an
+// animation the mesh node hangs under a "head_pivot" node at head_centre,
+// which carries the rotation channel; the weights channel targets the mesh.
+std::string character_to_glb(const Character& c, const CharacterAnimation* animation = nullptr);
 // Writes atomically.
 void save_character(const Character& c, const std::filesystem::path& path);
 // Throws fxr::Error naming the file and what is wrong (not glTF, no morph

@@ -48,6 +48,15 @@ Image read_image(const std::filesystem::path& path) {
   return from_bgr(bgr);
 }
 
+Image resized(const Image& img, int w, int h) {
+  if (w == img.width && h == img.height) return img;
+  Image out(w, h);
+  const cv::Mat src(img.height, img.width, CV_8UC3, const_cast<uint8_t*>(img.rgb.data()));
+  cv::Mat dst(h, w, CV_8UC3, out.rgb.data());
+  cv::resize(src, dst, dst.size(), 0, 0, w < img.width ? cv::INTER_AREA : cv::INTER_LINEAR);
+  return out;
+}
+
 void draw_points(Image& img, std::span<const Eigen::Vector2f> points,
                  std::span<const uint8_t> visible, int radius) {
   cv::Mat rgb(img.height, img.width, CV_8UC3, img.rgb.data());

@@ -31,6 +31,9 @@ void draw_points(Image& img, std::span<const Eigen::Vector2f> points,
 // Dots of one colour (RGB).
 void draw_points(Image& img, std::span<const Eigen::Vector2f> points, std::array<uint8_t, 3> rgb, int radius = 2);
 
+// Resampled to w x h (area filter when shrinking, bilinear otherwise).
+Image resized(const Image& img, int w, int h);
+
 // Tiles of equal size in a grid with a caption under each.
 Image contact_sheet(const std::vector<Image>& tiles, const std::vector<std::string>& captions,
                     int columns, const std::string& title);

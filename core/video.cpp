@@ -1,10 +1,12 @@
 #include "core/video.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 #include <vector>
 
+#include "core/atomic_file.hpp"
 #include "core/error.hpp"
 
 namespace fxr {
@@ -59,6 +61,60 @@ long FrameSource::frame_count() const {
   if (!impl_->files.empty()) return static_cast<long>(impl_->files.size());
   const double n = impl_->video.get(cv::CAP_PROP_FRAME_COUNT);
   return n > 0 ? static_cast<long>(n) : -1;
+}
+
+double FrameSource::fps() const {
+  if (!impl_->files.empty()) return 0;
+  const double f = impl_->video.get(cv::CAP_PROP_FPS);
+  return f > 0 && std::isfinite(f) ? f : 0;
+}
+
+struct VideoWriter::Impl {
+  std::filesystem::path out, tmp;
+  double fps;
+  cv::VideoWriter writer;
+  int width = 0, height = 0;
+  cv::Mat bgr;
+};
+
+VideoWriter::VideoWriter(const std::filesystem::path& out, double fps) : impl_(std::make_unique<Impl>()) {
+  if (out.extension() != ".mp4") throw Error(out.string() + ": the preview must be an .mp4 file");
+  if (!(fps > 0)) throw Error(out.string() + ": frame rate must be > 0");
+  impl_->out = out;
+  // OpenCV picks the container by extension: keep .mp4 on the temporary name.
+  impl_->tmp = temp_path_for(out);
+  impl_->tmp += ".mp4";
+  impl_->fps = fps;
+}
+
+VideoWriter::~VideoWriter() {
+  if (!impl_) return;
+  impl_->writer.release();
+  std::error_code ec;
+  std::filesystem::remove(impl_->tmp, ec);
+}
+
+void VideoWriter::write(const Image& frame) {
+  if (!impl_->writer.isOpened()) {
+    impl_->width = frame.width;
+    impl_->height = frame.height;
+    if (!impl_->writer.open(impl_->tmp.string(), cv::CAP_FFMPEG, cv::VideoWriter::fourcc('m', 'p', '4', 'v'),
+                            impl_->fps, cv::Size(frame.width, frame.height))) {
+      throw Error(impl_->out.string() + ": cannot write video (OpenCV/ffmpeg has no MPEG-4 encoder?)");
+    }
+  }
+  if (frame.width != impl_->width || frame.height != impl_->height) {
+    throw Error(impl_->out.string() + ": frames of different sizes");
+  }
+  const cv::Mat rgb(frame.height, frame.width, CV_8UC3, const_cast<uint8_t*>(frame.rgb.data()));
+  cv::cvtColor(rgb, impl_->bgr, cv::COLOR_RGB2BGR);
+  impl_->writer.write(impl_->bgr);
+}
+
+void VideoWriter::close() {
+  if (!impl_->writer.isOpened()) throw Error(impl_->out.string() + ": no frames to write");
+  impl_->writer.release();
+  commit_temp(impl_->tmp, impl_->out);
 }
 
 }  // namespace fxr

@@ -17,6 +17,24 @@ class FrameSource {
   // The next frame, or nullopt at the end.
   std::optional<Image> next();
   long frame_count() const;      // best guess, -1 unknown
+  double fps() const;            // the video's frame rate; 0 for images
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// An MP4 (MPEG-4 part 2, OpenCV's ffmpeg backend) written to a temporary
+// sibling and renamed into place by close(); destroyed without close(), it
+// leaves nothing behind.
+class VideoWriter {
+ public:
+  // Throws fxr::Error when `out` is not an .mp4 or its folder is missing.
+  VideoWriter(const std::filesystem::path& out, double fps);
+  ~VideoWriter();
+  // Every frame must have the size of the first.
+  void write(const Image& frame);
+  void close();
 
  private:
   struct Impl;

@@ -1,0 +1,237 @@
+#include "cli/retarget_commands.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <cmath>
+
+#include "core/atomic_file.hpp"
+#include "core/error.hpp"
+#include "core/gltf_io.hpp"
+#include "core/progress.hpp"
+#include "core/video.hpp"
+#include "retarget/evaluate.hpp"
+#include "retarget/outputs.hpp"
+#include "retarget/preview.hpp"
+#include "train/trainer.hpp"
+
+namespace fxr::cli {
+namespace {
+
+namespace fs = std::filesystem;
+using retarget::FrameResult;
+using retarget::Track;
+
+// What retarget and evaluate share: the model, the input and the pipeline.
+struct PipelineArgs {
+  std::string model, input, reasonable = "configs/reasonable.yaml", blink = "modules", gaze = "modules";
+  std::vector<std::string> characters;
+  double ema = 0.5, fps = 0, focal = 0;
+  bool no_post = false;
+
+  void add(CLI::App* c) {
+    c->add_option("--model", model, "Run directory made by fxr train")->required();
+    c->add_option("--input", input, "Video file, image, or folder of images")->required();
+    c->add_option("--character", characters,
+                  "Character .glb (repeat for several avatars side by side); the first gives the head-pose "
+                  "model and the .glb output (default data/characters/ict.glb)");
+    c->add_option("--ema", ema, "Smoothing factor per frame at 30 fps (1 = none); other rates keep its time constant")
+        ->capture_default_str()
+        ->check(CLI::Range(0.01, 1.0));
+    c->add_flag("--no-post", no_post, "Skip the Reasonable-Array post-processing");
+    c->add_option("--reasonable", reasonable, "Reasonable Array for post-processing")->capture_default_str();
+    c->add_option("--blink", blink, "modules (per-actor eyelid calibration) | network")
+        ->capture_default_str()
+        ->check(CLI::IsMember({"modules", "network"}));
+    c->add_option("--gaze", gaze, "modules (iris position) | network")
+        ->capture_default_str()
+        ->check(CLI::IsMember({"modules", "network"}));
+    c->add_option("--fps", fps, "Frame rate of an image folder (videos carry their own; default 30)")
+        ->check(CLI::PositiveNumber);
+    c->add_option("--focal", focal, "Camera focal length in pixels (default: the image width)")
+        ->check(CLI::PositiveNumber);
+  }
+
+  retarget::RetargetOptions options() const {
+    retarget::RetargetOptions o;
+    o.ema = ema;
+    o.postprocess = !no_post;
+    o.reasonable = reasonable;
+    o.blink = blink == "network" ? retarget::EyeSource::Network : retarget::EyeSource::Modules;
+    o.gaze = gaze == "network" ? retarget::EyeSource::Network : retarget::EyeSource::Modules;
+    o.focal = focal;
+    return o;
+  }
+};
+
+struct RetargetArgs : PipelineArgs {
+  std::string out, preview, glb, json;
+  bool arkit = false;
+  unsigned threads = 0;
+};
+
+struct EvaluateArgs : PipelineArgs {
+  std::string out, json;
+  int every = 1;
+};
+
+std::vector<Character> load_characters(const std::vector<std::string>& paths) {
+  std::vector<Character> cs;
+  for (const auto& p : paths.empty() ? std::vector<std::string>{"data/characters/ict.glb"} : paths) {
+    cs.push_back(load_character(p));
+  }
+  return cs;
+}
+
+// Runs the pipeline over every frame of the input; `each` sees every frame
+// and its result (preview, scoring).
+template <class Each>
+Track run_pipeline(const PipelineArgs& a, const train::Model& model, const Character& character,
+                   const std::string& what, Each&& each) {
+  FrameSource frames(a.input);
+  Track t;
+  t.names = model.blendshape_names();
+  t.fps = frames.fps() > 0 ? frames.fps() : (a.fps > 0 ? a.fps : 30.0);
+  retarget::Retargeter pipeline(model, character, a.options(), t.fps);
+  const long total = frames.frame_count();
+  Progress progress(what, total > 0 ? static_cast<size_t>(total) : 0);
+  const auto t0 = std::chrono::steady_clock::now();
+  while (auto img = frames.next()) {
+    t.frames.push_back(pipeline.process(*img));
+    each(*img, t.frames.back(), t.frames.size() - 1);
+    progress.advance();
+  }
+  if (t.frames.empty()) throw Error(a.input + ": no frames");
+  size_t found = 0;
+  for (const auto& f : t.frames) found += f.found ? 1 : 0;
+  if (found == 0) throw Error(a.input + ": no face found in any of " + std::to_string(t.frames.size()) + " frames");
+  progress.finish();
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  spdlog::info("{}: {} frames ({} with a face) in {:.1f} s, {:.0f} frames/s", a.input, t.frames.size(), found, s,
+               static_cast<double>(t.frames.size()) / s);
+  return t;
+}
+
+void log_summary(const retarget::TrackSummary& s) {
+  spdlog::info("r(jawOpen, inner-lip gap) = {:.3f}; mean frame-to-frame change {:.4f}; detector ran on {} frames",
+               s.jaw_lip_r, s.mean_change, s.detector_runs);
+  std::string top;
+  for (const auto& [n, w] : s.rest_top) top += fmt::format(" {} {:.3f}", n, w);
+  spdlog::info("rest frames: {}, mean of the five largest weights {:.3f}; largest:{}", s.rest_frames, s.rest_top5,
+               top);
+}
+
+void run_retarget(const RetargetArgs& a) {
+  for (const auto& p : {a.out, a.preview, a.glb, a.json}) {
+    if (!p.empty()) check_writable(p);
+  }
+  if (fs::path(a.out).extension() != ".csv") throw Error(a.out + ": -o must be a .csv file");
+  if (!a.glb.empty() && fs::path(a.glb).extension() != ".glb") throw Error(a.glb + ": --glb must be a .glb file");
+  if (!a.preview.empty() && fs::path(a.preview).extension() != ".mp4") {
+    throw Error(a.preview + ": --preview must be an .mp4 file");
+  }
+  train::set_torch_threads(1);  // one frame at a time: threads only cost
+  const train::Model model(a.model);
+  const std::vector<Character> characters = load_characters(a.characters);
+  std::unique_ptr<retarget::Preview> preview;
+  std::unique_ptr<VideoWriter> video;
+  std::vector<Image> strip;
+  std::vector<std::string> captions;
+  long strip_every = 0;
+  if (!a.preview.empty()) {
+    FrameSource probe(a.input);
+    const auto first = probe.next();
+    if (!first) throw Error(a.input + ": no frames");
+    const int h = std::clamp(2 * (first->height / 2), 128, 720);
+    std::vector<const Character*> cs;
+    for (const auto& c : characters) cs.push_back(&c);
+    preview = std::make_unique<retarget::Preview>(cs, model.blendshape_names(), h, a.threads);
+    const double fps = probe.fps() > 0 ? probe.fps() : (a.fps > 0 ? a.fps : 30.0);
+    video = std::make_unique<VideoWriter>(a.preview, fps);
+    strip_every = std::max(1L, probe.frame_count() / 6);
+  }
+  const Track t = run_pipeline(a, model, characters[0], "retarget", [&](const Image& img, const FrameResult& r, size_t i) {
+    if (!preview) return;
+    Image p = preview->compose(img, r);
+    video->write(p);
+    if (static_cast<long>(i) % strip_every == strip_every / 2 && strip.size() < 6) {
+      strip.push_back(std::move(p));
+      captions.push_back(fmt::format("frame {}", i));
+    }
+  });
+  write_file_atomic(a.out, a.arkit ? retarget::track_arkit_csv(t) : retarget::track_csv(t));
+  spdlog::info("wrote {}{}", a.out, a.arkit ? " (ARKit 52, Live Link Face layout)" : "");
+  if (!a.json.empty()) {
+    write_file_atomic(a.json, retarget::track_json(t));
+    spdlog::info("wrote {}", a.json);
+  }
+  if (!a.glb.empty()) {
+    write_file_atomic(a.glb, retarget::track_glb(t, characters[0]));
+    spdlog::info("wrote {} ({} keys at {:.2f} fps)", a.glb, t.frames.size(), t.fps);
+  }
+  if (video) {
+    video->close();
+    fs::path sheet = a.preview;
+    sheet.replace_extension(".png");
+    write_png(contact_sheet(strip, captions, 2, "fxr retarget: " + fs::path(a.input).filename().string()), sheet);
+    spdlog::info("wrote {} and {}", a.preview, sheet.string());
+  }
+  log_summary(retarget::summarise(t));
+}
+
+void run_evaluate(const EvaluateArgs& a) {
+  for (const auto& p : {a.out, a.json}) {
+    if (!p.empty()) check_writable(p);
+  }
+  train::set_torch_threads(1);
+  const train::Model model(a.model);
+  const std::vector<Character> characters = load_characters(a.characters);
+  retarget::SimilarityScorer scorer(model, characters[0]);
+  size_t with_face = 0;
+  const Track t = run_pipeline(a, model, characters[0], "evaluate", [&](const Image&, const FrameResult& r, size_t i) {
+    if (r.found && with_face++ % static_cast<size_t>(a.every) == 0) scorer.add(r, i);
+  });
+  const retarget::Evaluation e = scorer.result(retarget::rest_mask(t));
+  if (e.frames == 0) throw Error(a.input + ": no frame could be scored (the character's renders had no face)");
+  const retarget::TrackSummary s = retarget::summarise(t);
+  std::string command = "fxr evaluate --model " + a.model + " --input " + a.input;
+  if (a.every > 1) command += " --every " + std::to_string(a.every);
+  const std::string md = retarget::evaluation_markdown(e, s, command);
+  std::fputs(md.c_str(), stdout);
+  if (!a.out.empty()) write_file_atomic(a.out, md);
+  if (!a.json.empty()) write_file_atomic(a.json, retarget::evaluation_json(e, s));
+}
+
+}  // namespace
+
+struct RetargetCommands::Args {
+  RetargetArgs retarget;
+  EvaluateArgs evaluate;
+};
+
+RetargetCommands::RetargetCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
+  Args& a = *args_;
+  auto* rt = app.add_subcommand("retarget", "Drive the character from a video: per-frame blendshape weights and head pose");
+  a.retarget.add(rt);
+  rt->add_option("-o,--out", a.retarget.out, "Output CSV: frame,time_s,<blendshapes>,yaw,pitch,roll,face_found")
+      ->required();
+  rt->add_flag("--arkit", a.retarget.arkit, "Write the CSV as ARKit's 52 shapes in the Live Link Face layout");
+  rt->add_option("--preview", a.retarget.preview, "Preview .mp4: the frame beside each character (and a .png strip)");
+  rt->add_option("--glb", a.retarget.glb, "The character as .glb with the animation (morph weights, head rotation)");
+  rt->add_option("--json", a.retarget.json, "Per-frame JSON: weights, pose, landmarks, blink, iris");
+  rt->add_option("--threads", a.retarget.threads, "Render threads for the preview (0: all cores)")->capture_default_str();
+  rt->callback([&a] { run_retarget(a.retarget); });
+
+  auto* ev = app.add_subcommand("evaluate", "Landmark similarity on real video, against neutral and least squares");
+  a.evaluate.add(ev);
+  ev->add_option("-o,--out", a.evaluate.out, "Write the report (markdown) here too");
+  ev->add_option("--json", a.evaluate.json, "The report as JSON");
+  ev->add_option("--every", a.evaluate.every, "Score every N-th frame with a face (the track uses all)")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  ev->callback([&a] { run_evaluate(a.evaluate); });
+}
+
+RetargetCommands::~RetargetCommands() = default;
+
+}  // namespace fxr::cli

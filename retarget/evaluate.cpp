@@ -1,0 +1,319 @@
+#include "retarget/evaluate.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <nlohmann/json.hpp>
+
+#include "face/detector.hpp"
+#include "render/face_renderer.hpp"
+#include "train/metrics.hpp"
+#include "train/trainer.hpp"
+
+namespace fxr::retarget {
+namespace {
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  const auto mid = v.begin() + static_cast<long>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
+}
+
+double pearson(const std::vector<double>& x, const std::vector<double>& y) {
+  const auto n = static_cast<double>(x.size());
+  if (x.size() < 3) return std::nan("");
+  double mx = 0, my = 0;
+  for (size_t i = 0; i < x.size(); ++i) {
+    mx += x[i];
+    my += y[i];
+  }
+  mx /= n;
+  my /= n;
+  double sxy = 0, sxx = 0, syy = 0;
+  for (size_t i = 0; i < x.size(); ++i) {
+    sxy += (x[i] - mx) * (y[i] - my);
+    sxx += (x[i] - mx) * (x[i] - mx);
+    syy += (y[i] - my) * (y[i] - my);
+  }
+  return sxx > 0 && syy > 0 ? sxy / std::sqrt(sxx * syy) : std::nan("");
+}
+
+// Brow height: mean distance of the brow points above the eye-corner line.
+double brow_height(const face::Points68& p) {
+  const Eigen::Vector2d a = p[36].cast<double>(), b = p[45].cast<double>();
+  const double eyes = (b - a).norm();
+  if (eyes <= 0) return 0;
+  const Eigen::Vector2d u = (b - a) / eyes;
+  double s = 0;
+  for (int i = 17; i <= 26; ++i) {
+    const Eigen::Vector2d d = p[size_t(i)].cast<double>() - a;
+    s += std::abs(d.x() * u.y() - d.y() * u.x());
+  }
+  return s / (10 * eyes);
+}
+
+double mouth_width(const face::Points68& p) {
+  const auto eyes = static_cast<double>((p[45] - p[36]).norm());
+  return eyes > 0 ? static_cast<double>((p[54] - p[48]).norm()) / eyes : 0;
+}
+
+bool eye_module_target(const std::string& n) { return n.starts_with("eyeBlink") || n.starts_with("eyeLook"); }
+
+}  // namespace
+
+TrackSummary summarise(const Track& t) {
+  TrackSummary s;
+  s.frames = t.frames.size();
+  const auto jaw = std::find(t.names.begin(), t.names.end(), "jawOpen");
+  std::vector<double> jaw_w, gaps;
+  double change = 0;
+  size_t pairs = 0;
+  const FrameResult* prev = nullptr;
+  for (const FrameResult& f : t.frames) {
+    s.detector_runs += f.detected ? 1 : 0;
+    if (!f.found) {
+      prev = nullptr;
+      continue;
+    }
+    ++s.with_face;
+    gaps.push_back(lip_gap(f.landmarks));
+    if (jaw != t.names.end()) jaw_w.push_back(f.weights[static_cast<size_t>(jaw - t.names.begin())]);
+    if (prev) {
+      double d = 0;
+      for (size_t k = 0; k < f.weights.size(); ++k) d += static_cast<double>(std::abs(f.weights[k] - prev->weights[k]));
+      change += d / static_cast<double>(std::max<size_t>(1, f.weights.size()));
+      ++pairs;
+    }
+    prev = &f;
+  }
+  s.jaw_lip_r = jaw != t.names.end() ? pearson(jaw_w, gaps) : std::nan("");
+  s.mean_change = pairs ? change / static_cast<double>(pairs) : 0;
+
+  const std::vector<uint8_t> rest = rest_mask(t);
+  std::vector<double> mean_w(t.names.size(), 0.0);
+  for (size_t i = 0; i < t.frames.size(); ++i) {
+    if (!rest[i]) continue;
+    ++s.rest_frames;
+    s.rest_top5 += top5(t.names, t.frames[i].weights);
+    for (size_t k = 0; k < t.names.size(); ++k) mean_w[k] += static_cast<double>(t.frames[i].weights[k]);
+  }
+  if (s.rest_frames) {
+    s.rest_top5 /= static_cast<double>(s.rest_frames);
+    std::vector<std::pair<std::string, double>> all;
+    for (size_t k = 0; k < t.names.size(); ++k) {
+      if (!eye_module_target(t.names[k])) all.emplace_back(t.names[k], mean_w[k] / static_cast<double>(s.rest_frames));
+    }
+    std::sort(all.begin(), all.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
+    all.resize(std::min<size_t>(5, all.size()));
+    s.rest_top = std::move(all);
+  }
+  return s;
+}
+
+std::vector<uint8_t> rest_mask(const Track& t) {
+  std::vector<double> brows, widths;
+  for (const FrameResult& f : t.frames) {
+    if (!f.found) continue;
+    brows.push_back(brow_height(f.landmarks));
+    widths.push_back(mouth_width(f.landmarks));
+  }
+  const double brow_med = median(brows), width_med = median(widths);
+  std::vector<uint8_t> rest(t.frames.size(), 0);
+  for (size_t i = 0; i < t.frames.size(); ++i) {
+    const FrameResult& f = t.frames[i];
+    rest[i] = f.found && lip_gap(f.landmarks) < 0.03 &&
+              std::abs(brow_height(f.landmarks) - brow_med) < 0.04 * brow_med &&
+              std::abs(mouth_width(f.landmarks) - width_med) < 0.04 * width_med;
+  }
+  return rest;
+}
+
+double top5(const std::vector<std::string>& names, const std::vector<float>& w) {
+  std::vector<float> v;
+  for (size_t k = 0; k < names.size(); ++k) {
+    if (!eye_module_target(names[k])) v.push_back(w[k]);
+  }
+  if (v.empty()) return 0;
+  const size_t n = std::min<size_t>(5, v.size());
+  std::partial_sort(v.begin(), v.begin() + static_cast<long>(n), v.end(), std::greater<float>());
+  double sum = 0;
+  for (size_t j = 0; j < n; ++j) sum += static_cast<double>(v[j]);
+  return sum / static_cast<double>(n);
+}
+
+struct SimilarityScorer::Impl {
+  const train::Model& model;
+  const Character& character;
+  face::FaceDetector detector;
+  face::LandmarkPredictor predictor;
+  train::LeastSquaresBaseline least_squares;
+  std::unique_ptr<render::FaceRenderer> renderer;
+  std::vector<size_t> target;  // model blendshape k -> character target
+  std::vector<std::string> regions;
+  std::vector<std::vector<int>> points;  // per region, then the jaw contour
+  std::vector<double> sums;              // [method * (1 + regions) + 0 | 1 + r]
+  size_t frames = 0, misses = 0;
+  // Scored frames: index, and the model's and least squares' weights (model order).
+  std::vector<size_t> scored;
+  std::vector<std::vector<float>> model_w, ls_w;
+
+  Impl(const train::Model& m, const Character& c) : model(m), character(c), least_squares(c) {
+    render::RenderConfig cfg;
+    cfg.width = cfg.height = 256;
+    renderer = std::make_unique<render::FaceRenderer>(c, cfg);
+    for (const auto& n : m.blendshape_names()) target.push_back(*c.find_target(n));
+    regions = m.regions().region_names();
+    points = m.regions().point_lists();
+    regions.emplace_back("jaw");
+    std::vector<int> jaw(17);
+    for (int j = 0; j < 17; ++j) jaw[size_t(j)] = j;
+    points.push_back(jaw);
+    sums.assign(3 * (1 + points.size()), 0.0);
+  }
+
+  std::optional<face::Points68> rendered(const Weights& w, const render::Pose& pose) {
+    const render::Frame f = renderer->render(w, pose);
+    const auto box = detector.detect(f.image);
+    if (!box) return std::nullopt;
+    return face::align(predictor.predict(f.image, *box), model.alignment());
+  }
+
+  void add(const FrameResult& r, size_t index) {
+    const face::Points68 real = face::align(r.landmarks, model.alignment());
+    float flat[2 * kNumLandmarks];
+    face::write_points(real, flat);
+    Weights predicted, fitted;
+    for (size_t k = 0; k < target.size(); ++k) {
+      if (r.weights[k] > 0) predicted.emplace_back(target[k], r.weights[k]);
+    }
+    const std::vector<float> ls = least_squares.solve(flat);
+    for (size_t k = 0; k < ls.size(); ++k) {
+      if (ls[k] > 0) fitted.emplace_back(k, ls[k]);
+    }
+    std::array<face::Points68, 3> got;
+    const Weights* methods[3] = {&predicted, nullptr, &fitted};
+    for (int m = 0; m < 3; ++m) {
+      const auto p = rendered(methods[m] ? *methods[m] : Weights{}, r.pose);
+      if (!p) {
+        ++misses;
+        return;
+      }
+      got[size_t(m)] = *p;
+    }
+    ++frames;
+    scored.push_back(index);
+    model_w.push_back(r.weights);
+    std::vector<float> ls_model(target.size());
+    for (size_t k = 0; k < target.size(); ++k) ls_model[k] = ls[target[k]];
+    ls_w.push_back(std::move(ls_model));
+    const size_t stride = 1 + points.size();
+    for (size_t m = 0; m < 3; ++m) {
+      double all = 0;
+      for (size_t j = 0; j < kNumLandmarks; ++j) all += static_cast<double>((got[m][j] - real[j]).squaredNorm());
+      sums[m * stride] += all / kNumLandmarks;
+      for (size_t g = 0; g < points.size(); ++g) {
+        double s = 0;
+        for (int j : points[g]) s += static_cast<double>((got[m][size_t(j)] - real[size_t(j)]).squaredNorm());
+        sums[m * stride + 1 + g] += s / static_cast<double>(points[g].size());
+      }
+    }
+  }
+};
+
+SimilarityScorer::SimilarityScorer(const train::Model& model, const Character& character)
+    : impl_(std::make_unique<Impl>(model, character)) {}
+SimilarityScorer::~SimilarityScorer() = default;
+void SimilarityScorer::add(const FrameResult& r, size_t index) { impl_->add(r, index); }
+
+Evaluation SimilarityScorer::result(const std::vector<uint8_t>& rest) const {
+  Evaluation e;
+  e.regions = impl_->regions;
+  e.frames = impl_->frames;
+  e.render_misses = impl_->misses;
+  const char* names[3] = {"fxr (this model)", "neutral face", "least squares"};
+  const size_t stride = 1 + impl_->points.size();
+  const double n = static_cast<double>(std::max<size_t>(1, e.frames));
+  for (size_t m = 0; m < 3; ++m) {
+    Similarity s;
+    s.method = names[m];
+    s.all = impl_->sums[m * stride] / n;
+    for (size_t g = 0; g < impl_->points.size(); ++g) s.per_region.push_back(impl_->sums[m * stride + 1 + g] / n);
+    e.methods.push_back(std::move(s));
+  }
+  const auto& blendshapes = impl_->model.blendshape_names();
+  for (size_t i = 0; i < impl_->scored.size(); ++i) {
+    if (impl_->scored[i] >= rest.size() || !rest[impl_->scored[i]]) continue;
+    ++e.rest_frames;
+    e.methods[0].rest_top5 += top5(blendshapes, impl_->model_w[i]);
+    e.methods[2].rest_top5 += top5(blendshapes, impl_->ls_w[i]);
+  }
+  for (auto& m : e.methods) m.rest_top5 /= static_cast<double>(std::max<size_t>(1, e.rest_frames));
+  return e;
+}
+
+std::string evaluation_markdown(const Evaluation& e, const TrackSummary& s, const std::string& command) {
+  char buf[1024];
+  std::string md = "# Landmark similarity\n\n`" + command + "`\n\n";
+  std::snprintf(buf, sizeof buf,
+                "%zu frames scored of %zu (%zu with a face; %zu skipped: a render's face not detected). "
+                "Mean squared landmark distance, px^2 of the 128 frame, lower is better. 'rest top-5': the mean "
+                "of the five largest weights (eye-module targets aside) on the %zu scored rest frames, where a "
+                "faithful reading is near 0.\n\n",
+                e.frames, s.frames, s.with_face, e.render_misses, e.rest_frames);
+  md += buf;
+  md += "| method | all |";
+  for (const auto& r : e.regions) md.append(" ").append(r).append(" |");
+  md += " rest top-5 |\n|---|---:|";
+  for (size_t i = 0; i <= e.regions.size(); ++i) md += "---:|";
+  md += "\n";
+  for (const auto& m : e.methods) {
+    std::snprintf(buf, sizeof buf, "| %s | %.3f |", m.method.c_str(), m.all);
+    md += buf;
+    for (double v : m.per_region) {
+      std::snprintf(buf, sizeof buf, " %.3f |", v);
+      md += buf;
+    }
+    std::snprintf(buf, sizeof buf, " %.3f |\n", m.rest_top5);
+    md += buf;
+  }
+  std::snprintf(buf, sizeof buf,
+                "\n## The track\n\n- r(jawOpen, inner-lip gap) = %.3f over %zu frames with a face\n"
+                "- mean frame-to-frame change of a weight: %.4f\n"
+                "- rest frames (lips closed, brows and mouth width at the median): %zu; mean of the five "
+                "largest weights there: %.3f; largest on average:",
+                s.jaw_lip_r, s.with_face, s.mean_change, s.rest_frames, s.rest_top5);
+  md += buf;
+  for (const auto& [name, w] : s.rest_top) {
+    std::snprintf(buf, sizeof buf, " %s %.3f", name.c_str(), w);
+    md += buf;
+  }
+  md += "\n";
+  return md;
+}
+
+std::string evaluation_json(const Evaluation& e, const TrackSummary& s) {
+  nlohmann::json methods = nlohmann::json::array();
+  for (const auto& m : e.methods) {
+    nlohmann::json per = nlohmann::json::object();
+    for (size_t r = 0; r < e.regions.size(); ++r) per[e.regions[r]] = m.per_region[r];
+    methods.push_back({{"method", m.method}, {"all", m.all}, {"per_region", per}, {"rest_top5", m.rest_top5}});
+  }
+  nlohmann::json top = nlohmann::json::object();
+  for (const auto& [name, w] : s.rest_top) top[name] = w;
+  const nlohmann::json j = {{"frames_scored", e.frames},
+                            {"render_misses", e.render_misses},
+                            {"rest_frames_scored", e.rest_frames},
+                            {"methods", methods},
+                            {"track",
+                             {{"frames", s.frames},
+                              {"with_face", s.with_face},
+                              {"detector_runs", s.detector_runs},
+                              {"jaw_lip_r", std::isnan(s.jaw_lip_r) ? nlohmann::json() : nlohmann::json(s.jaw_lip_r)},
+                              {"mean_change", s.mean_change},
+                              {"rest_frames", s.rest_frames},
+                              {"rest_top5", s.rest_top5},
+                              {"rest_top", top}}}};
+  return j.dump(1) + "\n";
+}
+
+}  // namespace fxr::retarget

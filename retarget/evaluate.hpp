@@ -1,0 +1,76 @@
+#pragma once
+// How well a retargeted track follows the video: the paper's landmark
+// similarity, and the figures that check a track without ground truth.
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "core/character.hpp"
+#include "core/image.hpp"
+#include "retarget/outputs.hpp"
+
+namespace fxr::train {
+class Model;
+}
+
+namespace fxr::retarget {
+
+// Figures of a track from its own landmarks (no rendering).
+struct TrackSummary {
+  size_t frames = 0, with_face = 0, detector_runs = 0;
+  // Pearson r of jawOpen against the inner-lip gap (NaN without jawOpen).
+  double jaw_lip_r = 0;
+  // Mean |w_t - w_t-1| over targets and consecutive frames with a face.
+  double mean_change = 0;
+  // Rest frames: lips closed, brows and mouth width at the video's median.
+  // The mean of each such frame's five largest weights among the targets the
+  // network drives (the eye modules' targets left out), and the targets
+  // largest on average there.
+  size_t rest_frames = 0;
+  double rest_top5 = 0;
+  std::vector<std::pair<std::string, double>> rest_top;
+};
+TrackSummary summarise(const Track& t);
+// Per frame: at rest (face found, lips closed, brows and mouth width within
+// 4% of the video's medians).
+std::vector<uint8_t> rest_mask(const Track& t);
+// Mean of the five largest weights among the targets the network drives.
+double top5(const std::vector<std::string>& names, const std::vector<float>& w);
+
+// Landmark similarity (the paper's section 4.4): the character rendered at a
+// frame's weights and head pose, the same detector on the render, both sets
+// aligned to the model's template, mean squared distance (px^2 of the 128
+// frame), overall, per region and for the jaw contour.
+struct Similarity {
+  std::string method;
+  double all = 0;
+  std::vector<double> per_region;  // regions of the model, then the jaw contour
+  double rest_top5 = 0;            // top5() over the scored rest frames
+};
+struct Evaluation {
+  std::vector<std::string> regions;  // names of per_region
+  std::vector<Similarity> methods;   // the model, neutral weights, least squares
+  size_t frames = 0;                 // frames scored (face in the video and in all renders)
+  size_t render_misses = 0;          // frames where a render's face was not detected
+  size_t rest_frames = 0;            // scored frames at rest
+};
+
+class SimilarityScorer {
+ public:
+  SimilarityScorer(const train::Model& model, const Character& character);
+  ~SimilarityScorer();
+  // Scores frame `index` (with a face) of the track; misses are counted.
+  void add(const FrameResult& r, size_t index);
+  // The figures; `rest` (rest_mask of the whole track) picks the rest frames.
+  Evaluation result(const std::vector<uint8_t>& rest) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// evaluate.md: the similarity table and the summary, with the command.
+std::string evaluation_markdown(const Evaluation& e, const TrackSummary& s, const std::string& command);
+std::string evaluation_json(const Evaluation& e, const TrackSummary& s);
+
+}  // namespace fxr::retarget

@@ -1,0 +1,172 @@
+#include "retarget/outputs.hpp"
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <cstdio>
+#include <nlohmann/json.hpp>
+#include <numbers>
+
+#include "core/gltf_io.hpp"
+#include "render/camera.hpp"
+
+namespace fxr::retarget {
+namespace {
+
+// Fixed decimals (the CSV stays diff-able and deterministic).
+void append_number(std::string& s, double v, int decimals = 4) {
+  char buf[48];
+  std::snprintf(buf, sizeof buf, "%.*f", decimals, v);
+  s += buf;
+}
+
+double time_of(const Track& t, size_t i) { return static_cast<double>(i) / t.fps; }
+
+std::optional<size_t> find(const std::vector<std::string>& names, const std::string& n) {
+  for (size_t i = 0; i < names.size(); ++i) {
+    if (names[i] == n) return i;
+  }
+  return std::nullopt;
+}
+
+}  // namespace
+
+std::string track_csv(const Track& t) {
+  std::string s = "frame,time_s";
+  for (const auto& n : t.names) s.append(",").append(n);
+  s += ",yaw,pitch,roll,face_found\n";
+  for (size_t i = 0; i < t.frames.size(); ++i) {
+    const FrameResult& f = t.frames[i];
+    s += std::to_string(i);
+    s += ',';
+    append_number(s, time_of(t, i), 5);
+    if (!f.found) {
+      s.append(t.names.size() + 3, ',');
+      s += ",0\n";
+      continue;
+    }
+    for (float w : f.weights) {
+      s += ',';
+      append_number(s, w);
+    }
+    for (double a : {f.pose.yaw_deg, f.pose.pitch_deg, f.pose.roll_deg}) {
+      s += ',';
+      append_number(s, a, 2);
+    }
+    s += ",1\n";
+  }
+  return s;
+}
+
+const std::vector<std::string>& arkit_names() {
+  static const std::vector<std::string> names = {
+      "eyeBlinkLeft",     "eyeLookDownLeft",  "eyeLookInLeft",      "eyeLookOutLeft",      "eyeLookUpLeft",
+      "eyeSquintLeft",    "eyeWideLeft",      "eyeBlinkRight",      "eyeLookDownRight",    "eyeLookInRight",
+      "eyeLookOutRight",  "eyeLookUpRight",   "eyeSquintRight",     "eyeWideRight",        "jawForward",
+      "jawLeft",          "jawRight",         "jawOpen",            "mouthClose",          "mouthFunnel",
+      "mouthPucker",      "mouthLeft",        "mouthRight",         "mouthSmileLeft",      "mouthSmileRight",
+      "mouthFrownLeft",   "mouthFrownRight",  "mouthDimpleLeft",    "mouthDimpleRight",    "mouthStretchLeft",
+      "mouthStretchRight", "mouthRollLower",  "mouthRollUpper",     "mouthShrugLower",     "mouthShrugUpper",
+      "mouthPressLeft",   "mouthPressRight",  "mouthLowerDownLeft", "mouthLowerDownRight", "mouthUpperUpLeft",
+      "mouthUpperUpRight", "browDownLeft",    "browDownRight",      "browInnerUp",         "browOuterUpLeft",
+      "browOuterUpRight", "cheekPuff",        "cheekSquintLeft",    "cheekSquintRight",    "noseSneerLeft",
+      "noseSneerRight",   "tongueOut"};
+  return names;
+}
+
+std::vector<float> to_arkit(const std::vector<std::string>& names, const std::vector<float>& w) {
+  const auto& arkit = arkit_names();
+  std::vector<float> out(arkit.size(), 0.0f);
+  for (size_t i = 0; i < arkit.size(); ++i) {
+    if (const auto k = find(names, arkit[i])) {
+      out[i] = w[*k];
+      continue;
+    }
+    const auto l = find(names, arkit[i] + "Left"), r = find(names, arkit[i] + "Right");
+    if (l && r) out[i] = 0.5f * (w[*l] + w[*r]);
+  }
+  return out;
+}
+
+std::string track_arkit_csv(const Track& t) {
+  std::string s = "Timecode,BlendShapeCount";
+  for (const auto& n : arkit_names()) {
+    s += ',';
+    s += static_cast<char>(std::toupper(static_cast<unsigned char>(n[0])));
+    s.append(n, 1);
+  }
+  const char* extra[] = {"HeadYaw", "HeadPitch", "HeadRoll", "LeftEyeYaw", "LeftEyePitch",
+                         "LeftEyeRoll", "RightEyeYaw", "RightEyePitch", "RightEyeRoll"};
+  for (const char* e : extra) s.append(",").append(e);
+  s += '\n';
+  const long rate = std::max(1L, std::lround(t.fps));
+  for (size_t i = 0; i < t.frames.size(); ++i) {
+    const FrameResult& f = t.frames[i];
+    const long frame = static_cast<long>(i) % rate, secs = static_cast<long>(i) / rate;
+    char tc[96];
+    std::snprintf(tc, sizeof tc, "%02ld:%02ld:%02ld:%02ld.000", secs / 3600, (secs / 60) % 60, secs % 60, frame);
+    s += tc;
+    if (!f.found) {
+      s += ",0";
+      s.append(arkit_names().size() + 9, ',');
+      s += '\n';
+      continue;
+    }
+    s += ",61";
+    for (float w : to_arkit(t.names, f.weights)) {
+      s += ',';
+      append_number(s, w);
+    }
+    constexpr double kRad = std::numbers::pi / 180.0;
+    for (double a : {f.pose.yaw_deg, f.pose.pitch_deg, f.pose.roll_deg}) {
+      s += ',';
+      append_number(s, a * kRad);
+    }
+    s += ",0,0,0,0,0,0\n";
+  }
+  return s;
+}
+
+std::string track_json(const Track& t) {
+  nlohmann::json frames = nlohmann::json::array();
+  for (size_t i = 0; i < t.frames.size(); ++i) {
+    const FrameResult& f = t.frames[i];
+    nlohmann::json j = {{"frame", i}, {"time_s", time_of(t, i)}, {"face_found", f.found}};
+    if (f.found) {
+      nlohmann::json w = nlohmann::json::object();
+      for (size_t k = 0; k < t.names.size(); ++k) w[t.names[k]] = f.weights[k];
+      j["weights"] = std::move(w);
+      j["pose"] = {f.pose.yaw_deg, f.pose.pitch_deg, f.pose.roll_deg};
+      nlohmann::json lm = nlohmann::json::array();
+      for (const auto& p : f.landmarks) lm.push_back({p.x(), p.y()});
+      j["landmarks"] = std::move(lm);
+      j["blink"] = {f.blink[kLeft], f.blink[kRight]};
+      nlohmann::json iris = nlohmann::json::array();
+      for (const auto& c : f.iris) iris.push_back(c ? nlohmann::json{c->x(), c->y()} : nlohmann::json());
+      j["iris"] = std::move(iris);
+    }
+    frames.push_back(std::move(j));
+  }
+  return frames.dump(1) + "\n";
+}
+
+std::string track_glb(const Track& t, const Character& c) {
+  Character out = c;
+  out.identity_modes.clear();  // 30 MB nobody animating the face needs
+  std::vector<std::optional<size_t>> from(c.targets.size());
+  for (size_t k = 0; k < c.targets.size(); ++k) from[k] = find(t.names, c.targets[k].name);
+  CharacterAnimation a;
+  for (size_t i = 0; i < t.frames.size(); ++i) {
+    const FrameResult& f = t.frames[i];
+    if (!f.found) continue;
+    a.times.push_back(static_cast<float>(time_of(t, i)));
+    for (size_t k = 0; k < c.targets.size(); ++k) a.weights.push_back(from[k] ? f.weights[*from[k]] : 0.0f);
+    const Eigen::Quaternionf q(render::pose_rotation(f.pose).cast<float>());
+    Eigen::Vector4f v(q.x(), q.y(), q.z(), q.w());
+    // q and -q are one rotation: keep neighbours on one side, or interpolation spins the long way.
+    if (!a.rotations.empty() && a.rotations.back().dot(v) < 0) v = -v;
+    a.rotations.push_back(v);
+  }
+  return character_to_glb(out, &a);
+}
+
+}  // namespace fxr::retarget

@@ -1,0 +1,246 @@
+#include "retarget/pipeline.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/error.hpp"
+#include "datagen/reasonable.hpp"
+#include "face/detector.hpp"
+#include "face/head_pose.hpp"
+#include "train/trainer.hpp"
+
+namespace fxr::retarget {
+namespace {
+
+using face::Points68;
+using face::Vec2;
+
+// Where the detector's box sits relative to the landmarks it led to, in units
+// of the landmarks' spread: a box made from the previous frame's landmarks
+// then looks to the shape predictor like one from the detector.
+struct BoxModel {
+  Vec2 offset{0, 0};
+  float width = 0, height = 0;
+};
+
+void centre_and_spread(const Points68& p, Vec2& centre, float& spread) {
+  centre = Vec2::Zero();
+  for (const Vec2& q : p) centre += q;
+  centre /= static_cast<float>(p.size());
+  double s = 0;
+  for (const Vec2& q : p) s += static_cast<double>((q - centre).squaredNorm());
+  spread = static_cast<float>(std::sqrt(s / static_cast<double>(p.size())));
+}
+
+BoxModel box_model(const face::FaceBox& b, const Points68& p) {
+  Vec2 c;
+  float s = 0;
+  centre_and_spread(p, c, s);
+  if (s <= 0) return {};
+  const Vec2 bc(0.5f * (b.left + b.right), 0.5f * (b.top + b.bottom));
+  return {(bc - c) / s, (b.right - b.left) / s, (b.bottom - b.top) / s};
+}
+
+face::FaceBox box_from(const BoxModel& m, const Points68& p) {
+  Vec2 c;
+  float s = 0;
+  centre_and_spread(p, c, s);
+  const Vec2 bc = c + s * m.offset;
+  return {bc.x() - 0.5f * s * m.width, bc.y() - 0.5f * s * m.height, bc.x() + 0.5f * s * m.width,
+          bc.y() + 0.5f * s * m.height, 0.0};
+}
+
+Image crop(const Image& img, int x0, int y0, int w, int h) {
+  Image out(w, h);
+  for (int y = 0; y < h; ++y) {
+    std::copy_n(img.at(x0, y0 + y), size_t(w) * 3, out.at(0, y));
+  }
+  return out;
+}
+
+std::optional<size_t> index_of(const std::vector<std::string>& names, const std::string& n) {
+  const auto it = std::find(names.begin(), names.end(), n);
+  if (it == names.end()) return std::nullopt;
+  return static_cast<size_t>(it - names.begin());
+}
+
+}  // namespace
+
+Ema::Ema(double alpha) : alpha_(static_cast<float>(alpha)) {
+  if (!(alpha > 0 && alpha <= 1)) throw Error("--ema: alpha must be in (0, 1]");
+}
+
+void Ema::apply(std::span<float> x) {
+  if (state_.size() != x.size()) {
+    state_.assign(x.begin(), x.end());
+    return;
+  }
+  for (size_t i = 0; i < x.size(); ++i) {
+    state_[i] += alpha_ * (x[i] - state_[i]);
+    x[i] = state_[i];
+  }
+}
+
+double ema_alpha_at(double alpha, double fps) {
+  if (!(fps > 0) || alpha >= 1) return alpha;
+  return 1.0 - std::pow(1.0 - alpha, 30.0 / fps);
+}
+
+double lip_gap(const Points68& p) {
+  const auto eyes = static_cast<double>((p[45] - p[36]).norm());
+  if (eyes <= 0) return 0;
+  return static_cast<double>((p[67] - p[61]).norm() + (p[66] - p[62]).norm() + (p[65] - p[63]).norm()) / (3.0 * eyes);
+}
+
+struct Retargeter::Impl {
+  const train::Model& model;
+  RetargetOptions o;
+  face::FaceDetector detector;
+  face::LandmarkPredictor predictor;
+  face::Model68 model68;
+  datagen::ReasonableArray reasonable;
+  Ema ema, pose_ema;
+  std::array<BlinkCalibrator, 2> blink;
+  std::array<GazeCalibrator, 2> gaze;
+  std::array<std::optional<size_t>, 2> blink_index;
+  // eyeLook{In,Out,Up,Down} per side.
+  std::array<std::array<std::optional<size_t>, 4>, 2> look_index;
+  std::optional<Points68> previous;  // landmarks of the last frame with a face
+  BoxModel box_model;
+  long frame = 0, since_check = 0;
+
+  Impl(const train::Model& m, const Character& c, const RetargetOptions& opt, double fps)
+      : model(m),
+        o(opt),
+        model68(face::detector_landmarks(c, detector, predictor)),
+        reasonable(datagen::ReasonableArray::load(opt.reasonable, m.blendshape_names())),
+        ema(ema_alpha_at(opt.ema, fps)),
+        pose_ema(ema_alpha_at(opt.ema, fps)),
+        blink{BlinkCalibrator(opt.blink_options), BlinkCalibrator(opt.blink_options)},
+        gaze{GazeCalibrator(opt.gaze_options), GazeCalibrator(opt.gaze_options)} {
+    const auto& names = m.blendshape_names();
+    for (const auto& n : names) {
+      if (!c.find_target(n)) {
+        throw Error("the model's blendshape '" + n + "' is not in the character (" + c.identity +
+                    "): model and character must share one blendshape set");
+      }
+    }
+    const char* sides[2] = {"Left", "Right"};
+    const char* looks[4] = {"In", "Out", "Up", "Down"};
+    for (int s = 0; s < 2; ++s) {
+      blink_index[size_t(s)] = index_of(names, std::string("eyeBlink").append(sides[s]));
+      for (int l = 0; l < 4; ++l) {
+        look_index[size_t(s)][size_t(l)] = index_of(names, std::string("eyeLook").append(looks[l]).append(sides[s]));
+      }
+    }
+  }
+
+  std::optional<face::FaceBox> detect_full(const Image& img) const {
+    const double scale = o.detect_scale > 0 ? o.detect_scale : (img.width > 800 ? 0.5 : 1.0);
+    return detector.detect(img, scale);
+  }
+
+  // The detector on a crop around the tracked box: is the face still there?
+  std::optional<face::FaceBox> detect_near(const Image& img, const face::FaceBox& b) const {
+    const float w = b.right - b.left, h = b.bottom - b.top;
+    const int x0 = std::max(0, static_cast<int>(b.left - 0.6f * w)), y0 = std::max(0, static_cast<int>(b.top - 0.6f * h));
+    const int x1 = std::min(img.width, static_cast<int>(b.right + 0.6f * w));
+    const int y1 = std::min(img.height, static_cast<int>(b.bottom + 0.6f * h));
+    if (x1 - x0 < 16 || y1 - y0 < 16) return std::nullopt;
+    // A ~110 px face is what the 80 px HOG window finds fastest and best.
+    const double scale = std::clamp(110.0 / static_cast<double>(std::max(1.0f, w)), 0.25, 2.0);
+    auto found = detector.detect(crop(img, x0, y0, x1 - x0, y1 - y0), scale);
+    if (!found) return std::nullopt;
+    found->left += static_cast<float>(x0);
+    found->right += static_cast<float>(x0);
+    found->top += static_cast<float>(y0);
+    found->bottom += static_cast<float>(y0);
+    return found;
+  }
+
+  // The face box of this frame: from the previous landmarks while tracking,
+  // from the detector when lost or due for a check.
+  std::optional<face::FaceBox> face_box(const Image& img, bool& detected) {
+    detected = false;
+    if (previous) {
+      const face::FaceBox tracked = box_from(box_model, *previous);
+      const bool in_frame = tracked.left > -0.25f * tracked.width() && tracked.top > -0.25f * tracked.width() &&
+                            tracked.right < static_cast<float>(img.width) + 0.25f * tracked.width() &&
+                            tracked.bottom < static_cast<float>(img.height) + 0.25f * tracked.width();
+      if (in_frame && ++since_check < o.verify_every) return tracked;
+      since_check = 0;
+      detected = true;
+      if (in_frame) {
+        if (auto near = detect_near(img, tracked)) return near;
+      }
+    }
+    detected = true;
+    since_check = 0;
+    return detect_full(img);
+  }
+
+  FrameResult process(const Image& img) {
+    FrameResult r;
+    ++frame;
+    const auto box = face_box(img, r.detected);
+    if (!box) {
+      previous.reset();
+      ema.reset();
+      pose_ema.reset();
+      return r;
+    }
+    r.landmarks = predictor.predict(img, *box);
+    if (r.detected) box_model = retarget::box_model(*box, r.landmarks);
+    previous = r.landmarks;
+    r.found = true;
+
+    float aligned[2 * kNumLandmarks];
+    face::write_points(face::align(r.landmarks, model.alignment()), aligned);
+    r.weights = model.predict(aligned, 1);
+
+    for (int s = 0; s < 2; ++s) {
+      const auto side = static_cast<Side>(s);
+      r.openness[size_t(s)] = eye_openness(r.landmarks, side);
+      r.blink[size_t(s)] = blink[size_t(s)].update(r.openness[size_t(s)]);
+      const auto bi = blink_index[size_t(s)];
+      if (bi) {
+        if (o.blink == EyeSource::Modules) {
+          r.weights[*bi] = static_cast<float>(r.blink[size_t(s)]);
+        } else {
+          r.blink[size_t(s)] = r.weights[*bi];
+        }
+      }
+      if (o.gaze == EyeSource::Network) continue;
+      r.iris[size_t(s)] = locate_iris(img, r.landmarks, side);
+      GazeWeights g;  // no iris found (eye shut or tiny): looking ahead
+      if (r.iris[size_t(s)]) {
+        g = gaze[size_t(s)].update(gaze_offset(r.landmarks, side, *r.iris[size_t(s)]), r.blink[size_t(s)]);
+      }
+      const float values[4] = {g.in, g.out, g.up, g.down};
+      for (int l = 0; l < 4; ++l) {
+        if (const auto li = look_index[size_t(s)][size_t(l)]) r.weights[*li] = values[l];
+      }
+    }
+    if (o.postprocess) reasonable.apply(r.weights);
+    ema.apply(r.weights);
+
+    const double f = o.focal > 0 ? o.focal : img.width;
+    const auto pose = face::estimate_pose(r.landmarks, model68, {f, 0.5 * img.width - 0.5, 0.5 * img.height - 0.5});
+    if (pose) {
+      float p[3] = {static_cast<float>(pose->yaw_deg), static_cast<float>(pose->pitch_deg),
+                    static_cast<float>(pose->roll_deg)};
+      pose_ema.apply(p);
+      r.pose = {p[0], p[1], p[2]};
+    }
+    return r;
+  }
+};
+
+Retargeter::Retargeter(const train::Model& model, const Character& character, const RetargetOptions& options,
+                       double fps)
+    : impl_(std::make_unique<Impl>(model, character, options, fps)) {}
+Retargeter::~Retargeter() = default;
+FrameResult Retargeter::process(const Image& frame) { return impl_->process(frame); }
+const std::vector<std::string>& Retargeter::names() const { return impl_->model.blendshape_names(); }
+
+}  // namespace fxr::retarget

@@ -1,0 +1,85 @@
+#pragma once
+// Video retargeting, one frame at a time (the paper's pipeline figure): face
+// box (the detector only when tracking is lost), 68 landmarks, sRT alignment
+// with the model's template, network, blink and gaze modules, Reasonable-Array
+// post-processing, EMA smoothing, PnP head pose.
+#include <array>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "core/character.hpp"
+#include "core/image.hpp"
+#include "face/align.hpp"
+#include "render/camera.hpp"
+#include "retarget/eyes.hpp"
+
+namespace fxr::train {
+class Model;
+}
+
+namespace fxr::retarget {
+
+// Exponential moving average y = a x + (1 - a) y_prev. The first value after
+// construction or reset() passes through (a gap restarts smoothing).
+class Ema {
+ public:
+  explicit Ema(double alpha);
+  void apply(std::span<float> x);
+  void reset() { state_.clear(); }
+
+ private:
+  float alpha_;
+  std::vector<float> state_;
+};
+
+// The per-frame factor giving the same time constant at `fps` as `alpha`
+// gives at 30 frames/s, so --ema means the same for any frame rate.
+double ema_alpha_at(double alpha, double fps);
+
+enum class EyeSource { Modules, Network };
+
+struct RetargetOptions {
+  double ema = 0.5;         // at 30 frames/s; 1 = no smoothing
+  bool postprocess = true;  // Reasonable-Array zeroing
+  std::filesystem::path reasonable = "configs/reasonable.yaml";
+  EyeSource blink = EyeSource::Modules, gaze = EyeSource::Modules;
+  BlinkCalibrator::Options blink_options;
+  GazeCalibrator::Options gaze_options;
+  double detect_scale = 0;  // full-frame detector scale; 0: 1, or 0.5 above 800 px wide
+  int verify_every = 30;    // frames between detector checks that the tracked face is there
+  double focal = 0;         // pixels, for the head pose; 0: the image width
+};
+
+struct FrameResult {
+  bool found = false;
+  bool detected = false;       // the detector ran (tracking was lost or checked)
+  std::vector<float> weights;  // the model's order; empty when !found
+  render::Pose pose;           // degrees, the renderer's convention
+  face::Points68 landmarks{};  // image pixels
+  std::array<double, 2> openness{}, blink{};  // [kLeft], [kRight]
+  std::array<std::optional<face::Vec2>, 2> iris;
+};
+
+class Retargeter {
+ public:
+  // Throws fxr::Error when the model's blendshapes are not all the
+  // character's, or the Reasonable-Array file does not fit them.
+  Retargeter(const train::Model& model, const Character& character, const RetargetOptions& options, double fps);
+  ~Retargeter();
+  FrameResult process(const Image& frame);
+  const std::vector<std::string>& names() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// The inner-lip gap (mean of the three vertical pairs 61-67, 62-66, 63-65)
+// over the outer eye-corner distance: how open the mouth is, from landmarks.
+double lip_gap(const face::Points68& p);
+
+}  // namespace fxr::retarget

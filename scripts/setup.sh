@@ -15,8 +15,9 @@ packages=(
   # ONNX export (issue 5): libonnx protobuf classes and checker (Node 20 + npm, on the
   # machine already, run onnxruntime-node in the tests).
   libonnx-dev libprotobuf-dev protobuf-compiler
-  # Tests: Blender opens our glTF files; python3 checks CLI outputs.
-  blender python3 python3-numpy python3-h5py
+  # Tests: Blender opens our glTF files; python3 checks CLI outputs (and
+  # python3-opencv cuts a face-free clip from real footage).
+  blender python3 python3-numpy python3-h5py python3-opencv
 )
 
 missing=()

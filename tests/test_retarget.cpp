@@ -1,0 +1,373 @@
+// Stage tests of the retargeting pipeline, media-pipeline style: each stage
+// fed a synthetic input whose right output is known.
+#include <gtest/gtest.h>
+#include <tiny_gltf.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <fstream>
+#include <numbers>
+#include <sstream>
+
+#include "core/gltf_io.hpp"
+#include "datagen/reasonable.hpp"
+#include "render/camera.hpp"
+#include "retarget/eyes.hpp"
+#include "retarget/outputs.hpp"
+#include "retarget/pipeline.hpp"
+#include "test_util.hpp"
+
+namespace fxr::retarget {
+namespace {
+
+using face::Points68;
+using face::Vec2;
+
+// A face whose eyes (30 px wide, at y = 100) have the given openness; nose
+// bridge above the tip, so "up" is -y.
+Points68 face_with_eyes(double left, double right) {
+  Points68 p;
+  p.fill(Vec2(140, 140));
+  auto eye = [&p](int outer, int uo, int ui, int inner, int li, int lo, float x_outer, float x_inner, double o) {
+    const float half = static_cast<float>(0.5 * o * 30.0);
+    const float a = x_outer + (x_inner - x_outer) / 3, b = x_outer + 2 * (x_inner - x_outer) / 3;
+    p[size_t(outer)] = {x_outer, 100};
+    p[size_t(inner)] = {x_inner, 100};
+    p[size_t(uo)] = {a, 100 - half};
+    p[size_t(ui)] = {b, 100 - half};
+    p[size_t(lo)] = {a, 100 + half};
+    p[size_t(li)] = {b, 100 + half};
+  };
+  eye(36, 37, 38, 39, 40, 41, 100, 130, right);  // subject's right: image left
+  eye(45, 44, 43, 42, 47, 46, 180, 150, left);
+  p[27] = {140, 95};
+  p[30] = {140, 130};
+  return p;
+}
+
+TEST(Blink, OpennessIsTheEyeAspectRatio) {
+  const Points68 p = face_with_eyes(0.3, 0.12);
+  EXPECT_NEAR(eye_openness(p, kLeft), 0.3, 1e-6);
+  EXPECT_NEAR(eye_openness(p, kRight), 0.12, 1e-6);
+}
+
+// A known pattern (blinks of both eyes, a wink of the left) on actors with
+// wide and with narrow eyes: after calibration the blinks come back, and a
+// narrow open eye does not read as half closed.
+TEST(Blink, CalibrationGivesTheBlinksBackPerEyeForWideAndNarrowEyes) {
+  for (const double open : {0.32, 0.2}) {
+    BlinkCalibrator left, right;
+    int open_frames = 0, open_high = 0;
+    double open_sum = 0;
+    for (int f = 0; f < 400; ++f) {
+      const bool blink = (f >= 60 && f < 63) || (f >= 150 && f < 153) || (f >= 300 && f < 303);
+      const bool wink = f >= 220 && f < 223;
+      const double jitter = 0.04 * open * std::sin(0.7 * f);  // natural variation, +-4%
+      const double shut = 0.25 * open;
+      const Points68 p = face_with_eyes(blink || wink ? shut : open + jitter, blink ? shut : open + jitter);
+      const double bl = left.update(eye_openness(p, kLeft)), br = right.update(eye_openness(p, kRight));
+      if (blink) {
+        EXPECT_GT(bl, 0.9) << "open " << open << " frame " << f;
+        EXPECT_GT(br, 0.9) << "open " << open << " frame " << f;
+      } else if (wink) {
+        EXPECT_GT(bl, 0.9) << "open " << open << " frame " << f;
+        EXPECT_LT(br, 0.1) << "open " << open << " frame " << f;
+      } else if (f > 5) {
+        ++open_frames;
+        open_sum += bl + br;
+        open_high += (bl > 0.2 || br > 0.2) ? 1 : 0;
+      }
+    }
+    EXPECT_EQ(open_high, 0) << "open " << open;
+    EXPECT_LT(open_sum / (2 * open_frames), 0.02) << "open " << open;
+    EXPECT_NEAR(left.open_centre(), open, 0.01 * open);
+    EXPECT_NEAR(left.closed_centre(), 0.25 * open, 0.01 * open);
+  }
+}
+
+TEST(Gaze, OffsetHasTheRightSignAndSize) {
+  const Points68 p = face_with_eyes(0.3, 0.3);
+  // Right eye: outer corner at x 100, mid-point 115. 3 px towards the outer
+  // corner is +0.1 eye widths; 2 px up (towards the brows) is +2/30.
+  GazeOffset g = gaze_offset(p, kRight, Vec2(112, 98));
+  EXPECT_NEAR(g.horizontal, 0.1, 1e-6);
+  EXPECT_NEAR(g.vertical, 2.0 / 30, 1e-6);
+  // Left eye: outer corner at x 180, mid-point 165; towards the nose, down.
+  g = gaze_offset(p, kLeft, Vec2(162, 103));
+  EXPECT_NEAR(g.horizontal, -0.1, 1e-6);
+  EXPECT_NEAR(g.vertical, -0.1, 1e-6);
+  // A rolled head: the same eye offsets in a rotated frame give the same numbers.
+  const Eigen::Rotation2Df rot(0.4f);
+  Points68 q = p;
+  for (auto& x : q) x = rot * x;
+  g = gaze_offset(q, kLeft, rot * Vec2(162, 103));
+  EXPECT_NEAR(g.horizontal, -0.1, 1e-5);
+  EXPECT_NEAR(g.vertical, -0.1, 1e-5);
+
+  GazeCalibrator::Options o;
+  o.calibrate = false;
+  GazeCalibrator fixed(o);
+  GazeWeights w = fixed.update({0.1, 0.06}, 0.0);  // half of each range
+  EXPECT_FLOAT_EQ(w.out, 0.5f);
+  EXPECT_FLOAT_EQ(w.in, 0.0f);
+  EXPECT_FLOAT_EQ(w.up, 0.5f);
+  EXPECT_FLOAT_EQ(w.down, 0.0f);
+  w = fixed.update({-0.3, -0.24}, 0.0);  // beyond the range: 1
+  EXPECT_FLOAT_EQ(w.in, 1.0f);
+  EXPECT_FLOAT_EQ(w.down, 1.0f);
+  EXPECT_FLOAT_EQ(fixed.update({0.1, 0.0}, 0.25).out, 0.25f);  // closing: suppressed
+  EXPECT_FLOAT_EQ(fixed.update({0.1, 0.0}, 0.5).out, 0.0f);
+
+  // Calibrated: an actor whose iris rests 0.04 out and 0.03 down reads as
+  // centred there, and a look is measured from that rest.
+  GazeCalibrator calibrated;
+  for (int i = 0; i < 200; ++i) calibrated.update({0.04, -0.03}, 0.0);
+  w = calibrated.update({0.04, -0.03}, 0.0);
+  EXPECT_LT(std::max({w.in, w.out, w.up, w.down}), 0.03f);
+  w = calibrated.update({0.14, -0.03}, 0.0);
+  EXPECT_NEAR(w.out, 0.5f, 0.03f);
+}
+
+// A drawn eye: skin, a white almond between the landmarks, a dark iris.
+Image eye_image(const Points68& p, Vec2 left_iris, Vec2 right_iris) {
+  Image img(240, 200);
+  for (int y = 0; y < img.height; ++y) {
+    for (int x = 0; x < img.width; ++x) {
+      uint8_t* c = img.at(x, y);
+      c[0] = 200, c[1] = 150, c[2] = 130;
+      for (const auto& [side, iris] : {std::pair{kLeft, left_iris}, std::pair{kRight, right_iris}}) {
+        const Vec2 a = p[side == kLeft ? 45 : 36], b = p[side == kLeft ? 42 : 39];
+        const Vec2 mid = 0.5f * (a + b);
+        const float hw = 0.5f * (a - b).norm(), hh = 0.5f * (p[side == kLeft ? 44 : 37] - p[side == kLeft ? 46 : 41]).norm();
+        const float ex = (float(x) - mid.x()) / hw, ey = (float(y) - mid.y()) / hh;
+        if (ex * ex + ey * ey > 1) continue;
+        const bool in_iris = (Vec2(float(x), float(y)) - iris).norm() < 5.5f;
+        const uint8_t v = in_iris ? 40 : 235;
+        c[0] = c[1] = c[2] = v;
+      }
+    }
+  }
+  return img;
+}
+
+TEST(Gaze, IrisIsFoundWhereItWasDrawn) {
+  const Points68 p = face_with_eyes(0.36, 0.36);
+  for (const auto& [l, r] : {std::pair{Vec2(165, 100), Vec2(115, 100)}, std::pair{Vec2(171, 101), Vec2(109, 99)},
+                             std::pair{Vec2(160, 99), Vec2(120, 101)}}) {
+    const Image img = eye_image(p, l, r);
+    const auto fl = locate_iris(img, p, kLeft), fr = locate_iris(img, p, kRight);
+    ASSERT_TRUE(fl && fr);
+    EXPECT_LT((*fl - l).norm(), 1.0f) << fl->transpose() << " vs " << l.transpose();
+    EXPECT_LT((*fr - r).norm(), 1.0f) << fr->transpose() << " vs " << r.transpose();
+    // And the geometry reads the drawn offset: 6 px of 30 out is +0.2.
+    EXPECT_NEAR(gaze_offset(p, kRight, *fr).horizontal, (115.0 - static_cast<double>(r.x())) / 30.0, 0.035);
+  }
+  // A shut eye (lids 1 px apart) is not searched.
+  EXPECT_FALSE(locate_iris(eye_image(p, {165, 100}, {115, 100}), face_with_eyes(0.36, 0.03), kRight));
+}
+
+TEST(PostProcess, ZeroesExactlyTheSmallerWeightOfEachUnreasonablePair) {
+  const Character& c = test::ict();
+  const auto ra = datagen::ReasonableArray::load(FXR_CONFIGS_DIR "/reasonable.yaml", c);
+  // Every forbidden pair, one at a time, among other active weights that
+  // are allowed with both: only the smaller of the pair becomes 0.
+  size_t pairs = 0;
+  for (size_t a = 0; a < ra.size(); ++a) {
+    for (size_t b = a + 1; b < ra.size(); ++b) {
+      if (ra.allowed(a, b)) continue;
+      std::vector<float> w(ra.size(), 0.0f);
+      w[a] = 0.3f;
+      w[b] = 0.7f;
+      size_t bystander = ra.size();
+      for (size_t k = 0; k < ra.size() && bystander == ra.size(); ++k) {
+        if (k != a && k != b && ra.allowed(k, a) && ra.allowed(k, b)) bystander = k;
+      }
+      if (bystander < ra.size()) w[bystander] = 0.5f;
+      std::vector<float> out = w;
+      ra.apply(out);
+      std::vector<float> expect = w;
+      expect[a] = 0.0f;
+      ASSERT_EQ(out, expect) << c.targets[a].name << " / " << c.targets[b].name;
+      std::swap(w[a], w[b]);
+      out = w;
+      ra.apply(out);
+      expect = w;
+      expect[b] = 0.0f;
+      ASSERT_EQ(out, expect);
+      ++pairs;
+    }
+  }
+  EXPECT_EQ(pairs, ra.forbidden_pairs());
+  EXPECT_GT(pairs, 30u);
+}
+
+TEST(Ema, StepHasTheAnalyticResponseAndAGapRestartsIt) {
+  Ema ema(0.3);
+  float x = 0;
+  ema.apply({&x, 1});
+  EXPECT_EQ(x, 0.0f);
+  for (int n = 1; n <= 10; ++n) {
+    x = 1;
+    ema.apply({&x, 1});
+    EXPECT_NEAR(x, 1 - std::pow(0.7, n), 1e-6) << n;
+  }
+  ema.reset();  // a gap: the next value passes through, not blended with the past
+  x = 0.25f;
+  ema.apply({&x, 1});
+  EXPECT_EQ(x, 0.25f);
+  // The same time constant at any frame rate: two frames at 60 fps = one at 30.
+  EXPECT_DOUBLE_EQ(ema_alpha_at(0.5, 30), 0.5);
+  EXPECT_NEAR(1 - std::pow(1 - ema_alpha_at(0.5, 60), 2), 0.5, 1e-12);
+  EXPECT_EQ(ema_alpha_at(1.0, 60), 1.0);
+  EXPECT_THROW(Ema(0.0), Error);
+}
+
+TEST(Pipeline, LipGapIsTheInnerLipOpeningOverTheEyeDistance) {
+  Points68 p = face_with_eyes(0.3, 0.3);  // outer corners 80 px apart
+  for (int i = 61; i <= 63; ++i) p[size_t(i)] = {130.0f + float(i), 150};
+  for (int i = 65; i <= 67; ++i) p[size_t(i)] = {130.0f + float(128 - i), 158};
+  EXPECT_NEAR(lip_gap(p), 8.0 / 80.0, 1e-6);
+}
+
+Track small_track() {
+  Track t;
+  for (const auto& target : test::ict().targets) t.names.push_back(target.name);
+  t.fps = 25;
+  for (int i = 0; i < 30; ++i) {
+    FrameResult f;
+    f.found = i != 1;
+    if (f.found) {
+      f.weights.assign(t.names.size(), 0.0f);
+      f.weights[0] = 0.01f * float(i);
+      f.pose = {i == 0 ? 30.0 : 0.0, 5.0, -2.0};
+    }
+    t.frames.push_back(f);
+  }
+  return t;
+}
+
+std::vector<std::string> split(const std::string& line) {
+  std::vector<std::string> out;
+  std::stringstream ss(line);
+  std::string cell;
+  while (std::getline(ss, cell, ',')) out.push_back(cell);
+  if (!line.empty() && line.back() == ',') out.emplace_back();
+  return out;
+}
+
+TEST(Outputs, CsvHasOneRowPerFrameAndMarksFramesWithoutAFace) {
+  const Track t = small_track();
+  std::stringstream csv(track_csv(t));
+  std::string line;
+  std::getline(csv, line);
+  const auto header = split(line);
+  ASSERT_EQ(header.size(), 2 + t.names.size() + 4);
+  EXPECT_EQ(header[0], "frame");
+  EXPECT_EQ(header[2], t.names[0]);
+  EXPECT_EQ(header.back(), "face_found");
+  std::vector<std::vector<std::string>> rows;
+  while (std::getline(csv, line)) rows.push_back(split(line));
+  ASSERT_EQ(rows.size(), t.frames.size());
+  for (const auto& r : rows) ASSERT_EQ(r.size(), header.size());
+  EXPECT_EQ(rows[1][1], "0.04000");  // time of frame 1 at 25 fps
+  EXPECT_EQ(rows[1].back(), "0");
+  for (size_t i = 2; i + 1 < rows[1].size(); ++i) EXPECT_EQ(rows[1][i], "") << i;
+  EXPECT_EQ(rows[2][2], "0.0200");
+  EXPECT_EQ(rows[0][2 + t.names.size()], "30.00");
+  EXPECT_EQ(rows[2].back(), "1");
+}
+
+TEST(Outputs, ArkitMergesSplitShapesInLiveLinkFaceOrder) {
+  Track t = small_track();
+  const auto& arkit = arkit_names();
+  ASSERT_EQ(arkit.size(), 52u);
+  EXPECT_EQ(arkit[0], "eyeBlinkLeft");
+  EXPECT_EQ(arkit[17], "jawOpen");
+  EXPECT_EQ(arkit[43], "browInnerUp");
+  EXPECT_EQ(arkit[51], "tongueOut");
+  auto at = [&t](const std::string& n) {
+    return static_cast<size_t>(std::find(t.names.begin(), t.names.end(), n) - t.names.begin());
+  };
+  std::vector<float> w(t.names.size(), 0.0f);
+  w[at("browInnerUpLeft")] = 0.2f;
+  w[at("browInnerUpRight")] = 0.6f;
+  w[at("cheekPuffLeft")] = 0.5f;
+  w[at("jawOpen")] = 0.7f;
+  w[at("mouthSmileRight")] = 0.3f;
+  const std::vector<float> a = to_arkit(t.names, w);
+  EXPECT_FLOAT_EQ(a[43], 0.4f);
+  EXPECT_FLOAT_EQ(a[46], 0.25f);  // cheekPuff
+  EXPECT_FLOAT_EQ(a[17], 0.7f);
+  EXPECT_FLOAT_EQ(a[24], 0.3f);  // mouthSmileRight
+  EXPECT_FLOAT_EQ(a[51], 0.0f);
+  float rest = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    if (i != 43 && i != 46 && i != 17 && i != 24) rest += a[i];
+  }
+  EXPECT_EQ(rest, 0.0f);
+
+  std::stringstream csv(track_arkit_csv(t));
+  std::string line;
+  std::getline(csv, line);
+  const auto header = split(line);
+  ASSERT_EQ(header.size(), 2u + 52u + 9u);
+  EXPECT_EQ(header[0], "Timecode");
+  EXPECT_EQ(header[1], "BlendShapeCount");
+  EXPECT_EQ(header[2], "EyeBlinkLeft");
+  EXPECT_EQ(header[53], "TongueOut");
+  EXPECT_EQ(header[54], "HeadYaw");
+  std::vector<std::vector<std::string>> rows;
+  while (std::getline(csv, line)) rows.push_back(split(line));
+  ASSERT_EQ(rows.size(), t.frames.size());
+  EXPECT_EQ(rows[0][0], "00:00:00:00.000");
+  EXPECT_EQ(rows[26][0], "00:00:01:01.000");
+  EXPECT_EQ(rows[0][1], "61");
+  EXPECT_NEAR(std::stod(rows[0][54]), 30.0 * std::numbers::pi / 180.0, 1e-4);  // HeadYaw, radians
+  EXPECT_EQ(rows[1][1], "0");
+  EXPECT_EQ(rows[1].size(), header.size());
+}
+
+// The .glb carries the character and the animation as glTF viewers read it.
+TEST(Outputs, GlbHasTheMorphWeightAndHeadRotationAnimation) {
+  const Track t = small_track();
+  const std::string glb = track_glb(t, test::ict());
+  tinygltf::Model m;
+  tinygltf::TinyGLTF loader;
+  std::string err, warn;
+  ASSERT_TRUE(loader.LoadBinaryFromMemory(&m, &err, &warn, reinterpret_cast<const unsigned char*>(glb.data()),
+                                          static_cast<unsigned>(glb.size())))
+      << err;
+  ASSERT_EQ(m.animations.size(), 1u);
+  const auto& anim = m.animations[0];
+  ASSERT_EQ(anim.channels.size(), 2u);
+  EXPECT_EQ(anim.channels[0].target_path, "weights");
+  EXPECT_EQ(anim.channels[1].target_path, "rotation");
+  const size_t keys = t.frames.size() - 1;  // frame 1 had no face: no key
+  const auto& times = m.accessors[size_t(anim.samplers[0].input)];
+  EXPECT_EQ(times.count, keys);
+  EXPECT_NEAR(times.maxValues[0], 29.0 / 25.0, 1e-6);
+  const auto& weights = m.accessors[size_t(anim.samplers[0].output)];
+  EXPECT_EQ(weights.count, keys * test::ict().targets.size());
+  // Key 1 is frame 2: target 0 at 0.02.
+  const auto& wv = m.bufferViews[size_t(weights.bufferView)];
+  const auto* w = reinterpret_cast<const float*>(m.buffers[0].data.data() + wv.byteOffset + weights.byteOffset);
+  EXPECT_FLOAT_EQ(w[test::ict().targets.size()], 0.02f);
+  // Key 0: yaw 30, pitch 5, roll -2 as a quaternion about the head pivot.
+  const auto& rot = m.accessors[size_t(anim.samplers[1].output)];
+  const auto& rv = m.bufferViews[size_t(rot.bufferView)];
+  const auto* q = reinterpret_cast<const float*>(m.buffers[0].data.data() + rv.byteOffset + rot.byteOffset);
+  const Eigen::Quaternionf expect(render::pose_rotation({30, 5, -2}).cast<float>());
+  EXPECT_NEAR(std::abs(Eigen::Quaternionf(q[3], q[0], q[1], q[2]).dot(expect)), 1.0f, 1e-6f);
+  EXPECT_EQ(m.nodes[size_t(anim.channels[1].target_node)].name, "head_pivot");
+  // Still a character file fxr reads (identity modes left out).
+  const std::filesystem::path f = test::tmp_dir() / "track.glb";
+  {
+    std::ofstream(f, std::ios::binary) << glb;
+  }
+  const Character back = load_character(f);
+  EXPECT_EQ(back.targets.size(), test::ict().targets.size());
+  EXPECT_TRUE(back.identity_modes.empty());
+}
+
+}  // namespace
+}  // namespace fxr::retarget

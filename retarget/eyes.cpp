@@ -81,7 +81,8 @@ double BlinkCalibrator::update(double o) {
 std::optional<Vec2> locate_iris(const Image& img, const face::Points68& p, Side side) {
   const std::array<Vec2, 6> eye = polygon(p, side);
   const float width = (eye[0] - eye[3]).norm();
-  if (width < 6 || img.width < 2 || img.height < 2) return std::nullopt;
+  // Too small to resolve, or shut (the lid, not an iris, would be found).
+  if (width < 6 || img.width < 2 || img.height < 2 || eye_openness(p, side) < 0.08) return std::nullopt;
   // Search a crop around the eye resampled to a fixed width, so the cost and
   // the gradient scale are the same for every face size.
   constexpr int kCropWidth = 40;

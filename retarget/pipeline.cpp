@@ -58,6 +58,40 @@ Image crop(const Image& img, int x0, int y0, int w, int h) {
   return out;
 }
 
+// A 16x16 grey thumbnail of the box, zero-mean and unit-norm (all zeros when
+// flat): consecutive frames of a tracked face correlate highly; a cut, a
+// covered camera or a face that left do not.
+using Thumb = std::array<float, 256>;
+Thumb thumbnail(const Image& img, const face::FaceBox& b) {
+  Thumb t{};
+  double mean = 0;
+  for (int y = 0; y < 16; ++y) {
+    for (int x = 0; x < 16; ++x) {
+      const int px = std::clamp(static_cast<int>(b.left + (static_cast<float>(x) + 0.5f) * b.width() / 16), 0, img.width - 1);
+      const int py = std::clamp(static_cast<int>(b.top + (static_cast<float>(y) + 0.5f) * (b.bottom - b.top) / 16), 0,
+                                img.height - 1);
+      const uint8_t* c = img.at(px, py);
+      t[size_t(y * 16 + x)] = 0.299f * c[0] + 0.587f * c[1] + 0.114f * c[2];
+      mean += static_cast<double>(t[size_t(y * 16 + x)]);
+    }
+  }
+  mean /= 256;
+  double norm = 0;
+  for (float& v : t) {
+    v -= static_cast<float>(mean);
+    norm += static_cast<double>(v) * static_cast<double>(v);
+  }
+  norm = std::sqrt(norm);
+  for (float& v : t) v = norm > 1e-3 ? static_cast<float>(static_cast<double>(v) / norm) : 0.0f;
+  return t;
+}
+
+double correlation(const Thumb& a, const Thumb& b) {
+  double s = 0;
+  for (size_t i = 0; i < a.size(); ++i) s += static_cast<double>(a[i]) * static_cast<double>(b[i]);
+  return s;
+}
+
 std::optional<size_t> index_of(const std::vector<std::string>& names, const std::string& n) {
   const auto it = std::find(names.begin(), names.end(), n);
   if (it == names.end()) return std::nullopt;
@@ -106,6 +140,7 @@ struct Retargeter::Impl {
   // eyeLook{In,Out,Up,Down} per side.
   std::array<std::array<std::optional<size_t>, 4>, 2> look_index;
   std::optional<Points68> previous;  // landmarks of the last frame with a face
+  Thumb previous_thumb{};            // its face box's thumbnail
   BoxModel box_model;
   long frame = 0, since_check = 0;
 
@@ -167,7 +202,10 @@ struct Retargeter::Impl {
       const bool in_frame = tracked.left > -0.25f * tracked.width() && tracked.top > -0.25f * tracked.width() &&
                             tracked.right < static_cast<float>(img.width) + 0.25f * tracked.width() &&
                             tracked.bottom < static_cast<float>(img.height) + 0.25f * tracked.width();
-      if (in_frame && ++since_check < o.verify_every) return tracked;
+      // Check with the detector every verify_every frames, and at once when
+      // the box's content stops looking like the last frame's face.
+      const bool similar = correlation(thumbnail(img, tracked), previous_thumb) > 0.6;
+      if (in_frame && similar && ++since_check < o.verify_every) return tracked;
       since_check = 0;
       detected = true;
       if (in_frame) {
@@ -192,6 +230,7 @@ struct Retargeter::Impl {
     r.landmarks = predictor.predict(img, *box);
     if (r.detected) box_model = retarget::box_model(*box, r.landmarks);
     previous = r.landmarks;
+    previous_thumb = thumbnail(img, box_from(box_model, r.landmarks));
     r.found = true;
 
     float aligned[2 * kNumLandmarks];

@@ -89,6 +89,37 @@ PY
 n=$(tail -n +2 "$work/of_preview.csv" | wc -l)
 [ "$n" -eq "$frames" ] || fail "preview has $n frames, not $frames"
 
+# A gap: frames 50-79 of the footage blanked to grey. Exactly those rows are
+# marked face_found 0 (tracking notices at once), the face is found again,
+# and smoothing restarts: the first row after the gap equals the unsmoothed
+# run's, the next does not.
+/usr/bin/python3 - "$video" "$work/gap.mp4" <<'PY' || fail "could not make the gap clip"
+import sys, cv2
+cap = cv2.VideoCapture(sys.argv[1])
+out = cv2.VideoWriter(sys.argv[2], cv2.VideoWriter_fourcc(*"mp4v"), 25, (400, 300))
+for i in range(120):
+    ok, f = cap.read()
+    if 50 <= i < 80:
+        f[:] = 128
+    out.write(f)
+out.release()
+PY
+"${run[@]/$video/$work/gap.mp4}" -o "$work/gap.csv" 2>/dev/null || fail "retarget the gap clip"
+"${run[@]/$video/$work/gap.mp4}" -o "$work/gap_raw.csv" --ema 1 2>/dev/null || fail "retarget the gap clip, --ema 1"
+/usr/bin/python3 - "$work" <<'PY' || fail "gap handling"
+import csv, sys
+w = sys.argv[1]
+a, raw = list(csv.DictReader(open(f"{w}/gap.csv"))), list(csv.DictReader(open(f"{w}/gap_raw.csv")))
+found = "".join(r["face_found"] for r in a)
+assert found == "1" * 50 + "0" * 30 + "1" * 40, found
+assert all(v == "" for k, v in a[60].items() if k not in ("frame", "time_s", "face_found"))
+names = list(a[0].keys())[2:-4]
+same = lambda i: all(a[i][n] == raw[i][n] for n in names)
+assert same(80), "smoothing did not restart after the gap"
+assert not same(81)
+print("gap: rows 50-79 marked, face found again at 80, smoothing restarted")
+PY
+
 # Blender animates the .glb: a curve per shape key with one key per frame with
 # a face, the head pivot animated, and the CSV's values.
 command -v blender >/dev/null || fail "blender is not installed (scripts/setup.sh)"

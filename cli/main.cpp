@@ -17,6 +17,7 @@
 #include "core/gltf_io.hpp"
 #include "core/ict_import.hpp"
 #include "core/image.hpp"
+#include "render/blender_backend.hpp"
 #include "render/face_renderer.hpp"
 #include "render/sheet.hpp"
 
@@ -101,7 +102,7 @@ void run_info(const InfoArgs& a) {
 }
 
 struct RenderArgs {
-  std::string character = kDefaultCharacter, weights, pose = "0,0,0", out, landmarks, config;
+  std::string character = kDefaultCharacter, weights, pose = "0,0,0", out, landmarks, config, backend;
   int size = 0;
   uint64_t seed = 0;
   bool sheet = false, draw_landmarks = false, randomize = false;
@@ -124,10 +125,16 @@ void run_render(const RenderArgs& a) {
   }
   if (a.threads) cfg.threads = a.threads;
   if (a.randomize) cfg.randomize.enabled = true;
+  if (!a.backend.empty()) cfg.backend = a.backend;
   const fxr::Character c = fxr::load_character(a.character);
   const fxr::Weights w = fxr::parse_weights(c, a.weights);
   const fxr::render::Pose pose = parse_pose(a.pose);
   fxr::render::FaceRenderer renderer(c, cfg);
+  std::unique_ptr<fxr::render::BlenderRenderer> blender;
+  if (cfg.backend == "blender") {
+    if (a.sheet) throw Error("--sheet: the contact sheet renders with the embree backend only");
+    blender = std::make_unique<fxr::render::BlenderRenderer>(renderer, a.character);
+  }
   if (a.sheet) {
     const auto t0 = std::chrono::steady_clock::now();
     const fxr::Image sheet = fxr::render::render_sheet(renderer, {a.columns, a.draw_landmarks, a.seed});
@@ -137,7 +144,7 @@ void run_render(const RenderArgs& a) {
                  c.targets.size() + 7, cfg.width, s);
     return;
   }
-  fxr::render::Frame f = renderer.render(w, pose, a.seed);
+  fxr::render::Frame f = blender ? std::move(blender->render({{w, pose, a.seed}})[0]) : renderer.render(w, pose, a.seed);
   if (!a.landmarks.empty()) {
     nlohmann::json j;
     j["image"] = fs::path(a.out).filename().string();
@@ -218,6 +225,8 @@ int main(int argc, char** argv) {
   render->add_flag("--randomize", ra.randomize, "Randomise light, skin tone and background from --seed");
   render->add_option("--config", ra.config, "Render config YAML (see configs/render.yaml)");
   render->add_option("--threads", ra.threads, "Render threads (default: config, 0 = all cores)");
+  render->add_option("--backend", ra.backend, "embree (built-in ray tracer) | blender (headless Blender, Cycles)")
+      ->check(CLI::IsMember({"embree", "blender"}));
   render->add_flag("--sheet", ra.sheet,
                    "Render a contact sheet: every blendshape at weight 1, then neutral head poses");
   render->add_option("--columns", ra.columns, "Contact sheet columns")->capture_default_str()->check(CLI::Range(1, 64));

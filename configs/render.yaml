@@ -7,6 +7,10 @@ image:
   height: 512
   supersample: 1        # n x n rays a pixel, box-filtered (1-4)
 threads: 0              # render threads, 0 = all cores
+backend: embree         # embree (the built-in ray tracer) | blender (headless Blender, Cycles CPU)
+blender:
+  executable: blender   # on PATH, or a path
+  samples: 16           # Cycles samples a pixel
 
 camera:
   fov_y_deg: 16         # vertical field of view

@@ -40,11 +40,23 @@ void write_png(const Image& img, const std::filesystem::path& path) {
   write_file_atomic(path, encode_png(img));
 }
 
-Image read_image(const std::filesystem::path& path) {
+Image read_image(const std::filesystem::path& path, std::vector<uint8_t>* alpha) {
   const std::string bytes = read_file(path);
   const cv::Mat raw(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));
-  const cv::Mat bgr = cv::imdecode(raw, cv::IMREAD_COLOR);
-  if (bgr.empty()) throw Error(path.string() + ": not a readable image");
+  const cv::Mat any = cv::imdecode(raw, alpha ? cv::IMREAD_UNCHANGED : cv::IMREAD_COLOR);
+  if (any.empty() || any.depth() != CV_8U) throw Error(path.string() + ": not a readable 8-bit image");
+  if (!alpha) return from_bgr(any);
+  cv::Mat bgr;
+  alpha->assign(size_t(any.rows) * size_t(any.cols), 255);
+  if (any.channels() == 4) {
+    cv::Mat a(any.rows, any.cols, CV_8UC1, alpha->data());
+    cv::extractChannel(any, a, 3);
+    cv::cvtColor(any, bgr, cv::COLOR_BGRA2BGR);
+  } else if (any.channels() == 1) {
+    cv::cvtColor(any, bgr, cv::COLOR_GRAY2BGR);
+  } else {
+    bgr = any;
+  }
   return from_bgr(bgr);
 }
 

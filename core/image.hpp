@@ -23,7 +23,8 @@ struct Image {
 // PNG, written atomically; the extension must be .png.
 void write_png(const Image& img, const std::filesystem::path& path);
 std::string encode_png(const Image& img);
-Image read_image(const std::filesystem::path& path);
+// PNG/JPEG/BMP as RGB; with `alpha`, also the alpha channel (255 when none).
+Image read_image(const std::filesystem::path& path, std::vector<uint8_t>* alpha = nullptr);
 
 // Dots at points (green when visible, red when not), radius in pixels.
 void draw_points(Image& img, std::span<const Eigen::Vector2f> points,

@@ -276,7 +276,7 @@ FaceRenderer::Scene FaceRenderer::scene_for(uint64_t seed) const {
   return s;
 }
 
-Frame FaceRenderer::render(const Weights& weights, const Pose& pose, uint64_t seed) {
+SceneState FaceRenderer::prepare(const Weights& weights, const Pose& pose, uint64_t seed) {
   pose_mesh(weights);
   const Camera cam = camera(pose);
   const Scene scene = scene_for(seed);
@@ -294,7 +294,19 @@ Frame FaceRenderer::render(const Weights& weights, const Pose& pose, uint64_t se
   const Eigen::Matrix3f model_from_world =
       pose_rotation(pose).transpose().cast<float>();
   for (Light& l : lighting.lights) l.direction = model_from_world * l.direction;
-  tracer_.render(cam, lighting, Surface{normals_, albedo_, specular_}, pool_, radiance_);
+  const Camera plain(config_.width, config_.height, config_.fov_y_deg, cam.world_from_camera());
+  return {plain, std::move(lighting), landmarks(cam)};
+}
+
+std::vector<uint8_t> FaceRenderer::hidden_vertices() const {
+  std::vector<uint8_t> h(character_.vertex_count(), 0);
+  for (size_t v = 0; v < h.size(); ++v) h[v] = appearance_.material[v] == Material::Hidden ? 1 : 0;
+  return h;
+}
+
+Frame FaceRenderer::render(const Weights& weights, const Pose& pose, uint64_t seed) {
+  SceneState state = prepare(weights, pose, seed);
+  tracer_.render(camera(pose), state.lighting, Surface{normals_, albedo_, specular_}, pool_, radiance_);
 
   Frame f;
   f.image = Image(config_.width, config_.height);
@@ -318,7 +330,7 @@ Frame FaceRenderer::render(const Weights& weights, const Pose& pose, uint64_t se
     }
     encode_srgb(row, dst);
   });
-  f.landmarks = landmarks(cam);
+  f.landmarks = std::move(state.landmarks);
   return f;
 }
 

@@ -31,12 +31,29 @@ struct Frame {
   Landmarks landmarks;
 };
 
+// Everything a frame is made of, for another renderer to draw the same
+// picture (the Blender backend): the posed mesh is FaceRenderer::positions(),
+// in the model frame, as are the camera and the lights.
+struct SceneState {
+  Camera camera;       // at the configured size (no supersampling)
+  Lighting lighting;   // lights in the model frame
+  Landmarks landmarks;
+};
+
 class FaceRenderer {
  public:
   FaceRenderer(const Character& character, const RenderConfig& config);
 
   // The seed only matters when config.randomize.enabled.
   Frame render(const Weights& weights, const Pose& pose, uint64_t seed = 0);
+
+  // Poses the mesh for a frame without drawing it; albedo() then holds the
+  // frame's per-vertex colours (skin tone included).
+  SceneState prepare(const Weights& weights, const Pose& pose, uint64_t seed = 0);
+  const std::vector<Vec3>& albedo() const { return albedo_; }
+  // Vertices of triangles that are not drawn (ICT's transparent eye helpers).
+  std::vector<uint8_t> hidden_vertices() const;
+  const RenderConfig& config() const { return config_; }
 
   // Only the landmarks (no image): deform, refit, project. Much cheaper.
   Landmarks project_landmarks(const Weights& weights, const Pose& pose);

@@ -31,6 +31,15 @@ void read_render_config(YamlMap& root, RenderConfig& c) {
   }
   if (c.supersample < 1 || c.supersample > 4) throw Error(image.where() + ".supersample: must be 1-4");
   root.get("threads", c.threads);
+  root.get("backend", c.backend);
+  if (c.backend != "embree" && c.backend != "blender") {
+    throw Error(root.where() + ".backend: '" + c.backend + "' is not embree or blender");
+  }
+  YamlMap blender = root.map("blender");
+  blender.get("executable", c.blender.executable);
+  blender.get("samples", c.blender.samples);
+  blender.finish();
+  if (c.blender.samples < 1 || c.blender.samples > 4096) throw Error(blender.where() + ".samples: must be 1-4096");
 
   YamlMap cam = root.map("camera");
   cam.get("fov_y_deg", c.fov_y_deg);

@@ -3,6 +3,7 @@
 // documents every key; the struct defaults are the built-in defaults).
 #include <filesystem>
 #include <optional>
+#include <string>
 
 #include "core/appearance.hpp"
 
@@ -34,7 +35,15 @@ struct GazeSpec {
   double max_down_deg = 30;        // eyeLookDown at 1
 };
 
+// The headless-Blender backend (render/blender_backend.hpp).
+struct BlenderSpec {
+  std::string executable = "blender";  // found on PATH unless a path
+  int samples = 16;                    // Cycles samples a pixel
+};
+
 struct RenderConfig {
+  std::string backend = "embree";  // embree | blender
+  BlenderSpec blender;
   int width = 512, height = 512;
   int supersample = 1;   // n x n samples a pixel, box-filtered
   unsigned threads = 0;  // 0: all cores

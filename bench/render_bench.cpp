@@ -1,8 +1,9 @@
 // Render throughput: renders/s including deformation, eye rotation, normals,
 // BVH refit, tracing, shading and sRGB encoding, and the primary + shadow ray
 // rate. Each sample draws a new expression (2-5 active targets) and pose, as
-// datagen will.
-// Usage: fxr_bench CHARACTER.glb SIZE THREADS [FRAMES]
+// datagen will. With `blender`, the same frames through the headless-Blender
+// backend in one batch (one Blender process), its start-up timed apart.
+// Usage: fxr_bench CHARACTER.glb SIZE THREADS [FRAMES] [blender]
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -12,6 +13,7 @@
 
 #include "core/gltf_io.hpp"
 #include "core/random.hpp"
+#include "render/blender_backend.hpp"
 #include "render/face_renderer.hpp"
 
 int main(int argc, char** argv) {
@@ -38,6 +40,26 @@ int main(int argc, char** argv) {
     };
     fxr::Weights w;
     fxr::render::Pose p;
+    if (argc > 5 && std::string(argv[5]) == "blender") {
+      fxr::render::BlenderRenderer b(r, argv[1]);
+      auto timed = [&](int n) {
+        std::vector<fxr::render::RenderRequest> batch;
+        for (int i = 0; i < n; ++i) {
+          sample(w, p);
+          batch.push_back({w, p, 0});
+        }
+        const auto a = std::chrono::steady_clock::now();
+        b.render(batch);
+        return std::chrono::duration<double>(std::chrono::steady_clock::now() - a).count();
+      };
+      const double one = timed(1), all = timed(frames);
+      const double per_frame = (all - one) / (frames - 1);
+      std::printf("blender size %4d  threads %u  renders/s %7.2f (batch of %d incl. Blender start-up %.1f s; "
+                  "%.0f ms a frame after it, %.2f renders/s)  Cycles %d samples\n",
+                  cfg.width, cfg.threads, frames / all, frames, one - per_frame, 1e3 * per_frame, 1.0 / per_frame,
+                  cfg.blender.samples);
+      return 0;
+    }
     for (int i = 0; i < 10; ++i) {  // warm-up: first BVH build, caches
       sample(w, p);
       r.render(w, p);

@@ -4,6 +4,7 @@
 #include <charconv>
 #include <chrono>
 #include <cstring>
+#include <map>
 #include <mutex>
 #include <thread>
 
@@ -16,6 +17,7 @@
 #include "datagen/samplers.hpp"
 #include "face/align.hpp"
 #include "face/detector.hpp"
+#include "render/blender_backend.hpp"
 #include "render/face_renderer.hpp"
 
 namespace fxr::datagen {
@@ -126,6 +128,7 @@ void copy_sample(const Dataset& src, size_t from, Dataset& dst, size_t to) {
 struct Generator::Impl {
   const Character& character;
   std::string character_name;
+  fs::path character_file;  // what the Blender backend imports
   DatagenConfig cfg;
   ReasonableArray reasonable;
   PoseSampler poses;
@@ -140,13 +143,62 @@ struct Generator::Impl {
     render::FaceRenderer renderer;
     face::FaceDetector detector;
     int64_t identity_block = -1;
+    // The Blender backend renders a block's first draws in one process;
+    // redraws after a detector miss are rendered one by one.
+    std::unique_ptr<render::BlenderRenderer> blender;
+    std::map<std::pair<uint64_t, int>, render::Frame> prerendered;  // (sample, attempt)
     Worker(const Character& c, const render::RenderConfig& rc) : renderer(c, rc) {}
   };
 
   std::unique_ptr<Worker> make_worker() const {
     render::RenderConfig rc = cfg.render;
     rc.threads = 1;  // parallel over samples, not pixels
-    return std::make_unique<Worker>(character, rc);
+    auto w = std::make_unique<Worker>(character, rc);
+    if (rc.backend == "blender") w->blender = std::make_unique<render::BlenderRenderer>(w->renderer, character_file);
+    return w;
+  }
+
+  // One sample's random draws for one attempt: depend only on (seed, i, attempt).
+  struct Draw {
+    render::Pose pose;
+    Weights weights;
+    uint64_t render_seed = 0;
+    std::array<double, 3 * std::size(kRegions)> generic{};
+  };
+  Draw draw(uint64_t i, int attempt) const {
+    Rng rng(cfg.seed, i * kAttemptStreams + static_cast<uint64_t>(attempt));
+    Draw d;
+    d.pose = poses.sample(rng);
+    d.weights = expressions->sample(rng);
+    d.render_seed = rng.next_u64();
+    for (double& g : d.generic) g = rng.normal();
+    return d;
+  }
+
+  // Blender backend: the first attempt of samples [lo, hi) (one identity
+  // block) in one Blender process.
+  void prerender(Worker& w, uint64_t lo, uint64_t hi, Timings& t, bool images) const {
+    if (!w.blender || !(needs_image() || images) || lo >= hi) return;
+    set_identity(w, block_of(lo));
+    const auto t0 = Clock::now();
+    std::vector<render::RenderRequest> requests;
+    for (uint64_t i = lo; i < hi; ++i) {
+      const Draw d = draw(i, 0);
+      requests.push_back({d.weights, d.pose, d.render_seed});
+    }
+    std::vector<render::Frame> frames = w.blender->render(requests);
+    w.prerendered.clear();
+    for (uint64_t i = lo; i < hi; ++i) w.prerendered.emplace(std::pair{i, 0}, std::move(frames[i - lo]));
+    t.render += since(t0);
+  }
+
+  render::Frame render_frame(Worker& w, uint64_t i, int attempt, const Draw& d) const {
+    if (!w.blender) return w.renderer.render(d.weights, d.pose, d.render_seed);
+    const auto it = w.prerendered.find({i, attempt});
+    if (it == w.prerendered.end()) return std::move(w.blender->render({{d.weights, d.pose, d.render_seed}})[0]);
+    render::Frame f = std::move(it->second);
+    w.prerendered.erase(it);
+    return f;
   }
 
   uint64_t block_of(uint64_t i) const { return identity_block(cfg, i); }
@@ -163,18 +215,16 @@ struct Generator::Impl {
     set_identity(w, block);
     const size_t k = character.targets.size();
     for (int attempt = 0; attempt < cfg.max_attempts; ++attempt) {
-      Rng rng(cfg.seed, i * kAttemptStreams + static_cast<uint64_t>(attempt));
-      const render::Pose pose = poses.sample(rng);
-      const Weights weights = expressions->sample(rng);
-      const uint64_t render_seed = rng.next_u64();
-      std::array<double, 3 * std::size(kRegions)> generic{};
-      for (double& g : generic) g = rng.normal();
+      const Draw dr = draw(i, attempt);
+      const render::Pose& pose = dr.pose;
+      const Weights& weights = dr.weights;
+      const auto& generic = dr.generic;
 
       auto t0 = Clock::now();
       render::Landmarks projected;
       Image image;
       if (needs_image() || image_out) {
-        render::Frame f = w.renderer.render(weights, pose, render_seed);
+        render::Frame f = render_frame(w, i, attempt, dr);
         projected = f.landmarks;
         image = std::move(f.image);
       } else {
@@ -313,12 +363,13 @@ std::vector<double> identity_coefficients(const DatagenConfig& cfg, uint64_t blo
 }
 
 Generator::Generator(const Character& c, const fs::path& character_file, DatagenConfig cfg)
-    : impl_(std::make_unique<Impl>(Impl{c, "", std::move(cfg), ReasonableArray(c.targets.size()),
+    : impl_(std::make_unique<Impl>(Impl{c, "", {}, std::move(cfg), ReasonableArray(c.targets.size()),
                                         PoseSampler(PoseSpec{}), nullptr, {}, nullptr, 0})) {
   Impl& m = *impl_;
   validate(m.cfg);
   const uint64_t file_hash = fnv1a(read_file(character_file));
   m.character_name = character_file.filename().string() + "#fnv1a=" + hex(file_hash);
+  m.character_file = character_file;
   m.reasonable = ReasonableArray::load(m.cfg.expression.reasonable, c);
   m.poses = PoseSampler(m.cfg.pose);
   m.expressions = std::make_unique<ExpressionSampler>(m.cfg.expression, m.reasonable);
@@ -409,6 +460,7 @@ RunReport Generator::run(const RunOptions& o) {
         const auto [lo, hi] = block_range(b);
         Dataset d;
         d.resize(hi - lo, m.character.targets.size());
+        m.prerender(*w, lo, hi, t, !o.save_images.empty());
         for (size_t i = lo; i < hi; ++i) {
           Image img;
           m.make_sample(*w, i, d, i - lo, t, o.save_images.empty() ? nullptr : &img);

@@ -160,9 +160,11 @@ std::vector<Frame> BlenderRenderer::render(const std::vector<RenderRequest>& req
                           quoted((dir.path / "batch.json").string()) + " > " + quoted(log.string()) + " 2>&1";
   const int status = std::system(cmd.c_str());
   if (status != 0) {
-    std::string why = WIFSIGNALED(status)    ? "killed by signal " + std::to_string(WTERMSIG(status))
-                      : WIFEXITED(status)    ? "exit code " + std::to_string(WEXITSTATUS(status))
-                                             : "failed";
+    // The shell reports a child killed by signal N as exit code 128 + N.
+    const int code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    const std::string why = WIFSIGNALED(status) ? "killed by signal " + std::to_string(WTERMSIG(status))
+                            : code > 128        ? "killed by signal " + std::to_string(code - 128)
+                                                : "exit code " + std::to_string(code);
     throw Error("blender backend: Blender failed (" + why + "): " + blender_message(log));
   }
 

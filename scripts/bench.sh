@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Benchmarks (figures printed, never asserted). Usage: scripts/bench.sh render|datagen|train|infer|retarget
 #   render:  renders/s and Mrays/s at 256x256 and 512x512 on 1 and 2 threads,
-#            median of 300 frames, each a new expression and pose.
+#            median of 300 frames, each a new expression and pose; then the
+#            Blender backend at 256x256 (40 frames, one Blender process) and
+#            the Embree/Blender ratio.
 #   datagen: samples/s of `fxr datagen` with detector landmarks (render + dlib
 #            detection + 68-point prediction) and with projected landmarks (no
 #            image), with the time split; COUNT samples each (default 3000).
@@ -30,9 +32,14 @@ case "$what" in
     echo "fxr render benchmark on $(nproc) cores ($(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs))"
     for size in 256 512; do
       for threads in 1 2; do
-        build/bench/fxr_bench "$character" "$size" "$threads" 300
+        build/bench/fxr_bench "$character" "$size" "$threads" 300 | tee -a "${tmp:=$(mktemp)}"
       done
     done
+    # The headless-Blender backend (Cycles CPU, 16 samples) at the same size, one batch.
+    build/bench/fxr_bench "$character" 256 2 40 blender | tee -a "$tmp"
+    awk '/^size  256  threads 2 / {e = $6} /^blender size  256/ {b = $7; s = $0}
+         END {sub(/.*, /, "", s); printf "Embree / Blender at 256x256 on 2 threads: %.0fx (whole batch); %.0fx (after start-up)\n", e / b, e / substr(s, 1, index(s, " ") - 1)}' "$tmp"
+    rm -f "$tmp"
     ;;
   datagen)
     count=${COUNT:-3000}

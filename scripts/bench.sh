@@ -30,9 +30,10 @@ fi
 case "$what" in
   render)
     echo "fxr render benchmark on $(nproc) cores ($(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs))"
+    tmp=$(mktemp)
     for size in 256 512; do
       for threads in 1 2; do
-        build/bench/fxr_bench "$character" "$size" "$threads" 300 | tee -a "${tmp:=$(mktemp)}"
+        build/bench/fxr_bench "$character" "$size" "$threads" 300 | tee -a "$tmp"
       done
     done
     # The headless-Blender backend (Cycles CPU, 16 samples) at the same size, one batch.

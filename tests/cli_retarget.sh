@@ -120,6 +120,23 @@ assert not same(81)
 print("gap: rows 50-79 marked, face found again at 80, smoothing restarted")
 PY
 
+# A folder of images (sorted by name, --fps sets their times) and one image.
+mkdir -p "$work/frames"
+/usr/bin/python3 - "$video" "$work/frames" <<'PY' || fail "could not write frames"
+import sys, cv2
+cap = cv2.VideoCapture(sys.argv[1])
+for i in range(4):
+    ok, f = cap.read()
+    cv2.imwrite(f"{sys.argv[2]}/f{3 - i:02d}.png", f)  # names sort in reverse capture order
+PY
+"${run[@]/$video/$work/frames}" --fps 10 -o "$work/frames.csv" 2>/dev/null || fail "retarget a folder"
+[ "$(cut -d, -f2 "$work/frames.csv" | tail -n +2 | paste -sd' ')" = "0.00000 0.10000 0.20000 0.30000" ] \
+  || fail "folder times: $(cut -d, -f2 "$work/frames.csv" | paste -sd' ')"
+[ "$(awk -F, 'NR>1 {print $NF}' "$work/frames.csv" | paste -sd' ')" = "1 1 1 1" ] || fail "folder: faces not found"
+"${run[@]/$video/$work/frames/f00.png}" -o "$work/one.csv" 2>/dev/null || fail "retarget one image"
+[ "$(tail -n +2 "$work/one.csv" | wc -l)" -eq 1 ] || fail "one image, not one row"
+echo "folder of 4 images at --fps 10 and a single image: ok"
+
 # Blender animates the .glb: a curve per shape key with one key per frame with
 # a face, the head pivot animated, and the CSV's values.
 command -v blender >/dev/null || fail "blender is not installed (scripts/setup.sh)"

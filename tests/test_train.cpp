@@ -239,24 +239,29 @@ TEST(Network, OverfitsSixtyFourSamples) {
   EXPECT_LT(mse, 5e-3);  // predicting nothing: ~0.019
 }
 
-// The fused optimizer is torch's Adam (L2 weight decay), step for step. Each
-// step starts both from the same parameters: compared over many steps, float
-// rounding that differs between CPUs (torch's kernels are vectorised for the
-// host) is amplified by training itself, and the test would measure that.
+// The fused optimizer is torch's Adam (L2 weight decay), step for step, on
+// the same gradients and from the same parameters each step. Two things are
+// rounding, not the optimizer, and are kept out:
+// - Two backward passes may differ in the last bit where threads sum in
+//   another order: b gets a's gradients.
+// - Where the loss gradient and the weight decay nearly cancel (a few of the
+//   260k weights, by chance), Adam's step is lr * g / (|g| + eps). One ulp of
+//   g (torch may fuse grad + wd * p into one FMA, fxr rounds twice)
+//   then moves the step by lr * 1e-12 / eps. With the training eps (1e-10)
+//   that is 1e-5; with eps 1e-8 it stays below 1e-7.
 TEST(Network, FusedAdamEqualsTorchAdam) {
   const RegionMap m = ict_regions();
   LandmarkNet a(Variant::Full, m, NetworkSizes{}, 128), b(Variant::Full, m, NetworkSizes{}, 128);
   a->initialise(2);
   b->initialise(2);
-  FusedAdam fused(a->parameters(), {1e-3, 0.5, 0.999, 1e-10, 1e-4});
+  FusedAdam fused(a->parameters(), {1e-3, 0.5, 0.999, 1e-8, 1e-4});
   torch::optim::Adam ref(b->parameters(),
-                         torch::optim::AdamOptions(1e-3).betas({0.5, 0.999}).eps(1e-10).weight_decay(1e-4));
+                         torch::optim::AdamOptions(1e-3).betas({0.5, 0.999}).eps(1e-8).weight_decay(1e-4));
   const torch::Tensor x = torch::rand({16, 68, 2}) * 128, y = (torch::rand({16, 53}) - 0.8).clamp_min(0);
   for (int step = 0; step < 25; ++step) {
     loss_terms(a->forward(x), y, 1.0, 0.1)[0].backward();
+    for (size_t i = 0; i < a->parameters().size(); ++i) b->parameters()[i].mutable_grad() = a->parameters()[i].grad().clone();
     fused.step();
-    ref.zero_grad();
-    loss_terms(b->forward(x), y, 1.0, 0.1)[0].backward();
     ref.step();
     for (size_t i = 0; i < a->parameters().size(); ++i) {
       const torch::Tensor pa = a->parameters()[i], pb = b->parameters()[i];

@@ -4,12 +4,14 @@
 
 #include <chrono>
 #include <cmath>
+#include <functional>
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/gltf_io.hpp"
 #include "core/progress.hpp"
 #include "core/video.hpp"
+#include "retarget/calibration.hpp"
 #include "retarget/evaluate.hpp"
 #include "retarget/outputs.hpp"
 #include "retarget/preview.hpp"
@@ -27,7 +29,7 @@ struct PipelineArgs {
   std::string model, input, reasonable = "configs/reasonable.yaml", blink = "modules", gaze = "modules";
   std::vector<std::string> characters;
   double ema = 0.5, fps = 0, focal = 0;
-  bool no_post = false;
+  bool no_post = false, calibrate = false;
 
   void add(CLI::App* c) {
     c->add_option("--model", model, "Run directory made by fxr train")->required();
@@ -50,6 +52,9 @@ struct PipelineArgs {
         ->check(CLI::PositiveNumber);
     c->add_option("--focal", focal, "Camera focal length in pixels (default: the image width)")
         ->check(CLI::PositiveNumber);
+    c->add_flag("--calibrate", calibrate,
+                "Per-actor neutral: a first pass finds the actor's rest frames, and the network sees this "
+                "face's landmarks shifted by the character's neutral minus the actor's");
   }
 
   retarget::RetargetOptions options() const {
@@ -83,16 +88,18 @@ std::vector<Character> load_characters(const std::vector<std::string>& paths) {
   return cs;
 }
 
-// Runs the pipeline over every frame of the input; `each` sees every frame
-// and its result (preview, scoring).
+// One pass of the pipeline over every frame of the input; `each` sees every
+// frame and its result (preview, scoring).
+// `check` may refuse the track before the progress line says it is done.
 template <class Each>
-Track run_pipeline(const PipelineArgs& a, const train::Model& model, const Character& character,
-                   const std::string& what, Each&& each) {
+Track pipeline_pass(const PipelineArgs& a, const retarget::RetargetOptions& o, const train::Model& model,
+                    const Character& character, const std::string& what, Each&& each,
+                    const std::function<void(const Track&)>& check = {}) {
   FrameSource frames(a.input);
   Track t;
   t.names = model.blendshape_names();
   t.fps = frames.fps() > 0 ? frames.fps() : (a.fps > 0 ? a.fps : 30.0);
-  retarget::Retargeter pipeline(model, character, a.options(), t.fps);
+  retarget::Retargeter pipeline(model, character, o, t.fps);
   const long total = frames.frame_count();
   Progress progress(what, total > 0 ? static_cast<size_t>(total) : 0);
   const auto t0 = std::chrono::steady_clock::now();
@@ -105,11 +112,43 @@ Track run_pipeline(const PipelineArgs& a, const train::Model& model, const Chara
   size_t found = 0;
   for (const auto& f : t.frames) found += f.found ? 1 : 0;
   if (found == 0) throw Error(a.input + ": no face found in any of " + std::to_string(t.frames.size()) + " frames");
+  if (check) check(t);
   progress.finish();
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   spdlog::info("{}: {} frames ({} with a face) in {:.1f} s, {:.0f} frames/s", a.input, t.frames.size(), found, s,
                static_cast<double>(t.frames.size()) / s);
   return t;
+}
+
+// The pipeline over the input; with --calibrate, a first pass measures the
+// actor's neutral on its rest frames.
+template <class Each>
+Track run_pipeline(const PipelineArgs& a, const train::Model& model, const Character& character,
+                   const std::string& what, Each&& each) {
+  retarget::RetargetOptions o = a.options();
+  if (a.calibrate) {
+    std::optional<face::Points68> actor;
+    const Track first = pipeline_pass(
+        a, o, model, character, "calibrate", [](const Image&, const FrameResult&, size_t) {},
+        [&](const Track& t) {
+          actor = retarget::actor_neutral(t, model.alignment());
+          if (!actor) {
+            throw Error(a.input + ": --calibrate needs 10 rest frames (lips closed, brows and mouth at their " +
+                        "median); this input has " + std::to_string(retarget::summarise(t).rest_frames));
+          }
+        });
+    const face::Points68 neutral = retarget::character_neutral(character, model.alignment());
+    face::Points68 offset;
+    double mean = 0;
+    for (size_t j = 0; j < kNumLandmarks; ++j) {
+      offset[j] = neutral[j] - (*actor)[j];
+      mean += static_cast<double>(offset[j].norm()) / kNumLandmarks;
+    }
+    spdlog::info("calibration: the actor's neutral from {} rest frames; mean landmark shift {:.2f} px of the {} frame",
+                 retarget::summarise(first).rest_frames, mean, model.alignment().size);
+    o.landmark_offset = offset;
+  }
+  return pipeline_pass(a, o, model, character, what, std::forward<Each>(each));
 }
 
 void log_summary(const retarget::TrackSummary& s) {

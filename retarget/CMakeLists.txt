@@ -1,5 +1,5 @@
 # retarget: the video pipeline, blink and gaze modules, outputs, preview,
 # evaluation. No torch here: the network runs behind train::Model.
-add_library(fxr_retarget evaluate.cpp eyes.cpp outputs.cpp pipeline.cpp preview.cpp)
+add_library(fxr_retarget calibration.cpp evaluate.cpp eyes.cpp outputs.cpp pipeline.cpp preview.cpp)
 target_link_libraries(fxr_retarget PUBLIC fxr_core fxr_face fxr_render fxr_train
                       PRIVATE fxr_warnings fxr_datagen nlohmann_json::nlohmann_json)

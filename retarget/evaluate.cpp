@@ -180,8 +180,9 @@ struct SimilarityScorer::Impl {
 
   void add(const FrameResult& r, size_t index) {
     const face::Points68 real = face::align(r.landmarks, model.alignment());
+    // Least squares reads what the network read (calibrated, when it was).
     float flat[2 * kNumLandmarks];
-    face::write_points(real, flat);
+    face::write_points(r.network_input, flat);
     Weights predicted, fitted;
     for (size_t k = 0; k < target.size(); ++k) {
       if (r.weights[k] > 0) predicted.emplace_back(target[k], r.weights[k]);

@@ -233,8 +233,12 @@ struct Retargeter::Impl {
     previous_thumb = thumbnail(img, box_from(box_model, r.landmarks));
     r.found = true;
 
+    r.network_input = face::align(r.landmarks, model.alignment());
+    if (o.landmark_offset) {
+      for (size_t j = 0; j < kNumLandmarks; ++j) r.network_input[j] += (*o.landmark_offset)[j];
+    }
     float aligned[2 * kNumLandmarks];
-    face::write_points(face::align(r.landmarks, model.alignment()), aligned);
+    face::write_points(r.network_input, aligned);
     r.weights = model.predict(aligned, 1);
 
     for (int s = 0; s < 2; ++s) {

@@ -52,6 +52,10 @@ struct RetargetOptions {
   double detect_scale = 0;  // full-frame detector scale; 0: 1, or 0.5 above 800 px wide
   int verify_every = 30;    // frames between detector checks that the tracked face is there
   double focal = 0;         // pixels, for the head pose; 0: the image width
+  // Per-actor calibration (retarget/calibration.hpp): added to the aligned
+  // landmarks before the network, so it sees how this face moves, not how it
+  // differs from the character at rest.
+  std::optional<face::Points68> landmark_offset;
 };
 
 struct FrameResult {
@@ -60,6 +64,7 @@ struct FrameResult {
   std::vector<float> weights;  // the model's order; empty when !found
   render::Pose pose;           // degrees, the renderer's convention
   face::Points68 landmarks{};  // image pixels
+  face::Points68 network_input{};  // aligned (and calibrated) landmarks, template frame
   std::array<double, 2> openness{}, blink{};  // [kLeft], [kRight]
   std::array<std::optional<face::Vec2>, 2> iris;
 };

@@ -137,6 +137,14 @@ PY
 [ "$(tail -n +2 "$work/one.csv" | wc -l)" -eq 1 ] || fail "one image, not one row"
 echo "folder of 4 images at --fps 10 and a single image: ok"
 
+# Per-actor calibration: a first pass finds the actor's neutral on rest frames.
+"${run[@]}" -o "$work/cal.csv" --calibrate 2>"$work/cal.log" || { cat "$work/cal.log"; fail "retarget --calibrate"; }
+grep -q "calibration: the actor's neutral from [0-9]* rest frames" "$work/cal.log" || fail "no calibration line"
+grep "calibration:\|r(jawOpen" "$work/cal.log"
+[ "$(tail -n +2 "$work/cal.csv" | wc -l)" -eq "$frames" ] || fail "calibrated CSV rows"
+expect_error "calibrate one image" "--calibrate needs 10 rest frames" "$work/one_cal.csv" \
+  "${run[@]/$video/$work/frames/f00.png}" -o "$work/one_cal.csv" --calibrate
+
 # Blender animates the .glb: a curve per shape key with one key per frame with
 # a face, the head pivot animated, and the CSV's values.
 command -v blender >/dev/null || fail "blender is not installed (scripts/setup.sh)"

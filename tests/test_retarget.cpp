@@ -12,6 +12,8 @@
 #include "core/gltf_io.hpp"
 #include "datagen/reasonable.hpp"
 #include "render/camera.hpp"
+#include "retarget/calibration.hpp"
+#include "retarget/evaluate.hpp"
 #include "retarget/eyes.hpp"
 #include "retarget/outputs.hpp"
 #include "retarget/pipeline.hpp"
@@ -367,6 +369,45 @@ TEST(Outputs, GlbHasTheMorphWeightAndHeadRotationAnimation) {
   const Character back = load_character(f);
   EXPECT_EQ(back.targets.size(), test::ict().targets.size());
   EXPECT_TRUE(back.identity_modes.empty());
+}
+
+}  // namespace
+}  // namespace fxr::retarget
+
+namespace fxr::retarget {
+namespace {
+
+// The actor's neutral is the median of the rest frames' aligned landmarks:
+// frames with the mouth open are not rest frames, and too few rest frames
+// give no calibration.
+TEST(Calibration, ActorNeutralIsTheMedianOfTheRestFrames) {
+  const face::AlignmentTemplate tmpl = face::make_template(test::ict());
+  Track t;
+  t.names = {"jawOpen"};
+  auto frame = [&](float scale, Vec2 shift, float jitter, bool open) {
+    FrameResult f;
+    f.found = true;
+    f.weights = {0.0f};
+    for (size_t j = 0; j < kNumLandmarks; ++j) {
+      Vec2 p = tmpl.points[j];
+      if (open && j >= 56 && j <= 58) p.y() += 12;  // lower lip down
+      if (open && j >= 65 && j <= 67) p.y() += 12;
+      if (j < 60) p.x() += jitter * static_cast<float>(static_cast<int>(j * 7 % 5) - 2);  // inner lips stay closed
+      f.landmarks[j] = scale * p + shift;  // the image: the template scaled and moved
+    }
+    return f;
+  };
+  for (int i = 0; i < 9; ++i) t.frames.push_back(frame(2.0f + 0.1f * float(i), Vec2(40, 30), 0.0f, false));
+  EXPECT_FALSE(actor_neutral(t, tmpl).has_value());  // 9 rest frames: too few
+  t.frames.push_back(frame(2.5f, Vec2(10, 20), 0.2f, false));  // one jittered rest frame
+  t.frames.push_back(frame(2.5f, Vec2(10, 20), 0.2f, false));
+  for (int i = 0; i < 5; ++i) t.frames.push_back(frame(2.2f, Vec2(0, 0), 0.0f, true));  // talking
+  EXPECT_EQ(summarise(t).rest_frames, 11u);
+  const auto n = actor_neutral(t, tmpl);
+  ASSERT_TRUE(n.has_value());
+  double worst = 0;
+  for (size_t j = 0; j < kNumLandmarks; ++j) worst = std::max(worst, static_cast<double>(((*n)[j] - tmpl.points[j]).norm()));
+  EXPECT_LT(worst, 1e-3);  // the median ignores the open mouths and the jitter
 }
 
 }  // namespace

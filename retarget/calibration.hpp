@@ -1,0 +1,25 @@
+#pragma once
+// Per-actor neutral calibration (fxr's addition to the paper's pipeline): a
+// real face at rest differs from the character's by identity (lip shape,
+// nose length, jaw width), and a network trained on one character reads part
+// of that difference as expression. fxr measures the actor's own neutral on
+// the video's rest frames and shifts every frame's aligned landmarks by the
+// character's neutral minus the actor's, so the network sees how this face
+// moves rather than how it differs from the character.
+#include <optional>
+
+#include "core/character.hpp"
+#include "face/align.hpp"
+#include "retarget/outputs.hpp"
+
+namespace fxr::retarget {
+
+// The character's neutral landmarks as the detector puts them: dlib on a
+// frontal neutral render, aligned to `t`.
+face::Points68 character_neutral(const Character& c, const face::AlignmentTemplate& t);
+
+// The per-point median of the aligned landmarks over the track's rest frames
+// (evaluate.hpp's rest_mask), or nullopt with fewer than `min_frames` of them.
+std::optional<face::Points68> actor_neutral(const Track& t, const face::AlignmentTemplate& tmpl, size_t min_frames = 10);
+
+}  // namespace fxr::retarget

@@ -54,6 +54,11 @@ print("datagen with blender: 12 samples, detector vs projected %.2f px (128 fram
 assert np.isfinite(a).all() and err < 6, err
 PY
 "$fxr" dataset info "$work/b.h5" >/dev/null || fail "dataset info"
+# Same config and seed, same bytes, whatever the worker count.
+"$fxr" datagen --config "$work/blender.yaml" --character "$character" --count 12 --threads 1 -o "$work/b1.h5" \
+  2>/dev/null || fail "datagen with blender, one thread"
+cmp -s "$work/b.h5" "$work/b1.h5" || fail "blender datagen is not deterministic"
+echo "datagen with blender: the same bytes on 1 and 2 workers"
 
 # Bad input: Blender missing, or dying mid-run: one line, no dataset left.
 printf '#!/bin/sh\necho "Segmentation fault" >&2\nkill -SEGV $$\n' > "$work/crash.sh"

@@ -284,6 +284,5 @@ Retargeter::Retargeter(const train::Model& model, const Character& character, co
     : impl_(std::make_unique<Impl>(model, character, options, fps)) {}
 Retargeter::~Retargeter() = default;
 FrameResult Retargeter::process(const Image& frame) { return impl_->process(frame); }
-const std::vector<std::string>& Retargeter::names() const { return impl_->model.blendshape_names(); }
 
 }  // namespace fxr::retarget

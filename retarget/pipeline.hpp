@@ -76,7 +76,6 @@ class Retargeter {
   Retargeter(const train::Model& model, const Character& character, const RetargetOptions& options, double fps);
   ~Retargeter();
   FrameResult process(const Image& frame);
-  const std::vector<std::string>& names() const;
 
  private:
   struct Impl;

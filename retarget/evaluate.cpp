@@ -64,7 +64,7 @@ bool eye_module_target(const std::string& n) { return n.starts_with("eyeBlink") 
 TrackSummary summarise(const Track& t) {
   TrackSummary s;
   s.frames = t.frames.size();
-  const auto jaw = std::find(t.names.begin(), t.names.end(), "jawOpen");
+  const auto jaw = index_of(t.names, "jawOpen");
   std::vector<double> jaw_w, gaps;
   double change = 0;
   size_t pairs = 0;
@@ -77,7 +77,7 @@ TrackSummary summarise(const Track& t) {
     }
     ++s.with_face;
     gaps.push_back(lip_gap(f.landmarks));
-    if (jaw != t.names.end()) jaw_w.push_back(f.weights[static_cast<size_t>(jaw - t.names.begin())]);
+    if (jaw) jaw_w.push_back(f.weights[*jaw]);
     if (prev) {
       double d = 0;
       for (size_t k = 0; k < f.weights.size(); ++k) d += static_cast<double>(std::abs(f.weights[k] - prev->weights[k]));
@@ -86,7 +86,7 @@ TrackSummary summarise(const Track& t) {
     }
     prev = &f;
   }
-  s.jaw_lip_r = jaw != t.names.end() ? pearson(jaw_w, gaps) : std::nan("");
+  s.jaw_lip_r = jaw ? pearson(jaw_w, gaps) : std::nan("");
   s.mean_change = pairs ? change / static_cast<double>(pairs) : 0;
 
   const std::vector<uint8_t> rest = rest_mask(t);

@@ -21,13 +21,6 @@ void append_number(std::string& s, double v, int decimals = 4) {
 
 double time_of(const Track& t, size_t i) { return static_cast<double>(i) / t.fps; }
 
-std::optional<size_t> find(const std::vector<std::string>& names, const std::string& n) {
-  for (size_t i = 0; i < names.size(); ++i) {
-    if (names[i] == n) return i;
-  }
-  return std::nullopt;
-}
-
 }  // namespace
 
 std::string track_csv(const Track& t) {
@@ -77,11 +70,11 @@ std::vector<float> to_arkit(const std::vector<std::string>& names, const std::ve
   const auto& arkit = arkit_names();
   std::vector<float> out(arkit.size(), 0.0f);
   for (size_t i = 0; i < arkit.size(); ++i) {
-    if (const auto k = find(names, arkit[i])) {
+    if (const auto k = index_of(names, arkit[i])) {
       out[i] = w[*k];
       continue;
     }
-    const auto l = find(names, arkit[i] + "Left"), r = find(names, arkit[i] + "Right");
+    const auto l = index_of(names, arkit[i] + "Left"), r = index_of(names, arkit[i] + "Right");
     if (l && r) out[i] = 0.5f * (w[*l] + w[*r]);
   }
   return out;
@@ -153,7 +146,7 @@ std::string track_glb(const Track& t, const Character& c) {
   Character out = c;
   out.identity_modes.clear();  // 30 MB nobody animating the face needs
   std::vector<std::optional<size_t>> from(c.targets.size());
-  for (size_t k = 0; k < c.targets.size(); ++k) from[k] = find(t.names, c.targets[k].name);
+  for (size_t k = 0; k < c.targets.size(); ++k) from[k] = index_of(t.names, c.targets[k].name);
   CharacterAnimation a;
   for (size_t i = 0; i < t.frames.size(); ++i) {
     const FrameResult& f = t.frames[i];

@@ -92,13 +92,13 @@ double correlation(const Thumb& a, const Thumb& b) {
   return s;
 }
 
-std::optional<size_t> index_of(const std::vector<std::string>& names, const std::string& n) {
-  const auto it = std::find(names.begin(), names.end(), n);
+}  // namespace
+
+std::optional<size_t> index_of(const std::vector<std::string>& names, const std::string& name) {
+  const auto it = std::find(names.begin(), names.end(), name);
   if (it == names.end()) return std::nullopt;
   return static_cast<size_t>(it - names.begin());
 }
-
-}  // namespace
 
 Ema::Ema(double alpha) : alpha_(static_cast<float>(alpha)) {
   if (!(alpha > 0 && alpha <= 1)) throw Error("--ema: alpha must be in (0, 1]");
@@ -142,7 +142,7 @@ struct Retargeter::Impl {
   std::optional<Points68> previous;  // landmarks of the last frame with a face
   Thumb previous_thumb{};            // its face box's thumbnail
   BoxModel box_model;
-  long frame = 0, since_check = 0;
+  long since_check = 0;
 
   Impl(const train::Model& m, const Character& c, const RetargetOptions& opt, double fps)
       : model(m),
@@ -219,7 +219,6 @@ struct Retargeter::Impl {
 
   FrameResult process(const Image& img) {
     FrameResult r;
-    ++frame;
     const auto box = face_box(img, r.detected);
     if (!box) {
       previous.reset();

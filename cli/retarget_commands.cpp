@@ -11,6 +11,7 @@
 #include "core/gltf_io.hpp"
 #include "core/progress.hpp"
 #include "core/video.hpp"
+#include "face/detector.hpp"
 #include "retarget/calibration.hpp"
 #include "retarget/evaluate.hpp"
 #include "retarget/outputs.hpp"
@@ -93,13 +94,14 @@ std::vector<Character> load_characters(const std::vector<std::string>& paths) {
 // `check` may refuse the track before the progress line says it is done.
 template <class Each>
 Track pipeline_pass(const PipelineArgs& a, const retarget::RetargetOptions& o, const train::Model& model,
-                    const Character& character, const std::string& what, Each&& each,
+                    const Character& character, const face::LandmarkPredictor& predictor, const std::string& what,
+                    Each&& each,
                     const std::function<void(const Track&)>& check = {}) {
   FrameSource frames(a.input);
   Track t;
   t.names = model.blendshape_names();
   t.fps = frames.fps() > 0 ? frames.fps() : (a.fps > 0 ? a.fps : 30.0);
-  retarget::Retargeter pipeline(model, character, o, t.fps);
+  retarget::Retargeter pipeline(model, character, o, t.fps, predictor);
   const long total = frames.frame_count();
   Progress progress(what, total > 0 ? static_cast<size_t>(total) : 0);
   const auto t0 = std::chrono::steady_clock::now();
@@ -124,12 +126,12 @@ Track pipeline_pass(const PipelineArgs& a, const retarget::RetargetOptions& o, c
 // actor's neutral on its rest frames.
 template <class Each>
 Track run_pipeline(const PipelineArgs& a, const train::Model& model, const Character& character,
-                   const std::string& what, Each&& each) {
+                   const face::LandmarkPredictor& predictor, const std::string& what, Each&& each) {
   retarget::RetargetOptions o = a.options();
   if (a.calibrate) {
     std::optional<face::Points68> actor;
     const Track first = pipeline_pass(
-        a, o, model, character, "calibrate", [](const Image&, const FrameResult&, size_t) {},
+        a, o, model, character, predictor, "calibrate", [](const Image&, const FrameResult&, size_t) {},
         [&](const Track& t) {
           actor = retarget::actor_neutral(t, model.alignment());
           if (!actor) {
@@ -137,7 +139,7 @@ Track run_pipeline(const PipelineArgs& a, const train::Model& model, const Chara
                         "median); this input has " + std::to_string(retarget::summarise(t).rest_frames));
           }
         });
-    const face::Points68 neutral = retarget::character_neutral(character, model.alignment());
+    const face::Points68 neutral = retarget::character_neutral(character, model.alignment(), predictor);
     face::Points68 offset;
     double mean = 0;
     for (size_t j = 0; j < kNumLandmarks; ++j) {
@@ -148,7 +150,7 @@ Track run_pipeline(const PipelineArgs& a, const train::Model& model, const Chara
                  retarget::summarise(first).rest_frames, mean, model.alignment().size);
     o.landmark_offset = offset;
   }
-  return pipeline_pass(a, o, model, character, what, std::forward<Each>(each));
+  return pipeline_pass(a, o, model, character, predictor, what, std::forward<Each>(each));
 }
 
 void log_summary(const retarget::TrackSummary& s) {
@@ -189,7 +191,8 @@ void run_retarget(const RetargetArgs& a) {
     video = std::make_unique<VideoWriter>(a.preview, fps);
     strip_every = std::max(1L, probe.frame_count() / 6);
   }
-  const Track t = run_pipeline(a, model, characters[0], "retarget", [&](const Image& img, const FrameResult& r, size_t i) {
+  const face::LandmarkPredictor predictor;  // one for every pass (~0.7 s to load)
+  const Track t = run_pipeline(a, model, characters[0], predictor, "retarget", [&](const Image& img, const FrameResult& r, size_t i) {
     if (!preview) return;
     Image p = preview->compose(img, r);
     video->write(p);
@@ -225,9 +228,10 @@ void run_evaluate(const EvaluateArgs& a) {
   train::set_torch_threads(1);
   const train::Model model(a.model);
   const std::vector<Character> characters = load_characters(a.characters);
-  retarget::SimilarityScorer scorer(model, characters[0]);
+  const face::LandmarkPredictor predictor;  // one for the passes and the scorer (~0.7 s to load)
+  retarget::SimilarityScorer scorer(model, characters[0], predictor);
   size_t with_face = 0;
-  const Track t = run_pipeline(a, model, characters[0], "evaluate", [&](const Image&, const FrameResult& r, size_t i) {
+  const Track t = run_pipeline(a, model, characters[0], predictor, "evaluate", [&](const Image&, const FrameResult& r, size_t i) {
     if (r.found && with_face++ % static_cast<size_t>(a.every) == 0) scorer.add(r, i);
   });
   const retarget::Evaluation e = scorer.result(retarget::rest_mask(t));

@@ -9,7 +9,8 @@
 
 namespace fxr::retarget {
 
-face::Points68 character_neutral(const Character& c, const face::AlignmentTemplate& t) {
+face::Points68 character_neutral(const Character& c, const face::AlignmentTemplate& t,
+                                 const face::LandmarkPredictor& predictor) {
   render::RenderConfig cfg;
   cfg.width = cfg.height = 256;
   render::FaceRenderer r(c, cfg);
@@ -17,7 +18,7 @@ face::Points68 character_neutral(const Character& c, const face::AlignmentTempla
   const face::FaceDetector detector;
   const auto box = detector.detect(f.image);
   if (!box) throw Error("calibration: the detector finds no face on the character's neutral render");
-  return face::align(face::LandmarkPredictor().predict(f.image, *box), t);
+  return face::align(predictor.predict(f.image, *box), t);
 }
 
 std::optional<face::Points68> actor_neutral(const Track& t, const face::AlignmentTemplate& tmpl, size_t min_frames) {

@@ -12,11 +12,16 @@
 #include "face/align.hpp"
 #include "retarget/outputs.hpp"
 
+namespace fxr::face {
+class LandmarkPredictor;
+}
+
 namespace fxr::retarget {
 
 // The character's neutral landmarks as the detector puts them: dlib on a
 // frontal neutral render, aligned to `t`.
-face::Points68 character_neutral(const Character& c, const face::AlignmentTemplate& t);
+face::Points68 character_neutral(const Character& c, const face::AlignmentTemplate& t,
+                                 const face::LandmarkPredictor& predictor);
 
 // The per-point median of the aligned landmarks over the track's rest frames
 // (evaluate.hpp's rest_mask), or nullopt with fewer than `min_frames` of them.

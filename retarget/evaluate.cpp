@@ -145,7 +145,7 @@ struct SimilarityScorer::Impl {
   const train::Model& model;
   const Character& character;
   face::FaceDetector detector;
-  face::LandmarkPredictor predictor;
+  const face::LandmarkPredictor& predictor;
   train::LeastSquaresBaseline least_squares;
   std::unique_ptr<render::FaceRenderer> renderer;
   std::vector<size_t> target;  // model blendshape k -> character target
@@ -157,7 +157,8 @@ struct SimilarityScorer::Impl {
   std::vector<size_t> scored;
   std::vector<std::vector<float>> model_w, ls_w;
 
-  Impl(const train::Model& m, const Character& c) : model(m), character(c), least_squares(c) {
+  Impl(const train::Model& m, const Character& c, const face::LandmarkPredictor& p)
+      : model(m), character(c), predictor(p), least_squares(c) {
     render::RenderConfig cfg;
     cfg.width = cfg.height = 256;
     renderer = std::make_unique<render::FaceRenderer>(c, cfg);
@@ -221,8 +222,9 @@ struct SimilarityScorer::Impl {
   }
 };
 
-SimilarityScorer::SimilarityScorer(const train::Model& model, const Character& character)
-    : impl_(std::make_unique<Impl>(model, character)) {}
+SimilarityScorer::SimilarityScorer(const train::Model& model, const Character& character,
+                                   const face::LandmarkPredictor& predictor)
+    : impl_(std::make_unique<Impl>(model, character, predictor)) {}
 SimilarityScorer::~SimilarityScorer() = default;
 void SimilarityScorer::add(const FrameResult& r, size_t index) { impl_->add(r, index); }
 

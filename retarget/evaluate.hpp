@@ -12,6 +12,9 @@
 namespace fxr::train {
 class Model;
 }
+namespace fxr::face {
+class LandmarkPredictor;
+}
 
 namespace fxr::retarget {
 
@@ -57,7 +60,7 @@ struct Evaluation {
 
 class SimilarityScorer {
  public:
-  SimilarityScorer(const train::Model& model, const Character& character);
+  SimilarityScorer(const train::Model& model, const Character& character, const face::LandmarkPredictor& predictor);
   ~SimilarityScorer();
   // Scores frame `index` (with a face) of the track; misses are counted.
   void add(const FrameResult& r, size_t index);

@@ -130,7 +130,7 @@ struct Retargeter::Impl {
   const train::Model& model;
   RetargetOptions o;
   face::FaceDetector detector;
-  face::LandmarkPredictor predictor;
+  const face::LandmarkPredictor& predictor;
   face::Model68 model68;
   datagen::ReasonableArray reasonable;
   Ema ema, pose_ema;
@@ -144,9 +144,11 @@ struct Retargeter::Impl {
   BoxModel box_model;
   long since_check = 0;
 
-  Impl(const train::Model& m, const Character& c, const RetargetOptions& opt, double fps)
+  Impl(const train::Model& m, const Character& c, const RetargetOptions& opt, double fps,
+       const face::LandmarkPredictor& p)
       : model(m),
         o(opt),
+        predictor(p),
         model68(face::detector_landmarks(c, detector, predictor)),
         reasonable(datagen::ReasonableArray::load(opt.reasonable, m.blendshape_names())),
         ema(ema_alpha_at(opt.ema, fps)),
@@ -279,8 +281,8 @@ struct Retargeter::Impl {
 };
 
 Retargeter::Retargeter(const train::Model& model, const Character& character, const RetargetOptions& options,
-                       double fps)
-    : impl_(std::make_unique<Impl>(model, character, options, fps)) {}
+                       double fps, const face::LandmarkPredictor& predictor)
+    : impl_(std::make_unique<Impl>(model, character, options, fps, predictor)) {}
 Retargeter::~Retargeter() = default;
 FrameResult Retargeter::process(const Image& frame) { return impl_->process(frame); }
 

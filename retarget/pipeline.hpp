@@ -20,6 +20,9 @@
 namespace fxr::train {
 class Model;
 }
+namespace fxr::face {
+class LandmarkPredictor;
+}
 
 namespace fxr::retarget {
 
@@ -72,8 +75,10 @@ struct FrameResult {
 class Retargeter {
  public:
   // Throws fxr::Error when the model's blendshapes are not all the
-  // character's, or the Reasonable-Array file does not fit them.
-  Retargeter(const train::Model& model, const Character& character, const RetargetOptions& options, double fps);
+  // character's, or the Reasonable-Array file does not fit them. `predictor`
+  // (~0.7 s to load) is the caller's, so one serves every pass and scorer.
+  Retargeter(const train::Model& model, const Character& character, const RetargetOptions& options, double fps,
+             const face::LandmarkPredictor& predictor);
   ~Retargeter();
   FrameResult process(const Image& frame);
 

@@ -200,27 +200,22 @@ void add_animation(tinygltf::Model& m, const Character& c, const CharacterAnimat
   tinygltf::Animation anim;
   anim.name = "retarget";
   const int input = add_float_accessor(m, a.times.data(), keys, TINYGLTF_TYPE_SCALAR, 1, true);
-  tinygltf::AnimationSampler weights;
-  weights.input = input;
-  weights.output = add_float_accessor(m, a.weights.data(), a.weights.size(), TINYGLTF_TYPE_SCALAR, 1, false);
-  weights.interpolation = "LINEAR";
-  anim.samplers.push_back(weights);
-  tinygltf::AnimationChannel wc;
-  wc.sampler = 0;
-  wc.target_node = 0;
-  wc.target_path = "weights";
-  anim.channels.push_back(wc);
+  // One linear sampler over the shared key times and the channel it drives.
+  auto channel = [&](int output, int node, const char* path) {
+    tinygltf::AnimationSampler sampler;
+    sampler.input = input;
+    sampler.output = output;
+    sampler.interpolation = "LINEAR";
+    anim.samplers.push_back(sampler);
+    tinygltf::AnimationChannel ch;
+    ch.sampler = static_cast<int>(anim.samplers.size()) - 1;
+    ch.target_node = node;
+    ch.target_path = path;
+    anim.channels.push_back(ch);
+  };
+  channel(add_float_accessor(m, a.weights.data(), a.weights.size(), TINYGLTF_TYPE_SCALAR, 1, false), 0, "weights");
   if (!a.rotations.empty()) {
-    tinygltf::AnimationSampler rot;
-    rot.input = input;
-    rot.output = add_float_accessor(m, a.rotations[0].data(), keys, TINYGLTF_TYPE_VEC4, 4, false);
-    rot.interpolation = "LINEAR";
-    anim.samplers.push_back(rot);
-    tinygltf::AnimationChannel rc;
-    rc.sampler = 1;
-    rc.target_node = 1;
-    rc.target_path = "rotation";
-    anim.channels.push_back(rc);
+    channel(add_float_accessor(m, a.rotations[0].data(), keys, TINYGLTF_TYPE_VEC4, 4, false), 1, "rotation");
   }
   m.animations.push_back(anim);
 }

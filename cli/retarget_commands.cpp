@@ -28,13 +28,13 @@ using retarget::Track;
 // What retarget and evaluate share: the model, the input and the pipeline.
 struct PipelineArgs {
   std::string model, input, reasonable = "configs/reasonable.yaml", blink = "modules", gaze = "modules";
-  std::vector<std::string> characters;
+  std::vector<std::string> inputs, characters;  // input: the one being processed
   double ema = 0.5, fps = 0, focal = 0;
   bool no_post = false, calibrate = false;
 
   void add(CLI::App* c) {
     c->add_option("--model", model, "Run directory made by fxr train")->required();
-    c->add_option("--input", input, "Video file, image, or folder of images")->required();
+    c->add_option("--input", inputs, "Video file, image, or folder of images")->required();
     c->add_option("--character", characters,
                   "Character .glb (repeat for several avatars side by side); the first gives the head-pose "
                   "model and the .glb output (default data/characters/ict.glb)");
@@ -156,13 +156,19 @@ Track run_pipeline(const PipelineArgs& a, const train::Model& model, const Chara
 void log_summary(const retarget::TrackSummary& s) {
   spdlog::info("r(jawOpen, inner-lip gap) = {:.3f}; mean frame-to-frame change {:.4f}; detector ran on {} frames",
                s.jaw_lip_r, s.mean_change, s.detector_runs);
+  spdlog::info("r(smile, mouth width) = {:.3f}, r(brow raise, brow height) = {:.3f}, r(blink, lid closure) = {:.3f}; "
+               "smile std {:.3f}, brow std {:.3f}; smile p95 on {} wide-mouth frames {:.3f}",
+               s.smile_width_r, s.brow_height_r, s.blink_lid_r, s.smile_std, s.brow_std, s.wide_frames,
+               s.smile_p95_wide);
   std::string top;
   for (const auto& [n, w] : s.rest_top) top += fmt::format(" {} {:.3f}", n, w);
   spdlog::info("rest frames: {}, mean of the five largest weights {:.3f}; largest:{}", s.rest_frames, s.rest_top5,
                top);
 }
 
-void run_retarget(const RetargetArgs& a) {
+void run_retarget(RetargetArgs a) {
+  if (a.inputs.size() != 1) throw Error("retarget: one --input at a time (fxr evaluate takes several)");
+  a.input = a.inputs[0];
   for (const auto& p : {a.out, a.preview, a.glb, a.json}) {
     if (!p.empty()) check_writable(p);
   }
@@ -221,7 +227,7 @@ void run_retarget(const RetargetArgs& a) {
   log_summary(retarget::summarise(t));
 }
 
-void run_evaluate(const EvaluateArgs& a) {
+void run_evaluate(EvaluateArgs a) {
   for (const auto& p : {a.out, a.json}) {
     if (!p.empty()) check_writable(p);
   }
@@ -229,20 +235,30 @@ void run_evaluate(const EvaluateArgs& a) {
   const train::Model model(a.model);
   const std::vector<Character> characters = load_characters(a.characters);
   const face::LandmarkPredictor predictor;  // one for the passes and the scorer (~0.7 s to load)
-  retarget::SimilarityScorer scorer(model, characters[0], predictor);
-  size_t with_face = 0;
-  const Track t = run_pipeline(a, model, characters[0], predictor, "evaluate", [&](const Image&, const FrameResult& r, size_t i) {
-    if (r.found && with_face++ % static_cast<size_t>(a.every) == 0) scorer.add(r, i);
-  });
-  const retarget::Evaluation e = scorer.result(retarget::rest_mask(t));
-  if (e.frames == 0) throw Error(a.input + ": no frame could be scored (the character's renders had no face)");
-  const retarget::TrackSummary s = retarget::summarise(t);
-  std::string command = "fxr evaluate --model " + a.model + " --input " + a.input;
-  if (a.every > 1) command += " --every " + std::to_string(a.every);
-  const std::string md = retarget::evaluation_markdown(e, s, command);
+  std::vector<std::string> names;
+  std::vector<retarget::Evaluation> evals;
+  std::vector<retarget::TrackSummary> tracks;
+  for (const std::string& input : a.inputs) {
+    a.input = input;
+    retarget::SimilarityScorer scorer(model, characters[0], predictor);
+    size_t with_face = 0;
+    const Track t = run_pipeline(a, model, characters[0], predictor, "evaluate", [&](const Image&, const FrameResult& r, size_t i) {
+      if (a.every > 0 && r.found && with_face++ % static_cast<size_t>(a.every) == 0) scorer.add(r, i);
+    });
+    retarget::Evaluation e = scorer.result(retarget::rest_mask(t));
+    if (a.every > 0 && e.frames == 0) throw Error(input + ": no frame could be scored (the character's renders had no face)");
+    names.push_back(fs::path(input).filename().string());
+    evals.push_back(std::move(e));
+    tracks.push_back(retarget::summarise(t));
+  }
+  std::string command = "fxr evaluate --model " + a.model;
+  for (const auto& i : a.inputs) command += " --input " + i;
+  if (a.every != 1) command += " --every " + std::to_string(a.every);
+  if (a.calibrate) command += " --calibrate";
+  const std::string md = retarget::evaluation_markdown(names, evals, tracks, command);
   std::fputs(md.c_str(), stdout);
   if (!a.out.empty()) write_file_atomic(a.out, md);
-  if (!a.json.empty()) write_file_atomic(a.json, retarget::evaluation_json(e, s));
+  if (!a.json.empty()) write_file_atomic(a.json, retarget::evaluation_json(names, evals, tracks));
 }
 
 }  // namespace
@@ -265,13 +281,17 @@ RetargetCommands::RetargetCommands(CLI::App& app) : args_(std::make_unique<Args>
   rt->add_option("--threads", a.retarget.threads, "Render threads for the preview (0: all cores)")->capture_default_str();
   rt->callback([&a] { run_retarget(a.retarget); });
 
-  auto* ev = app.add_subcommand("evaluate", "Landmark similarity on real video, against neutral and least squares");
+  auto* ev = app.add_subcommand("evaluate",
+                                "How a model reads real footage (--input repeated for several videos): whether each "
+                                "weight follows the face, amplitude, rest, and landmark similarity");
   a.evaluate.add(ev);
   ev->add_option("-o,--out", a.evaluate.out, "Write the report (markdown) here too");
   ev->add_option("--json", a.evaluate.json, "The report as JSON");
-  ev->add_option("--every", a.evaluate.every, "Score every N-th frame with a face (the track uses all)")
+  ev->add_option("--every", a.evaluate.every,
+                 "Score the landmark similarity on every N-th frame with a face (the track uses all; 0: skip "
+                 "the similarity, report the track's figures only)")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::NonNegativeNumber);
   ev->callback([&a] { run_evaluate(a.evaluate); });
 }
 

@@ -10,6 +10,7 @@
 #include "core/error.hpp"
 #include "datagen/reasonable.hpp"
 #include "train/ablation.hpp"
+#include "train/conventions.hpp"
 #include "train/onnx_export.hpp"
 #include "train/trainer.hpp"
 
@@ -20,7 +21,7 @@ namespace fs = std::filesystem;
 
 // Flags shared by train and ablate; they override the config file.
 struct CommonArgs {
-  std::string config, data, out, character = "data/characters/ict.glb", landmarks;
+  std::string config, data, out, character = "data/characters/ict.glb", landmarks, conventions;
   int epochs = 0;
   double noise = -1;
   int64_t seed = -1;
@@ -30,7 +31,10 @@ struct CommonArgs {
     c->add_option("--data", data, "Dataset .h5 (fxr datagen)")->required();
     c->add_option("--config", config, "Training config YAML (see configs/train.yaml; default: built-in)");
     c->add_option("--epochs", epochs, "Epochs (overrides the config)")->check(CLI::PositiveNumber);
-    c->add_option("--landmarks", landmarks, "dataset (its /landmarks) | projected (/landmarks_projected)");
+    c->add_option("--landmarks", landmarks,
+                  "dataset (its /landmarks) | projected (/landmarks_projected) | mapped (projected, in the detector's "
+                  "conventions: needs --conventions or the config's conventions key)");
+    c->add_option("--conventions", conventions, "Detector conventions for --landmarks mapped (fxr conventions fit)");
     c->add_option("--noise", noise, "Training landmark noise, fraction of the eye-corner distance")
         ->check(CLI::Range(0.0, 0.5));
     c->add_option("--seed", seed, "Seed for init, split, shuffle and noise")->check(CLI::NonNegativeNumber);
@@ -42,7 +46,8 @@ struct CommonArgs {
   train::TrainConfig config_with_overrides() const {
     train::TrainConfig c = config.empty() ? train::default_train_config() : train::load_train_config(config);
     if (epochs) c.epochs = epochs;
-    if (!landmarks.empty()) c.landmarks = landmarks;
+    if (!landmarks.empty()) c.landmarks = train::parse_landmark_source(landmarks);
+    if (!conventions.empty()) c.conventions = conventions;
     if (noise >= 0) c.noise_iod = noise;
     if (seed >= 0) c.seed = static_cast<uint64_t>(seed);
     return c;
@@ -65,20 +70,26 @@ struct ExportArgs {
   bool postprocess = false;
 };
 
+struct ConventionsArgs {
+  std::string data, out;
+  train::ConventionsOptions options;
+};
+
 struct AblateArgs : CommonArgs {
   unsigned parallel = 2;
-  std::string same_face, unseen;
+  std::string same_face, unseen, domain_conventions, reference = "scripts/reference_train.py";
 };
 
 void print_eval(const char* what, const train::Evaluation& e) {
-  std::printf("%s: %zu samples, weight MSE %.5f, active MSE %.5f", what, e.samples, e.mse_all, e.mse_active);
+  std::printf("%s: %zu samples, weight MSE %.5f, active MSE %.5f, median R2 %.3f, %d learned targets (R2 > 0.5)",
+              what, e.samples, e.mse_all, e.mse_active, e.median_r2, e.learned);
   if (e.reprojection >= 0) std::printf(", landmark reprojection %.3f px^2", e.reprojection);
   std::printf("\n");
 }
 
 void run_train(const TrainArgs& a) {
   train::TrainConfig cfg = a.config_with_overrides();
-  if (!a.variant.empty()) cfg.variant = a.variant;
+  if (!a.variant.empty()) cfg.variant = train::parse_variant(a.variant);
   train::validate(cfg);
   train::TrainOptions o;
   o.data = a.data;
@@ -87,7 +98,7 @@ void run_train(const TrainArgs& a) {
   o.resume = a.resume;
   if (!fs::exists(o.character)) throw Error(a.character + ": no such character (needed for the reprojection metric)");
   const train::TrainReport r = train::train(cfg, o);
-  std::printf("%s: %lld parameters, %zu epochs (best %d), %.0f s training\n", cfg.variant.c_str(),
+  std::printf("%s: %lld parameters, %zu epochs (best %d), %.0f s training\n", train::variant_name(cfg.variant).c_str(),
               static_cast<long long>(r.parameters), r.log.size(), r.best_epoch, r.train_seconds);
   print_eval("test split", r.test);
 }
@@ -160,6 +171,30 @@ void run_predict(const PredictArgs& a) {
   spdlog::info("wrote {}", a.out);
 }
 
+void run_conventions_fit(const ConventionsArgs& a) {
+  check_writable(a.out);
+  const Dataset d = read_dataset(a.data);
+  train::Conventions c = [&] {
+    try {
+      return train::Conventions::fit(d, a.options);
+    } catch (const Error& e) {
+      throw Error(a.data + ": " + e.what());
+    }
+  }();
+  const train::ConventionsReport& r = c.report();
+  std::printf("conventions of %s: %zu samples; detector vs projected landmarks, mean distance in the 128 frame:\n",
+              a.data.c_str(), r.samples);
+  std::printf("  fitted on all:   %.3f px before, %.3f px after (offset: pose degree %d, %d shape modes)\n", r.before_px,
+              r.after_px, a.options.pose_degree, a.options.shape_modes);
+  if (r.held_out > 0) {
+    std::printf("  held out (%zu samples of unseen identity blocks): %.3f px before, %.3f px after\n", r.held_out,
+                r.held_out_before_px, r.held_out_after_px);
+  }
+  std::printf("  residual noise model: full 136x136 covariance, %.3f px RMS per point\n", r.noise_px);
+  c.save(a.out);
+  spdlog::info("wrote {}", a.out);
+}
+
 }  // namespace
 
 struct TrainCommands::Args {
@@ -167,6 +202,7 @@ struct TrainCommands::Args {
   PredictArgs predict;
   ExportArgs export_onnx;
   AblateArgs ablate;
+  ConventionsArgs conventions;
 };
 
 TrainCommands::~TrainCommands() = default;
@@ -204,10 +240,30 @@ TrainCommands::TrainCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
       ->capture_default_str();
   ex->callback([&a] { run_export(a.export_onnx); });
 
+  auto* cv = app.add_subcommand("conventions", "The detector's landmark conventions (for --landmarks mapped)");
+  cv->require_subcommand(1);
+  auto* fit = cv->add_subcommand("fit", "Fit where the detector puts the 68 points relative to the projected ones");
+  fit->add_option("--data", a.conventions.data, "Dataset holding detector /landmarks and /landmarks_projected")->required();
+  fit->add_option("-o,--out", a.conventions.out, "Output conventions .json (written atomically)")->required();
+  fit->add_option("--pose-degree", a.conventions.options.pose_degree, "Degree of the offset's polynomial in head pose")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 4));
+  fit->add_option("--shape-modes", a.conventions.options.shape_modes,
+                  "Principal components of the projected shape the offset is also linear in (0: pose only)")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 136));
+  fit->add_option("--holdout", a.conventions.options.holdout, "Fraction of identity blocks held out for the report")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 0.9));
+  fit->callback([&a] { run_conventions_fit(a.conventions); });
+
   auto* ab = app.add_subcommand("ablate", "Grouping ablation: none, conv, full + least-squares baseline");
   a.ablate.add(ab);
   ab->add_option("-o,--out", a.ablate.out, "Output folder (one run directory per variant, ablation.md/csv, curves.png)")
       ->required();
+  ab->add_option("--reference-mlp", a.ablate.reference,
+                 "Script of the plain-MLP reference (python3 + torch) for the table; none: skip it")
+      ->capture_default_str();
   ab->add_option("--parallel", a.ablate.parallel, "Runs trained at once (one core each)")
       ->capture_default_str()
       ->check(CLI::Range(1, 16));
@@ -215,15 +271,19 @@ TrainCommands::TrainCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
   dom->fallthrough();  // the ablate flags (--data, --out, ...) may follow `domain`
   dom->add_option("--unseen", a.ablate.unseen, "Test dataset of unseen identities (datagen with another --seed)")->required();
   dom->add_option("--same-face", a.ablate.same_face, "Dataset like --data but identity sigma 0 (row skipped without)");
+  dom->add_option("--mapped-conventions", a.ablate.domain_conventions,
+                  "Conventions for a row trained on --data's projected points mapped (row skipped without)");
   ab->callback([&a, dom] {
     const AblateArgs& x = a.ablate;
     train::TrainConfig cfg = x.config_with_overrides();
     if (!fs::exists(x.character)) throw Error(x.character + ": no such character (needed for the reprojection metric)");
     if (dom->parsed()) {
-      train::DomainOptions o{x.data, x.same_face, x.unseen, x.out, x.character, cfg, x.resume, x.parallel};
+      train::DomainOptions o{x.data, x.same_face, x.unseen, x.domain_conventions, x.out, x.character, cfg, x.resume,
+                             x.parallel};
       train::run_domain(o);
     } else {
-      train::AblationOptions o{x.data, x.out, x.character, cfg, x.resume, x.parallel};
+      train::AblationOptions o{x.data, x.out, x.character, cfg, x.resume, x.parallel,
+                               x.reference == "none" ? fs::path() : fs::path(x.reference)};
       train::run_ablation(o);
     }
   });

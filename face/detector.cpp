@@ -3,6 +3,8 @@
 #include <dlib/image_processing.h>
 #include <dlib/image_processing/frontal_face_detector.h>
 
+#include <fstream>
+
 #include "core/error.hpp"
 
 // dlib's generic image interface over fxr::Image (read-only, no copy).
@@ -51,8 +53,18 @@ std::optional<FaceBox> FaceDetector::detect(const Image& img, double scale) cons
                  best->detection_confidence};
 }
 
+// dlib's shape_predictor (its cascade of regression-tree forests, read from
+// the same file) without its last step: dlib rounds the 68 points to whole
+// pixels (full_object_detection holds integer points), which on a face 150
+// px wide is ~0.2 px of noise in the network's 128 frame, the size of many
+// expressions' motion. The cascade is dlib's own code (impl::); only the
+// conversion keeps the fractions.
 struct LandmarkPredictor::Impl {
-  dlib::shape_predictor predictor;
+  dlib::matrix<float, 0, 1> initial_shape;
+  std::vector<std::vector<dlib::impl::regression_tree>> forests;
+  std::vector<std::vector<unsigned long>> anchor_idx;
+  std::vector<std::vector<dlib::vector<float, 2>>> deltas;
+  unsigned long num_parts() const { return initial_shape.size() / 2; }
 };
 
 LandmarkPredictor::LandmarkPredictor(const std::filesystem::path& model) : impl_(std::make_unique<Impl>()) {
@@ -60,13 +72,23 @@ LandmarkPredictor::LandmarkPredictor(const std::filesystem::path& model) : impl_
     throw Error(model.string() + ": no such landmark model (install libdlib-data)");
   }
   try {
-    dlib::deserialize(model.string()) >> impl_->predictor;
+    // dlib::shape_predictor's serialisation, version 1, field by field.
+    std::ifstream in(model, std::ios::binary);
+    int version = 0;
+    dlib::deserialize(version, in);
+    if (version != 1) throw dlib::serialization_error("unexpected shape_predictor version " + std::to_string(version));
+    dlib::deserialize(impl_->initial_shape, in);
+    dlib::deserialize(impl_->forests, in);
+    dlib::deserialize(impl_->anchor_idx, in);
+    dlib::deserialize(impl_->deltas, in);
+    if (impl_->forests.size() != impl_->anchor_idx.size() || impl_->forests.size() != impl_->deltas.size()) {
+      throw dlib::serialization_error("cascade sizes differ");
+    }
   } catch (const std::exception& e) {
     throw Error(model.string() + ": not a dlib shape predictor (" + e.what() + ")");
   }
-  if (impl_->predictor.num_parts() != kNumLandmarks) {
-    throw Error(model.string() + ": predicts " + std::to_string(impl_->predictor.num_parts()) +
-                " points, fxr needs 68");
+  if (impl_->num_parts() != kNumLandmarks) {
+    throw Error(model.string() + ": predicts " + std::to_string(impl_->num_parts()) + " points, fxr needs 68");
   }
 }
 
@@ -74,10 +96,21 @@ LandmarkPredictor::~LandmarkPredictor() = default;
 
 Points68 LandmarkPredictor::predict(const Image& img, const FaceBox& b) const {
   const dlib::rectangle rect(std::lround(b.left), std::lround(b.top), std::lround(b.right), std::lround(b.bottom));
-  const dlib::full_object_detection shape = impl_->predictor(RgbView{&img}, rect);
+  const Impl& m = *impl_;
+  // dlib::shape_predictor::operator(), as in dlib 19.24.
+  dlib::matrix<float, 0, 1> shape = m.initial_shape;
+  std::vector<float> features;
+  for (size_t level = 0; level < m.forests.size(); ++level) {
+    dlib::impl::extract_feature_pixel_values(RgbView{&img}, rect, shape, m.initial_shape, m.anchor_idx[level],
+                                             m.deltas[level], features);
+    unsigned long leaf = 0;
+    for (const auto& tree : m.forests[level]) shape += tree(features, leaf);
+  }
+  const dlib::point_transform_affine to_image = dlib::impl::unnormalizing_tform(rect);
   Points68 out{};
   for (unsigned i = 0; i < kNumLandmarks; ++i) {
-    out[i] = Vec2(static_cast<float>(shape.part(i).x()), static_cast<float>(shape.part(i).y()));
+    const dlib::dpoint p = to_image(dlib::impl::location(shape, i));
+    out[i] = Vec2(static_cast<float>(p.x()), static_cast<float>(p.y()));
   }
   return out;
 }

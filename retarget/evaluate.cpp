@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <initializer_list>
+#include <string_view>
 #include <nlohmann/json.hpp>
 
 #include "face/detector.hpp"
@@ -59,6 +61,47 @@ double mouth_width(const face::Points68& p) {
 
 bool eye_module_target(const std::string& n) { return n.starts_with("eyeBlink") || n.starts_with("eyeLook"); }
 
+double std_dev(const std::vector<double>& v) {
+  if (v.size() < 2) return 0;
+  double m = 0, s = 0;
+  for (double x : v) m += x;
+  m /= static_cast<double>(v.size());
+  for (double x : v) s += (x - m) * (x - m);
+  return std::sqrt(s / static_cast<double>(v.size() - 1));
+}
+
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return std::nan("");
+  std::sort(v.begin(), v.end());
+  const double pos = q * static_cast<double>(v.size() - 1);
+  const auto lo = static_cast<size_t>(pos);
+  const size_t hi = std::min(lo + 1, v.size() - 1);
+  return v[lo] + (pos - static_cast<double>(lo)) * (v[hi] - v[lo]);
+}
+
+// The mean weight of the named targets in a frame; NaN when one is missing.
+struct TargetMean {
+  std::vector<size_t> index;
+  bool ok = false;
+  TargetMean(const std::vector<std::string>& names, std::initializer_list<const char*> wanted) {
+    ok = true;
+    for (const char* w : wanted) {
+      const auto i = index_of(names, w);
+      if (!i) ok = false;
+      else index.push_back(*i);
+    }
+  }
+  double operator()(const std::vector<float>& w) const {
+    double s = 0;
+    for (size_t i : index) s += static_cast<double>(w[i]);
+    return s / static_cast<double>(std::max<size_t>(1, index.size()));
+  }
+};
+
+double lid_opening(const face::Points68& p) {
+  return 0.5 * (eye_openness(p, Side::kLeft) + eye_openness(p, Side::kRight));
+}
+
 }  // namespace
 
 TrackSummary summarise(const Track& t) {
@@ -90,6 +133,37 @@ TrackSummary summarise(const Track& t) {
   s.mean_change = pairs ? change / static_cast<double>(pairs) : 0;
 
   const std::vector<uint8_t> rest = rest_mask(t);
+  // The actor's rest: medians over the rest frames (all frames if none).
+  std::vector<double> rest_width, rest_lid;
+  const bool any_rest = std::count(rest.begin(), rest.end(), 1) > 0;
+  for (size_t i = 0; i < t.frames.size(); ++i) {
+    if (!t.frames[i].found || (any_rest && !rest[i])) continue;
+    rest_width.push_back(mouth_width(t.frames[i].landmarks));
+    rest_lid.push_back(lid_opening(t.frames[i].landmarks));
+  }
+  const double width0 = median(rest_width), lid0 = median(rest_lid);
+  const TargetMean smile(t.names, {"mouthSmileLeft", "mouthSmileRight"});
+  const TargetMean brow(t.names, {"browInnerUpLeft", "browInnerUpRight", "browOuterUpLeft", "browOuterUpRight"});
+  const TargetMean blink(t.names, {"eyeBlinkLeft", "eyeBlinkRight"});
+  std::vector<double> smile_w, width, brow_w, brow_h, blink_w, closure, wide_smile;
+  for (const FrameResult& f : t.frames) {
+    if (!f.found) continue;
+    const double wd = mouth_width(f.landmarks) - width0;
+    width.push_back(wd);
+    brow_h.push_back(brow_height(f.landmarks));
+    closure.push_back(lid0 - lid_opening(f.landmarks));
+    if (smile.ok) smile_w.push_back(smile(f.weights));
+    if (brow.ok) brow_w.push_back(brow(f.weights));
+    if (blink.ok) blink_w.push_back(blink(f.weights));
+    if (smile.ok && wd >= 0.08 * width0) wide_smile.push_back(smile(f.weights));
+  }
+  s.smile_width_r = smile.ok ? pearson(smile_w, width) : std::nan("");
+  s.brow_height_r = brow.ok ? pearson(brow_w, brow_h) : std::nan("");
+  s.blink_lid_r = blink.ok ? pearson(blink_w, closure) : std::nan("");
+  s.smile_std = std_dev(smile_w);
+  s.brow_std = std_dev(brow_w);
+  s.wide_frames = wide_smile.size();
+  s.smile_p95_wide = percentile(wide_smile, 0.95);
   std::vector<double> mean_w(t.names.size(), 0.0);
   for (size_t i = 0; i < t.frames.size(); ++i) {
     if (!rest[i]) continue;
@@ -254,9 +328,25 @@ Evaluation SimilarityScorer::result(const std::vector<uint8_t>& rest) const {
   return e;
 }
 
-std::string evaluation_markdown(const Evaluation& e, const TrackSummary& s, const std::string& command) {
+namespace {
+
+// Appends the parts (GCC 12 warns falsely on "literal" + std::string chains).
+void append(std::string& s, std::initializer_list<std::string_view> parts) {
+  for (std::string_view p : parts) s += p;
+}
+
+std::string fixed(double v, int digits) {
+  if (std::isnan(v)) return "-";
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*f", digits, v);
+  return buf;
+}
+
+// One video's landmark-similarity section.
+std::string similarity_markdown(const std::string& video, const Evaluation& e, const TrackSummary& s) {
   char buf[1024];
-  std::string md = "# Landmark similarity\n\n`" + command + "`\n\n";
+  std::string md;
+  append(md, {"\n## ", video, ": landmark similarity\n\n"});
   std::snprintf(buf, sizeof buf,
                 "%zu frames scored of %zu (%zu with a face; %zu skipped: a render's face not detected). "
                 "Mean squared landmark distance, px^2 of the 128 frame, lower is better. 'rest top-5': the mean "
@@ -270,53 +360,87 @@ std::string evaluation_markdown(const Evaluation& e, const TrackSummary& s, cons
   for (size_t i = 0; i <= e.regions.size(); ++i) md += "---:|";
   md += "\n";
   for (const auto& m : e.methods) {
-    std::snprintf(buf, sizeof buf, "| %s | %.3f |", m.method.c_str(), m.all);
-    md += buf;
-    for (double v : m.per_region) {
-      std::snprintf(buf, sizeof buf, " %.3f |", v);
-      md += buf;
-    }
-    std::snprintf(buf, sizeof buf, " %.3f |\n", m.rest_top5);
-    md += buf;
+    append(md, {"| ", m.method, " | ", fixed(m.all, 3), " |"});
+    for (double v : m.per_region) append(md, {" ", fixed(v, 3), " |"});
+    append(md, {" ", fixed(m.rest_top5, 3), " |\n"});
   }
-  std::snprintf(buf, sizeof buf,
-                "\n## The track\n\n- r(jawOpen, inner-lip gap) = %.3f over %zu frames with a face\n"
-                "- mean frame-to-frame change of a weight: %.4f\n"
-                "- rest frames (lips closed, brows and mouth width at the median): %zu; mean of the five "
-                "largest weights there: %.3f; largest on average:",
-                s.jaw_lip_r, s.with_face, s.mean_change, s.rest_frames, s.rest_top5);
-  md += buf;
-  for (const auto& [name, w] : s.rest_top) {
-    std::snprintf(buf, sizeof buf, " %s %.3f", name.c_str(), w);
-    md += buf;
-  }
-  md += "\n";
   return md;
 }
 
-std::string evaluation_json(const Evaluation& e, const TrackSummary& s) {
-  nlohmann::json methods = nlohmann::json::array();
-  for (const auto& m : e.methods) {
-    nlohmann::json per = nlohmann::json::object();
-    for (size_t r = 0; r < e.regions.size(); ++r) per[e.regions[r]] = m.per_region[r];
-    methods.push_back({{"method", m.method}, {"all", m.all}, {"per_region", per}, {"rest_top5", m.rest_top5}});
+nlohmann::json number(double v) { return std::isnan(v) ? nlohmann::json() : nlohmann::json(v); }
+
+}  // namespace
+
+std::string evaluation_markdown(const std::vector<std::string>& videos, const std::vector<Evaluation>& evals,
+                                const std::vector<TrackSummary>& tracks, const std::string& command) {
+  std::string md;
+  append(md, {"# How the model reads real footage\n\n`", command, "`\n\n"});
+  md += "Per video, from its own detector landmarks (no ground truth): r = Pearson correlation of a weight with "
+        "the geometric signal it should follow (jawOpen with the inner-lip gap, (mouthSmileLeft + Right) with the "
+        "mouth width, the mean of browInnerUp and browOuterUp with the brow height, the eyeBlinks with the lid "
+        "closure; over the eye-corner distance, relative to the actor's rest). Amplitude: the std over frames of "
+        "(smile L + R) / 2 and of the brow raise. 'smile p95 wide': the 95th percentile of (smile L + R) / 2 on "
+        "the frames whose mouth is >= 8% wider than at rest (a full smile reads high). 'rest top-5': the mean of "
+        "the five largest weights the network drives on rest frames (near 0 is faithful).\n\n"
+        "| video | frames (face) | r jaw | r smile | r brow | r blink | smile std | brow std | smile p95 wide "
+        "(frames) | rest top-5 (frames) | mean change |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+  for (size_t v = 0; v < videos.size(); ++v) {
+    const TrackSummary& s = tracks[v];
+    append(md, {"| ", videos[v], " | ", std::to_string(s.frames), " (", std::to_string(s.with_face), ") | ",
+                fixed(s.jaw_lip_r, 3), " | ", fixed(s.smile_width_r, 3), " | ", fixed(s.brow_height_r, 3), " | ",
+                fixed(s.blink_lid_r, 3), " | ", fixed(s.smile_std, 3), " | ", fixed(s.brow_std, 3), " | ",
+                fixed(s.smile_p95_wide, 3), " (", std::to_string(s.wide_frames), ") | ", fixed(s.rest_top5, 3), " (",
+                std::to_string(s.rest_frames), ") | ", fixed(s.mean_change, 4), " |\n"});
   }
-  nlohmann::json top = nlohmann::json::object();
-  for (const auto& [name, w] : s.rest_top) top[name] = w;
-  const nlohmann::json j = {{"frames_scored", e.frames},
-                            {"render_misses", e.render_misses},
-                            {"rest_frames_scored", e.rest_frames},
-                            {"methods", methods},
-                            {"track",
-                             {{"frames", s.frames},
-                              {"with_face", s.with_face},
-                              {"detector_runs", s.detector_runs},
-                              {"jaw_lip_r", std::isnan(s.jaw_lip_r) ? nlohmann::json() : nlohmann::json(s.jaw_lip_r)},
-                              {"mean_change", s.mean_change},
-                              {"rest_frames", s.rest_frames},
-                              {"rest_top5", s.rest_top5},
-                              {"rest_top", top}}}};
-  return j.dump(1) + "\n";
+  md += "\nLargest weights on average at rest:\n\n";
+  for (size_t v = 0; v < videos.size(); ++v) {
+    append(md, {"- ", videos[v], ":"});
+    for (const auto& [name, w] : tracks[v].rest_top) append(md, {" ", name, " ", fixed(w, 3)});
+    md += "\n";
+  }
+  for (size_t v = 0; v < videos.size(); ++v) {
+    if (evals[v].frames > 0) md += similarity_markdown(videos[v], evals[v], tracks[v]);
+  }
+  return md;
+}
+
+std::string evaluation_json(const std::vector<std::string>& videos, const std::vector<Evaluation>& evals,
+                            const std::vector<TrackSummary>& tracks) {
+  nlohmann::json out = nlohmann::json::array();
+  for (size_t v = 0; v < videos.size(); ++v) {
+    const Evaluation& e = evals[v];
+    const TrackSummary& s = tracks[v];
+    nlohmann::json methods = nlohmann::json::array();
+    for (const auto& m : e.methods) {
+      nlohmann::json per = nlohmann::json::object();
+      for (size_t r = 0; r < e.regions.size(); ++r) per[e.regions[r]] = m.per_region[r];
+      methods.push_back({{"method", m.method}, {"all", m.all}, {"per_region", per}, {"rest_top5", m.rest_top5}});
+    }
+    nlohmann::json top = nlohmann::json::object();
+    for (const auto& [name, w] : s.rest_top) top[name] = w;
+    out.push_back({{"video", videos[v]},
+                   {"frames_scored", e.frames},
+                   {"render_misses", e.render_misses},
+                   {"rest_frames_scored", e.rest_frames},
+                   {"methods", methods},
+                   {"track",
+                    {{"frames", s.frames},
+                     {"with_face", s.with_face},
+                     {"detector_runs", s.detector_runs},
+                     {"jaw_lip_r", number(s.jaw_lip_r)},
+                     {"smile_width_r", number(s.smile_width_r)},
+                     {"brow_height_r", number(s.brow_height_r)},
+                     {"blink_lid_r", number(s.blink_lid_r)},
+                     {"smile_std", s.smile_std},
+                     {"brow_std", s.brow_std},
+                     {"wide_frames", s.wide_frames},
+                     {"smile_p95_wide", number(s.smile_p95_wide)},
+                     {"mean_change", s.mean_change},
+                     {"rest_frames", s.rest_frames},
+                     {"rest_top5", s.rest_top5},
+                     {"rest_top", top}}}});
+  }
+  return out.dump(1) + "\n";
 }
 
 }  // namespace fxr::retarget

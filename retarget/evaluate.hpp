@@ -18,11 +18,25 @@ class LandmarkPredictor;
 
 namespace fxr::retarget {
 
-// Figures of a track from its own landmarks (no rendering).
+// Figures of a track from its own landmarks (no rendering): what a person
+// checks by eye, with no ground truth. Does each weight follow what the face
+// visibly does, with full amplitude, and stay near 0 at rest? Geometric
+// signals come from the frame's detector landmarks, relative to the actor's
+// rest (the median over rest frames), over the outer eye-corner distance.
 struct TrackSummary {
   size_t frames = 0, with_face = 0, detector_runs = 0;
   // Pearson r of jawOpen against the inner-lip gap (NaN without jawOpen).
   double jaw_lip_r = 0;
+  // r of (mouthSmileLeft + Right) against the mouth width; of the mean of
+  // browInnerUp and browOuterUp (both sides) against the brow height above
+  // the eye-corner line; of the eyeBlinks' mean against the lid closure (rest
+  // opening minus opening). NaN when the targets are missing or constant.
+  double smile_width_r = 0, brow_height_r = 0, blink_lid_r = 0;
+  // Amplitude: the std over frames of (smile L + R) / 2 and of the brow mean,
+  // and expressiveness: the 95th percentile of (smile L + R) / 2 on frames
+  // whose mouth is >= 8% wider than at rest (NaN without such frames).
+  double smile_std = 0, brow_std = 0, smile_p95_wide = 0;
+  size_t wide_frames = 0;
   // Mean |w_t - w_t-1| over targets and consecutive frames with a face.
   double mean_change = 0;
   // Rest frames: lips closed, brows and mouth width at the video's median.
@@ -72,8 +86,13 @@ class SimilarityScorer {
   std::unique_ptr<Impl> impl_;
 };
 
-// evaluate.md: the similarity table and the summary, with the command.
-std::string evaluation_markdown(const Evaluation& e, const TrackSummary& s, const std::string& command);
-std::string evaluation_json(const Evaluation& e, const TrackSummary& s);
+// The report over several videos (names, and per video its similarity,
+// which may be empty (frames 0), and its track figures): a table of the
+// track figures, then each video's similarity table; markdown, or JSON (an
+// array, one object per video).
+std::string evaluation_markdown(const std::vector<std::string>& videos, const std::vector<Evaluation>& evals,
+                                const std::vector<TrackSummary>& tracks, const std::string& command);
+std::string evaluation_json(const std::vector<std::string>& videos, const std::vector<Evaluation>& evals,
+                            const std::vector<TrackSummary>& tracks);
 
 }  // namespace fxr::retarget

@@ -1,10 +1,19 @@
 #!/usr/bin/env python3
-"""Reference implementation of fxr's `full` network and training loop in
-Python on Debian's python3-torch, for speed comparison only (scripts/bench.sh
-train). It reads the same dataset and the run's model.json (regions, sizes,
-alignment template) that `fxr train` wrote, and does the same work per epoch:
-shuffle, Gaussian landmark noise, re-alignment (vectorised Umeyama), batches
-of 16, Adam, the paper's loss. Prints samples/s."""
+"""Python references for fxr's trainer, on Debian's python3-torch.
+
+  speed: fxr's `full` network (paper layout) and the paper's training loop,
+         for the speed comparison only (scripts/bench.sh train). It reads the
+         dataset and the run's model.json (regions, sizes, alignment
+         template) that `fxr train` wrote, and does the same work per epoch:
+         shuffle, Gaussian landmark noise, re-alignment (vectorised Umeyama),
+         batches of 16, Adam, the paper's loss. Prints samples/s.
+  mlp:   the plain-MLP accuracy reference every fxr variant must beat
+         (fxr ablate puts it in its table): 136-512-512-K, inputs standardised
+         per coordinate on the training split, linear output clipped to
+         [0,1] when predicting, MSE, Adam 1e-3, batch 128, 25 epochs, on the
+         run's own split.json and landmark source (dataset, projected, or
+         mapped through the run's conventions.json, reimplemented here from
+         the file). Writes test-split metrics as JSON (per-target R2 too)."""
 import argparse
 import json
 import sys
@@ -104,14 +113,124 @@ def align_batch(points, template, fit):
     return out.astype(np.float32)
 
 
+def umeyama_own(points, template, fit):
+    """align_batch in float64 (the conventions fit aligns projected points on themselves)."""
+    return align_batch(points.astype(np.float64), template, fit).astype(np.float64)
+
+
+def conventions_map(conv, projected, pose):
+    """fxr's Conventions::map: projected [N,68,2] aligned on themselves, pose [N,3] degrees."""
+    unit = conv["pose_unit_deg"]
+    y, p, r = (pose[:, i].astype(np.float64) / unit for i in range(3))
+    feats = [np.ones_like(y)]
+    for d in range(1, conv["pose_degree"] + 1):
+        for a in range(d, -1, -1):
+            for b in range(d - a, -1, -1):
+                feats.append(y ** a * p ** b * r ** (d - a - b))
+    if conv["pose_degree"] >= 2:
+        feats += [np.abs(y), np.abs(y) * p]
+    flat = projected.reshape(len(projected), 136)
+    m = conv["shape_modes"]
+    if m:
+        basis = np.array(conv["shape_basis"], dtype=np.float64).reshape(m, 136)
+        feats += list(((flat - np.array(conv["shape_mean"])) @ basis.T).T)
+    x = np.stack(feats, 1)
+    coef = np.array(conv["coefficients"], dtype=np.float64).reshape(x.shape[1], 136)
+    return flat + x @ coef
+
+
+def mlp_reference(args):
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(1)
+    rng = np.random.default_rng(1)
+    split = json.load(open(args.split))
+    with h5py.File(args.data, "r") as f:
+        weights = f["weights"][()].astype(np.float32)
+        template = f["template"][()].astype(np.float64)
+        fit = [0, 16, 27, 28, 29, 30, 31, 33, 35, 36, 39, 42, 45]  # face::rigid_landmarks()
+        if args.landmarks == "dataset":
+            x = f["landmarks"][()].reshape(-1, 136).astype(np.float64)
+        else:
+            x = umeyama_own(f["landmarks_projected"][()], template, fit).reshape(-1, 136)
+            if args.landmarks == "mapped":
+                conv = json.load(open(args.conventions))
+                base = conventions_map(conv, x.reshape(-1, 68, 2), f["pose"][()])
+                factor = np.array(conv["noise_factor"], dtype=np.float64).reshape(136, 136)
+    train, test = np.array(split["train"]), np.array(split["test"])
+
+    def inputs():  # mapped: a fresh draw of the detector noise, aligned on itself
+        if args.landmarks != "mapped":
+            return x.astype(np.float32)
+        noisy = base + args.conventions_noise * rng.normal(size=base.shape) @ factor.T
+        return align_batch(noisy.reshape(-1, 68, 2), template, fit).reshape(-1, 136)
+
+    x0 = inputs()
+    mean, std = x0[train].mean(0), x0[train].std(0).clip(1e-3)
+    xs = torch.from_numpy((x0 - mean) / std)
+    y = torch.from_numpy(weights)
+    k = weights.shape[1]
+    net = torch.nn.Sequential(torch.nn.Linear(136, 512), torch.nn.ReLU(), torch.nn.Linear(512, 512), torch.nn.ReLU(),
+                              torch.nn.Linear(512, k))
+    adam = torch.optim.Adam(net.parameters(), lr=1e-3)
+    t0 = time.perf_counter()
+    for epoch in range(args.epochs):
+        if epoch > 0 and args.landmarks == "mapped":
+            xs = torch.from_numpy((inputs() - mean) / std)
+        order = torch.from_numpy(train[rng.permutation(len(train))])
+        for b in range(0, len(order), 128):
+            i = order[b : b + 128]
+            loss = ((net(xs[i]) - y[i]) ** 2).mean()
+            adam.zero_grad()
+            loss.backward()
+            adam.step()
+        print(f"plain MLP epoch {epoch + 1}/{args.epochs}: loss {loss.item():.5f}", file=sys.stderr)
+    seconds = time.perf_counter() - t0
+    with torch.no_grad():
+        pred = net(xs[test]).clamp(0, 1).numpy()
+    truth = weights[test]
+    per_mse = ((pred - truth) ** 2).mean(0)
+    var = truth.var(0)
+    r2 = np.where(var > 0, 1 - per_mse / np.where(var > 0, var, 1), np.nan)
+    finite = r2[np.isfinite(r2)]
+    active = truth > 0
+    names = json.load(open(args.split.replace("split.json", "model.json")))["blendshape_names"]
+    out = {"method": "plain MLP (PyTorch)", "samples": int(len(test)), "mse_all": float(per_mse.mean()),
+           "mse_active": float(((pred - truth) ** 2)[active].mean()), "median_r2": float(np.median(finite)),
+           "learned_targets": int((finite > 0.5).sum()), "train_seconds": seconds, "epochs": args.epochs,
+           "parameters": int(sum(p.numel() for p in net.parameters())), "landmarks": args.landmarks,
+           "per_target_r2": {n: (None if not np.isfinite(v) else float(v)) for n, v in zip(names, r2)},
+           "per_target_mse": {n: float(v) for n, v in zip(names, per_mse)}}
+    with open(args.out + ".tmp", "w") as f:
+        json.dump(out, f, indent=1)
+    import os
+    os.replace(args.out + ".tmp", args.out)
+    print(f"plain MLP: test MSE {out['mse_all']:.5f}, median R2 {out['median_r2']:.3f}, "
+          f"{out['learned_targets']} learned targets (R2 > 0.5), {seconds:.0f} s")
+
+
 def main():
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--data", required=True)
-    ap.add_argument("--run", required=True, help="run directory of fxr train (model.json, split.json)")
-    ap.add_argument("--epochs", type=int, default=1)
-    ap.add_argument("--limit", type=int, default=0, help="train on at most this many samples")
-    ap.add_argument("--threads", type=int, default=1)
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="mode", required=True)
+    sp = sub.add_parser("speed", help="samples/s of the paper's full network and loop")
+    sp.add_argument("--data", required=True)
+    sp.add_argument("--run", required=True, help="run directory of fxr train (model.json, split.json)")
+    sp.add_argument("--epochs", type=int, default=1)
+    sp.add_argument("--limit", type=int, default=0, help="train on at most this many samples")
+    sp.add_argument("--threads", type=int, default=1)
+    mp = sub.add_parser("mlp", help="the plain-MLP accuracy reference on a run's split")
+    mp.add_argument("--data", required=True)
+    mp.add_argument("--split", required=True, help="split.json of an fxr run (model.json beside it)")
+    mp.add_argument("--landmarks", choices=["dataset", "projected", "mapped"], default="dataset")
+    mp.add_argument("--conventions", help="conventions.json (for --landmarks mapped)")
+    mp.add_argument("--conventions-noise", type=float, default=1.0)
+    mp.add_argument("--epochs", type=int, default=25)
+    mp.add_argument("--threads", type=int, default=1)
+    mp.add_argument("--out", required=True, help="metrics .json")
     args = ap.parse_args()
+    if args.mode == "mlp":
+        if args.landmarks == "mapped" and not args.conventions:
+            ap.error("--landmarks mapped needs --conventions")
+        return mlp_reference(args)
     torch.set_num_threads(args.threads)
     torch.manual_seed(1)
     meta = json.load(open(f"{args.run}/model.json"))

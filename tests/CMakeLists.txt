@@ -6,7 +6,7 @@ set(FXR_TEST_CHARACTER ${FXR_TEST_DATA}/ict.glb)
 
 add_executable(fxr_tests
   test_blender.cpp test_camera.cpp test_character.cpp test_core.cpp test_datagen.cpp test_face.cpp test_gltf.cpp test_onnx.cpp test_render.cpp test_retarget.cpp test_train.cpp)
-target_link_libraries(fxr_tests PRIVATE fxr_core fxr_render fxr_face fxr_datagen fxr_train fxr_retarget fxr_warnings GTest::gtest_main TinyGLTF::TinyGLTF
+target_link_libraries(fxr_tests PRIVATE fxr_core fxr_render fxr_face fxr_datagen fxr_train fxr_retarget fxr_warnings GTest::gtest_main TinyGLTF::TinyGLTF dlib::dlib
                       ${TORCH_LIBRARIES} onnx onnx_proto protobuf::libprotobuf nlohmann_json::nlohmann_json)
 target_compile_definitions(fxr_tests PRIVATE
   FXR_ICT_ARCHIVE="${FXR_ICT_ARCHIVE}"

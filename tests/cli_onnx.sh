@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# ONNX export end to end: every variant exported, checked, and run by OpenCV
+# ONNX export end to end: every variant (and the paper's recipe) exported, checked, and run by OpenCV
 # dnn (fxr predict) and by onnxruntime (npm onnxruntime-node), each equal to
 # libtorch within 1e-5 at batch 1 and 1,000 on 1,000 samples; the
 # post-processing graph equals the C++ post-processing exactly; bad input.
@@ -24,11 +24,15 @@ printf 'regions: %s/regions.yaml\nlr: 1.0e-3\n' "$configs" > "$work/train.yaml"
 import h5py, numpy as np, sys
 h5py.File(sys.argv[1])['landmarks'][()].astype('<f4').tofile(sys.argv[2])" "$work/test.h5" "$work/x.f32" || fail "input file"
 
-for v in none conv full; do
-  "$fxr" train --data "$work/d.h5" --config "$work/train.yaml" --variant "$v" --epochs 1 --out "$work/$v" \
+# Every variant of fxr's recipe (standardised input, context, mirror-symmetric,
+# clamped linear output), and the paper's (sigmoid, no context, one view).
+sed "s|^regions: regions.yaml|regions: $configs/regions.yaml|" "$configs/train_paper.yaml" > "$work/paper.yaml"
+for v in none conv full paper; do
+  if [ "$v" = paper ]; then args=(--config "$work/paper.yaml" --variant full); else args=(--config "$work/train.yaml" --variant "$v"); fi
+  "$fxr" train --data "$work/d.h5" "${args[@]}" --epochs 1 --out "$work/$v" \
     --character "$character" >/dev/null 2>&1 || fail "train $v"
   "$fxr" export-onnx --model "$work/$v" -o "$work/$v.onnx" 2>/dev/null || fail "export $v"
-  for key in blendshape_names alignment_template dataset_hash variant fxr_version jawOpen; do
+  for key in blendshape_names alignment_template dataset_hash variant output fxr_version jawOpen; do
     grep -qa "$key" "$work/$v.onnx" || fail "$v.onnx lacks metadata $key"
   done
   "$fxr" predict --model "$work/$v" --data "$work/test.h5" -o "$work/$v.torch.h5" >/dev/null 2>&1 || fail "predict libtorch $v"
@@ -52,27 +56,31 @@ PY
 done
 
 # Post-processing in the graph: OpenCV runs it equal to the C++ zeroing of its
-# own raw output; onnxruntime within 1e-5 (sigmoid outputs are all > 0, so
-# every forbidden pair is active in every sample).
-"$fxr" export-onnx --model "$work/full" -o "$work/post.onnx" --with-postprocess --reasonable "$configs/reasonable.yaml" \
-  2>/dev/null || fail "export with post-processing"
-"$fxr" predict --model "$work/post.onnx" --data "$work/test.h5" -o "$work/post.cv.h5" >/dev/null 2>&1 || fail "predict post"
-"$fxr" predict --model "$work/full.onnx" --postprocess --reasonable "$configs/reasonable.yaml" --data "$work/test.h5" \
-  -o "$work/post.cpp.h5" >/dev/null 2>&1 || fail "predict --postprocess"
-ort "$work/post.onnx" "$work/x.f32" "$work/post.ort.f32" 1000 || fail "onnxruntime post"
-/usr/bin/python3 - "$work" <<'PY' || fail "post-processing differs"
+# own raw output; onnxruntime within 1e-5. The paper's sigmoid outputs are
+# all > 0 (every forbidden pair is active in every sample); fxr's clamped
+# linear ones are often exactly 0.
+for v in full paper; do
+  "$fxr" export-onnx --model "$work/$v" -o "$work/post.onnx" --with-postprocess --reasonable "$configs/reasonable.yaml" \
+    2>/dev/null || fail "export $v with post-processing"
+  "$fxr" predict --model "$work/post.onnx" --data "$work/test.h5" -o "$work/post.cv.h5" >/dev/null 2>&1 || fail "predict post"
+  "$fxr" predict --model "$work/$v.onnx" --postprocess --reasonable "$configs/reasonable.yaml" --data "$work/test.h5" \
+    -o "$work/post.cpp.h5" >/dev/null 2>&1 || fail "predict --postprocess"
+  ort "$work/post.onnx" "$work/x.f32" "$work/post.ort.f32" 1000 || fail "onnxruntime post"
+  /usr/bin/python3 - "$work" "$v" <<'PY' || fail "$v: post-processing differs"
 import sys, h5py, numpy as np
-w = sys.argv[1]
+w, v = sys.argv[1:]
 cv = h5py.File(f"{w}/post.cv.h5")["weights"][()]
 cpp = h5py.File(f"{w}/post.cpp.h5")["weights"][()]
-raw = h5py.File(f"{w}/full.cv1000.h5")["weights"][()]
+raw = h5py.File(f"{w}/{v}.cv1000.h5")["weights"][()]
 ort = np.fromfile(f"{w}/post.ort.f32", "<f4").reshape(cv.shape)
-zeroed = int((cpp == 0).sum())
-assert zeroed > 1000 and (raw > 0).all(), zeroed
+zeroed = int((cpp == 0).sum() - (raw == 0).sum())
+assert zeroed > 100, zeroed
+assert v != "paper" or (raw > 0).all()
 assert np.array_equal(cv, cpp), np.abs(cv - cpp).max()
 assert np.abs(ort - cpp).max() < 1e-5
-print(f"ok: post-processing graph == C++ exactly ({zeroed} weights zeroed), onnxruntime within {np.abs(ort - cpp).max():.1e}")
+print(f"ok: {v}: post-processing graph == C++ exactly ({zeroed} weights zeroed), onnxruntime within {np.abs(ort - cpp).max():.1e}")
 PY
+done
 
 # Bad input: one line, non-zero exit, no .onnx left behind.
 o="$work/bad.onnx"

@@ -3,8 +3,10 @@
 # directory's files, predictions readable in h5py, the ablation tables, and
 # bad input as one clear line.
 # Usage: cli_train.sh FXR CHARACTER.glb WORKDIR CONFIGS_DIR
+# Also: the detector conventions (fxr conventions fit) and a mapped run.
 set -u
 fxr=$1 character=$2 work=$3 configs=$4
+scripts=$(cd "$(dirname "$0")/../scripts" && pwd)
 rm -rf "$work" && mkdir -p "$work"
 source "$(dirname "$0")/cli_lib.sh"
 
@@ -42,6 +44,13 @@ assert [r["epoch"] for r in rows] == ["1", "2"] and float(rows[1]["loss"]) < flo
 met = json.load(open(f"{w}/full/metrics.json"))
 assert met["samples"] == len(s["test"]) and 0 < met["mse_all"] < 0.2 and met["reprojection_px2"] > 0, met
 assert len(met["per_target_mse"]) == 53 and len(met["reprojection_per_region_px2"]) == 8
+r2 = [v for v in met["per_target_r2"].values() if v is not None]
+assert len(r2) > 40 and met["learned_targets"] == sum(v > 0.5 for v in r2), met["learned_targets"]
+assert -1 < met["median_r2"] < 1, met["median_r2"]
+pt = list(csv.DictReader(open(f"{w}/full/per_target.csv")))
+assert len(pt) == 53 and abs(float(pt[26]["test_r2"]) - met["per_target_r2"][pt[26]["target"]]) < 1e-3, pt[26]
+# The input standardisation is the training split's, recorded for users.
+assert len(m["input"]["mean"]) == 136 and min(m["input"]["std"]) > 0 and m["output"] == "linear", m["input"]["normalisation"]
 assert open(f"{w}/full/curves.png", "rb").read(8) == b"\x89PNG\r\n\x1a\n"
 print("ok: run directory", met["mse_all"], met["reprojection_px2"])
 PY
@@ -53,7 +62,8 @@ PY
 import sys, json, h5py, numpy as np
 w = sys.argv[1]
 with h5py.File(f"{w}/pred.h5") as p, h5py.File(f"{w}/d.h5") as d, h5py.File(f"{w}/pred_test.h5") as t:
-    assert p["weights"].shape == (1500, 53) and (p["weights"][()] > 0).all() and (p["weights"][()] < 1).all()
+    assert p["weights"].shape == (1500, 53) and (p["weights"][()] >= 0).all() and (p["weights"][()] <= 1).all()
+    assert (p["weights"][()] == 0).mean() > 0.05  # the clamped linear output: inactive targets read exactly 0
     assert np.array_equal(p["truth"][()], d["weights"][()])
     assert list(p.attrs["blendshape_names"]) == list(d.attrs["blendshape_names"])
     test = json.load(open(f"{w}/full/split.json"))["test"]
@@ -65,36 +75,65 @@ with h5py.File(f"{w}/pred.h5") as p, h5py.File(f"{w}/d.h5") as d, h5py.File(f"{w
 print("ok: predictions")
 PY
 
-# The ablation, one epoch each: tables with every variant and both references.
+# The ablation, one epoch each: tables with every variant and the three
+# references (the plain MLP in PyTorch, scripts/reference_train.py mlp).
 "$fxr" ablate --data "$work/d.h5" --config "$work/train.yaml" --out "$work/ablation" --epochs 1 --character "$character" \
-  2>"$work/ablate.log" || { tail -5 "$work/ablate.log"; fail "ablate"; }
-[ "$(wc -l < "$work/ablation/ablation.csv")" -eq 6 ] || fail "ablation.csv rows"
-for v in none conv full "least squares" "mean weights"; do
+  --reference-mlp "$scripts/reference_train.py" 2>"$work/ablate.log" || { tail -5 "$work/ablate.log"; fail "ablate"; }
+[ "$(wc -l < "$work/ablation/ablation.csv")" -eq 7 ] || fail "ablation.csv rows"
+for v in none conv full "plain MLP (PyTorch reference)" "least squares" "mean weights"; do
   grep -q "^| $v |" "$work/ablation/ablation.md" || fail "ablation.md lacks $v"
 done
+grep -q "^| jawOpen | " "$work/ablation/ablation.md" || fail "ablation.md lacks the per-target R2 rows"
+/usr/bin/python3 - "$work" <<'PY' || fail "the plain-MLP reference"
+import sys, json
+r = json.load(open(f"{sys.argv[1]}/ablation/mlp_reference.json"))
+assert r["samples"] == len(json.load(open(f"{sys.argv[1]}/ablation/full/split.json"))["test"]) and 0 < r["mse_all"] < 0.1, r
+assert len(r["per_target_r2"]) == 53 and r["parameters"] == 136 * 512 + 512 + 512 * 512 + 512 + 512 * 53 + 53
+PY
 [ -s "$work/ablation/curves.png" ] && [ -s "$work/ablation/conv/best.pt" ] || fail "ablation outputs"
 cp "$work/ablation/ablation.csv" "$work/ablation1.csv"
 "$fxr" ablate --data "$work/d.h5" --config "$work/train.yaml" --out "$work/ablation" --epochs 1 --character "$character" \
-  --resume 2>"$work/ablate2.log" || fail "ablate --resume"
+  --reference-mlp "$scripts/reference_train.py" --resume 2>"$work/ablate2.log" || fail "ablate --resume"
 grep -q "epoch [0-9]*/1: loss" "$work/ablate2.log" && fail "ablate --resume retrained finished runs"
 cmp -s "$work/ablation/ablation.csv" "$work/ablation1.csv" || fail "ablate --resume changed the table"
 "$fxr" ablate domain --unseen "$work/unseen.h5" --data "$work/d.h5" --config "$work/train.yaml" --out "$work/domain" \
   --epochs 1 --character "$character" 2>"$work/domain.log" || { tail -5 "$work/domain.log"; fail "ablate domain"; }
-for r in reference projected no_noise; do grep -q "^| $r |" "$work/domain/domain.md" || fail "domain.md lacks $r"; done
+for r in reference projected noise; do grep -q "^| $r |" "$work/domain/domain.md" || fail "domain.md lacks $r"; done
 grep -q "^| jawOpen |" "$work/domain/domain.md" || fail "domain.md lacks per-target rows"
 echo "ok: ablation and domain tables"
+
+# Detector conventions from a small detector set (renders + dlib), then a
+# run on the projected set mapped through them, and the domain study's row.
+sed 's/^landmarks: projected/landmarks: detector/; s/^face_box: projected/face_box: detector/' "$work/fast.yaml" > "$work/detector.yaml"
+"$fxr" datagen --config "$work/detector.yaml" --character "$character" --count 400 --seed 9 -o "$work/calib.h5" 2>/dev/null \
+  || fail "datagen calibration"
+"$fxr" conventions fit --data "$work/calib.h5" -o "$work/conv.json" >"$work/conv.out" 2>&1 || { cat "$work/conv.out"; fail "conventions fit"; }
+grep -q "px before, .* px after" "$work/conv.out" || fail "conventions fit prints no residual"
+"$fxr" train --data "$work/d.h5" --config "$work/train.yaml" --landmarks mapped --conventions "$work/conv.json" \
+  --out "$work/mapped" --epochs 1 --character "$character" >/dev/null 2>&1 || fail "train mapped"
+cmp -s "$work/conv.json" "$work/mapped/conventions.json" || fail "the mapped run does not keep its conventions"
+"$fxr" ablate domain --unseen "$work/calib.h5" --data "$work/d.h5" --config "$work/train.yaml" --out "$work/domain2" \
+  --mapped-conventions "$work/conv.json" --epochs 1 --character "$character" 2>/dev/null || fail "ablate domain with mapped"
+grep -q "^| mapped |" "$work/domain2/domain.md" || fail "domain.md lacks mapped"
+/usr/bin/python3 - "$work" <<'PY'
+import sys, json
+w = sys.argv[1]
+c = json.load(open(f"{w}/conv.json"))
+c["character_hash"] = "0123456789abcdef"
+json.dump(c, open(f"{w}/conv_other.json", "w"))
+PY
 
 # Bad input: one line, non-zero exit.
 /usr/bin/python3 - "$work" <<'PY'
 import sys, h5py, numpy as np
 w = sys.argv[1]
 with h5py.File(f"{w}/d.h5") as d:
-    for name, edit in (("nolandmarks", "drop"), ("nan", "nan")):
+    for name, edit in (("nolandmarks", "drop"), ("nan", "nan"), ("noprojected", "drop_projected")):
         with h5py.File(f"{w}/{name}.h5", "w") as o:
             for k, v in d.attrs.items():
                 o.attrs[k] = v
             for k in d:
-                if edit == "drop" and k == "landmarks":
+                if (edit, k) in (("drop", "landmarks"), ("drop_projected", "landmarks_projected")):
                     continue
                 a = d[k][()]
                 if edit == "nan" and k == "landmarks":
@@ -118,4 +157,9 @@ expect_error "checkpoint of another variant" "a checkpoint of another variant?" 
 printf 'not a checkpoint' > "$work/mixed/best.pt"
 expect_error "corrupt checkpoint" "not a torch checkpoint" "$work/p.h5" "$fxr" predict --model "$work/mixed" --data "$work/d.h5" -o "$work/p.h5"
 expect_error "no run directory" "no such run directory" "$work/p.h5" "$fxr" predict --model "$work/nothing" --data "$work/d.h5" -o "$work/p.h5"
+expect_error "conventions from projected points" "no detector landmarks" "$work/c.json" "$fxr" conventions fit --data "$work/d.h5" -o "$work/c.json"
+expect_error "conventions without projected points" "no /landmarks_projected dataset" "$work/c.json" "$fxr" conventions fit --data "$work/noprojected.h5" -o "$work/c.json"
+expect_error "mapped without conventions" "needs the key 'conventions'" "$o" "$fxr" train --data "$work/d.h5" --landmarks mapped --out "$o" --character "$character"
+expect_error "conventions of another character" "made with another character" "$o" "$fxr" train --data "$work/d.h5" --config "$work/train.yaml" --landmarks mapped --conventions "$work/conv_other.json" --out "$o" --character "$character"
+expect_error "not a conventions file" "not a conventions file" "$o" "$fxr" train --data "$work/d.h5" --config "$work/train.yaml" --landmarks mapped --conventions "$work/train.yaml" --out "$o" --character "$character"
 echo "PASS"

@@ -1,4 +1,5 @@
 // The face stage: similarity alignment, head pose by PnP, and dlib on renders.
+#include <dlib/image_processing.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -83,12 +84,17 @@ TEST(HeadPose, PnpRecoversTheRenderedPose) {
   EXPECT_NEAR(p.roll_deg, 3, 1e-9);
 }
 
-TEST(Dlib, FindsTheFaceAnd68PointsOnRendersOfTheIctHead) {
-  const Character& c = test::ict();
+// Renders as datagen makes them: 256 px, random light, skin and background.
+render::RenderConfig randomized_256() {
   render::RenderConfig cfg;
   cfg.width = cfg.height = 256;
   cfg.randomize.enabled = true;
-  render::FaceRenderer r(c, cfg);
+  return cfg;
+}
+
+TEST(Dlib, FindsTheFaceAnd68PointsOnRendersOfTheIctHead) {
+  const Character& c = test::ict();
+  render::FaceRenderer r(c, randomized_256());
   const FaceDetector det;
   const LandmarkPredictor pred;
   Rng rng(2024);
@@ -117,6 +123,44 @@ TEST(Dlib, FindsTheFaceAnd68PointsOnRendersOfTheIctHead) {
               found, n, mean_err, 100 * mean_err / mean_iod);
   EXPECT_GE(found, 190) << ">= 95% of random renders at |yaw| <= 30";
   EXPECT_LT(mean_err / mean_iod, 0.1) << "detector and projected landmarks must agree";
+}
+
+// fxr runs dlib's shape-predictor cascade itself to keep the fractions of a
+// pixel that dlib's full_object_detection rounds away: rounded as dlib
+// rounds (floor(x + 0.5)), the points are dlib's own, on every render.
+TEST(Dlib, SubpixelLandmarksRoundToDlibsOwn) {
+  const Character& c = test::ict();
+  render::FaceRenderer r(c, randomized_256());
+  const FaceDetector det;
+  const LandmarkPredictor pred;
+  dlib::shape_predictor sp;
+  dlib::deserialize(kDefaultPredictor) >> sp;
+  Rng rng(7);
+  int compared = 0, fractional = 0;
+  for (int i = 0; i < 20; ++i) {
+    const render::Pose pose{rng.uniform(-25, 25), rng.uniform(-10, 10), rng.uniform(-8, 8)};
+    const render::Frame f = r.render({{static_cast<size_t>(rng.uniform() * 53.0), 0.8f}}, pose, static_cast<uint64_t>(i));
+    const auto box = det.detect(f.image);
+    if (!box) continue;
+    const Points68 ours = pred.predict(f.image, *box);
+    dlib::array2d<dlib::rgb_pixel> img(f.image.height, f.image.width);
+    for (int y = 0; y < f.image.height; ++y)
+      for (int x = 0; x < f.image.width; ++x) {
+        const uint8_t* px = &f.image.rgb[static_cast<size_t>(3 * (y * f.image.width + x))];
+        img[y][x] = dlib::rgb_pixel(px[0], px[1], px[2]);
+      }
+    const dlib::rectangle rect(std::lround(box->left), std::lround(box->top), std::lround(box->right),
+                               std::lround(box->bottom));
+    const dlib::full_object_detection theirs = sp(img, rect);
+    for (unsigned j = 0; j < 68; ++j) {
+      EXPECT_EQ(static_cast<long>(std::floor(ours[j].x() + 0.5f)), theirs.part(j).x()) << "frame " << i << " point " << j;
+      EXPECT_EQ(static_cast<long>(std::floor(ours[j].y() + 0.5f)), theirs.part(j).y()) << "frame " << i << " point " << j;
+      fractional += std::abs(ours[j].x() - std::round(ours[j].x())) > 0.01f;
+    }
+    ++compared;
+  }
+  EXPECT_GE(compared, 18);
+  EXPECT_GT(fractional, 68 * compared / 2) << "the points keep their fractions";
 }
 
 TEST(Dlib, MissingOrWrongModelIsAClearError) {

@@ -61,6 +61,7 @@ TEST(Onnx, ExportCarriesMetadataAndInfersToBatchByTargets) {
   const OnnxModel onnx_model(dir / "m.onnx");
   EXPECT_EQ(onnx_model.blendshape_names(), model.blendshape_names());
   EXPECT_EQ(onnx_model.metadata("variant"), "full");
+  EXPECT_EQ(onnx_model.metadata("output"), "linear");
   EXPECT_EQ(onnx_model.metadata("dataset_hash"), "fnv1a:" + model.data_hash());
   const auto tmpl = nlohmann::json::parse(onnx_model.metadata("alignment_template"));
   EXPECT_EQ(tmpl["points"].size(), 68u);

@@ -7,6 +7,8 @@
 #include "core/atomic_file.hpp"
 #include "render/face_renderer.hpp"
 #include "test_data.hpp"
+#include "core/random.hpp"
+#include "train/conventions.hpp"
 #include "train/metrics.hpp"
 #include "train/network.hpp"
 #include "train/trainer.hpp"
@@ -29,11 +31,34 @@ using test::small_dataset;
 
 TrainConfig fast_config(const std::string& variant, int epochs) {
   TrainConfig c;
-  c.variant = variant;
+  c.variant = parse_variant(variant);
   c.epochs = epochs;
   c.lr = 1e-3;
+  c.lr_schedule = LrSchedule::Step;  // a run of 1 epoch continues to 3 (cosine depends on the epochs)
+  c.batch = 32;                      // a few hundred samples: more steps
   c.regions = kConfigs / "regions.yaml";
   return c;
+}
+
+// A detector dataset with known conventions, made from a projected one: the
+// "detector" puts the jaw contour 1.5 px further right per 30 deg of yaw and
+// the lips 0.8 px lower, with 0.3 px of Gaussian noise, and is aligned on
+// its own points, as the detector's are.
+Dataset known_conventions(const std::string& name, int count, uint64_t seed = 3) {
+  Dataset d = read_dataset(small_dataset(name, count));
+  const face::AlignmentTemplate t = dataset_template(d);
+  Rng rng(seed);
+  for (size_t i = 0; i < d.count; ++i) {
+    face::Points68 p = face::align(face::points_from(&d.landmarks_projected[i * 136]), t);
+    const float yaw = d.pose[i * 3] / 30.f;
+    for (size_t j = 0; j < 68; ++j) {
+      p[j].x() += (j < 17 ? 1.5f * yaw : 0.f) + static_cast<float>(rng.normal(0, 0.3));
+      p[j].y() += (j >= 48 ? 0.8f : 0.f) + static_cast<float>(rng.normal(0, 0.3));
+    }
+    face::write_points(face::align(p, t), &d.landmarks[i * 136]);
+  }
+  d.landmark_source = "detector";
+  return d;
 }
 
 torch::Tensor param(LandmarkNet& net, const std::string& name) { return net->named_parameters()[name]; }
@@ -95,18 +120,19 @@ TEST(Regions, SidedTargetsReadFromTheSideTheyMove) {
 
 TEST(Network, ShapesAndParameterCountsPerVariant) {
   const RegionMap m = ict_regions();
-  const NetworkSizes z;  // 32, 32, 3, 64, 32, 256
-  const int64_t k = 53, r = 8, points = 51, h = z.hidden;
+  const NetworkSizes z;  // 32, 32, 3, 64, 32, 256, context 128
+  const int64_t k = 53, r = 8, points = 51, h = z.hidden, cx = z.context;
   const int64_t convs = r * (z.conv1 * 2 * z.kernel + z.conv1) + r * (z.conv2 * z.conv1 * z.kernel + z.conv2) +
                         z.conv2 * points * h + r * h;
+  const int64_t context = 136 * cx + cx + cx * cx + cx;  // two layers from all 68 points
   const int64_t expected_none = 136 * 256 + 256 + 256 * 256 + 256 + 256 * k + k;
-  const int64_t expected_conv = convs + r * h * 256 + 256 + 256 * k + k;
-  // Groups mouth (2 regions) and nose_area (2); heads h -> 32 -> 1.
-  const int64_t expected_full = convs + 2 * (2 * h * h + h) + k * (h * 32 + 32 + 32 + 1);
+  const int64_t expected_conv = convs + context + (r * h + cx) * 256 + 256 + 256 * k + k;
+  // Groups mouth (2 regions) and nose_area (2); heads (h + context) -> 32 -> 1.
+  const int64_t expected_full = convs + context + 2 * (2 * h * h + h) + k * ((h + cx) * 32 + 32 + 32 + 1);
   const std::map<Variant, int64_t> expected{{Variant::None, expected_none}, {Variant::Conv, expected_conv},
                                             {Variant::Full, expected_full}};
   for (const auto& [v, count] : expected) {
-    LandmarkNet net(v, m, z, 128);
+    LandmarkNet net(v, m, z, Output::Sigmoid, 128);
     net->initialise(1);
     EXPECT_EQ(net->parameter_count(), count) << variant_name(v);
     const torch::Tensor y = net->forward(torch::rand({5, 68, 2}) * 128);
@@ -119,7 +145,8 @@ TEST(Network, ShapesAndParameterCountsPerVariant) {
 
 TEST(Network, InitialisationIsSeededAndPaddingStaysZero) {
   const RegionMap m = ict_regions();
-  LandmarkNet a(Variant::Full, m, NetworkSizes{}, 128), b(Variant::Full, m, NetworkSizes{}, 128), c(Variant::Full, m, NetworkSizes{}, 128);
+  LandmarkNet a(Variant::Full, m, NetworkSizes{}, Output::Sigmoid, 128), b(Variant::Full, m, NetworkSizes{}, Output::Sigmoid, 128),
+      c(Variant::Full, m, NetworkSizes{}, Output::Sigmoid, 128);
   a->initialise(7);
   b->initialise(7);
   c->initialise(8);
@@ -144,9 +171,10 @@ TEST(Network, InitialisationIsSeededAndPaddingStaysZero) {
 // weights: the padding and masking change nothing.
 TEST(Network, BatchedRegionsGroupsAndHeadsEqualTheLoopForm) {
   const RegionMap m = ict_regions();
-  const NetworkSizes z;
+  NetworkSizes z;
+  z.symmetric = false;  // one view (the symmetric mean has its own test)
   for (Variant v : {Variant::Conv, Variant::Full}) {
-    LandmarkNet net(v, m, z, 128);
+    LandmarkNet net(v, m, z, Output::Sigmoid, 128);
     net->initialise(3);
     torch::NoGradGuard no_grad;
     // Perturb every parameter (biases too) so zero biases hide nothing.
@@ -175,6 +203,12 @@ TEST(Network, BatchedRegionsGroupsAndHeadsEqualTheLoopForm) {
       EXPECT_LT((batched_regions.select(1, static_cast<int64_t>(r)) - region_vec[r]).abs().max().item<float>(), 1e-5f);
     }
     if (v == Variant::Conv) continue;
+    // The context vector from all 68 points joins every head's input.
+    const torch::Tensor flat = xn.reshape({4, 136});
+    const torch::Tensor ctx = torch::leaky_relu(
+        torch::leaky_relu(flat.matmul(param(net, "ctx0_w").t()) + param(net, "ctx0_b"), 0.01).matmul(param(net, "ctx1_w").t()) +
+            param(net, "ctx1_b"),
+        0.01);
     std::vector<torch::Tensor> sources = region_vec;
     for (size_t g = 0; g < m.groups.size(); ++g) {
       std::vector<torch::Tensor> parts;
@@ -192,7 +226,8 @@ TEST(Network, BatchedRegionsGroupsAndHeadsEqualTheLoopForm) {
       const int64_t hh = z.head_hidden;
       const torch::Tensor w1 = param(net, "head1_w_" + src_name).narrow(1, i * hh, hh);
       const torch::Tensor b1 = param(net, "head1_b_" + src_name).narrow(0, i * hh, hh);
-      const torch::Tensor hid = torch::leaky_relu(sources[static_cast<size_t>(s)].matmul(w1) + b1, 0.01);
+      const torch::Tensor in = torch::cat({sources[static_cast<size_t>(s)], ctx}, 1);
+      const torch::Tensor hid = torch::leaky_relu(in.matmul(w1) + b1, 0.01);
       outputs.push_back(torch::sigmoid(hid.matmul(param(net, "head2_w_" + src_name)[i]) + param(net, "head2_b_" + src_name)[i]));
     }
     const torch::Tensor loop = torch::stack(outputs, 1);
@@ -218,7 +253,7 @@ TEST(Network, LossEqualsTheHandComputedValue) {
 TEST(Network, OverfitsSixtyFourSamples) {
   const Dataset d = read_dataset(small_dataset("overfit", 64));
   const RegionMap m = ict_regions();
-  LandmarkNet net(Variant::Full, m, NetworkSizes{}, 128);
+  LandmarkNet net(Variant::Full, m, NetworkSizes{}, Output::Sigmoid, 128);
   net->initialise(1);
   torch::set_num_threads(1);
   const torch::Tensor x = torch::from_blob(const_cast<float*>(d.landmarks.data()), {64, 68, 2}).clone();
@@ -251,7 +286,7 @@ TEST(Network, OverfitsSixtyFourSamples) {
 //   that is 1e-5; with eps 1e-8 it stays below 1e-7.
 TEST(Network, FusedAdamEqualsTorchAdam) {
   const RegionMap m = ict_regions();
-  LandmarkNet a(Variant::Full, m, NetworkSizes{}, 128), b(Variant::Full, m, NetworkSizes{}, 128);
+  LandmarkNet a(Variant::Full, m, NetworkSizes{}, Output::Sigmoid, 128), b(Variant::Full, m, NetworkSizes{}, Output::Sigmoid, 128);
   a->initialise(2);
   b->initialise(2);
   FusedAdam fused(a->parameters(), {1e-3, 0.5, 0.999, 1e-8, 1e-4});
@@ -296,7 +331,7 @@ TEST(Trainer, ResumedRunEqualsAnUninterruptedOneAndCheckpointsPredictIdentically
     EXPECT_EQ(whole.log[e].val_loss, resumed.log[e].val_loss) << e;
   }
   EXPECT_LT(whole.log[2].loss, whole.log[0].loss);
-  EXPECT_DOUBLE_EQ(whole.log[2].lr, 1e-3);  // halved only after 3 epochs
+  EXPECT_DOUBLE_EQ(whole.log[2].lr, 1e-3);  // step schedule: halved only after 3 epochs
   const Model ma(a), mb(b);
   const Dataset d = read_dataset(data);
   const auto pa = ma.predict(d.landmarks.data(), d.count), pb = mb.predict(d.landmarks.data(), d.count);
@@ -322,6 +357,239 @@ TEST(Trainer, ResumedRunEqualsAnUninterruptedOneAndCheckpointsPredictIdentically
   train(fast_config("conv", 1), o);
   fs::copy_file(c / "best.pt", a / "best.pt", fs::copy_options::overwrite_existing);
   EXPECT_NE(error_of([&] { Model bad(a); }).find("a checkpoint of another variant?"), std::string::npos);
+}
+
+// Inputs are standardised by the training split's statistics, and the last
+// biases start at each target's mean (its logit for the sigmoid): with the
+// last layer's weights at zero the network predicts exactly those means.
+TEST(Network, InputStatisticsAndOutputBiasAtTheMean) {
+  const RegionMap m = ict_regions();
+  NetworkSizes z;
+  z.symmetric = false;
+  std::vector<float> mean(136), sd(136), wm(53);
+  for (size_t c = 0; c < 136; ++c) {
+    mean[c] = 60.f + 0.1f * static_cast<float>(c);
+    sd[c] = 0.5f + 0.01f * static_cast<float>(c);
+  }
+  for (size_t t = 0; t < 53; ++t) wm[t] = 0.02f + 0.01f * static_cast<float>(t);
+  for (Variant v : {Variant::None, Variant::Conv, Variant::Full}) {
+    for (Output o : {Output::Sigmoid, Output::Linear}) {
+      LandmarkNet net(v, m, z, o, 128);
+      net->initialise(4);
+      net->set_input_statistics(mean, sd);
+      net->set_output_bias(wm);
+      const torch::Tensor x = torch::rand({5, 68, 2}) * 128;
+      const torch::Tensor expect = (x - torch::tensor(mean).view({1, 68, 2})) / torch::tensor(sd).view({1, 68, 2});
+      EXPECT_LT((net->normalise(x) - expect).abs().max().item<float>(), 1e-4f);
+      torch::NoGradGuard no_grad;
+      for (auto& p : net->named_parameters()) {
+        const std::string& n = p.key();
+        if (n == "mlp2_w" || (v == Variant::Conv && n == "mlp1_w") || n.starts_with("head2_w_")) p.value().zero_();
+      }
+      net->eval();
+      const torch::Tensor y = net->forward(x);
+      EXPECT_LT((y - torch::tensor(wm).view({1, 53})).abs().max().item<float>(), 1e-5f) << variant_name(v) << " " << output_name(o);
+    }
+  }
+  // The linear output is raw while training and clamped to [0,1] when predicting.
+  LandmarkNet net(Variant::None, m, z, Output::Linear, 128);
+  net->initialise(1);
+  torch::NoGradGuard no_grad;
+  net->named_parameters()["mlp2_b"].fill_(2.0);
+  net->named_parameters()["mlp2_w"].zero_();
+  const torch::Tensor x = torch::rand({3, 68, 2}) * 128;
+  net->train();
+  EXPECT_FLOAT_EQ(net->forward(x).min().item<float>(), 2.f);
+  net->eval();
+  EXPECT_FLOAT_EQ(net->forward(x).max().item<float>(), 1.f);
+  EXPECT_NE(error_of([&] { net->set_input_statistics(mean, std::vector<float>(136, 0.f)); }).find("std must be > 0"),
+            std::string::npos);
+}
+
+// The symmetric network answers the mirror image of a face with the mirror
+// of its answer (left and right targets swapped), exactly up to rounding.
+TEST(Network, SymmetricNetworkIsMirrorEquivariant) {
+  const auto& mp = mirror_points();
+  for (size_t j = 0; j < 68; ++j) EXPECT_EQ(mp[static_cast<size_t>(mp[j])], static_cast<int>(j)) << "an involution";
+  EXPECT_EQ(mp[36], 45);
+  EXPECT_EQ(mp[8], 8);
+  EXPECT_EQ(mp[48], 54);
+  const RegionMap m = ict_regions();
+  const std::vector<int64_t> mt = mirror_targets(m.target_names);
+  auto at = [&](const std::string& n) { return std::find(m.target_names.begin(), m.target_names.end(), n) - m.target_names.begin(); };
+  EXPECT_EQ(mt[static_cast<size_t>(at("eyeBlinkLeft"))], at("eyeBlinkRight"));
+  EXPECT_EQ(mt[static_cast<size_t>(at("mouthLeft"))], at("mouthRight"));
+  EXPECT_EQ(mt[static_cast<size_t>(at("jawOpen"))], at("jawOpen"));
+  // The character's template is its own mirror image (x -> 127 - x).
+  const face::AlignmentTemplate t = face::make_template(test::ict());
+  for (size_t j = 0; j < 68; ++j) {
+    EXPECT_NEAR(t.points[j].x() + t.points[static_cast<size_t>(mp[j])].x(), 127.f, 0.5f) << j;
+    EXPECT_NEAR(t.points[j].y(), t.points[static_cast<size_t>(mp[j])].y(), 0.5f) << j;
+  }
+  std::vector<int64_t> pts(mp.begin(), mp.end());
+  for (Variant v : {Variant::None, Variant::Conv, Variant::Full}) {
+    LandmarkNet net(v, m, NetworkSizes{}, Output::Linear, 128);
+    net->initialise(5);
+    torch::NoGradGuard no_grad;
+    for (auto& p : net->parameters()) p.add_(torch::randn_like(p) * 0.05);
+    net->train();  // unclamped
+    const torch::Tensor x = 40 + torch::rand({6, 68, 2}) * 48;
+    const torch::Tensor xm = x.index_select(1, torch::tensor(pts)) * torch::tensor({-1.f, 1.f}) + torch::tensor({127.f, 0.f});
+    const torch::Tensor y = net->forward(x), ym = net->forward(xm);
+    EXPECT_LT((ym - y.index_select(1, torch::tensor(mt))).abs().max().item<float>(), 1e-5f) << variant_name(v);
+    EXPECT_GT((ym - y).abs().max().item<float>(), 1e-3f) << "not trivially symmetric";
+  }
+}
+
+TEST(TrainConfig, TheDocumentedFileIsTheBuiltInDefaultAndBadKeysAreNamed) {
+  EXPECT_EQ(settings_key(load_train_config(kConfigs / "train.yaml")), settings_key(TrainConfig{}));
+  const TrainConfig paper = load_train_config(kConfigs / "train_paper.yaml");
+  EXPECT_EQ(paper.batch, 16);
+  EXPECT_DOUBLE_EQ(paper.lr, 5e-5);
+  EXPECT_DOUBLE_EQ(paper.beta1, 0.5);
+  EXPECT_EQ(paper.output, Output::Sigmoid);
+  EXPECT_EQ(paper.input, InputNorm::Scaled);
+  EXPECT_EQ(paper.sizes.context, 0);
+  EXPECT_FALSE(paper.sizes.symmetric);
+  EXPECT_DOUBLE_EQ(learning_rate(paper, 5), 5e-5 / 2);
+  TrainConfig c;
+  c.epochs = 20;
+  EXPECT_DOUBLE_EQ(learning_rate(c, 0), c.lr);
+  EXPECT_NEAR(learning_rate(c, 10), c.lr / 2, 1e-12);  // cosine
+  EXPECT_NE(settings_key(c), settings_key(TrainConfig{})) << "a cosine schedule's length is part of the run";
+  EXPECT_NE(error_of([] { parse_train_config("landmarks: mapped\n", "t.yaml", "."); }).find("needs the key 'conventions'"),
+            std::string::npos);
+  EXPECT_NE(error_of([] { parse_train_config("output: {function: tanh}\n", "t.yaml", "."); }).find("t.yaml.output.function"),
+            std::string::npos);
+  EXPECT_NE(error_of([] { parse_train_config("network: {contxt: 3}\n", "t.yaml", "."); }).find("unknown key 'contxt'"),
+            std::string::npos);
+  const TrainConfig rel = parse_train_config("landmarks: mapped\nconventions: c.json\n", "t.yaml", "/some/dir");
+  EXPECT_EQ(rel.conventions, fs::path("/some/dir/c.json"));
+}
+
+TEST(Metrics, PerTargetR2AndLearnedTargets) {
+  const Dataset d = read_dataset(small_dataset("r2", 300));
+  std::vector<size_t> all(d.count);
+  std::iota(all.begin(), all.end(), 0);
+  const Evaluation exact = weight_errors(d, all, d.weights);
+  int varying = 0;
+  for (size_t t = 0; t < d.targets; ++t) {
+    if (std::isnan(exact.per_target_r2[t])) continue;
+    ++varying;
+    EXPECT_DOUBLE_EQ(exact.per_target_r2[t], 1.0);
+  }
+  EXPECT_GT(varying, 40);
+  EXPECT_EQ(exact.learned, varying);
+  EXPECT_DOUBLE_EQ(exact.median_r2, 1.0);
+  // The samples' own mean: R2 0, nothing learned.
+  std::vector<float> mean(d.weights.size());
+  for (size_t t = 0; t < d.targets; ++t) {
+    double m = 0;
+    for (size_t i = 0; i < d.count; ++i) m += static_cast<double>(d.weights[i * d.targets + t]);
+    for (size_t i = 0; i < d.count; ++i) mean[i * d.targets + t] = static_cast<float>(m / static_cast<double>(d.count));
+  }
+  const Evaluation e = weight_errors(d, all, mean);
+  EXPECT_EQ(e.learned, 0);
+  EXPECT_NEAR(e.median_r2, 0.0, 1e-5);
+}
+
+TEST(Conventions, RecoversAKnownPoseDependentOffsetAndItsNoise) {
+  const Dataset d = known_conventions("conv_fit", 800);
+  ConventionsOptions o;
+  o.pose_degree = 2;
+  const Conventions c = Conventions::fit(d, o);
+  const ConventionsReport& r = c.report();
+  std::printf("conventions: %.3f -> %.3f px (held out %.3f -> %.3f), noise %.3f px\n", r.before_px, r.after_px,
+              r.held_out_before_px, r.held_out_after_px, r.noise_px);
+  EXPECT_GT(r.before_px, 0.6);
+  // What is left is the 0.3 px noise (a 2D Gaussian's mean length: 0.38 px, a
+  // little less after alignment absorbs some).
+  EXPECT_LT(r.after_px, 0.45);
+  EXPECT_GT(r.after_px, 0.25);
+  EXPECT_LT(r.held_out_after_px, 0.48);
+  EXPECT_GT(r.held_out, 100u);
+  // The map is the offset without the noise: against the noise-free points.
+  const face::AlignmentTemplate t = dataset_template(d);
+  double err = 0;
+  for (size_t i = 0; i < d.count; ++i) {
+    float own[136], mapped[136];
+    face::Points68 p = face::align(face::points_from(&d.landmarks_projected[i * 136]), t);
+    face::write_points(p, own);
+    const float yaw = d.pose[i * 3] / 30.f;
+    for (size_t j = 0; j < 68; ++j) {
+      p[j].x() += j < 17 ? 1.5f * yaw : 0.f;
+      p[j].y() += j >= 48 ? 0.8f : 0.f;
+    }
+    const face::Points68 truth = face::align(p, t);
+    c.map(own, &d.pose[i * 3], mapped);
+    for (size_t j = 0; j < 68; ++j) err += static_cast<double>((face::points_from(mapped)[j] - truth[j]).norm());
+  }
+  EXPECT_LT(err / static_cast<double>(d.count * 68), 0.1);
+  // Noise draws have the residuals' size: ~0.3 px a coordinate.
+  Rng rng(9);
+  double sq = 0;
+  for (int k = 0; k < 400; ++k) {
+    float z[136] = {};
+    c.add_noise(z, 1.0, rng);
+    for (float v : z) sq += static_cast<double>(v) * static_cast<double>(v);
+  }
+  const double rms = std::sqrt(sq / (400 * 136));
+  EXPECT_GT(rms, 0.2);
+  EXPECT_LT(rms, 0.37);
+  // The file round-trips; another character or template is refused by hash.
+  const fs::path file = test::tmp_dir() / "conventions.json";
+  c.save(file);
+  const Conventions back = Conventions::load(file);
+  EXPECT_EQ(back.fingerprint(), c.fingerprint());
+  float a[136], b[136], own[136];
+  face::write_points(face::align(face::points_from(&d.landmarks_projected[0]), t), own);
+  c.map(own, &d.pose[0], a);
+  back.map(own, &d.pose[0], b);
+  EXPECT_EQ(std::vector<float>(a, a + 136), std::vector<float>(b, b + 136));
+  Dataset other = d;
+  other.character = "someone.glb#fnv1a=0123456789abcdef";
+  EXPECT_NE(error_of([&] { c.check_dataset(other, "x.h5"); }).find("x.h5: made with another character"), std::string::npos);
+  other = d;
+  other.template_points[0] += 1.f;
+  EXPECT_NE(error_of([&] { c.check_dataset(other, "x.h5"); }).find("alignment template differs"), std::string::npos);
+  EXPECT_NO_THROW(c.check_dataset(d, "x.h5"));
+  // Bad input: no detector landmarks; not a conventions file.
+  const Dataset projected = read_dataset(small_dataset("conv_fit", 800));
+  EXPECT_NE(error_of([&] { Conventions::fit(projected, o); }).find("no detector landmarks"), std::string::npos);
+  write_file_atomic(test::tmp_dir() / "bad_conventions.json", "{\"format\": 1}");
+  EXPECT_NE(error_of([] { Conventions::load(test::tmp_dir() / "bad_conventions.json"); }).find("not a conventions file"),
+            std::string::npos);
+}
+
+// A mapped run draws its inputs from the conventions file, keeps a copy of it
+// and keys on its content.
+TEST(Trainer, MappedLandmarksComeFromTheConventionsAndTheRunKeepsThem) {
+  const fs::path conv = test::tmp_dir() / "mapped_conventions.json";
+  Conventions::fit(known_conventions("mapped_calib", 600, 11), {}).save(conv);
+  TrainOptions o;
+  o.data = small_dataset("mapped_train", 600);
+  o.quiet = true;
+  o.out = test::tmp_dir() / "run_mapped";
+  fs::remove_all(o.out);
+  TrainConfig c = fast_config("none", 2);
+  c.landmarks = LandmarkSource::Mapped;
+  c.conventions = conv;
+  const TrainReport r = train(c, o);
+  EXPECT_LT(r.log.back().loss, r.log.front().loss);
+  EXPECT_EQ(Conventions::load(o.out / "conventions.json").fingerprint(), Conventions::load(conv).fingerprint());
+  const auto meta = nlohmann::json::parse(read_file(o.out / "model.json"));
+  EXPECT_EQ(meta["landmarks"], "mapped");
+  EXPECT_EQ(meta["input"]["mean"].size(), 136u);
+  // Other noise or another conventions file: another run.
+  o.resume = true;
+  TrainConfig louder = c;
+  louder.conventions_noise = 1.0;
+  EXPECT_NE(error_of([&] { train(louder, o); }).find("trained with another config"), std::string::npos);
+  const fs::path conv2 = test::tmp_dir() / "mapped_conventions2.json";
+  Conventions::fit(known_conventions("mapped_calib", 600, 12), {}).save(conv2);
+  TrainConfig other = c;
+  other.conventions = conv2;
+  EXPECT_NE(error_of([&] { train(other, o); }).find("trained with another config"), std::string::npos);
 }
 
 TEST(Trainer, SplitIsByIdentityBlockAndDeterministic) {
@@ -396,9 +664,9 @@ TEST(Trainer, BadInputGetsOneClearLine) {
   o.quiet = true;
   o.out = test::tmp_dir() / "run_bad";
   fs::remove_all(o.out);
-  TrainConfig c = fast_config("full", 1);
-  c.variant = "huge";
-  EXPECT_NE(error_of([&] { train(c, o); }).find("unknown network variant 'huge'"), std::string::npos);
+  EXPECT_NE(error_of([] { parse_train_config("variant: huge\n", "t.yaml", "."); }).find("t.yaml.variant: unknown network variant 'huge'"),
+            std::string::npos);
+  TrainConfig c;
   // Another blendshape set than the regions file.
   const fs::path regions = test::tmp_dir() / "regions_missing.yaml";
   std::string text = read_file(kConfigs / "regions.yaml");

@@ -13,16 +13,21 @@ struct AblationOptions {
   TrainConfig config;       // variant is set per run
   bool resume = false;      // reuse finished runs, continue unfinished ones
   unsigned parallel = 2;    // runs trained at once (each on one torch thread)
+  // scripts/reference_train.py: its plain-MLP reference (PyTorch) is trained
+  // on the same split and landmark source and joins the table; empty: none.
+  std::filesystem::path reference_script;
 };
 
-// Trains OUT/none, OUT/conv, OUT/full and writes OUT/ablation.md,
-// OUT/ablation.csv and OUT/curves.png.
+// Trains OUT/none, OUT/conv, OUT/full (and the reference into
+// OUT/mlp_reference.json) and writes OUT/ablation.md, OUT/ablation.csv and
+// OUT/curves.png.
 void run_ablation(const AblationOptions& opts);
 
 struct DomainOptions {
   std::filesystem::path data;       // the reference dataset (detector landmarks, random identities)
   std::filesystem::path same_face;  // the same settings with identity sigma 0 (empty: row skipped)
   std::filesystem::path unseen;     // test set: other identity seeds
+  std::filesystem::path conventions;  // for a 'mapped' row (empty: row skipped)
   std::filesystem::path out, character;
   TrainConfig config;
   bool resume = false;

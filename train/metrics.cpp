@@ -61,6 +61,22 @@ Evaluation weight_errors(const Dataset& d, const std::vector<size_t>& samples, c
   e.mse_all = all / (n * static_cast<double>(k));
   e.mse_active = n_active ? active / static_cast<double>(n_active) : 0.0;
   for (double& x : e.per_target) x /= n;
+  std::vector<double> mean(k, 0.0), var(k, 0.0);
+  for (size_t s : samples)
+    for (size_t t = 0; t < k; ++t) mean[t] += static_cast<double>(d.weights[s * k + t]) / n;
+  for (size_t s : samples)
+    for (size_t t = 0; t < k; ++t) var[t] += std::pow(static_cast<double>(d.weights[s * k + t]) - mean[t], 2) / n;
+  std::vector<double> finite;
+  for (size_t t = 0; t < k; ++t) {
+    e.per_target_r2.push_back(var[t] > 0 ? 1.0 - e.per_target[t] / var[t] : std::nan(""));
+    if (var[t] > 0) finite.push_back(e.per_target_r2.back());
+    if (var[t] > 0 && e.per_target_r2.back() > 0.5) ++e.learned;
+  }
+  if (!finite.empty()) {
+    std::sort(finite.begin(), finite.end());
+    const size_t m = finite.size() / 2;
+    e.median_r2 = finite.size() % 2 ? finite[m] : 0.5 * (finite[m - 1] + finite[m]);
+  }
   return e;
 }
 

@@ -16,6 +16,12 @@ struct Evaluation {
   double mse_all = 0;     // mean over samples and targets of (pred - truth)^2
   double mse_active = 0;  // the same over entries whose truth is > 0
   std::vector<double> per_target;  // mean squared error per target
+  // R2 = 1 - MSE / variance of the truth on these samples (0: no better than
+  // predicting their mean; NaN for a target that never varies), the median
+  // over targets, and the "learned" targets: R2 > 0.5.
+  std::vector<double> per_target_r2;
+  double median_r2 = 0;
+  int learned = 0;
   // Landmark reprojection error (px^2 in the align frame): the sample's face
   // at its pose with the predicted and with the true weights, both projected
   // and aligned to the template, mean squared point distance. The synthetic

@@ -1,5 +1,6 @@
 #include "train/network.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "core/error.hpp"
@@ -37,12 +38,64 @@ void xavier(torch::Tensor& t, Rng& rng, double fan_in, double fan_out) {
 
 }  // namespace
 
+const std::array<int, 68>& mirror_points() {
+  static constexpr std::array<int, 68> kMirror = [] {
+    std::array<int, 68> m{};
+    for (int j = 0; j < 68; ++j) m[static_cast<size_t>(j)] = j;
+    auto pair = [&](int a, int b) {
+      m[static_cast<size_t>(a)] = b;
+      m[static_cast<size_t>(b)] = a;
+    };
+    for (int j = 0; j < 8; ++j) pair(j, 16 - j);       // jaw contour
+    for (int j = 0; j < 5; ++j) pair(17 + j, 26 - j);  // brows
+    pair(31, 35);                                       // nostrils
+    pair(32, 34);
+    pair(36, 45);  // eyes: outer corners, upper lids, inner corners, lower lids
+    pair(37, 44);
+    pair(38, 43);
+    pair(39, 42);
+    pair(40, 47);
+    pair(41, 46);
+    pair(48, 54);  // outer lip
+    pair(49, 53);
+    pair(50, 52);
+    pair(55, 59);
+    pair(56, 58);
+    pair(60, 64);  // inner lip
+    pair(61, 63);
+    pair(65, 67);
+    return m;
+  }();
+  return kMirror;
+}
+
+std::vector<int64_t> mirror_targets(const std::vector<std::string>& names) {
+  std::vector<int64_t> out;
+  for (size_t t = 0; t < names.size(); ++t) {
+    const std::string& n = names[t];
+    std::string partner = n;
+    if (n.ends_with("Left")) partner = n.substr(0, n.size() - 4) + "Right";
+    if (n.ends_with("Right")) partner = n.substr(0, n.size() - 5) + "Left";
+    const auto it = std::find(names.begin(), names.end(), partner);
+    out.push_back(it == names.end() ? static_cast<int64_t>(t) : it - names.begin());
+  }
+  return out;
+}
+
 Variant parse_variant(const std::string& name) {
   if (name == "none") return Variant::None;
   if (name == "conv") return Variant::Conv;
   if (name == "full") return Variant::Full;
   throw Error("unknown network variant '" + name + "' (none, conv or full)");
 }
+
+Output parse_output(const std::string& name) {
+  if (name == "sigmoid") return Output::Sigmoid;
+  if (name == "linear") return Output::Linear;
+  throw Error("unknown network output '" + name + "' (sigmoid or linear)");
+}
+
+std::string output_name(Output o) { return o == Output::Sigmoid ? "sigmoid" : "linear"; }
 
 std::string variant_name(Variant v) {
   switch (v) {
@@ -57,10 +110,21 @@ torch::Tensor LandmarkNetImpl::add(const std::string& name, std::vector<int64_t>
   return register_parameter(name, torch::zeros(shape));
 }
 
-LandmarkNetImpl::LandmarkNetImpl(Variant variant, const RegionMap& regions, const NetworkSizes& sizes, int align_size)
-    : variant_(variant), regions_(regions), sizes_(sizes), half_size_(0.5f * static_cast<float>(align_size)),
+LandmarkNetImpl::LandmarkNetImpl(Variant variant, const RegionMap& regions, const NetworkSizes& sizes, Output output,
+                                 int align_size)
+    : variant_(variant), output_(output), regions_(regions), sizes_(sizes),
       k_(static_cast<int64_t>(regions.target_names.size())) {
   if (sizes.kernel % 2 == 0) throw Error("network: conv kernel must be odd (same-length padding)");
+  const float half = 0.5f * static_cast<float>(align_size);
+  input_mean_ = register_buffer("input_mean", torch::full({1, 68, 2}, half));
+  input_scale_ = register_buffer("input_scale", torch::full({1, 68, 2}, 1.f / half));
+  if (sizes.symmetric) {
+    const auto& mp = mirror_points();
+    mirror_points_ = register_buffer("mirror_points", index_tensor(std::vector<int64_t>(mp.begin(), mp.end())));
+    mirror_sign_ = register_buffer("mirror_sign", torch::tensor({-1.f, 1.f}).view({1, 1, 2}));
+    mirror_offset_ = register_buffer("mirror_offset", torch::tensor({static_cast<float>(align_size - 1), 0.f}).view({1, 1, 2}));
+    mirror_targets_ = register_buffer("mirror_targets", index_tensor(mirror_targets(regions.target_names)));
+  }
   const int64_t m = sizes.mlp_hidden, h = sizes.hidden;
   if (variant == Variant::None) {
     mlp_w_ = {add("mlp0_w", {m, 136}), add("mlp1_w", {m, m}), add("mlp2_w", {k_, m})};
@@ -97,8 +161,15 @@ LandmarkNetImpl::LandmarkNetImpl(Variant variant, const RegionMap& regions, cons
   conv2_b_ = add("conv2_b", {r_ * c2});
   region_w_ = add("region_w", {r_, c2 * l_, h});  // rows (channel, position); padded positions stay zero
   region_b_ = add("region_b", {r_, 1, h});
+  const int64_t cx = sizes.context;
+  if (cx > 0) {
+    ctx_w0_ = add("ctx0_w", {cx, 136});
+    ctx_b0_ = add("ctx0_b", {cx});
+    ctx_w1_ = add("ctx1_w", {cx, cx});
+    ctx_b1_ = add("ctx1_b", {cx});
+  }
   if (variant == Variant::Conv) {
-    mlp_w_ = {add("mlp0_w", {m, r_ * h}), add("mlp1_w", {k_, m})};
+    mlp_w_ = {add("mlp0_w", {m, r_ * h + cx}), add("mlp1_w", {k_, m})};
     mlp_b_ = {add("mlp0_b", {m}), add("mlp1_b", {k_})};
     return;
   }
@@ -134,7 +205,7 @@ LandmarkNetImpl::LandmarkNetImpl(Variant variant, const RegionMap& regions, cons
     if (hd.targets.empty()) continue;
     const auto ks = static_cast<int64_t>(hd.targets.size());
     const std::string name = regions.source_name(s);
-    hd.w1 = add(joined("head1_w_", name), {h, ks * hh});
+    hd.w1 = add(joined("head1_w_", name), {h + cx, ks * hh});  // rows: the source's vector, then the context
     hd.b1 = add(joined("head1_b_", name), {ks * hh});
     hd.w2 = add(joined("head2_w_", name), {ks, hh});
     hd.b2 = add(joined("head2_b_", name), {ks});
@@ -147,7 +218,45 @@ LandmarkNetImpl::LandmarkNetImpl(Variant variant, const RegionMap& regions, cons
 }
 
 torch::Tensor LandmarkNetImpl::normalise(const torch::Tensor& landmarks) const {
-  return (landmarks - half_size_) / half_size_;
+  return (landmarks - input_mean_) * input_scale_;
+}
+
+void LandmarkNetImpl::set_input_statistics(const std::vector<float>& mean, const std::vector<float>& std) {
+  if (mean.size() != 136 || std.size() != 136) throw Error("network: input statistics must be 136 values each");
+  torch::NoGradGuard no_grad;
+  for (size_t i = 0; i < 136; ++i) {
+    if (!(std[i] > 0) || !std::isfinite(mean[i])) throw Error("network: input std must be > 0 and the mean finite");
+    input_mean_.view({-1})[static_cast<int64_t>(i)] = mean[i];
+    input_scale_.view({-1})[static_cast<int64_t>(i)] = 1.f / std[i];
+  }
+}
+
+// The bias of target t in the last layer, and its index there.
+torch::Tensor& LandmarkNetImpl::last_bias(int64_t target, int64_t& index) {
+  if (variant_ != Variant::Full) {
+    index = target;
+    return mlp_b_.back();
+  }
+  for (Heads& hd : heads_) {
+    for (size_t j = 0; j < hd.targets.size(); ++j) {
+      if (hd.targets[j] == target) {
+        index = static_cast<int64_t>(j);
+        return hd.b2;
+      }
+    }
+  }
+  throw Error("network: target without a head");
+}
+
+void LandmarkNetImpl::set_output_bias(const std::vector<float>& mean) {
+  if (static_cast<int64_t>(mean.size()) != k_) throw Error("network: one mean weight per target expected");
+  torch::NoGradGuard no_grad;
+  for (int64_t t = 0; t < k_; ++t) {
+    const double m = std::clamp(static_cast<double>(mean[static_cast<size_t>(t)]), 1e-3, 1 - 1e-3);
+    int64_t j = 0;
+    torch::Tensor& b = last_bias(t, j);
+    b[j] = static_cast<float>(output_ == Output::Sigmoid ? std::log(m / (1 - m)) : m);
+  }
 }
 
 torch::Tensor LandmarkNetImpl::regions_rnh(const torch::Tensor& x) const {
@@ -174,38 +283,62 @@ torch::Tensor LandmarkNetImpl::region_features(const torch::Tensor& normalised) 
 }
 
 torch::Tensor LandmarkNetImpl::forward(const torch::Tensor& landmarks) {
+  const torch::Tensor z = logits(landmarks);
+  if (output_ == Output::Sigmoid) return torch::sigmoid(z);
+  return is_training() ? z : z.clamp(0.0, 1.0);
+}
+
+torch::Tensor LandmarkNetImpl::logits(const torch::Tensor& landmarks) {
   if (landmarks.dim() != 3 || landmarks.size(1) != 68 || landmarks.size(2) != 2) {
     throw Error("network: landmarks must be [N,68,2]");
   }
+  if (!sizes_.symmetric) return body(landmarks);
+  // Both views in one batch; the mirror's outputs back in the face's order.
+  const int64_t n = landmarks.size(0);
+  const torch::Tensor mirrored = landmarks.index_select(1, mirror_points_) * mirror_sign_ + mirror_offset_;
+  const torch::Tensor z = body(torch::cat({landmarks, mirrored}, 0));
+  return 0.5 * (z.narrow(0, 0, n) + z.narrow(0, n, n).index_select(1, mirror_targets_));
+}
+
+torch::Tensor LandmarkNetImpl::context(const torch::Tensor& x) const {
+  const torch::Tensor t = leaky(linear(x.reshape({x.size(0), 136}), ctx_w0_, ctx_b0_));
+  return leaky(linear(t, ctx_w1_, ctx_b1_));
+}
+
+torch::Tensor LandmarkNetImpl::body(const torch::Tensor& landmarks) {
   const torch::Tensor x = normalise(landmarks);
   const int64_t n = x.size(0);
   if (variant_ == Variant::None) {
     torch::Tensor t = x.reshape({n, 136});
     t = leaky(linear(t, mlp_w_[0], mlp_b_[0]));
     t = leaky(linear(t, mlp_w_[1], mlp_b_[1]));
-    return torch::sigmoid(linear(t, mlp_w_[2], mlp_b_[2]));
+    return linear(t, mlp_w_[2], mlp_b_[2]);
   }
   const torch::Tensor rv = regions_rnh(x);
+  const torch::Tensor cv = sizes_.context > 0 ? context(x) : torch::Tensor();
   if (variant_ == Variant::Conv) {
-    torch::Tensor t = leaky(linear(rv.permute({1, 0, 2}).reshape({n, -1}), mlp_w_[0], mlp_b_[0]));
-    return torch::sigmoid(linear(t, mlp_w_[1], mlp_b_[1]));
+    torch::Tensor t = rv.permute({1, 0, 2}).reshape({n, -1});
+    if (cv.defined()) t = torch::cat({t, cv}, 1);
+    t = leaky(linear(t, mlp_w_[0], mlp_b_[0]));
+    return linear(t, mlp_w_[1], mlp_b_[1]);
   }
   const torch::Tensor gv = g_ > 0 ? groups_gnh(rv) : torch::Tensor();
   std::vector<torch::Tensor> outs;
   for (const Heads& hd : heads_) {
     const auto s = static_cast<int64_t>(hd.source);
-    const torch::Tensor src = s < r_ ? rv[s] : gv[s - r_];  // [N,H]
+    torch::Tensor src = s < r_ ? rv[s] : gv[s - r_];  // [N,H]
+    if (cv.defined()) src = torch::cat({src, cv}, 1);    // [N,H+C]
     const auto ks = static_cast<int64_t>(hd.targets.size());
     const torch::Tensor hid = leaky(torch::addmm(hd.b1, src, hd.w1)).view({n, ks, sizes_.head_hidden});
     outs.push_back((hid * hd.w2).sum(2) + hd.b2);  // [N,K_s]
   }
-  return torch::sigmoid(torch::cat(outs, 1).index_select(1, unsort_));
+  return torch::cat(outs, 1).index_select(1, unsort_);
 }
 
 void LandmarkNetImpl::initialise(uint64_t seed) {
   torch::NoGradGuard no_grad;
   Rng rng(seed, 0x1417);
-  for (auto& p : parameters()) p.zero_();
+  for (auto& p : parameters()) p.zero_();  // biases (set_output_bias may follow)
   // Draws one Xavier block into rows [row0, row0+rows) of the flat view.
   auto fill = [&](torch::Tensor& t, int64_t offset, int64_t count, double fan_in, double fan_out) {
     torch::Tensor block = torch::empty({count});
@@ -216,6 +349,10 @@ void LandmarkNetImpl::initialise(uint64_t seed) {
   for (auto& w : mlp_w_) fill_all(w, static_cast<double>(w.size(1)), static_cast<double>(w.size(0)));
   if (variant_ == Variant::None) return;
   const int64_t c1 = sizes_.conv1, c2 = sizes_.conv2, kw = sizes_.kernel, h = sizes_.hidden;
+  if (sizes_.context > 0) {
+    fill_all(ctx_w0_, 136.0, static_cast<double>(sizes_.context));
+    fill_all(ctx_w1_, static_cast<double>(sizes_.context), static_cast<double>(sizes_.context));
+  }
   fill_all(conv1_w_, 2.0 * kw, static_cast<double>(c1 * kw));  // the conv's fans
   fill_all(conv2_w_, static_cast<double>(c1 * kw), static_cast<double>(c2 * kw));
   for (int64_t r = 0; r < r_; ++r) {
@@ -231,7 +368,7 @@ void LandmarkNetImpl::initialise(uint64_t seed) {
     fill(group_w_, g * gr_ * h * h, members * h * h, static_cast<double>(members * h), static_cast<double>(h));
   }
   for (Heads& hd : heads_) {
-    fill_all(hd.w1, static_cast<double>(h), static_cast<double>(sizes_.head_hidden));
+    fill_all(hd.w1, static_cast<double>(h + sizes_.context), static_cast<double>(sizes_.head_hidden));
     fill_all(hd.w2, static_cast<double>(sizes_.head_hidden), 1.0);
   }
 }
@@ -252,6 +389,7 @@ void FusedAdam::step() {
   const auto a1 = static_cast<float>(1 - o_.beta1), a2 = static_cast<float>(1 - o_.beta2);
   const auto wd = static_cast<float>(o_.weight_decay), eps = static_cast<float>(o_.eps);
   const auto sqrt_bc2 = static_cast<float>(std::sqrt(bc2)), step_size = static_cast<float>(-o_.lr / bc1);
+  const auto keep = static_cast<float>(1.0 - o_.lr * o_.decoupled);
   torch::NoGradGuard no_grad;
   for (size_t i = 0; i < params_.size(); ++i) {
     torch::Tensor& g = params_[i].mutable_grad();
@@ -262,6 +400,7 @@ void FusedAdam::step() {
     float* v = v_[i].data_ptr<float>();
     const int64_t n = params_[i].numel();
     for (int64_t j = 0; j < n; ++j) {
+      if (o_.decoupled > 0) p[j] *= keep;
       const float grad = gr[j] + wd * p[j];
       m[j] = m[j] * b1 + a1 * grad;
       v[j] = v[j] * b2 + a2 * grad * grad;

@@ -2,7 +2,12 @@
 // The landmarks-to-weights networks (paper, section 3.4). Internal to train/
 // and its tests: this header includes torch (~30 s a translation unit).
 //
-//   none: 136 inputs -> MLP -> K sigmoids
+// Every variant first standardises its input, (x - mean) * scale per
+// coordinate (mean and 1/std of the training split, buffers of the network so
+// checkpoints and ONNX files carry them), and ends in a sigmoid or a clamped
+// linear output (variant.hpp).
+//
+//   none: 136 inputs -> MLP -> K outputs
 //   conv: per-region 1D-conv stacks -> region vectors, concatenated -> MLP -> K
 //   full: per-region convs -> group MLPs for targets read from several regions
 //         -> one small MLP head per target -> sigmoid
@@ -25,18 +30,30 @@ namespace fxr::train {
 
 class LandmarkNetImpl : public torch::nn::Module {
  public:
-  LandmarkNetImpl(Variant variant, const RegionMap& regions, const NetworkSizes& sizes, int align_size);
+  // The input statistics start as the frame's centre and half size (landmarks
+  // to about [-1,1]); set_input_statistics replaces them.
+  LandmarkNetImpl(Variant variant, const RegionMap& regions, const NetworkSizes& sizes, Output output, int align_size);
 
-  // landmarks [N,68,2] in the align_size frame -> weights [N,K] in (0,1).
+  // landmarks [N,68,2] in the align_size frame -> weights [N,K]: in (0,1)
+  // (sigmoid), or in [0,1] when not training (linear; raw while training).
   torch::Tensor forward(const torch::Tensor& landmarks);
+  // [N,K] before the output function.
+  torch::Tensor logits(const torch::Tensor& landmarks);
   // [N,R,H]: each region's hidden vector (conv and full).
   torch::Tensor region_features(const torch::Tensor& normalised) const;
-  // Landmarks mapped to about [-1,1] (what every variant sees first).
+  // (landmarks - mean) * scale: what every variant sees first.
   torch::Tensor normalise(const torch::Tensor& landmarks) const;
 
+  // mean and std: 136 floats each (point-major, x then y); std > 0.
+  void set_input_statistics(const std::vector<float>& mean, const std::vector<float>& std);
   // Xavier-uniform weights (fan sizes of the unpadded pieces), zero biases,
   // drawn from fxr::Rng(seed): no dependence on torch's global generator.
   void initialise(uint64_t seed);
+  // The last layer's biases at each target's training mean (`mean`, K
+  // values in [0,1]; its logit for the sigmoid output, clamped to
+  // [1e-3, 1-1e-3]): the network starts at the mean-weights predictor, and a
+  // rarely active target need not fight its way up from 0.5.
+  void set_output_bias(const std::vector<float>& mean);
   // Learnable values, padding excluded.
   int64_t parameter_count() const;
 
@@ -45,11 +62,21 @@ class LandmarkNetImpl : public torch::nn::Module {
   // Internally regions, groups and targets lead ([R,N,...]): batched matmuls.
   torch::Tensor regions_rnh(const torch::Tensor& normalised) const;
   torch::Tensor groups_gnh(const torch::Tensor& rv) const;
+  torch::Tensor context(const torch::Tensor& normalised) const;  // [N,C]
+  torch::Tensor body(const torch::Tensor& landmarks);             // logits of one view
+
+  torch::Tensor& last_bias(int64_t target, int64_t& index);
 
   Variant variant_;
+  Output output_;
   RegionMap regions_;
   NetworkSizes sizes_;
-  float half_size_;
+  torch::Tensor input_mean_, input_scale_;  // [1,68,2]
+  // The mirror image: points mirror_points, x' = mirror_offset - x (the
+  // frame's width - 1: the template is symmetric about its centre); target t
+  // of the mirror is target mirror_targets[t] of the face.
+  torch::Tensor mirror_points_, mirror_sign_, mirror_offset_, mirror_targets_;
+  torch::Tensor ctx_w0_, ctx_b0_, ctx_w1_, ctx_b1_;
   int64_t k_, r_ = 0, g_ = 0, l_ = 0, gr_ = 0;  // targets, regions, groups, max points, max regions a group
   torch::Tensor tap_index_, conv_mask_;  // gather conv1's windows, zero the padding
   torch::Tensor group_index_, group_mask_, unsort_;
@@ -70,10 +97,12 @@ TORCH_MODULE(LandmarkNet);
 // op for op in float, but one pass over each parameter's memory that also
 // zeroes its gradient for the next backward. At batch 16 the ~10 separate
 // tensor ops per parameter of torch's Adam cost as much as the forward pass.
+// `decoupled` adds AdamW's decay (p *= 1 - lr * decoupled, before the step,
+// as torch::optim::AdamW), which regularises where Adam's L2 term does not.
 class FusedAdam {
  public:
   struct Options {
-    double lr = 1e-3, beta1 = 0.9, beta2 = 0.999, eps = 1e-8, weight_decay = 0;
+    double lr = 1e-3, beta1 = 0.9, beta2 = 0.999, eps = 1e-8, weight_decay = 0, decoupled = 0;
   };
   FusedAdam(std::vector<torch::Tensor> params, const Options& o);
   void set_lr(double lr) { o_.lr = lr; }
@@ -87,6 +116,12 @@ class FusedAdam {
   Options o_;
   int64_t step_ = 0;
 };
+
+// iBUG-68 index of each point's mirror image (jaw 0 <-> 16, eye corners
+// 36 <-> 45, ...), and each blendshape's mirror partner by name ("...Left"
+// <-> "...Right"; itself when it has none, e.g. jawOpen).
+const std::array<int, 68>& mirror_points();
+std::vector<int64_t> mirror_targets(const std::vector<std::string>& names);
 
 // The training loss (paper): w_all * MSE(all weights) + w_active * MSE(the
 // weights whose truth is > 0; 0 when none is). Returns {loss, all, active}.

@@ -5,6 +5,7 @@
 #include <onnx/shape_inference/implementation.h>
 
 #include <map>
+#include <set>
 #include <nlohmann/json.hpp>
 #include <opencv2/core/utils/logger.hpp>
 #include <opencv2/dnn.hpp>
@@ -24,7 +25,10 @@ class Graph {
  public:
   explicit Graph(onnx::GraphProto* g) : g_(g) {}
 
+  // Initialisers are added once by name: the two views of a symmetric
+  // network share their weights.
   std::string constant(const std::string& name, const std::vector<int64_t>& shape, const std::vector<float>& v) {
+    if (!names_.insert(name).second) return name;
     onnx::TensorProto* t = g_->add_initializer();
     t->set_name(name);
     t->set_data_type(onnx::TensorProto::FLOAT);
@@ -33,6 +37,7 @@ class Graph {
     return name;
   }
   std::string ints(const std::string& name, const std::vector<int64_t>& v, bool scalar = false) {
+    if (!names_.insert(name).second) return name;
     onnx::TensorProto* t = g_->add_initializer();
     t->set_name(name);
     t->set_data_type(onnx::TensorProto::INT64);
@@ -97,6 +102,7 @@ class Graph {
 
  private:
   onnx::GraphProto* g_;
+  std::set<std::string> names_;
 };
 
 // The trained arrays by name.
@@ -134,7 +140,7 @@ std::vector<float> transposed(const NamedArray& w) {  // [R, C] -> [C, R]
   return out;
 }
 
-// The region stack: [N,68,2] normalised -> [N, R*H] (flat region vectors).
+// The region stack: [N,136] standardised landmarks -> [N, R*H] (flat region vectors).
 std::string regions_graph(Graph& g, const Arrays& a, const std::string& xn, const Model& m) {
   const NetworkSizes& z = m.sizes();
   const auto r = static_cast<int64_t>(m.regions().regions.size()), l = static_cast<int64_t>(m.regions().max_region_points());
@@ -149,8 +155,7 @@ std::string regions_graph(Graph& g, const Arrays& a, const std::string& xn, cons
     select[static_cast<size_t>((2 * t) * n_taps * 2 + 2 * i)] = 1.f;
     select[static_cast<size_t>((2 * t + 1) * n_taps * 2 + 2 * i + 1)] = 1.f;
   }
-  std::string t = g.apply("Reshape", {xn, g.ints("flat136", {-1, 136})});
-  t = g.apply("MatMul", {t, g.constant("tap_select", {136, n_taps * 2}, select)});
+  std::string t = g.apply("MatMul", {xn, g.constant("tap_select", {136, n_taps * 2}, select)});
   t = g.reshape(t, {r, l, k * 2});
   onnx::NodeProto* tr = g.op("Transpose", {t});
   Graph::attr(tr, "perm", std::vector<int64_t>{0, 1, 3, 2});
@@ -194,7 +199,7 @@ std::string concat(Graph& g, const std::vector<std::string>& parts) {
 }
 
 // Groups and per-target heads of `full`: [N, R*H] -> [N, K] logits.
-std::string full_graph(Graph& g, const Arrays& a, const std::string& rv, const Model& m) {
+std::string full_graph(Graph& g, const Arrays& a, const std::string& rv, const std::string& ctx, const Model& m) {
   const RegionMap& regions = m.regions();
   const NetworkSizes& z = m.sizes();
   const auto r = static_cast<int64_t>(regions.regions.size()), gn = static_cast<int64_t>(regions.groups.size());
@@ -230,7 +235,9 @@ std::string full_graph(Graph& g, const Arrays& a, const std::string& rv, const M
     const int64_t ks = w1.shape[1] / hh;
     onnx::NodeProto* pick = g.op("Gather", {sources, g.ints("source_" + name, {s}, true)});
     Graph::attr(pick, "axis", int64_t{1});
-    std::string t = g.leaky(g.gemm(pick->output(0), g.constant("head1_w_" + name, {ks * hh, h}, transposed(w1)),
+    // (OpenCV keeps Gather's axis: a Reshape makes the pick [N,H] for Concat.)
+    const std::string in = ctx.empty() ? pick->output(0) : concat(g, {g.reshape(pick->output(0), {h}), ctx});
+    std::string t = g.leaky(g.gemm(in, g.constant("head1_w_" + name, {ks * hh, w1.shape[0]}, transposed(w1)),
                                    g.constant("head1_b_" + name, {ks * hh}, a["head1_b_" + name].values)));
     t = g.conv(g.reshape(t, {ks * hh, 1}), g.constant("head2_w_" + name, {ks, hh, 1}, a["head2_w_" + name].values),
                g.constant("head2_b_" + name, {ks}, a["head2_b_" + name].values), ks, 1);
@@ -324,26 +331,69 @@ void export_onnx(const Model& model, const fs::path& out, const ExportOptions& o
   };
   io(gp->add_input(), "landmarks", {68, 2});
   io(gp->add_output(), "weights", {k});
-  const float half = 0.5f * static_cast<float>(model.alignment().size);
-  const std::string xn = g.apply("Mul", {g.apply("Sub", {"landmarks", g.constant("half", {1}, {half})}),
-                                         g.constant("inv_half", {1}, {1.f / half})});
-  std::string logits;
-  switch (model.variant()) {
-    case Variant::None:
-      logits = mlp(g, a, g.apply("Reshape", {xn, g.ints("flat136", {-1, 136})}), 3);
-      break;
-    case Variant::Conv:
-      logits = mlp(g, a, regions_graph(g, a, xn, model), 2);
-      break;
-    case Variant::Full:
-      logits = full_graph(g, a, regions_graph(g, a, xn, model), model);
-      break;
+  // Logits of one view from its standardised [N,136] landmarks.
+  auto logits_of = [&](const std::string& xn) {
+    const NetworkSizes& z = model.sizes();
+    std::string ctx;
+    if (model.variant() != Variant::None && z.context > 0) {
+      ctx = g.leaky(g.gemm(xn, g.constant("ctx0_w", a["ctx0_w"].shape, a["ctx0_w"].values),
+                           g.constant("ctx0_b", a["ctx0_b"].shape, a["ctx0_b"].values)));
+      ctx = g.leaky(g.gemm(ctx, g.constant("ctx1_w", a["ctx1_w"].shape, a["ctx1_w"].values),
+                           g.constant("ctx1_b", a["ctx1_b"].shape, a["ctx1_b"].values)));
+    }
+    switch (model.variant()) {
+      case Variant::None: return mlp(g, a, xn, 3);
+      case Variant::Conv: {
+        const std::string rv = regions_graph(g, a, xn, model);
+        return mlp(g, a, ctx.empty() ? rv : concat(g, {rv, ctx}), 2);
+      }
+      case Variant::Full: return full_graph(g, a, regions_graph(g, a, xn, model), ctx, model);
+    }
+    return std::string();
+  };
+  const std::string flat = g.apply("Reshape", {"landmarks", g.ints("flat136", {-1, 136})});
+  // (x - mean) * scale on [N,136] with [136] constants: OpenCV 4.6 reads them
+  // as a per-channel shift and scale (a [1,68,2] one it cannot broadcast).
+  auto standardised = [&](const std::string& x) {
+    std::vector<float> neg(136);
+    for (size_t c = 0; c < 136; ++c) neg[c] = -a["input_mean"].values[c];
+    return g.apply("Mul", {g.apply("Add", {x, g.constant("input_shift", {136}, neg)}),
+                           g.constant("input_scale", {136}, a["input_scale"].values)});
+  };
+  std::string logits = logits_of(standardised(flat));
+  if (model.sizes().symmetric) {
+    // The mirror image (a signed permutation of the 136 coordinates plus the
+    // frame's width - 1 on x: one Gemm), its logits put back in the face's
+    // target order, and the mean of both views, as the network does.
+    const NamedArray& mp = a["mirror_points"];
+    const float width = a["mirror_offset"].values[0];
+    std::vector<float> flip(136 * 136, 0.f), shift(136, 0.f);  // flip [out, in]
+    for (size_t j = 0; j < 68; ++j) {
+      const auto from = static_cast<size_t>(mp.values[j]);
+      flip[(2 * j) * 136 + 2 * from] = -1.f;
+      flip[(2 * j + 1) * 136 + 2 * from + 1] = 1.f;
+      shift[2 * j] = width;
+    }
+    const std::string mirrored = g.gemm(flat, g.constant("mirror_flip", {136, 136}, flip), g.constant("mirror_shift", {136}, shift));
+    const NamedArray& mt = a["mirror_targets"];
+    std::vector<float> swap(static_cast<size_t>(k * k), 0.f);
+    for (int64_t t = 0; t < k; ++t) swap[static_cast<size_t>(static_cast<int64_t>(mt.values[static_cast<size_t>(t)]) * k + t)] = 1.f;
+    const std::string back = g.apply("MatMul", {logits_of(standardised(mirrored)), g.constant("mirror_swap", {k, k}, swap)});
+    logits = g.apply("Mul", {g.apply("Add", {logits, back}), g.constant("half", {1}, {0.5f})});
+  }
+  // Sigmoid, or the linear output clamped to [0,1] as Relu(x) - Relu(x - 1)
+  // (exact, and OpenCV 4.6 cannot read Clip's min/max inputs).
+  const std::string name = opts.with_postprocess ? "" : "weights";
+  std::string w;
+  if (model.output() == Output::Sigmoid) {
+    w = g.apply("Sigmoid", {logits}, name);
+  } else {
+    const std::string above = g.apply("Relu", {g.apply("Sub", {logits, g.constant("one", {1}, {1.f})})});
+    w = g.apply("Sub", {g.apply("Relu", {logits}), above}, name);
   }
   if (opts.with_postprocess) {
-    postprocess_graph(g, g.apply("Sigmoid", {logits}), k, opts.forbidden_pairs);
+    postprocess_graph(g, w, k, opts.forbidden_pairs);
     gp->mutable_node(gp->node_size() - 1)->set_output(0, "weights");
-  } else {
-    g.apply("Sigmoid", {logits}, "weights");
   }
   nlohmann::json names = model.blendshape_names(), tmpl;
   tmpl["size"] = model.alignment().size;
@@ -351,6 +401,7 @@ void export_onnx(const Model& model, const fs::path& out, const ExportOptions& o
   for (const auto& p : model.alignment().points) tmpl["points"].push_back({p.x(), p.y()});
   add_meta(m, "blendshape_names", names.dump());
   add_meta(m, "variant", variant_name(model.variant()));
+  add_meta(m, "output", output_name(model.output()));
   add_meta(m, "fxr_version", FXR_VERSION);
   add_meta(m, "alignment_template", tmpl.dump());
   add_meta(m, "dataset_hash", "fnv1a:" + model.data_hash());

@@ -5,7 +5,6 @@
 
 #include <chrono>
 #include <cmath>
-#include <fstream>
 #include <nlohmann/json.hpp>
 #include <numeric>
 #include <span>
@@ -18,7 +17,8 @@
 #include "core/image.hpp"
 #include "core/progress.hpp"
 #include "core/random.hpp"
-#include "core/yaml_util.hpp"
+#include "train/conventions.hpp"
+#include "train/inputs.hpp"
 #include "train/network.hpp"
 
 namespace fxr::train {
@@ -28,23 +28,14 @@ namespace fs = std::filesystem;
 using json = nlohmann::json;
 
 constexpr uint64_t kSplitStream = 0x5b17, kShuffleStream = 1ULL << 40, kNoiseStream = 1ULL << 41;
-constexpr int kRunFormat = 1;
-
-// Everything that changes the result of a run; resume refuses a mismatch.
-std::string config_key(const TrainConfig& c, const std::string& regions_text) {
-  std::ostringstream s;
-  s.precision(17);
-  s << c.variant << '|' << c.batch << '|' << c.lr << '|' << c.lr_halve_every << '|' << c.beta1 << '|' << c.beta2
-    << '|' << c.eps << '|' << c.weight_decay << '|' << c.loss_all << '|' << c.loss_active << '|' << c.noise_iod << '|'
-    << c.landmarks << '|' << c.val_fraction << '|' << c.test_fraction << '|' << c.seed << '|' << c.sizes.conv1 << '|'
-    << c.sizes.conv2 << '|' << c.sizes.kernel << '|' << c.sizes.hidden << '|' << c.sizes.head_hidden << '|'
-    << c.sizes.mlp_hidden << '|' << regions_text;
-  return hex(fnv1a(s.str()));
-}
+// 2: input statistics and the output function (format 1 runs scaled inputs
+// by a constant and had no such buffers).
+constexpr int kRunFormat = 2;
 
 json sizes_json(const NetworkSizes& s) {
   return {{"conv1", s.conv1}, {"conv2", s.conv2}, {"kernel", s.kernel}, {"hidden", s.hidden},
-          {"head_hidden", s.head_hidden}, {"mlp_hidden", s.mlp_hidden}};
+          {"head_hidden", s.head_hidden}, {"mlp_hidden", s.mlp_hidden}, {"context", s.context},
+          {"symmetric", s.symmetric}};
 }
 
 NetworkSizes sizes_from(const json& j) {
@@ -55,17 +46,23 @@ NetworkSizes sizes_from(const json& j) {
   s.hidden = j.at("hidden");
   s.head_hidden = j.at("head_hidden");
   s.mlp_hidden = j.at("mlp_hidden");
+  s.context = j.at("context");
+  s.symmetric = j.at("symmetric");
   return s;
 }
 
 json evaluation_json(const Evaluation& e, const std::vector<std::string>& names,
                      const std::vector<std::string>& region_names) {
-  json per_target = json::object(), per_region = json::object();
+  json per_target = json::object(), per_region = json::object(), r2 = json::object();
   for (size_t t = 0; t < e.per_target.size(); ++t) per_target[names[t]] = e.per_target[t];
+  for (size_t t = 0; t < e.per_target_r2.size(); ++t) {
+    r2[names[t]] = std::isfinite(e.per_target_r2[t]) ? json(e.per_target_r2[t]) : json();
+  }
   for (size_t r = 0; r < e.reprojection_per_region.size(); ++r) per_region[region_names[r]] = e.reprojection_per_region[r];
   return {{"samples", e.samples}, {"mse_all", e.mse_all}, {"mse_active", e.mse_active},
           {"reprojection_px2", e.reprojection}, {"reprojection_per_region_px2", per_region},
-          {"per_target_mse", per_target}};
+          {"per_target_mse", per_target}, {"per_target_r2", r2}, {"median_r2", e.median_r2},
+          {"learned_targets", e.learned}, {"learned_threshold_r2", 0.5}};
 }
 
 json log_json(const std::vector<EpochLog>& log) {
@@ -151,27 +148,6 @@ void check_finite(std::span<const float> v, const std::string& what, size_t per_
   }
 }
 
-// The dataset field a run trains on: /landmarks or /landmarks_projected.
-const std::vector<float>& training_landmarks(const Dataset& d, const std::string& which) {
-  return which == "projected" ? d.landmarks_projected : d.landmarks;
-}
-
-// Gaussian noise of sigma (fraction of the outer eye-corner distance) added to
-// aligned landmarks, then aligned again. The same in distribution as noise
-// added before alignment: alignment is a similarity fit, which commutes with
-// similarity transforms, and isotropic noise scaled with the face stays
-// isotropic. Works for every dataset (no need for the unaligned points).
-void noisy_align(const float* in, float* out, double sigma_iod, Rng& rng, const face::AlignmentTemplate& t) {
-  face::Points68 p = face::points_from(in);
-  const double iod = static_cast<double>((p[45] - p[36]).norm());
-  const double sigma = sigma_iod * iod;
-  for (auto& q : p) {
-    q.x() += static_cast<float>(rng.normal(0.0, sigma));
-    q.y() += static_cast<float>(rng.normal(0.0, sigma));
-  }
-  face::write_points(face::align(p, t), out);
-}
-
 struct RunFiles {
   fs::path dir;
   fs::path model() const { return dir / "model.json"; }
@@ -182,6 +158,7 @@ struct RunFiles {
   fs::path curves() const { return dir / "curves.png"; }
   fs::path metrics() const { return dir / "metrics.json"; }
   fs::path per_target() const { return dir / "per_target.csv"; }
+  fs::path conventions() const { return dir / "conventions.json"; }
 };
 
 json template_json(const face::AlignmentTemplate& t) {
@@ -204,7 +181,6 @@ torch::Tensor view(const std::vector<float>& v, size_t offset, std::vector<int64
   return torch::from_blob(const_cast<float*>(v.data() + offset), shape, torch::kFloat);
 }
 
-// Predictions of `net` for the samples (rows of `landmarks`), in batches.
 // Predictions of `net` for n contiguous landmark sets (n x 136 floats), in
 // batches, read in place.
 std::vector<float> run_net(LandmarkNet& net, const float* landmarks, size_t n, size_t k) {
@@ -221,15 +197,8 @@ std::vector<float> run_net(LandmarkNet& net, const float* landmarks, size_t n, s
   return out;
 }
 
-// The same for the samples (rows of `landmarks`) of a split.
-std::vector<float> run_net(LandmarkNet& net, const std::vector<float>& landmarks, const std::vector<size_t>& samples,
-                           size_t k) {
-  std::vector<float> rows(samples.size() * 136);
-  for (size_t s = 0; s < samples.size(); ++s) std::copy_n(&landmarks[samples[s] * 136], 136, &rows[s * 136]);
-  return run_net(net, rows.data(), samples.size(), k);
-}
-
-void write_curves(const fs::path& file, const std::vector<EpochLog>& log, const std::string& title) {
+void write_curves(const fs::path& file, const std::vector<EpochLog>& log, const std::string& title,
+                  const std::string& loss) {
   Curve train{"train loss", {}, {}, {31, 119, 180}, false}, val{"val loss", {}, {}, {214, 39, 40}, true};
   for (const auto& e : log) {
     train.x.push_back(e.epoch);
@@ -237,90 +206,10 @@ void write_curves(const fs::path& file, const std::vector<EpochLog>& log, const 
     val.x.push_back(e.epoch);
     val.y.push_back(std::max(e.val_loss, 1e-12));
   }
-  write_png(line_chart({train, val}, title, "epoch", "loss (MSE + 0.1 active MSE)", true), file);
+  write_png(line_chart({train, val}, title, "epoch", loss, true), file);
 }
 
 }  // namespace
-
-TrainConfig default_train_config() { return TrainConfig{}; }
-
-TrainConfig parse_train_config(const std::string& text, const std::string& name, const fs::path& base_dir) {
-  TrainConfig c;
-  YamlMap root = YamlMap::parse(text, name);
-  root.get("variant", c.variant);
-  root.get("epochs", c.epochs);
-  root.get("batch", c.batch);
-  root.get("lr", c.lr);
-  root.get("lr_halve_every", c.lr_halve_every);
-  if (root.has("adam")) {
-    YamlMap a = root.map("adam");
-    a.get("beta1", c.beta1);
-    a.get("beta2", c.beta2);
-    a.get("eps", c.eps);
-    a.get("weight_decay", c.weight_decay);
-    a.finish();
-  }
-  if (root.has("loss")) {
-    YamlMap l = root.map("loss");
-    l.get("all", c.loss_all);
-    l.get("active", c.loss_active);
-    l.finish();
-  }
-  root.get("noise_iod", c.noise_iod);
-  root.get("landmarks", c.landmarks);
-  if (root.has("split")) {
-    YamlMap s = root.map("split");
-    s.get("val", c.val_fraction);
-    s.get("test", c.test_fraction);
-    s.finish();
-  }
-  root.get("seed", c.seed);
-  root.get("threads", c.threads);
-  std::string regions;
-  root.get("regions", regions);
-  if (!regions.empty()) c.regions = base_dir / regions;
-  if (root.has("network")) {
-    YamlMap n = root.map("network");
-    n.get("conv1", c.sizes.conv1);
-    n.get("conv2", c.sizes.conv2);
-    n.get("kernel", c.sizes.kernel);
-    n.get("hidden", c.sizes.hidden);
-    n.get("head_hidden", c.sizes.head_hidden);
-    n.get("mlp_hidden", c.sizes.mlp_hidden);
-    n.finish();
-  }
-  root.finish();
-  c.source_text = text;
-  validate(c);
-  return c;
-}
-
-TrainConfig load_train_config(const fs::path& file) {
-  return parse_train_config(read_file(file), file.filename().string(), file.parent_path());
-}
-
-void validate(const TrainConfig& c) {
-  parse_variant(c.variant);
-  auto need = [](bool ok, const std::string& what) {
-    if (!ok) throw Error("train config: " + what);
-  };
-  need(c.epochs >= 1, "epochs must be >= 1");
-  need(c.batch >= 1, "batch must be >= 1");
-  need(c.lr > 0, "lr must be > 0");
-  need(c.lr_halve_every >= 1, "lr_halve_every must be >= 1");
-  need(c.beta1 >= 0 && c.beta1 < 1 && c.beta2 >= 0 && c.beta2 < 1, "adam betas must be in [0,1)");
-  need(c.eps > 0 && c.weight_decay >= 0, "adam eps must be > 0 and weight_decay >= 0");
-  need(c.loss_all >= 0 && c.loss_active >= 0 && c.loss_all + c.loss_active > 0, "loss weights must be >= 0, not both 0");
-  need(c.noise_iod >= 0 && c.noise_iod < 1, "noise_iod must be in [0,1)");
-  need(c.landmarks == "dataset" || c.landmarks == "projected", "landmarks must be dataset or projected");
-  need(c.val_fraction > 0 && c.test_fraction > 0 && c.val_fraction + c.test_fraction < 1,
-       "split fractions must be > 0 and leave training data");
-  need(c.threads >= 1 && c.threads <= 256, "threads must be in [1,256]");
-  const auto& s = c.sizes;
-  need(s.conv1 >= 1 && s.conv2 >= 1 && s.hidden >= 1 && s.head_hidden >= 1 && s.mlp_hidden >= 1, "network sizes must be >= 1");
-  need(s.kernel >= 1 && s.kernel % 2 == 1, "network.kernel must be odd");
-}
-
 
 Split make_split(const Dataset& d, const TrainConfig& cfg) {
   // Units are identity blocks, so no test face was seen in training; with one
@@ -348,20 +237,71 @@ Split make_split(const Dataset& d, const TrainConfig& cfg) {
   return s;
 }
 
+namespace {
+
+// Rows of `v` (per-sample width `w`) for the samples.
+std::vector<float> rows_of(const std::vector<float>& v, const std::vector<size_t>& samples, size_t w) {
+  std::vector<float> out(samples.size() * w);
+  for (size_t s = 0; s < samples.size(); ++s) std::copy_n(&v[samples[s] * w], w, &out[s * w]);
+  return out;
+}
+
+// Everything one run needs, read and checked before any training.
+struct RunSetup {
+  Dataset data;
+  std::string regions_text, data_hash, key;
+  RegionMap regions;
+  face::AlignmentTemplate tmpl;
+  std::unique_ptr<Conventions> conventions;
+  std::unique_ptr<RunInputs> inputs;
+  Split split;
+};
+
+RunSetup set_up(const TrainConfig& cfg, const TrainOptions& opts) {
+  RunSetup r;
+  r.data = read_dataset(opts.data);
+  const Dataset& d = r.data;
+  r.regions_text = read_file(cfg.regions);
+  r.regions = parse_region_map(r.regions_text, cfg.regions.filename().string(), d.blendshape_names);
+  const bool dataset_points = cfg.landmarks == LandmarkSource::Dataset;
+  check_finite(dataset_points ? d.landmarks : d.landmarks_projected,
+               opts.data.string() + (dataset_points ? ": /landmarks" : ": /landmarks_projected"), 136);
+  check_finite(d.weights, opts.data.string() + ": /weights", d.targets);
+  r.tmpl = dataset_template(d);
+  if (cfg.sizes.symmetric) {
+    // The mirror image is x -> size - 1 - x with left and right swapped:
+    // the template must be its own mirror image.
+    const auto& mp = mirror_points();
+    for (size_t j = 0; j < 68; ++j) {
+      const face::Vec2 a = r.tmpl.points[j], b = r.tmpl.points[static_cast<size_t>(mp[j])];
+      if (std::abs(a.x() + b.x() - static_cast<float>(r.tmpl.size - 1)) > 0.5f || std::abs(a.y() - b.y()) > 0.5f) {
+        throw Error(opts.data.string() + ": its alignment template is not left-right symmetric; set network.symmetric: false");
+      }
+    }
+  }
+  r.data_hash = hex(fnv1a(read_file(opts.data)));
+  r.key = settings_key(cfg) + r.regions_text;
+  if (cfg.landmarks == LandmarkSource::Mapped) {
+    r.conventions = std::make_unique<Conventions>(Conventions::load(cfg.conventions));
+    r.conventions->check_dataset(d, opts.data.string());
+    r.key += "|conventions=" + r.conventions->fingerprint();
+  }
+  r.key = hex(fnv1a(r.key));
+  r.inputs = std::make_unique<RunInputs>(d, cfg, r.tmpl, r.conventions.get());
+  r.split = make_split(d, cfg);
+  return r;
+}
+
+}  // namespace
+
 TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
   validate(cfg);
-  const Variant variant = parse_variant(cfg.variant);
   const RunFiles files{opts.out};
-  const Dataset d = read_dataset(opts.data);
-  const std::string regions_text = read_file(cfg.regions);
-  const RegionMap regions = parse_region_map(regions_text, cfg.regions.filename().string(), d.blendshape_names);
-  const std::vector<float>& lm = training_landmarks(d, cfg.landmarks);
-  check_finite(lm, opts.data.string() + (cfg.landmarks == "projected" ? ": /landmarks_projected" : ": /landmarks"), 136);
-  check_finite(d.weights, opts.data.string() + ": /weights", d.targets);
-  const face::AlignmentTemplate tmpl = dataset_template(d);
-  const std::string data_hash = hex(fnv1a(read_file(opts.data)));
-  const std::string key = config_key(cfg, regions_text);
+  const RunSetup setup = set_up(cfg, opts);
+  const Dataset& d = setup.data;
+  const Split& split = setup.split;
   const size_t k = d.targets;
+  const std::string variant = variant_name(cfg.variant);
 
   // A run directory holds one run: resume it or refuse to mix.
   json meta;
@@ -371,21 +311,33 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
   }
   if (exists) {
     meta = read_json(files.model());
-    if (meta.value("variant", "") != cfg.variant) {
-      throw Error(opts.out.string() + " holds a '" + meta.value("variant", "?") + "' run, not '" + cfg.variant + "'");
+    if (meta.value("format", 0) != kRunFormat) {
+      throw Error(opts.out.string() + " holds a run of an older fxr (run format " + std::to_string(meta.value("format", 0)) +
+                  "); train into a new directory");
     }
-    if (meta.value("data_hash", "") != data_hash) throw Error(opts.out.string() + " was trained on another dataset");
-    if (meta.value("config_key", "") != key) throw Error(opts.out.string() + " was trained with another config");
+    if (meta.value("variant", "") != variant) {
+      throw Error(opts.out.string() + " holds a '" + meta.value("variant", "?") + "' run, not '" + variant + "'");
+    }
+    if (meta.value("data_hash", "") != setup.data_hash) throw Error(opts.out.string() + " was trained on another dataset");
+    if (meta.value("config_key", "") != setup.key) throw Error(opts.out.string() + " was trained with another config");
   } else {
     fs::create_directories(opts.out);
     check_writable(files.model());
   }
 
   torch::set_num_threads(cfg.threads);
-  const Split split = make_split(d, cfg);
-  LandmarkNet net(variant, regions, cfg.sizes, static_cast<int>(d.align_size));
+  LandmarkNet net(cfg.variant, setup.regions, cfg.sizes, cfg.output, static_cast<int>(d.align_size));
   net->initialise(cfg.seed);
-  FusedAdam adam(net->parameters(), {cfg.lr, cfg.beta1, cfg.beta2, cfg.eps, cfg.weight_decay});
+  // The input statistics and the starting output are the training split's.
+  std::vector<float> in_mean(136, 0.5f * static_cast<float>(d.align_size)), in_std(136, in_mean[0]);
+  if (cfg.input == InputNorm::Standardise) setup.inputs->statistics(split.train, in_mean, in_std);
+  net->set_input_statistics(in_mean, in_std);
+  std::vector<float> weight_mean(k, 0.f);
+  for (size_t i : split.train)
+    for (size_t t = 0; t < k; ++t) weight_mean[t] += d.weights[i * k + t] / static_cast<float>(split.train.size());
+  if (cfg.output_bias_mean) net->set_output_bias(weight_mean);
+
+  FusedAdam adam(net->parameters(), {cfg.lr, cfg.beta1, cfg.beta2, cfg.eps, cfg.weight_decay, cfg.decoupled_weight_decay});
   TrainReport report;
   report.parameters = net->parameter_count();
   double best_val = std::numeric_limits<double>::infinity();
@@ -394,7 +346,7 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
     load_archive(a, files.last());
     a.read("model", am);
     a.read("optimizer", ao);
-    load_net(net, am, files.last(), cfg.variant);
+    load_net(net, am, files.last(), variant);
     adam.load(ao);
     report.log = log_from(meta.at("log"));
     report.best_epoch = meta.at("best_epoch");
@@ -404,18 +356,21 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
   auto write_meta = [&] {
     meta = {{"format", kRunFormat},
             {"fxr_version", FXR_VERSION},
-            {"variant", cfg.variant},
+            {"variant", variant},
+            {"output", output_name(cfg.output)},
             {"blendshape_names", d.blendshape_names},
-            {"regions_yaml", regions_text},
+            {"regions_yaml", setup.regions_text},
             {"network", sizes_json(cfg.sizes)},
             {"parameters", report.parameters},
-            {"alignment", template_json(tmpl)},
-            {"landmarks", cfg.landmarks},
+            {"alignment", template_json(setup.tmpl)},
+            {"input", {{"normalisation", input_norm_name(cfg.input)}, {"mean", in_mean}, {"std", in_std}}},
+            {"landmarks", landmark_source_name(cfg.landmarks)},
+            {"conventions", setup.conventions ? json(files.conventions().filename().string()) : json()},
             {"data", fs::absolute(opts.data).string()},
-            {"data_hash", data_hash},
+            {"data_hash", setup.data_hash},
             {"data_landmark_source", d.landmark_source},
             {"character", d.character},
-            {"config_key", key},
+            {"config_key", setup.key},
             {"config_yaml", cfg.source_text},
             {"seed", cfg.seed},
             {"epochs_done", report.log.size()},
@@ -427,16 +382,14 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
   };
   if (!exists) {
     write_json(files.split(), {{"train", split.train}, {"val", split.val}, {"test", split.test}});
+    if (setup.conventions) setup.conventions->save(files.conventions());
     write_meta();
   }
 
   const size_t n_train = split.train.size();
   std::vector<float> x(n_train * 136), y(n_train * k);
-  const std::vector<float> val_truth = [&] {
-    std::vector<float> v(split.val.size() * k);
-    for (size_t s = 0; s < split.val.size(); ++s) std::copy_n(&d.weights[split.val[s] * k], k, &v[s * k]);
-    return v;
-  }();
+  const std::vector<float> val_x = setup.inputs->evaluation(split.val, kValStream);
+  const std::vector<float> val_truth = rows_of(d.weights, split.val, k);
   const auto bsz = static_cast<size_t>(cfg.batch);
 
   for (int epoch = static_cast<int>(report.log.size()); epoch < cfg.epochs; ++epoch) {
@@ -446,22 +399,15 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
     Rng shuffle(cfg.seed, kShuffleStream + static_cast<uint64_t>(epoch));
     for (size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[static_cast<size_t>(shuffle.uniform() * static_cast<double>(i))]);
     Rng noise(cfg.seed, kNoiseStream + static_cast<uint64_t>(epoch));
-    for (size_t s = 0; s < n_train; ++s) {
-      const size_t i = order[s];
-      if (cfg.noise_iod > 0) {
-        noisy_align(&lm[i * 136], &x[s * 136], cfg.noise_iod, noise, tmpl);
-      } else {
-        std::copy_n(&lm[i * 136], 136, &x[s * 136]);
-      }
-      std::copy_n(&d.weights[i * k], k, &y[s * k]);
-    }
-    const double lr = cfg.lr * std::pow(0.5, epoch / cfg.lr_halve_every);
+    setup.inputs->training(order, noise, x.data());
+    for (size_t s = 0; s < n_train; ++s) std::copy_n(&d.weights[order[s] * k], k, &y[s * k]);
+    const double lr = learning_rate(cfg, epoch);
     adam.set_lr(lr);
     net->train();
     const size_t batches = (n_train + bsz - 1) / bsz;
     std::unique_ptr<Progress> bar;
     if (!opts.quiet) {
-      bar = std::make_unique<Progress>(opts.log_prefix + cfg.variant + " epoch " + std::to_string(epoch + 1) + "/" +
+      bar = std::make_unique<Progress>(opts.log_prefix + variant + " epoch " + std::to_string(epoch + 1) + "/" +
                                            std::to_string(cfg.epochs), batches);
     }
     double sum = 0, sum_all = 0, sum_active = 0;
@@ -488,7 +434,7 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
     e.seconds = seconds;
     e.samples_per_s = static_cast<double>(n_train) / seconds;
     {
-      const std::vector<float> pv = run_net(net, lm, split.val, k);
+      const std::vector<float> pv = run_net(net, val_x.data(), split.val.size(), k);
       torch::NoGradGuard no_grad;
       const auto n = static_cast<int64_t>(split.val.size());
       auto [vl, va, vact] = loss_terms(view(pv, 0, {n, static_cast<int64_t>(k)}), view(val_truth, 0, {n, static_cast<int64_t>(k)}),
@@ -500,7 +446,7 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
     report.train_seconds += seconds;
     spdlog::info("{}{} epoch {}/{}: loss {:.5f} (all {:.5f}, active {:.5f}), val loss {:.5f}, val mse {:.5f}, lr {:.3g}, "
                  "{:.0f} samples/s",
-                 opts.log_prefix, cfg.variant, e.epoch, cfg.epochs, e.loss, e.loss_all, e.loss_active, e.val_loss,
+                 opts.log_prefix, variant, e.epoch, cfg.epochs, e.loss, e.loss_all, e.loss_active, e.val_loss,
                  e.val_mse, lr, e.samples_per_s);
     // Best first, then last, then the metadata that points at them: a kill in
     // between leaves the previous epoch's consistent state.
@@ -521,26 +467,28 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
     }
     write_meta();
     write_file_atomic(files.log(), log_csv(report.log));
-    write_curves(files.curves(), report.log, opts.out.filename().string() + " (" + cfg.variant + ")");
+    write_curves(files.curves(), report.log, opts.out.filename().string() + " (" + variant + ")", loss_label(cfg));
   }
 
-  // Test-split figures of the best model.
+  // Test-split figures of the best model, on the run's own kind of input.
   {
     torch::serialize::InputArchive a;
     load_archive(a, files.best());
-    load_net(net, a, files.best(), cfg.variant);
+    load_net(net, a, files.best(), variant);
   }
-  const std::vector<float> pred = run_net(net, training_landmarks(d, "dataset"), split.test, k);
+  const std::vector<float> test_x = setup.inputs->evaluation(split.test, kTestStream);
+  const std::vector<float> pred = run_net(net, test_x.data(), split.test.size(), k);
   report.test = weight_errors(d, split.test, pred);
   if (!opts.character.empty()) {
     const Character c = load_character(opts.character);
-    add_reprojection(report.test, d, split.test, pred, c, regions.point_lists());
+    add_reprojection(report.test, d, split.test, pred, c, setup.regions.point_lists());
   }
-  write_json(files.metrics(), evaluation_json(report.test, d.blendshape_names, regions.region_names()));
-  std::string pt = "target,region_or_group,test_mse\n";
+  write_json(files.metrics(), evaluation_json(report.test, d.blendshape_names, setup.regions.region_names()));
+  std::string pt = "target,region_or_group,test_mse,test_r2\n";
   for (size_t t = 0; t < k; ++t) {
-    pt += d.blendshape_names[t] + "," + regions.source_name(regions.target_source[t]) + "," +
-          std::to_string(report.test.per_target[t]) + "\n";
+    char buf[96];
+    std::snprintf(buf, sizeof buf, ",%.6g,%.4f\n", report.test.per_target[t], report.test.per_target_r2[t]);
+    pt += d.blendshape_names[t] + "," + setup.regions.source_name(setup.regions.target_source[t]) + buf;
   }
   write_file_atomic(files.per_target(), pt);
   return report;
@@ -550,6 +498,7 @@ void set_torch_threads(int threads) { torch::set_num_threads(threads); }
 
 struct Model::Impl {
   Variant variant;
+  Output output = Output::Sigmoid;
   NetworkSizes sizes;
   std::string data_hash;
   std::vector<std::string> names;
@@ -564,14 +513,19 @@ Model::Model(const fs::path& run) : impl_(std::make_unique<Impl>()) {
   if (!fs::is_directory(run)) throw Error(run.string() + ": no such run directory (made by fxr train)");
   if (!fs::exists(files.model())) throw Error(run.string() + ": no model.json (not a run directory made by fxr train)");
   const json meta = read_json(files.model());
+  if (meta.value("format", 0) != kRunFormat) {
+    throw Error(run.string() + ": a run of an older fxr (run format " + std::to_string(meta.value("format", 0)) +
+                ", this fxr reads " + std::to_string(kRunFormat) + "); train it again");
+  }
   try {
     impl_->variant = parse_variant(meta.at("variant"));
+    impl_->output = parse_output(meta.at("output"));
     impl_->names = meta.at("blendshape_names").get<std::vector<std::string>>();
     impl_->alignment = template_from(meta.at("alignment"));
     impl_->regions = parse_region_map(meta.at("regions_yaml"), run.string() + "/model.json regions", impl_->names);
     impl_->sizes = sizes_from(meta.at("network"));
     impl_->data_hash = meta.at("data_hash");
-    impl_->net = LandmarkNet(impl_->variant, impl_->regions, impl_->sizes, impl_->alignment.size);
+    impl_->net = LandmarkNet(impl_->variant, impl_->regions, impl_->sizes, impl_->output, impl_->alignment.size);
     if (fs::exists(files.split())) {
       const json s = read_json(files.split());
       impl_->split = {s.at("train"), s.at("val"), s.at("test")};
@@ -598,6 +552,7 @@ const std::vector<std::string>& Model::blendshape_names() const { return impl_->
 const face::AlignmentTemplate& Model::alignment() const { return impl_->alignment; }
 const Split& Model::split() const { return impl_->split; }
 Variant Model::variant() const { return impl_->variant; }
+Output Model::output() const { return impl_->output; }
 const RegionMap& Model::regions() const { return impl_->regions; }
 const NetworkSizes& Model::sizes() const { return impl_->sizes; }
 const std::string& Model::data_hash() const { return impl_->data_hash; }

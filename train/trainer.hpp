@@ -3,8 +3,10 @@
 // ("run directory") and prediction with it. No torch in this header.
 //
 // A run directory holds:
-//   model.json    variant, sizes, regions, blendshape names, alignment template,
-//                 dataset hash, training config; epochs done, best epoch
+//   model.json    variant, output, sizes, regions, blendshape names, alignment
+//                 template, input statistics, landmark source, dataset hash,
+//                 training config; epochs done, best epoch
+//   conventions.json  the detector conventions a mapped run was trained with
 //   split.json    the train/val/test sample indices (deterministic by seed)
 //   last.pt       model + Adam state after the last finished epoch (--resume)
 //   best.pt       the model of the epoch with the lowest validation loss
@@ -20,32 +22,10 @@
 #include "face/align.hpp"
 #include "train/metrics.hpp"
 #include "train/regions.hpp"
+#include "train/train_config.hpp"
 #include "train/variant.hpp"
 
 namespace fxr::train {
-
-struct TrainConfig {
-  std::string variant = "full";
-  int epochs = 30;
-  int batch = 16;
-  double lr = 1e-3;  // the paper: 5e-5 (too slow here; README)
-  int lr_halve_every = 3;  // lr *= 0.5 every this many epochs
-  double beta1 = 0.5, beta2 = 0.999, eps = 1e-10, weight_decay = 1e-7;
-  double loss_all = 1.0, loss_active = 0.1;  // MSE(all) and MSE(entries with truth > 0)
-  double noise_iod = 0.03;  // landmark noise sigma before alignment, fraction of the outer eye-corner distance
-  std::string landmarks = "dataset";  // dataset (its /landmarks) | projected (/landmarks_projected)
-  double val_fraction = 0.1, test_fraction = 0.1;
-  uint64_t seed = 1;
-  int threads = 1;  // torch intra-op threads: batch 16 is fastest on one
-  std::filesystem::path regions = "configs/regions.yaml";
-  NetworkSizes sizes;
-  std::string source_text;  // the YAML as given
-};
-
-TrainConfig default_train_config();
-TrainConfig load_train_config(const std::filesystem::path& file);
-TrainConfig parse_train_config(const std::string& text, const std::string& name, const std::filesystem::path& base_dir);
-void validate(const TrainConfig& c);
 
 struct TrainOptions {
   std::filesystem::path data, out;
@@ -70,9 +50,10 @@ struct TrainReport {
 };
 
 // Trains (or resumes) into opts.out; throws fxr::Error with one clear line on
-// bad input: an unknown variant, blendshapes the regions file does not map,
-// NaN landmarks, a run of another variant, dataset or config in opts.out, or
-// any run there without opts.resume.
+// bad input: blendshapes the regions file does not map, NaN landmarks, a
+// conventions file of another character or template, a run of another
+// variant, dataset or config in opts.out, or any run there without
+// opts.resume.
 TrainReport train(const TrainConfig& cfg, const TrainOptions& opts);
 
 // The train/val/test split of a run (or of a dataset and config).
@@ -104,6 +85,7 @@ class Model {
   // The frame its inputs must be aligned into (retargeting, ONNX metadata).
   const face::AlignmentTemplate& alignment() const;
   Variant variant() const;
+  Output output() const;
   const RegionMap& regions() const;
   const NetworkSizes& sizes() const;
   const std::string& data_hash() const;  // of the dataset it was trained on

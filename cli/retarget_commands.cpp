@@ -2,6 +2,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <functional>
@@ -77,7 +78,7 @@ struct RetargetArgs : PipelineArgs {
 };
 
 struct EvaluateArgs : PipelineArgs {
-  std::string out, json;
+  std::string out, json, charts;
   int every = 1;
 };
 
@@ -231,6 +232,19 @@ void run_evaluate(EvaluateArgs a) {
   for (const auto& p : {a.out, a.json}) {
     if (!p.empty()) check_writable(p);
   }
+  // One chart a video, named by its file: two inputs of one name would overwrite.
+  std::vector<fs::path> charts;
+  for (const std::string& input : a.inputs) {
+    if (a.charts.empty()) break;
+    charts.push_back(fs::path(a.charts) / (fs::path(input).stem().string() + "_track.png"));
+    if (std::count(charts.begin(), charts.end(), charts.back()) > 1) {
+      throw Error("evaluate: two inputs named " + fs::path(input).stem().string() + " would share " + charts.back().string());
+    }
+  }
+  if (!a.charts.empty()) {
+    fs::create_directories(a.charts);
+    check_writable(charts.front());
+  }
   train::set_torch_threads(1);
   const train::Model model(a.model);
   const std::vector<Character> characters = load_characters(a.characters);
@@ -238,6 +252,7 @@ void run_evaluate(EvaluateArgs a) {
   std::vector<std::string> names;
   std::vector<retarget::Evaluation> evals;
   std::vector<retarget::TrackSummary> tracks;
+  std::vector<Image> chart_images;
   for (const std::string& input : a.inputs) {
     a.input = input;
     retarget::SimilarityScorer scorer(model, characters[0], predictor);
@@ -250,6 +265,10 @@ void run_evaluate(EvaluateArgs a) {
     names.push_back(fs::path(input).filename().string());
     evals.push_back(std::move(e));
     tracks.push_back(retarget::summarise(t));
+    if (!a.charts.empty()) {
+      chart_images.push_back(
+          retarget::track_chart(t, names.back() + ": each weight against what the face does (" + a.model + ")"));
+    }
   }
   std::string command = "fxr evaluate --model " + a.model;
   for (const auto& i : a.inputs) command += " --input " + i;
@@ -259,6 +278,10 @@ void run_evaluate(EvaluateArgs a) {
   std::fputs(md.c_str(), stdout);
   if (!a.out.empty()) write_file_atomic(a.out, md);
   if (!a.json.empty()) write_file_atomic(a.json, retarget::evaluation_json(names, evals, tracks));
+  for (size_t i = 0; i < chart_images.size(); ++i) {
+    write_png(chart_images[i], charts[i]);
+    spdlog::info("evaluate: wrote {}", charts[i].string());
+  }
 }
 
 }  // namespace
@@ -287,6 +310,8 @@ RetargetCommands::RetargetCommands(CLI::App& app) : args_(std::make_unique<Args>
   a.evaluate.add(ev);
   ev->add_option("-o,--out", a.evaluate.out, "Write the report (markdown) here too");
   ev->add_option("--json", a.evaluate.json, "The report as JSON");
+  ev->add_option("--charts", a.evaluate.charts,
+                 "Folder for one picture a video (<name>_track.png): each weight against its landmark signal over time");
   ev->add_option("--every", a.evaluate.every,
                  "Score the landmark similarity on every N-th frame with a face (the track uses all; 0: skip "
                  "the similarity, report the track's figures only)")

@@ -6,6 +6,7 @@
 #include <string_view>
 #include <nlohmann/json.hpp>
 
+#include "core/error.hpp"
 #include "face/detector.hpp"
 #include "render/face_renderer.hpp"
 #include "train/metrics.hpp"
@@ -102,13 +103,52 @@ double lid_opening(const face::Points68& p) {
   return 0.5 * (eye_openness(p, Side::kLeft) + eye_openness(p, Side::kRight));
 }
 
+// Per frame with a face, the geometric signals (relative to the actor's
+// rest) and the weights that should follow them; a weight's vector is empty
+// when the model lacks its targets.
+struct Signals {
+  std::vector<double> time, gap, width, brow_h, closure;
+  std::vector<double> jaw_w, smile_w, brow_w, blink_w, wide_smile;
+};
+
+Signals signals_of(const Track& t, const std::vector<uint8_t>& rest) {
+  // The actor's rest: medians over the rest frames (all frames if none).
+  std::vector<double> rest_width, rest_lid;
+  const bool any_rest = std::count(rest.begin(), rest.end(), 1) > 0;
+  for (size_t i = 0; i < t.frames.size(); ++i) {
+    if (!t.frames[i].found || (any_rest && !rest[i])) continue;
+    rest_width.push_back(mouth_width(t.frames[i].landmarks));
+    rest_lid.push_back(lid_opening(t.frames[i].landmarks));
+  }
+  const double width0 = median(rest_width), lid0 = median(rest_lid);
+  const auto jaw = index_of(t.names, "jawOpen");
+  const TargetMean smile(t.names, {"mouthSmileLeft", "mouthSmileRight"});
+  const TargetMean brow(t.names, {"browInnerUpLeft", "browInnerUpRight", "browOuterUpLeft", "browOuterUpRight"});
+  const TargetMean blink(t.names, {"eyeBlinkLeft", "eyeBlinkRight"});
+  Signals g;
+  for (size_t i = 0; i < t.frames.size(); ++i) {
+    const FrameResult& f = t.frames[i];
+    if (!f.found) continue;
+    g.time.push_back(static_cast<double>(i) / t.fps);
+    g.gap.push_back(lip_gap(f.landmarks));
+    const double wd = mouth_width(f.landmarks) - width0;
+    g.width.push_back(wd);
+    g.brow_h.push_back(brow_height(f.landmarks));
+    g.closure.push_back(lid0 - lid_opening(f.landmarks));
+    if (jaw) g.jaw_w.push_back(f.weights[*jaw]);
+    if (smile.ok) g.smile_w.push_back(smile(f.weights));
+    if (brow.ok) g.brow_w.push_back(brow(f.weights));
+    if (blink.ok) g.blink_w.push_back(blink(f.weights));
+    if (smile.ok && wd >= 0.08 * width0) g.wide_smile.push_back(smile(f.weights));
+  }
+  return g;
+}
+
 }  // namespace
 
 TrackSummary summarise(const Track& t) {
   TrackSummary s;
   s.frames = t.frames.size();
-  const auto jaw = index_of(t.names, "jawOpen");
-  std::vector<double> jaw_w, gaps;
   double change = 0;
   size_t pairs = 0;
   const FrameResult* prev = nullptr;
@@ -119,8 +159,6 @@ TrackSummary summarise(const Track& t) {
       continue;
     }
     ++s.with_face;
-    gaps.push_back(lip_gap(f.landmarks));
-    if (jaw) jaw_w.push_back(f.weights[*jaw]);
     if (prev) {
       double d = 0;
       for (size_t k = 0; k < f.weights.size(); ++k) d += static_cast<double>(std::abs(f.weights[k] - prev->weights[k]));
@@ -129,41 +167,21 @@ TrackSummary summarise(const Track& t) {
     }
     prev = &f;
   }
-  s.jaw_lip_r = jaw ? pearson(jaw_w, gaps) : std::nan("");
   s.mean_change = pairs ? change / static_cast<double>(pairs) : 0;
 
   const std::vector<uint8_t> rest = rest_mask(t);
-  // The actor's rest: medians over the rest frames (all frames if none).
-  std::vector<double> rest_width, rest_lid;
-  const bool any_rest = std::count(rest.begin(), rest.end(), 1) > 0;
-  for (size_t i = 0; i < t.frames.size(); ++i) {
-    if (!t.frames[i].found || (any_rest && !rest[i])) continue;
-    rest_width.push_back(mouth_width(t.frames[i].landmarks));
-    rest_lid.push_back(lid_opening(t.frames[i].landmarks));
-  }
-  const double width0 = median(rest_width), lid0 = median(rest_lid);
-  const TargetMean smile(t.names, {"mouthSmileLeft", "mouthSmileRight"});
-  const TargetMean brow(t.names, {"browInnerUpLeft", "browInnerUpRight", "browOuterUpLeft", "browOuterUpRight"});
-  const TargetMean blink(t.names, {"eyeBlinkLeft", "eyeBlinkRight"});
-  std::vector<double> smile_w, width, brow_w, brow_h, blink_w, closure, wide_smile;
-  for (const FrameResult& f : t.frames) {
-    if (!f.found) continue;
-    const double wd = mouth_width(f.landmarks) - width0;
-    width.push_back(wd);
-    brow_h.push_back(brow_height(f.landmarks));
-    closure.push_back(lid0 - lid_opening(f.landmarks));
-    if (smile.ok) smile_w.push_back(smile(f.weights));
-    if (brow.ok) brow_w.push_back(brow(f.weights));
-    if (blink.ok) blink_w.push_back(blink(f.weights));
-    if (smile.ok && wd >= 0.08 * width0) wide_smile.push_back(smile(f.weights));
-  }
-  s.smile_width_r = smile.ok ? pearson(smile_w, width) : std::nan("");
-  s.brow_height_r = brow.ok ? pearson(brow_w, brow_h) : std::nan("");
-  s.blink_lid_r = blink.ok ? pearson(blink_w, closure) : std::nan("");
-  s.smile_std = std_dev(smile_w);
-  s.brow_std = std_dev(brow_w);
-  s.wide_frames = wide_smile.size();
-  s.smile_p95_wide = percentile(wide_smile, 0.95);
+  const Signals g = signals_of(t, rest);
+  auto r = [](const std::vector<double>& w, const std::vector<double>& signal) {
+    return w.empty() ? std::nan("") : pearson(w, signal);
+  };
+  s.jaw_lip_r = r(g.jaw_w, g.gap);
+  s.smile_width_r = r(g.smile_w, g.width);
+  s.brow_height_r = r(g.brow_w, g.brow_h);
+  s.blink_lid_r = r(g.blink_w, g.closure);
+  s.smile_std = std_dev(g.smile_w);
+  s.brow_std = std_dev(g.brow_w);
+  s.wide_frames = g.wide_smile.size();
+  s.smile_p95_wide = percentile(g.wide_smile, 0.95);
   std::vector<double> mean_w(t.names.size(), 0.0);
   for (size_t i = 0; i < t.frames.size(); ++i) {
     if (!rest[i]) continue;
@@ -441,6 +459,38 @@ std::string evaluation_json(const std::vector<std::string>& videos, const std::v
                      {"rest_top", top}}}});
   }
   return out.dump(1) + "\n";
+}
+
+Image track_chart(const Track& t, const std::string& title) {
+  const Signals g = signals_of(t, rest_mask(t));
+  struct Panel {
+    std::string weight;
+    const std::vector<double>& w;
+    std::string signal;
+    const std::vector<double>& x;
+  };
+  const std::vector<Panel> panels{{"jawOpen", g.jaw_w, "inner-lip gap", g.gap},
+                                  {"mouthSmile (L + R) / 2", g.smile_w, "mouth width", g.width},
+                                  {"browInnerUp + browOuterUp, mean", g.brow_w, "brow height", g.brow_h},
+                                  {"eyeBlink, mean", g.blink_w, "lid closure", g.closure}};
+  std::vector<Image> tiles;
+  std::vector<std::string> captions;
+  for (const Panel& p : panels) {
+    if (p.w.empty() || p.x.size() < 3) continue;
+    // The signal's own 1st..99th percentile range becomes 0..1, so a weight
+    // with full amplitude spans the same height as its signal.
+    const double lo = percentile(p.x, 0.01), hi = percentile(p.x, 0.99);
+    const double span = hi > lo ? hi - lo : 1;
+    Curve weight{"weight", g.time, p.w, {31, 119, 180}, false};
+    Curve signal{"landmarks", g.time, {}, {255, 127, 14}, true};
+    for (double x : p.x) signal.y.push_back((x - lo) / span);
+    tiles.push_back(line_chart({signal, weight}, p.weight + " against the " + p.signal +
+                                   " (its 1st-99th percentile drawn as 0-1)", "time (s)", "", false, 1000, 300));
+    const double r = pearson(p.w, p.x);
+    captions.push_back("r " + (std::isnan(r) ? std::string("-") : fixed(r, 2)) + ", weight std " + fixed(std_dev(p.w), 3));
+  }
+  if (tiles.empty()) throw Error("track chart: no frame with a face, or the model has none of the charted targets");
+  return contact_sheet(tiles, captions, 1, title);
 }
 
 }  // namespace fxr::retarget

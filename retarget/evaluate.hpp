@@ -48,6 +48,12 @@ struct TrackSummary {
   std::vector<std::pair<std::string, double>> rest_top;
 };
 TrackSummary summarise(const Track& t);
+// The track's checks as a picture: per target group (jawOpen, smile, brows,
+// blink) the weight and its geometric signal over time, the signal's 1st to
+// 99th percentile drawn as 0 to 1, so a weight with full amplitude spans the
+// same height; r and the weight's std under each panel. Throws fxr::Error
+// when no frame has a face or the model has none of the targets.
+Image track_chart(const Track& t, const std::string& title);
 // Per frame: at rest (face found, lips closed, brows and mouth width within
 // 4% of the video's medians).
 std::vector<uint8_t> rest_mask(const Track& t);

@@ -173,8 +173,13 @@ echo "blender: 53 shape-key curves, $keys keys, jawOpen at keys ($picks) = $want
 # evaluate: landmark similarity beats the neutral face; the track figures
 # say the weights follow the face. Two videos: one report entry each.
 "$fxr" evaluate --model "$work/run" --character "$character" --reasonable "$configs/reasonable.yaml" \
-  --input "$video" --input "$work/gap.mp4" --every 20 -o "$work/eval.md" --json "$work/eval.json" >/dev/null 2>&1 \
-  || fail "evaluate"
+  --input "$video" --input "$work/gap.mp4" --every 20 -o "$work/eval.md" --json "$work/eval.json" \
+  --charts "$work/charts" >/dev/null 2>&1 || fail "evaluate"
+# One chart a video: four panels (jaw, smile, brows, blink) of 1000 x 300 plus captions.
+for c in cap12_edit gap; do
+  /usr/bin/python3 -c "import cv2, sys; im = cv2.imread(sys.argv[1]); assert im is not None and im.shape[:2] == (1356, 1000), None if im is None else im.shape" \
+    "$work/charts/${c}_track.png" || fail "evaluate --charts: $c"
+done
 /usr/bin/python3 - "$work/eval.json" <<'PY' || fail "evaluate figures"
 import json, sys
 both = json.load(open(sys.argv[1]))

@@ -410,5 +410,47 @@ TEST(Calibration, ActorNeutralIsTheMedianOfTheRestFrames) {
   EXPECT_LT(worst, 1e-3);  // the median ignores the open mouths and the jitter
 }
 
+// The track figures on a face whose lips part and widen by known amounts and
+// whose weights follow them: r = 1 where a weight tracks its signal, NaN for
+// targets the model lacks, the smile percentile from the wide frames only,
+// and the chart has one panel per charted group.
+TEST(TrackFigures, FollowTheFaceAnalyticallyAndChartEachGroup) {
+  const face::AlignmentTemplate tmpl = face::make_template(test::ict());
+  Track t;
+  t.names = {"jawOpen", "mouthSmileLeft", "mouthSmileRight"};
+  auto frame = [&](float gap, float widen) {
+    FrameResult f;
+    f.found = true;
+    f.weights = {gap / 10.0f, widen / 6.0f, widen / 6.0f};
+    for (size_t j = 0; j < kNumLandmarks; ++j) {
+      Vec2 p = 2.0f * tmpl.points[j] + Vec2(30, 20);
+      if (j >= 65 && j <= 67) p.y() += gap;  // the inner lower lip drops
+      if (j == 48) p.x() -= widen;           // the mouth corners move apart
+      if (j == 54) p.x() += widen;
+      f.landmarks[j] = p;
+    }
+    return f;
+  };
+  for (int i = 0; i < 12; ++i) t.frames.push_back(frame(0, 0));  // rest
+  const float gaps[] = {4, 6, 8, 10}, widens[] = {1, 2, 6};
+  for (int i = 0; i < 24; ++i) t.frames.push_back(frame(gaps[i % 4], widens[i % 3]));
+  t.frames.emplace_back();  // a frame without a face is skipped
+  const TrackSummary s = summarise(t);
+  EXPECT_EQ(s.with_face, 36u);
+  EXPECT_EQ(s.rest_frames, 12u);
+  EXPECT_GT(s.jaw_lip_r, 0.99);
+  EXPECT_GT(s.smile_width_r, 0.999);
+  EXPECT_TRUE(std::isnan(s.brow_height_r));  // no brow targets in this model
+  EXPECT_TRUE(std::isnan(s.blink_lid_r));
+  EXPECT_EQ(s.wide_frames, 8u);              // only the 6-px widening is >= 8% of the mouth
+  EXPECT_FLOAT_EQ(static_cast<float>(s.smile_p95_wide), 1.0f);
+  EXPECT_NEAR(s.rest_top5, 0.0, 1e-12);
+  const Image chart = track_chart(t, "test");
+  EXPECT_EQ(chart.width, 1000);
+  EXPECT_EQ(chart.height, 36 + 2 * (300 + 30));  // jaw and smile panels, each with its caption
+  t.names = {"cheekPuff", "noseSneerLeft", "noseSneerRight"};
+  EXPECT_THROW(track_chart(t, "test"), Error);  // none of the charted targets
+}
+
 }  // namespace
 }  // namespace fxr::retarget

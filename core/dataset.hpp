@@ -79,6 +79,13 @@ struct Dataset {
   }
 };
 
+// Samples per identity block: datagen draws a new identity every this many
+// samples (the `identity_every` setting; 50 in files made before it was recorded).
+inline size_t identity_block(const Dataset& d) {
+  const auto it = d.settings.find("identity_every");
+  return it != d.settings.end() && it->second >= 1 ? static_cast<size_t>(it->second) : 50;
+}
+
 // Landmark j of sample i in a [N,68,2] field (i = 0 for /template).
 inline Eigen::Vector2f landmark(const std::vector<float>& field, size_t i, size_t j) {
   return {field[i * 136 + 2 * j], field[i * 136 + 2 * j + 1]};

@@ -91,12 +91,10 @@ Evaluation reference(const Dataset& d, const std::vector<size_t>& samples, const
 }
 
 std::vector<float> mean_prediction(const Dataset& d, const std::vector<size_t>& train, size_t n) {
-  std::vector<double> mean(d.targets, 0.0);
-  for (size_t i : train)
-    for (size_t t = 0; t < d.targets; ++t) mean[t] += static_cast<double>(d.weights[i * d.targets + t]);
+  const std::vector<double> mean = mean_weights(d, train);
   std::vector<float> out(n * d.targets);
   for (size_t s = 0; s < n; ++s)
-    for (size_t t = 0; t < d.targets; ++t) out[s * d.targets + t] = static_cast<float>(mean[t] / static_cast<double>(train.size()));
+    for (size_t t = 0; t < d.targets; ++t) out[s * d.targets + t] = static_cast<float>(mean[t]);
   return out;
 }
 

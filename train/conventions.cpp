@@ -112,8 +112,7 @@ Conventions Conventions::fit(const Dataset& d, const ConventionsOptions& o) {
     }
   }
   // Held-out identity blocks, spread evenly (golden-ratio sequence).
-  const auto it = d.settings.find("identity_every");
-  const size_t every = it != d.settings.end() && it->second >= 1 ? static_cast<size_t>(it->second) : 50;
+  const size_t every = identity_block(d);
   std::vector<bool> held(d.count);
   size_t n_held = 0;
   for (size_t i = 0; i < d.count; ++i) {

@@ -37,6 +37,15 @@ face::AlignmentTemplate dataset_template(const Dataset& d) {
   return t;
 }
 
+std::vector<double> mean_weights(const Dataset& d, const std::vector<size_t>& samples) {
+  const size_t k = d.targets;
+  std::vector<double> mean(k, 0.0);
+  for (size_t s : samples)
+    for (size_t t = 0; t < k; ++t) mean[t] += static_cast<double>(d.weights[s * k + t]);
+  for (double& m : mean) m /= static_cast<double>(std::max<size_t>(1, samples.size()));
+  return mean;
+}
+
 Evaluation weight_errors(const Dataset& d, const std::vector<size_t>& samples, const std::vector<float>& pred) {
   const size_t k = d.targets;
   if (pred.size() != samples.size() * k) throw Error("evaluate: prediction count does not match the samples");
@@ -61,16 +70,15 @@ Evaluation weight_errors(const Dataset& d, const std::vector<size_t>& samples, c
   e.mse_all = all / (n * static_cast<double>(k));
   e.mse_active = n_active ? active / static_cast<double>(n_active) : 0.0;
   for (double& x : e.per_target) x /= n;
-  std::vector<double> mean(k, 0.0), var(k, 0.0);
-  for (size_t s : samples)
-    for (size_t t = 0; t < k; ++t) mean[t] += static_cast<double>(d.weights[s * k + t]) / n;
+  const std::vector<double> mean = mean_weights(d, samples);
+  std::vector<double> var(k, 0.0);
   for (size_t s : samples)
     for (size_t t = 0; t < k; ++t) var[t] += std::pow(static_cast<double>(d.weights[s * k + t]) - mean[t], 2) / n;
   std::vector<double> finite;
   for (size_t t = 0; t < k; ++t) {
     e.per_target_r2.push_back(var[t] > 0 ? 1.0 - e.per_target[t] / var[t] : std::nan(""));
     if (var[t] > 0) finite.push_back(e.per_target_r2.back());
-    if (var[t] > 0 && e.per_target_r2.back() > 0.5) ++e.learned;
+    if (var[t] > 0 && e.per_target_r2.back() > kLearnedR2) ++e.learned;
   }
   if (!finite.empty()) {
     std::sort(finite.begin(), finite.end());

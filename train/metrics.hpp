@@ -18,7 +18,7 @@ struct Evaluation {
   std::vector<double> per_target;  // mean squared error per target
   // R2 = 1 - MSE / variance of the truth on these samples (0: no better than
   // predicting their mean; NaN for a target that never varies), the median
-  // over targets, and the "learned" targets: R2 > 0.5.
+  // over targets, and the "learned" targets: R2 > kLearnedR2.
   std::vector<double> per_target_r2;
   double median_r2 = 0;
   int learned = 0;
@@ -29,6 +29,12 @@ struct Evaluation {
   double reprojection = -1;
   std::vector<double> reprojection_per_region;  // same, per landmark region (regions.yaml order)
 };
+
+// A target counts as learned when its R2 on the test split is above this.
+inline constexpr double kLearnedR2 = 0.5;
+
+// The mean of each target's weight over the samples (K values).
+std::vector<double> mean_weights(const Dataset& d, const std::vector<size_t>& samples);
 
 // The alignment a dataset was made with (its template and fit points).
 face::AlignmentTemplate dataset_template(const Dataset& d);

@@ -62,7 +62,7 @@ json evaluation_json(const Evaluation& e, const std::vector<std::string>& names,
   return {{"samples", e.samples}, {"mse_all", e.mse_all}, {"mse_active", e.mse_active},
           {"reprojection_px2", e.reprojection}, {"reprojection_per_region_px2", per_region},
           {"per_target_mse", per_target}, {"per_target_r2", r2}, {"median_r2", e.median_r2},
-          {"learned_targets", e.learned}, {"learned_threshold_r2", 0.5}};
+          {"learned_targets", e.learned}, {"learned_threshold_r2", kLearnedR2}};
 }
 
 json log_json(const std::vector<EpochLog>& log) {
@@ -214,8 +214,7 @@ void write_curves(const fs::path& file, const std::vector<EpochLog>& log, const 
 Split make_split(const Dataset& d, const TrainConfig& cfg) {
   // Units are identity blocks, so no test face was seen in training; with one
   // identity for all (sigma 0) a block is still a run of consecutive samples.
-  const auto it = d.settings.find("identity_every");
-  const size_t every = it != d.settings.end() && it->second >= 1 ? static_cast<size_t>(it->second) : 50;
+  const size_t every = identity_block(d);
   const size_t units = (d.count + every - 1) / every;
   std::vector<size_t> order(units);
   std::iota(order.begin(), order.end(), 0);
@@ -332,10 +331,14 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
   std::vector<float> in_mean(136, 0.5f * static_cast<float>(d.align_size)), in_std(136, in_mean[0]);
   if (cfg.input == InputNorm::Standardise) setup.inputs->statistics(split.train, in_mean, in_std);
   net->set_input_statistics(in_mean, in_std);
-  std::vector<float> weight_mean(k, 0.f);
-  for (size_t i : split.train)
-    for (size_t t = 0; t < k; ++t) weight_mean[t] += d.weights[i * k + t] / static_cast<float>(split.train.size());
-  if (cfg.output_bias_mean) net->set_output_bias(weight_mean);
+  if (cfg.output_bias_mean) {
+    // Accumulated in float, not with mean_weights(): the last bit of the
+    // starting bias changes every trained run's bytes and figures.
+    std::vector<float> weight_mean(k, 0.f);
+    for (size_t i : split.train)
+      for (size_t t = 0; t < k; ++t) weight_mean[t] += d.weights[i * k + t] / static_cast<float>(split.train.size());
+    net->set_output_bias(weight_mean);
+  }
 
   FusedAdam adam(net->parameters(), {cfg.lr, cfg.beta1, cfg.beta2, cfg.eps, cfg.weight_decay, cfg.decoupled_weight_decay});
   TrainReport report;

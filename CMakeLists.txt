@@ -54,6 +54,11 @@ add_subdirectory(retarget)
 add_subdirectory(cli)
 add_subdirectory(bench)
 
+# `cmake --install build --prefix P`: P/bin/fxr finds these through
+# core/resources (P/share/fxr), from any folder.
+install(DIRECTORY configs/ DESTINATION share/fxr/configs)
+install(FILES scripts/reference_train.py DESTINATION share/fxr/scripts)
+
 if(FXR_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)

@@ -6,17 +6,20 @@
 #include <chrono>
 #include <cmath>
 #include <functional>
+#include <thread>
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/gltf_io.hpp"
 #include "core/progress.hpp"
+#include "core/resources.hpp"
 #include "core/video.hpp"
 #include "face/detector.hpp"
 #include "retarget/calibration.hpp"
 #include "retarget/evaluate.hpp"
 #include "retarget/outputs.hpp"
 #include "retarget/preview.hpp"
+#include "retarget/vmc.hpp"
 #include "train/trainer.hpp"
 
 namespace fxr::cli {
@@ -31,19 +34,21 @@ struct PipelineArgs {
   std::string model, input, reasonable = "configs/reasonable.yaml", blink = "modules", gaze = "modules";
   std::vector<std::string> inputs, characters;  // input: the one being processed
   double ema = 0.5, fps = 0, focal = 0;
-  bool no_post = false, calibrate = false;
+  bool no_post = false, calibrate = false, no_pose_calibration = false;
 
   void add(CLI::App* c) {
     c->add_option("--model", model, "Run directory made by fxr train")->required();
     c->add_option("--input", inputs, "Video file, image, or folder of images")->required();
     c->add_option("--character", characters,
                   "Character .glb (repeat for several avatars side by side); the first gives the head-pose "
-                  "model and the .glb output (default data/characters/ict.glb)");
+                  "model and the .glb output (default: the character the run was trained with, recorded in its "
+                  "model.json)");
     c->add_option("--ema", ema, "Smoothing factor per frame at 30 fps (1 = none); other rates keep its time constant")
         ->capture_default_str()
         ->check(CLI::Range(0.01, 1.0));
     c->add_flag("--no-post", no_post, "Skip the Reasonable-Array post-processing");
-    c->add_option("--reasonable", reasonable, "Reasonable Array for post-processing")->capture_default_str();
+    c->add_option("--reasonable", reasonable, "Reasonable Array for post-processing (" + resource_search_text() + ")")
+        ->capture_default_str();
     c->add_option("--blink", blink, "modules (per-actor eyelid calibration) | network")
         ->capture_default_str()
         ->check(CLI::IsMember({"modules", "network"}));
@@ -55,8 +60,11 @@ struct PipelineArgs {
     c->add_option("--focal", focal, "Camera focal length in pixels (default: the image width)")
         ->check(CLI::PositiveNumber);
     c->add_flag("--calibrate", calibrate,
-                "Per-actor neutral: a first pass finds the actor's rest frames, and the network sees this "
-                "face's landmarks shifted by the character's neutral minus the actor's");
+                "Per-actor neutral: a first pass finds the actor's rest frames; the network sees this face's "
+                "landmarks shifted by the character's neutral minus the actor's, and the rest frames' median head "
+                "rotation and gaze become straight ahead (the avatar faces its camera when the actor faces theirs)");
+    c->add_flag("--no-pose-calibration", no_pose_calibration,
+                "With --calibrate: keep the camera-relative head pose and the running gaze median");
   }
 
   retarget::RetargetOptions options() const {
@@ -72,8 +80,8 @@ struct PipelineArgs {
 };
 
 struct RetargetArgs : PipelineArgs {
-  std::string out, preview, glb, json;
-  bool arkit = false;
+  std::string out, preview, glb, json, vmc;
+  bool arkit = false, photos = false, all_faces = false, realtime = false;
   unsigned threads = 0;
 };
 
@@ -82,11 +90,23 @@ struct EvaluateArgs : PipelineArgs {
   int every = 1;
 };
 
-std::vector<Character> load_characters(const std::vector<std::string>& paths) {
+// The --character files, or the one the run was trained on (its record in
+// model.json), so a run works from any folder.
+std::vector<Character> load_characters(const std::vector<std::string>& paths, const train::Model& model,
+                                       const std::string& run) {
   std::vector<Character> cs;
-  for (const auto& p : paths.empty() ? std::vector<std::string>{"data/characters/ict.glb"} : paths) {
-    cs.push_back(load_character(p));
+  for (const auto& p : paths) cs.push_back(load_character(p));
+  if (!cs.empty()) return cs;
+  const fs::path& file = model.character_file();
+  if (file.empty()) throw Error(run + ": the run records no character file (trained without one); pass --character");
+  if (!fs::exists(file)) {
+    throw Error(file.string() + " (the character " + run + " was trained with): no such file; pass --character");
   }
+  if (character_record(file) != model.character_record()) {
+    spdlog::warn("{} changed since {} was trained ({}); its blendshapes are checked", file.string(), run,
+                 model.character_record());
+  }
+  cs.push_back(load_character(file));
   return cs;
 }
 
@@ -129,29 +149,91 @@ template <class Each>
 Track run_pipeline(const PipelineArgs& a, const train::Model& model, const Character& character,
                    const face::LandmarkPredictor& predictor, const std::string& what, Each&& each) {
   retarget::RetargetOptions o = a.options();
+  if (a.no_pose_calibration && !a.calibrate) throw Error("--no-pose-calibration: only with --calibrate");
   if (a.calibrate) {
-    std::optional<face::Points68> actor;
-    const Track first = pipeline_pass(
+    std::optional<retarget::ActorCalibration> cal;
+    pipeline_pass(
         a, o, model, character, predictor, "calibrate", [](const Image&, const FrameResult&, size_t) {},
         [&](const Track& t) {
-          actor = retarget::actor_neutral(t, model.alignment());
-          if (!actor) {
+          cal = retarget::calibrate_actor(t, character, model.alignment(), predictor, !a.no_pose_calibration);
+          if (!cal) {
             throw Error(a.input + ": --calibrate needs 10 rest frames (lips closed, brows and mouth at their " +
                         "median); this input has " + std::to_string(retarget::summarise(t).rest_frames));
           }
         });
-    const face::Points68 neutral = retarget::character_neutral(character, model.alignment(), predictor);
-    face::Points68 offset;
-    double mean = 0;
-    for (size_t j = 0; j < kNumLandmarks; ++j) {
-      offset[j] = neutral[j] - (*actor)[j];
-      mean += static_cast<double>(offset[j].norm()) / kNumLandmarks;
-    }
     spdlog::info("calibration: the actor's neutral from {} rest frames; mean landmark shift {:.2f} px of the {} frame",
-                 retarget::summarise(first).rest_frames, mean, model.alignment().size);
-    o.landmark_offset = offset;
+                 cal->rest_frames, cal->mean_shift, model.alignment().size);
+    if (cal->straight_ahead) {
+      spdlog::info("calibration: straight ahead at yaw {:.1f}, pitch {:.1f}, roll {:.1f} deg (camera-relative)",
+                   cal->straight_ahead->yaw_deg, cal->straight_ahead->pitch_deg, cal->straight_ahead->roll_deg);
+    }
+    if (cal->gaze_zero) {
+      spdlog::info("calibration: gaze zero (iris offset, corner distances) left {:.3f},{:.3f}, right {:.3f},{:.3f}",
+                   (*cal->gaze_zero)[0].horizontal, (*cal->gaze_zero)[0].vertical, (*cal->gaze_zero)[1].horizontal,
+                   (*cal->gaze_zero)[1].vertical);
+    }
+    cal->apply_to(o);
   }
   return pipeline_pass(a, o, model, character, predictor, what, std::forward<Each>(each));
+}
+
+// An image or a folder of images is independent photos, unless --fps makes
+// the folder a sequence; --photos says so outright.
+bool photo_input(const RetargetArgs& a) {
+  const std::vector<fs::path> files = image_files(a.input);
+  if (a.photos && files.empty()) throw Error("--photos: " + a.input + " is a video (its frames are a sequence)");
+  return a.photos || (!files.empty() && a.fps == 0);
+}
+
+// Every image alone: the detector on each, nothing tracked, smoothed or
+// learnt across images; an unreadable image is a row without a face.
+Track photo_pass(const RetargetArgs& a, const train::Model& model, const Character& character,
+                 const face::LandmarkPredictor& predictor) {
+  const std::vector<fs::path> files = image_files(a.input);
+  const fs::path root = fs::is_directory(a.input) ? fs::path(a.input) : fs::path(a.input).parent_path();
+  retarget::RetargetOptions o = a.options();
+  o.photos = true;
+  Track t;
+  t.names = model.blendshape_names();
+  t.all_faces = a.all_faces;
+  retarget::Retargeter pipeline(model, character, o, t.fps, predictor);
+  Progress progress("photos", files.size());
+  const auto t0 = std::chrono::steady_clock::now();
+  size_t faces = 0, unreadable = 0, with_face = 0;
+  for (const fs::path& f : files) {
+    const std::string name = f.lexically_relative(root).generic_string();
+    std::vector<FrameResult> found;
+    std::optional<Image> img;
+    try {
+      img = read_image(f);
+    } catch (const Error& e) {
+      spdlog::warn("{}; its row has face_found 0", e.what());
+      ++unreadable;
+    }
+    if (img) found = pipeline.process_photo(*img, a.all_faces);
+    if (found.empty()) {
+      t.frames.emplace_back();
+      t.photos.push_back({name, -1});
+    }
+    for (size_t k = 0; k < found.size(); ++k) {
+      t.frames.push_back(std::move(found[k]));
+      t.photos.push_back({name, a.all_faces ? static_cast<int>(k) : -1});
+    }
+    faces += found.size();
+    with_face += found.empty() ? 0 : 1;
+    progress.advance();
+  }
+  if (faces == 0) throw Error(a.input + ": no face found in any of " + std::to_string(files.size()) + " images");
+  progress.finish();
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  spdlog::info("{}: {} images ({} with a face, {} faces, {} unreadable) in {:.1f} s", a.input, files.size(), with_face,
+               faces, unreadable, s);
+  return t;
+}
+
+double input_fps(const PipelineArgs& a) {
+  FrameSource probe(a.input);
+  return probe.fps() > 0 ? probe.fps() : (a.fps > 0 ? a.fps : 30.0);
 }
 
 void log_summary(const retarget::TrackSummary& s) {
@@ -178,9 +260,36 @@ void run_retarget(RetargetArgs a) {
   if (!a.preview.empty() && fs::path(a.preview).extension() != ".mp4") {
     throw Error(a.preview + ": --preview must be an .mp4 file");
   }
+  const bool photos = photo_input(a);
+  if (photos) {
+    const std::pair<bool, const char*> sequence_only[] = {{a.arkit, "--arkit"},       {!a.glb.empty(), "--glb"},
+                                                          {!a.preview.empty(), "--preview"}, {!a.vmc.empty(), "--vmc"},
+                                                          {a.realtime, "--realtime"}, {a.calibrate, "--calibrate"}};
+    for (const auto& [set, flag] : sequence_only) {
+      if (set) throw Error(std::string(flag) + ": for a sequence (a video, or a folder of frames with --fps), not photos");
+    }
+  } else if (a.all_faces) {
+    throw Error("--all-faces: for photos (an image, or a folder of them without --fps)");
+  }
+  if (a.realtime && a.vmc.empty()) throw Error("--realtime: paces the --vmc stream; give --vmc HOST:PORT");
   train::set_torch_threads(1);  // one frame at a time: threads only cost
   const train::Model model(a.model);
-  const std::vector<Character> characters = load_characters(a.characters);
+  const std::vector<Character> characters = load_characters(a.characters, model, a.model);
+  if (photos) {
+    const face::LandmarkPredictor predictor;
+    const Track t = photo_pass(a, model, characters[0], predictor);
+    write_file_atomic(a.out, retarget::track_csv(t));
+    spdlog::info("wrote {}", a.out);
+    if (!a.json.empty()) {
+      write_file_atomic(a.json, retarget::track_json(t));
+      spdlog::info("wrote {}", a.json);
+    }
+    return;
+  }
+  std::unique_ptr<retarget::VmcSender> vmc;
+  if (!a.vmc.empty()) vmc = std::make_unique<retarget::VmcSender>(a.vmc, model.blendshape_names());
+  const double fps = input_fps(a);
+  std::chrono::steady_clock::time_point stream_start;
   std::unique_ptr<retarget::Preview> preview;
   std::unique_ptr<VideoWriter> video;
   std::vector<Image> strip;
@@ -194,12 +303,20 @@ void run_retarget(RetargetArgs a) {
     std::vector<const Character*> cs;
     for (const auto& c : characters) cs.push_back(&c);
     preview = std::make_unique<retarget::Preview>(cs, model.blendshape_names(), h, a.threads);
-    const double fps = probe.fps() > 0 ? probe.fps() : (a.fps > 0 ? a.fps : 30.0);
     video = std::make_unique<VideoWriter>(a.preview, fps);
     strip_every = std::max(1L, probe.frame_count() / 6);
   }
   const face::LandmarkPredictor predictor;  // one for every pass (~0.7 s to load)
   const Track t = run_pipeline(a, model, characters[0], predictor, "retarget", [&](const Image& img, const FrameResult& r, size_t i) {
+    if (vmc) {
+      // --realtime: frame i leaves at its time in the file, not as soon as it is computed.
+      if (i == 0) stream_start = std::chrono::steady_clock::now();
+      if (a.realtime) {
+        std::this_thread::sleep_until(stream_start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                                         std::chrono::duration<double>(static_cast<double>(i) / fps)));
+      }
+      vmc->send(r);
+    }
     if (!preview) return;
     Image p = preview->compose(img, r);
     video->write(p);
@@ -225,6 +342,7 @@ void run_retarget(RetargetArgs a) {
     write_png(contact_sheet(strip, captions, 2, "fxr retarget: " + fs::path(a.input).filename().string()), sheet);
     spdlog::info("wrote {} and {}", a.preview, sheet.string());
   }
+  if (vmc) spdlog::info("vmc: sent {} frames to {}", vmc->bundles_sent(), a.vmc);
   log_summary(retarget::summarise(t));
 }
 
@@ -247,7 +365,7 @@ void run_evaluate(EvaluateArgs a) {
   }
   train::set_torch_threads(1);
   const train::Model model(a.model);
-  const std::vector<Character> characters = load_characters(a.characters);
+  const std::vector<Character> characters = load_characters(a.characters, model, a.model);
   const face::LandmarkPredictor predictor;  // one for the passes and the scorer (~0.7 s to load)
   std::vector<std::string> names;
   std::vector<retarget::Evaluation> evals;
@@ -298,6 +416,16 @@ RetargetCommands::RetargetCommands(CLI::App& app) : args_(std::make_unique<Args>
   rt->add_option("-o,--out", a.retarget.out, "Output CSV: frame,time_s,<blendshapes>,yaw,pitch,roll,face_found")
       ->required();
   rt->add_flag("--arkit", a.retarget.arkit, "Write the CSV as ARKit's 52 shapes in the Live Link Face layout");
+  rt->add_flag("--photos", a.retarget.photos,
+               "Read the input as independent photos (the default for an image or a folder without --fps): no "
+               "tracking or smoothing, blink and gaze from each face alone; the CSV's first column is the file");
+  rt->add_flag("--all-faces", a.retarget.all_faces,
+               "Photos: a row for every face (face index, most confident first, and its box) instead of the most "
+               "confident one");
+  rt->add_option("--vmc", a.retarget.vmc,
+                 "Stream each frame live over the VMC protocol (OSC/UDP) to HOST:PORT, e.g. VSeeFace at "
+                 "127.0.0.1:39539: ARKit blendshapes (perfect sync names) and the head rotation");
+  rt->add_flag("--realtime", a.retarget.realtime, "With --vmc: send a file's frames at its frame rate");
   rt->add_option("--preview", a.retarget.preview, "Preview .mp4: the frame beside each character (and a .png strip)");
   rt->add_option("--glb", a.retarget.glb, "The character as .glb with the animation (morph weights, head rotation)");
   rt->add_option("--json", a.retarget.json, "Per-frame JSON: weights, pose, landmarks, blink, iris");

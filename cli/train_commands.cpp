@@ -8,6 +8,7 @@
 #include "core/atomic_file.hpp"
 #include "core/dataset.hpp"
 #include "core/error.hpp"
+#include "core/resources.hpp"
 #include "datagen/reasonable.hpp"
 #include "train/ablation.hpp"
 #include "train/conventions.hpp"
@@ -21,7 +22,7 @@ namespace fs = std::filesystem;
 
 // Flags shared by train and ablate; they override the config file.
 struct CommonArgs {
-  std::string config, data, out, character = "data/characters/ict.glb", landmarks, conventions;
+  std::string config, data, out, character, landmarks, conventions;
   int epochs = 0;
   double noise = -1;
   int64_t seed = -1;
@@ -38,8 +39,10 @@ struct CommonArgs {
     c->add_option("--noise", noise, "Training landmark noise, fraction of the eye-corner distance")
         ->check(CLI::Range(0.0, 0.5));
     c->add_option("--seed", seed, "Seed for init, split, shuffle and noise")->check(CLI::NonNegativeNumber);
-    c->add_option("--character", character, "Character the dataset was made with (reprojection metric)")
-        ->capture_default_str();
+    c->add_option("--character", character,
+                  "Character the dataset was made with (reprojection metric; recorded in the run). Default: the "
+                  "dataset's own, found by name and hash beside the dataset, in its characters/ folder or in "
+                  "data/characters");
     c->add_flag("--resume", resume, "Continue the run in --out (same data and config) to the same result");
   }
 
@@ -96,7 +99,9 @@ void run_train(const TrainArgs& a) {
   o.out = a.out;
   o.character = a.character;
   o.resume = a.resume;
-  if (!fs::exists(o.character)) throw Error(a.character + ": no such character (needed for the reprojection metric)");
+  if (!a.character.empty() && !fs::exists(o.character)) {
+    throw Error(a.character + ": no such character (needed for the reprojection metric)");
+  }
   const train::TrainReport r = train::train(cfg, o);
   std::printf("%s: %lld parameters, %zu epochs (best %d), %.0f s training\n", train::variant_name(cfg.variant).c_str(),
               static_cast<long long>(r.parameters), r.log.size(), r.best_epoch, r.train_seconds);
@@ -226,7 +231,7 @@ TrainCommands::TrainCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
       ->check(CLI::IsMember({"all", "train", "val", "test"}));
   pr->add_flag("--postprocess", a.predict.postprocess,
                "Zero the smaller weight of each active pair the Reasonable Array forbids");
-  pr->add_option("--reasonable", a.predict.reasonable, "Reasonable Array for --postprocess")->capture_default_str();
+  pr->add_option("--reasonable", a.predict.reasonable, "Reasonable Array for --postprocess (" + resource_search_text() + ")")->capture_default_str();
   pr->add_option("--batch", a.predict.batch, "Batch size for an .onnx model")->capture_default_str()->check(CLI::Range(1, 1 << 20));
   pr->callback([&a] { run_predict(a.predict); });
 
@@ -236,7 +241,7 @@ TrainCommands::TrainCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
   ex->add_option("--opset", a.export_onnx.opset, "ONNX opset (the graph needs >= 11)")->capture_default_str();
   ex->add_flag("--with-postprocess", a.export_onnx.postprocess,
                "Append the Reasonable-Array zeroing (smaller weight of each forbidden active pair)");
-  ex->add_option("--reasonable", a.export_onnx.reasonable, "Reasonable Array for --with-postprocess")
+  ex->add_option("--reasonable", a.export_onnx.reasonable, "Reasonable Array for --with-postprocess (" + resource_search_text() + ")")
       ->capture_default_str();
   ex->callback([&a] { run_export(a.export_onnx); });
 
@@ -274,7 +279,9 @@ TrainCommands::TrainCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
   dom->add_option("--mapped-conventions", a.ablate.domain_conventions,
                   "Conventions for a row trained on --data's projected points mapped (row skipped without)");
   ab->callback([&a, dom] {
-    const AblateArgs& x = a.ablate;
+    AblateArgs x = a.ablate;
+    // Every row needs the reprojection metric, so ablate keeps a fixed default.
+    if (x.character.empty()) x.character = "data/characters/ict.glb";
     train::TrainConfig cfg = x.config_with_overrides();
     if (!fs::exists(x.character)) throw Error(x.character + ": no such character (needed for the reprojection metric)");
     if (dom->parsed()) {

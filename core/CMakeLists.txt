@@ -1,7 +1,7 @@
 # core: errors, config reading, the character model and its file formats.
 add_library(fxr_core
   appearance.cpp atomic_file.cpp character.cpp dataset.cpp gltf_io.cpp ict_import.cpp image.cpp
-  parallel.cpp progress.cpp video.cpp yaml_util.cpp)
+  parallel.cpp progress.cpp resources.cpp video.cpp yaml_util.cpp)
 target_include_directories(fxr_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(fxr_core
   PUBLIC Eigen3::Eigen yaml-cpp
@@ -10,3 +10,5 @@ target_link_libraries(fxr_core
 target_include_directories(fxr_core SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
 find_package(Threads REQUIRED)
 target_link_libraries(fxr_core PUBLIC Threads::Threads)
+# The build's own source tree: resource_path's last place to look (configs/, scripts/).
+set_source_files_properties(resources.cpp PROPERTIES COMPILE_DEFINITIONS FXR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

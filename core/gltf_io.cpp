@@ -9,6 +9,7 @@
 #include "core/appearance.hpp"
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "core/hash.hpp"
 
 namespace fxr {
 namespace {
@@ -456,6 +457,28 @@ Character load_character(const std::filesystem::path& path) {
     fail(file, e.what());
   }
   return c;
+}
+
+std::string character_record(const std::filesystem::path& file) {
+  return file.filename().string() + "#fnv1a=" + hex(fnv1a(read_file(file)));
+}
+
+std::string record_hash(const std::string& record) {
+  const auto at = record.find("#fnv1a=");
+  return at == std::string::npos ? "" : record.substr(at + 7);
+}
+
+std::optional<std::filesystem::path> locate_character(const std::string& record,
+                                                      const std::vector<std::filesystem::path>& folders) {
+  const auto at = record.find("#fnv1a=");
+  if (at == std::string::npos || at == 0) return std::nullopt;
+  const std::string name = record.substr(0, at);
+  for (const auto& folder : folders) {
+    const std::filesystem::path p = folder / name;
+    std::error_code ec;
+    if (std::filesystem::is_regular_file(p, ec) && character_record(p) == record) return p;
+  }
+  return std::nullopt;
 }
 
 }  // namespace fxr

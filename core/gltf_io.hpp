@@ -4,6 +4,7 @@
 // named in mesh.extras.targetNames, and mesh.extras.fxr with the rig facts
 // (landmarks, jaw substitutes, parts, eyeballs, head centre, identity).
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -30,5 +31,14 @@ void save_character(const Character& c, const std::filesystem::path& path);
 // Throws fxr::Error naming the file and what is wrong (not glTF, no morph
 // targets, no fxr extras, ...).
 Character load_character(const std::filesystem::path& path);
+
+// How datasets and runs name the character they were made with:
+// "<file name>#fnv1a=<hash of the file's bytes>".
+std::string character_record(const std::filesystem::path& file);
+// The hash part of a record ("" when it has none).
+std::string record_hash(const std::string& record);
+// The first folders[i]/<record's file name> whose bytes have the record's hash.
+std::optional<std::filesystem::path> locate_character(const std::string& record,
+                                                      const std::vector<std::filesystem::path>& folders);
 
 }  // namespace fxr

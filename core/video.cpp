@@ -26,18 +26,25 @@ struct FrameSource::Impl {
   size_t next_file = 0;
 };
 
-FrameSource::FrameSource(const std::filesystem::path& input) : impl_(std::make_unique<Impl>()) {
+std::vector<std::filesystem::path> image_files(const std::filesystem::path& input) {
   namespace fs = std::filesystem;
   if (!fs::exists(input)) throw Error(input.string() + ": no such file or directory");
+  std::vector<fs::path> files;
   if (fs::is_directory(input)) {
     for (const auto& e : fs::directory_iterator(input)) {
-      if (e.is_regular_file() && is_image(e.path())) impl_->files.push_back(e.path());
+      if (e.is_regular_file() && is_image(e.path())) files.push_back(e.path());
     }
-    std::sort(impl_->files.begin(), impl_->files.end());
-    if (impl_->files.empty()) throw Error(input.string() + ": no images (.png, .jpg) in this folder");
+    std::sort(files.begin(), files.end());
+    if (files.empty()) throw Error(input.string() + ": no images (.png, .jpg) in this folder");
   } else if (is_image(input)) {
-    impl_->files.push_back(input);
-  } else if (!impl_->video.open(input.string(), cv::CAP_FFMPEG)) {
+    files.push_back(input);
+  }
+  return files;
+}
+
+FrameSource::FrameSource(const std::filesystem::path& input) : impl_(std::make_unique<Impl>()) {
+  impl_->files = image_files(input);
+  if (impl_->files.empty() && !impl_->video.open(input.string(), cv::CAP_FFMPEG)) {
     throw Error(input.string() + ": not a readable video or image");
   }
 }

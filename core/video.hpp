@@ -4,10 +4,16 @@
 #include <filesystem>
 #include <memory>
 #include <optional>
+#include <vector>
 
 #include "core/image.hpp"
 
 namespace fxr {
+
+// The images a path names: a folder's .png/.jpg/.jpeg/.bmp files sorted by
+// name, or the image itself; empty for anything else (a video). Throws
+// fxr::Error when the path does not exist or a folder holds no image.
+std::vector<std::filesystem::path> image_files(const std::filesystem::path& input);
 
 class FrameSource {
  public:

@@ -10,6 +10,7 @@
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "core/gltf_io.hpp"
 #include "core/hash.hpp"
 #include "core/image.hpp"
 #include "core/progress.hpp"
@@ -367,8 +368,7 @@ Generator::Generator(const Character& c, const fs::path& character_file, Datagen
                                         PoseSampler(PoseSpec{}), nullptr, {}, nullptr, 0})) {
   Impl& m = *impl_;
   validate(m.cfg);
-  const uint64_t file_hash = fnv1a(read_file(character_file));
-  m.character_name = character_file.filename().string() + "#fnv1a=" + hex(file_hash);
+  m.character_name = character_record(character_file);
   m.character_file = character_file;
   m.reasonable = ReasonableArray::load(m.cfg.expression.reasonable, c);
   m.poses = PoseSampler(m.cfg.pose);
@@ -381,7 +381,7 @@ Generator::Generator(const Character& c, const fs::path& character_file, Datagen
   if (m.cfg.landmarks == "detector") m.predictor = std::make_unique<face::LandmarkPredictor>();
   std::string key = m.cfg.source_text + "|" + std::to_string(m.cfg.count) + "|" + std::to_string(m.cfg.seed) + "|" +
                     m.cfg.landmarks + "|" + m.cfg.face_box + "|" + std::to_string(m.cfg.image_size) + "|" +
-                    hex(file_hash) + "|" + std::to_string(kDatasetFormatVersion);
+                    record_hash(m.character_name) + "|" + std::to_string(kDatasetFormatVersion);
   m.hash = fnv1a(key);
 }
 

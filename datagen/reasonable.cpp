@@ -6,6 +6,7 @@
 
 #include "core/error.hpp"
 #include "core/random.hpp"
+#include "core/resources.hpp"
 #include "core/yaml_util.hpp"
 
 namespace fxr::datagen {
@@ -35,7 +36,7 @@ ReasonableArray ReasonableArray::load(const std::filesystem::path& file, const C
 }
 
 ReasonableArray ReasonableArray::load(const std::filesystem::path& file, const std::vector<std::string>& names) {
-  YamlMap root = YamlMap::load(file);
+  YamlMap root = YamlMap::load(resource_path(file));
   ReasonableArray r(names.size());
   const std::string where = file.filename().string();
   auto index = [&](const std::string& name, const std::string& ctx) {

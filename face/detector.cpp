@@ -3,6 +3,7 @@
 #include <dlib/image_processing.h>
 #include <dlib/image_processing/frontal_face_detector.h>
 
+#include <algorithm>
 #include <fstream>
 
 #include "core/error.hpp"
@@ -35,7 +36,7 @@ FaceDetector::FaceDetector() : impl_(std::make_unique<Impl>()) {}
 FaceDetector::~FaceDetector() = default;
 FaceDetector::FaceDetector(FaceDetector&&) noexcept = default;
 
-std::optional<FaceBox> FaceDetector::detect(const Image& img, double scale) const {
+std::vector<FaceBox> FaceDetector::detect_all(const Image& img, double scale) const {
   std::vector<dlib::rect_detection> dets;
   if (scale == 1.0) {
     impl_->detector(RgbView{&img}, dets, 0.0);
@@ -44,13 +45,22 @@ std::optional<FaceBox> FaceDetector::detect(const Image& img, double scale) cons
     dlib::resize_image(RgbView{&img}, resized);
     impl_->detector(resized, dets, 0.0);
   }
-  if (dets.empty()) return std::nullopt;
-  const auto best = std::max_element(dets.begin(), dets.end(),
-                                     [](const auto& a, const auto& b) { return a.detection_confidence < b.detection_confidence; });
   const auto f = static_cast<float>(1.0 / scale);
-  return FaceBox{f * static_cast<float>(best->rect.left()), f * static_cast<float>(best->rect.top()),
-                 f * static_cast<float>(best->rect.right()), f * static_cast<float>(best->rect.bottom()),
-                 best->detection_confidence};
+  std::vector<FaceBox> boxes;
+  for (const auto& d : dets) {
+    boxes.push_back({f * static_cast<float>(d.rect.left()), f * static_cast<float>(d.rect.top()),
+                     f * static_cast<float>(d.rect.right()), f * static_cast<float>(d.rect.bottom()),
+                     d.detection_confidence});
+  }
+  // Most confident first; ties (equal scores) keep dlib's order.
+  std::stable_sort(boxes.begin(), boxes.end(), [](const FaceBox& a, const FaceBox& b) { return a.score > b.score; });
+  return boxes;
+}
+
+std::optional<FaceBox> FaceDetector::detect(const Image& img, double scale) const {
+  const std::vector<FaceBox> all = detect_all(img, scale);
+  if (all.empty()) return std::nullopt;
+  return all.front();
 }
 
 // dlib's shape_predictor (its cascade of regression-tree forests, read from

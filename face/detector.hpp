@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <memory>
 #include <optional>
+#include <vector>
 
 #include "core/image.hpp"
 #include "face/align.hpp"
@@ -28,6 +29,8 @@ class FaceDetector {
   // image first: < 1 saves time on large faces (the detector's window is 80
   // px), 2 finds faces under ~80 px.
   std::optional<FaceBox> detect(const Image& img, double scale = 1.0) const;
+  // Every face found, most confident first.
+  std::vector<FaceBox> detect_all(const Image& img, double scale = 1.0) const;
 
  private:
   struct Impl;

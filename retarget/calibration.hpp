@@ -27,4 +27,22 @@ face::Points68 character_neutral(const Character& c, const face::AlignmentTempla
 // (evaluate.hpp's rest_mask), or nullopt with fewer than `min_frames` of them.
 std::optional<face::Points68> actor_neutral(const Track& t, const face::AlignmentTemplate& tmpl, size_t min_frames = 10);
 
+// What --calibrate measures on a first pass over the input.
+struct ActorCalibration {
+  size_t rest_frames = 0;
+  face::Points68 offset{};  // the character's neutral minus the actor's (aligned frame)
+  double mean_shift = 0;    // mean |offset|, pixels of the aligned frame
+  // The rest frames' median head pose and iris offsets (unless pose
+  // calibration is off, or no rest frame found an iris on that side).
+  std::optional<render::Pose> straight_ahead;
+  std::optional<std::array<GazeOffset, 2>> gaze_zero;
+  // Sets the landmark offset, straight ahead and gaze zero in `o`.
+  void apply_to(RetargetOptions& o) const;
+};
+// nullopt when the track has fewer than `min_frames` rest frames.
+std::optional<ActorCalibration> calibrate_actor(const Track& first, const Character& c,
+                                                const face::AlignmentTemplate& tmpl,
+                                                const face::LandmarkPredictor& predictor, bool pose,
+                                                size_t min_frames = 10);
+
 }  // namespace fxr::retarget

@@ -58,6 +58,20 @@ double eye_openness(const face::Points68& p, Side side) {
   return 0.5 * lids / width;
 }
 
+namespace {
+// 0 at `open`, 1 at `closed`, the low edge cut off.
+double blink_between(double o, double open, double closed, double low_edge) {
+  const double range = open - closed;
+  if (range <= 1e-9) return 0;
+  const double b = std::clamp((open - o) / range, 0.0, 1.0);
+  return std::clamp((b - low_edge) / (1 - low_edge), 0.0, 1.0);
+}
+}  // namespace
+
+double BlinkCalibrator::from_priors(double openness, const Options& o) {
+  return blink_between(openness, o.prior_open, o.prior_closed, o.low_edge);
+}
+
 double BlinkCalibrator::update(double o) {
   if (n_open_ == 0) {
     open_ = o;
@@ -72,10 +86,7 @@ double BlinkCalibrator::update(double o) {
   // Until the actor has blinked, the closed centre is a prior that follows
   // the open one (a face that never blinks still needs a range).
   if (n_closed_ == 0) closed_ = o_.closed_prior * open_;
-  const double range = open_ - std::min(closed_, o_.max_closed * open_);
-  if (range <= 1e-9) return 0;
-  const double b = std::clamp((open_ - o) / range, 0.0, 1.0);
-  return std::clamp((b - o_.low_edge) / (1 - o_.low_edge), 0.0, 1.0);
+  return blink_between(o, open_, std::min(closed_, o_.max_closed * open_), o_.low_edge);
 }
 
 std::optional<Vec2> locate_iris(const Image& img, const face::Points68& p, Side side) {
@@ -100,71 +111,80 @@ std::optional<Vec2> locate_iris(const Image& img, const face::Points68& p, Side 
       grey[size_t(y) * size_t(cw) + size_t(x)] = grey_at(img, origin.x() + step * float(x), origin.y() + step * float(y));
     }
   }
-  // Gradients inside the eye (lid and skin edges outside it would pull the centre).
-  struct Grad {
-    float x, y, gx, gy;
-  };
-  std::vector<Grad> grads;
-  std::vector<float> mags;
-  for (int y = 1; y + 1 < ch; ++y) {
-    for (int x = 1; x + 1 < cw; ++x) {
-      if (!inside(poly, float(x), float(y))) continue;
-      const size_t i = size_t(y) * size_t(cw) + size_t(x);
-      const float gx = 0.5f * (grey[i + 1] - grey[i - 1]), gy = 0.5f * (grey[i + size_t(cw)] - grey[i - size_t(cw)]);
-      grads.push_back({float(x), float(y), gx, gy});
-      mags.push_back(std::hypot(gx, gy));
-    }
-  }
-  if (grads.size() < 8) return std::nullopt;
-  // Timm & Barth's dynamic threshold: mean + 0.3 standard deviations.
-  double mean = 0, sq = 0;
-  for (float m : mags) mean += static_cast<double>(m);
-  mean /= static_cast<double>(mags.size());
-  for (float m : mags) sq += (static_cast<double>(m) - mean) * (static_cast<double>(m) - mean);
-  const auto threshold = static_cast<float>(mean + 0.3 * std::sqrt(sq / static_cast<double>(mags.size())));
-  std::vector<Grad> strong;
-  for (size_t i = 0; i < grads.size(); ++i) {
-    if (mags[i] > threshold && mags[i] > 1e-3f) {
-      strong.push_back({grads[i].x, grads[i].y, grads[i].gx / mags[i], grads[i].gy / mags[i]});
-    }
-  }
-  if (strong.empty()) return std::nullopt;
-  std::vector<float> score(grey.size(), -1.0f);
-  size_t best = 0;
-  for (int y = 1; y + 1 < ch; ++y) {
-    for (int x = 1; x + 1 < cw; ++x) {
-      if (!inside(poly, float(x), float(y))) continue;
-      float s = 0;
-      for (const Grad& g : strong) {
-        const float dx = g.x - float(x), dy = g.y - float(y);
-        const float d = std::hypot(dx, dy);
-        if (d < 1e-3f) continue;
-        // From a dark centre outwards the gradient points away: only positive dots count.
-        const float dot = (dx * g.gx + dy * g.gy) / d;
-        if (dot > 0) s += dot * dot;
+  // The eye's inside, its polygon pulled 15% towards its centre: the lash
+  // line and a made-up lid are as dark as the iris and sit on the polygon.
+  Vec2 centre = Vec2::Zero();
+  for (const Vec2& q : poly) centre += q / 6.0f;
+  std::array<Vec2, 6> inner;
+  for (size_t i = 0; i < 6; ++i) inner[i] = centre + 0.85f * (poly[i] - centre);
+  std::vector<uint8_t> mask(grey.size(), 0);
+  size_t inside_count = 0;
+  for (int y = 0; y < ch; ++y) {
+    for (int x = 0; x < cw; ++x) {
+      if (inside(inner, float(x), float(y))) {
+        mask[size_t(y) * size_t(cw) + size_t(x)] = 1;
+        ++inside_count;
       }
+    }
+  }
+  if (inside_count < 12) return std::nullopt;
+  // The iris is a dark disc (radius ~0.2 corner distances) on a bright
+  // sclera: the centre whose visible disc is darkest against the ring
+  // around it. Only inside pixels count, so a disc half under a lid still
+  // scores on what shows.
+  const float eye_w = (poly[0] - poly[3]).norm();
+  const float r = 0.2f * eye_w, r2 = r * r, ring2 = (1.6f * r) * (1.6f * r);
+  const int reach = static_cast<int>(std::ceil(1.6f * r));
+  std::vector<float> score(grey.size(), -1e9f);
+  float best_score = -1e9f;
+  int bx = -1, by = -1;
+  for (int y = 0; y < ch; ++y) {
+    for (int x = 0; x < cw; ++x) {
+      if (!mask[size_t(y) * size_t(cw) + size_t(x)]) continue;
+      double disc = 0, ring = 0;
+      int nd = 0, nr = 0;
+      for (int dy = -reach; dy <= reach; ++dy) {
+        const int yy = y + dy;
+        if (yy < 0 || yy >= ch) continue;
+        for (int dx = -reach; dx <= reach; ++dx) {
+          const int xx = x + dx;
+          if (xx < 0 || xx >= cw) continue;
+          const size_t i = size_t(yy) * size_t(cw) + size_t(xx);
+          if (!mask[i]) continue;
+          const auto d2 = static_cast<float>(dx * dx + dy * dy);
+          const double dark = 255.0 - static_cast<double>(grey[i]);
+          if (d2 <= r2) {
+            disc += dark;
+            ++nd;
+          } else if (d2 <= ring2) {
+            ring += dark;
+            ++nr;
+          }
+        }
+      }
+      // At least a quarter of the disc must show.
+      if (static_cast<float>(nd) < 0.25f * 3.14159f * r2) continue;
       const size_t i = size_t(y) * size_t(cw) + size_t(x);
-      score[i] = s * (255.0f - grey[i]);
-      if (score[i] > score[best]) best = i;
+      score[i] = static_cast<float>(disc / nd - (nr > 0 ? ring / nr : 0.0));
+      if (score[i] > best_score) {
+        best_score = score[i];
+        bx = x;
+        by = y;
+      }
     }
   }
-  if (score[best] <= 0) return std::nullopt;
-  // Sub-pixel: the score-weighted centroid of the 3x3 neighbourhood above its
-  // lowest value.
-  const int bx = static_cast<int>(best % size_t(cw)), by = static_cast<int>(best / size_t(cw));
-  float lo = score[best];
-  for (int dy = -1; dy <= 1; ++dy)
-    for (int dx = -1; dx <= 1; ++dx) lo = std::min(lo, std::max(0.0f, score[size_t(by + dy) * size_t(cw) + size_t(bx + dx)]));
-  float sw = 0, sx = 0, sy = 0;
-  for (int dy = -1; dy <= 1; ++dy) {
-    for (int dx = -1; dx <= 1; ++dx) {
-      const float w = std::max(0.0f, score[size_t(by + dy) * size_t(cw) + size_t(bx + dx)]) - lo;
-      sw += w;
-      sx += w * float(bx + dx);
-      sy += w * float(by + dy);
-    }
-  }
-  const Vec2 c = sw > 0 ? Vec2(sx / sw, sy / sw) : Vec2(float(bx), float(by));
+  if (bx < 0 || best_score <= 0) return std::nullopt;
+  // Sub-pixel: the vertex of the parabola through the best score and its
+  // neighbours, per axis (where both neighbours were scored).
+  auto vertex = [&](int dx, int dy) {
+    const int x0 = bx - dx, y0 = by - dy, x1 = bx + dx, y1 = by + dy;
+    if (x0 < 0 || y0 < 0 || x1 >= cw || y1 >= ch) return 0.0f;
+    const float a = score[size_t(y0) * size_t(cw) + size_t(x0)], c = score[size_t(y1) * size_t(cw) + size_t(x1)];
+    if (a < -1e8f || c < -1e8f) return 0.0f;
+    const float curvature = a - 2 * best_score + c;
+    return curvature < 0 ? std::clamp(0.5f * (a - c) / curvature, -0.5f, 0.5f) : 0.0f;
+  };
+  const Vec2 c(float(bx) + vertex(1, 0), float(by) + vertex(0, 1));
   return origin + step * c;
 }
 
@@ -182,6 +202,15 @@ GazeOffset gaze_offset(const face::Points68& p, Side side, const Vec2& iris) {
   up.normalize();
   const Eigen::Vector2d d = iris.cast<double>() - mid;
   return {d.dot(u) / width, d.dot(up) / width};
+}
+
+GazeOffset remove_parallax(const GazeOffset& g, Side side, const render::Pose& pose, const Parallax& p) {
+  constexpr double kRad = 3.14159265358979323846 / 180.0;
+  // yaw > 0 turns the face to the subject's left: the Left eye's outer corner
+  // side (+horizontal), the Right eye's inner one.
+  const double sign = side == kLeft ? 1.0 : -1.0;
+  return {g.horizontal - sign * p.horizontal * std::sin(pose.yaw_deg * kRad),
+          g.vertical - p.vertical * std::sin(pose.pitch_deg * kRad)};
 }
 
 GazeCalibrator::GazeCalibrator(const Options& o) : o_(o) {
@@ -214,11 +243,11 @@ GazeWeights GazeCalibrator::update(const GazeOffset& g, double blink) {
     h_.add(g.horizontal);
     v_.add(g.vertical);
   }
-  const double dh = g.horizontal - (o_.calibrate ? h_.value() : 0.0);
-  const double dv = g.vertical - (o_.calibrate ? v_.value() : 0.0);
+  const double dh = g.horizontal - (o_.calibrate ? h_.value() : o_.zero.horizontal);
+  const double dv = g.vertical - (o_.calibrate ? v_.value() : o_.zero.vertical);
   const double keep = std::clamp(1.0 - blink / 0.5, 0.0, 1.0);
   auto w = [keep](double x, double range) { return static_cast<float>(keep * std::clamp(x / range, 0.0, 1.0)); };
-  return {w(-dh, o_.horizontal_range), w(dh, o_.horizontal_range), w(dv, o_.vertical_range), w(-dv, o_.vertical_range)};
+  return {w(-dh, o_.in_range), w(dh, o_.out_range), w(dv, o_.up_range), w(-dv, o_.down_range)};
 }
 
 }  // namespace fxr::retarget

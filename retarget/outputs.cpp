@@ -1,6 +1,7 @@
 #include "retarget/outputs.hpp"
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <nlohmann/json.hpp>
@@ -23,15 +24,36 @@ double time_of(const Track& t, size_t i) { return static_cast<double>(i) / t.fps
 
 }  // namespace
 
+// A file name as one CSV field: quoted when it holds a comma, quote or newline.
+std::string csv_field(const std::string& v) {
+  if (v.find_first_of(",\"\n\r") == std::string::npos) return v;
+  std::string q = "\"";
+  for (char c : v) q += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return q + "\"";
+}
+
 std::string track_csv(const Track& t) {
-  std::string s = "frame,time_s";
+  const bool photos = !t.photos.empty(), faces = t.all_faces;
+  std::string s = photos ? (faces ? "file,face,box_left,box_top,box_right,box_bottom" : "file") : "frame,time_s";
   for (const auto& n : t.names) s.append(",").append(n);
   s += ",yaw,pitch,roll,face_found\n";
   for (size_t i = 0; i < t.frames.size(); ++i) {
     const FrameResult& f = t.frames[i];
-    s += std::to_string(i);
-    s += ',';
-    append_number(s, time_of(t, i), 5);
+    if (photos) {
+      s += csv_field(t.photos[i].file);
+      if (faces) {
+        s += ',';
+        if (t.photos[i].face >= 0) s += std::to_string(t.photos[i].face);
+        for (float v : {f.box.left, f.box.top, f.box.right, f.box.bottom}) {
+          s += ',';
+          if (f.found) append_number(s, v, 1);
+        }
+      }
+    } else {
+      s += std::to_string(i);
+      s += ',';
+      append_number(s, time_of(t, i), 5);
+    }
     if (!f.found) {
       s.append(t.names.size() + 3, ',');
       s += ",0\n";
@@ -80,13 +102,18 @@ std::vector<float> to_arkit(const std::vector<std::string>& names, const std::ve
   return out;
 }
 
+const std::vector<std::string>& arkit_pascal_names() {
+  static const std::vector<std::string> names = [] {
+    std::vector<std::string> v = arkit_names();
+    for (std::string& n : v) n[0] = static_cast<char>(std::toupper(static_cast<unsigned char>(n[0])));
+    return v;
+  }();
+  return names;
+}
+
 std::string track_arkit_csv(const Track& t) {
   std::string s = "Timecode,BlendShapeCount";
-  for (const auto& n : arkit_names()) {
-    s += ',';
-    s += static_cast<char>(std::toupper(static_cast<unsigned char>(n[0])));
-    s.append(n, 1);
-  }
+  for (const auto& n : arkit_pascal_names()) s.append(",").append(n);
   const char* extra[] = {"HeadYaw", "HeadPitch", "HeadRoll", "LeftEyeYaw", "LeftEyePitch",
                          "LeftEyeRoll", "RightEyeYaw", "RightEyePitch", "RightEyeRoll"};
   for (const char* e : extra) s.append(",").append(e);
@@ -124,6 +151,11 @@ std::string track_json(const Track& t) {
   for (size_t i = 0; i < t.frames.size(); ++i) {
     const FrameResult& f = t.frames[i];
     nlohmann::json j = {{"frame", i}, {"time_s", time_of(t, i)}, {"face_found", f.found}};
+    if (!t.photos.empty()) {
+      j = {{"file", t.photos[i].file}, {"face_found", f.found}};
+      if (t.photos[i].face >= 0) j["face"] = t.photos[i].face;
+      if (f.found) j["box"] = {f.box.left, f.box.top, f.box.right, f.box.bottom};
+    }
     if (f.found) {
       nlohmann::json w = nlohmann::json::object();
       for (size_t k = 0; k < t.names.size(); ++k) w[t.names[k]] = f.weights[k];
@@ -136,6 +168,12 @@ std::string track_json(const Track& t) {
       nlohmann::json iris = nlohmann::json::array();
       for (const auto& c : f.iris) iris.push_back(c ? nlohmann::json{c->x(), c->y()} : nlohmann::json());
       j["iris"] = std::move(iris);
+      // The gaze module's input: iris offset less the head's parallax (eyes.hpp).
+      nlohmann::json gaze = nlohmann::json::array();
+      for (size_t s = 0; s < 2; ++s) {
+        gaze.push_back(f.iris[s] ? nlohmann::json{f.gaze[s].horizontal, f.gaze[s].vertical} : nlohmann::json());
+      }
+      j["gaze_offset"] = std::move(gaze);
     }
     frames.push_back(std::move(j));
   }

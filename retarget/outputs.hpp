@@ -10,18 +10,31 @@
 
 namespace fxr::retarget {
 
+// Which photo (and which face in it) a row of a photo track is.
+struct PhotoRow {
+  std::string file;  // relative to the input folder
+  int face = -1;     // 0 = most confident; -1: no face (or only one face a photo is read)
+};
+
 struct Track {
   std::vector<std::string> names;  // the model's blendshapes, in its order
   double fps = 30;
   std::vector<FrameResult> frames;
+  std::vector<PhotoRow> photos;  // one per frame for independent photos; empty for a sequence
+  bool all_faces = false;        // photos: every face a row (face and box columns)
 };
 
 // frame,time_s,<names>,yaw,pitch,roll,face_found; the fields of a frame
-// without a face are empty and face_found is 0.
+// without a face are empty and face_found is 0. A photo track starts its rows
+// with file (and with every face read: face,box_left,box_top,box_right,box_bottom)
+// instead of frame,time_s.
 std::string track_csv(const Track& t);
 
 // The 52 ARKit blendshapes in the order ARKit and Live Link Face use.
 const std::vector<std::string>& arkit_names();
+// The same names in PascalCase (EyeBlinkLeft): Live Link Face's CSV header and
+// the VMC protocol's blend names.
+const std::vector<std::string>& arkit_pascal_names();
 // One frame in ARKit terms: shapes the model has by name, split Left/Right
 // pairs merged into ARKit's single shape by their mean, the rest 0.
 std::vector<float> to_arkit(const std::vector<std::string>& names, const std::vector<float>& weights);
@@ -31,7 +44,9 @@ std::vector<float> to_arkit(const std::vector<std::string>& names, const std::ve
 std::string track_arkit_csv(const Track& t);
 
 // [{"frame", "time_s", "face_found", "weights": {name: w}, "pose": [y,p,r],
-//   "landmarks": [[x,y] x 68], "blink": [l,r], "iris": [[x,y]|null, ...]}]
+//   "landmarks": [[x,y] x 68], "blink": [l,r], "iris": [[x,y]|null, ...],
+//   "gaze_offset": [[h,v]|null, ...]}]; photos: "file" (and "face", "box")
+//   instead of "frame" and "time_s".
 std::string track_json(const Track& t);
 
 // The character (identity modes left out) with the track as a glTF animation:

@@ -92,6 +92,19 @@ double correlation(const Thumb& a, const Thumb& b) {
   return s;
 }
 
+GazeCalibrator::Options fixed_zero(GazeCalibrator::Options o, const GazeOffset& zero) {
+  o.calibrate = false;
+  o.zero = zero;
+  return o;
+}
+
+// A video's gaze calibrator: the running median, or the actor's measured
+// zero when --calibrate found one.
+GazeCalibrator gaze_calibrator(const RetargetOptions& o, Side side) {
+  if (o.gaze_zero) return GazeCalibrator(fixed_zero(o.gaze_options, (*o.gaze_zero)[size_t(side)]));
+  return GazeCalibrator(o.gaze_options);
+}
+
 }  // namespace
 
 std::optional<size_t> index_of(const std::vector<std::string>& names, const std::string& name) {
@@ -136,6 +149,7 @@ struct Retargeter::Impl {
   Ema ema, pose_ema;
   std::array<BlinkCalibrator, 2> blink;
   std::array<GazeCalibrator, 2> gaze;
+  std::array<GazeCalibrator, 2> photo_gaze;  // fixed zero: a face alone
   std::array<std::optional<size_t>, 2> blink_index;
   // eyeLook{In,Out,Up,Down} per side.
   std::array<std::array<std::optional<size_t>, 4>, 2> look_index;
@@ -154,7 +168,9 @@ struct Retargeter::Impl {
         ema(ema_alpha_at(opt.ema, fps)),
         pose_ema(ema_alpha_at(opt.ema, fps)),
         blink{BlinkCalibrator(opt.blink_options), BlinkCalibrator(opt.blink_options)},
-        gaze{GazeCalibrator(opt.gaze_options), GazeCalibrator(opt.gaze_options)} {
+        gaze{gaze_calibrator(opt, kLeft), gaze_calibrator(opt, kRight)},
+        photo_gaze{GazeCalibrator(fixed_zero(opt.gaze_options, opt.gaze_options.zero)),
+                   GazeCalibrator(fixed_zero(opt.gaze_options, opt.gaze_options.zero))} {
     const auto& names = m.blendshape_names();
     for (const auto& n : names) {
       if (!c.find_target(n)) {
@@ -219,21 +235,13 @@ struct Retargeter::Impl {
     return detect_full(img);
   }
 
-  FrameResult process(const Image& img) {
+  // Landmarks to weights, eyes and pose for one face box; `photo`: this face
+  // alone (eye priors, nothing learnt or smoothed).
+  FrameResult analyse(const Image& img, const face::FaceBox& box, bool photo) {
     FrameResult r;
-    const auto box = face_box(img, r.detected);
-    if (!box) {
-      previous.reset();
-      ema.reset();
-      pose_ema.reset();
-      return r;
-    }
-    r.landmarks = predictor.predict(img, *box);
-    if (r.detected) box_model = retarget::box_model(*box, r.landmarks);
-    previous = r.landmarks;
-    previous_thumb = thumbnail(img, box_from(box_model, r.landmarks));
     r.found = true;
-
+    r.box = box;
+    r.landmarks = predictor.predict(img, box);
     r.network_input = face::align(r.landmarks, model.alignment());
     if (o.landmark_offset) {
       for (size_t j = 0; j < kNumLandmarks; ++j) r.network_input[j] += (*o.landmark_offset)[j];
@@ -241,11 +249,22 @@ struct Retargeter::Impl {
     float aligned[2 * kNumLandmarks];
     face::write_points(r.network_input, aligned);
     r.weights = model.predict(aligned, 1);
+    // The camera-relative pose first: the gaze module removes its parallax.
+    // A photo's camera is unknown (a crop, a collage): the pose is the face's
+    // own, about the line of sight through its centre, wherever it sits.
+    const double f = o.focal > 0 ? o.focal : img.width;
+    Vec2 centre(0.5f * static_cast<float>(img.width) - 0.5f, 0.5f * static_cast<float>(img.height) - 0.5f);
+    if (photo) {
+      centre = Vec2::Zero();
+      for (const Vec2& q : r.landmarks) centre += q / static_cast<float>(kNumLandmarks);
+    }
+    const auto pose = face::estimate_pose(r.landmarks, model68, {f, centre.x(), centre.y()});
 
     for (int s = 0; s < 2; ++s) {
       const auto side = static_cast<Side>(s);
       r.openness[size_t(s)] = eye_openness(r.landmarks, side);
-      r.blink[size_t(s)] = blink[size_t(s)].update(r.openness[size_t(s)]);
+      r.blink[size_t(s)] = photo ? BlinkCalibrator::from_priors(r.openness[size_t(s)], o.blink_options)
+                                 : blink[size_t(s)].update(r.openness[size_t(s)]);
       const auto bi = blink_index[size_t(s)];
       if (bi) {
         if (o.blink == EyeSource::Modules) {
@@ -258,7 +277,9 @@ struct Retargeter::Impl {
       r.iris[size_t(s)] = locate_iris(img, r.landmarks, side);
       GazeWeights g;  // no iris found (eye shut or tiny): looking ahead
       if (r.iris[size_t(s)]) {
-        g = gaze[size_t(s)].update(gaze_offset(r.landmarks, side, *r.iris[size_t(s)]), r.blink[size_t(s)]);
+        r.gaze[size_t(s)] = remove_parallax(gaze_offset(r.landmarks, side, *r.iris[size_t(s)]), side,
+                                            pose.value_or(render::Pose{}), o.gaze_options.parallax);
+        g = (photo ? photo_gaze[size_t(s)] : gaze[size_t(s)]).update(r.gaze[size_t(s)], r.blink[size_t(s)]);
       }
       const float values[4] = {g.in, g.out, g.up, g.down};
       for (int l = 0; l < 4; ++l) {
@@ -266,17 +287,54 @@ struct Retargeter::Impl {
       }
     }
     if (o.postprocess) reasonable.apply(r.weights);
-    ema.apply(r.weights);
 
-    const double f = o.focal > 0 ? o.focal : img.width;
-    const auto pose = face::estimate_pose(r.landmarks, model68, {f, 0.5 * img.width - 0.5, 0.5 * img.height - 0.5});
     if (pose) {
-      float p[3] = {static_cast<float>(pose->yaw_deg), static_cast<float>(pose->pitch_deg),
-                    static_cast<float>(pose->roll_deg)};
+      r.pose = *pose;
+      r.posed = true;
+      if (o.straight_ahead) {
+        // Relative to the actor's straight ahead, in their head's frame.
+        r.pose = face::pose_from_rotation(render::pose_rotation(*o.straight_ahead).transpose() *
+                                          render::pose_rotation(*pose));
+      }
+    }
+    return r;
+  }
+
+  FrameResult process(const Image& img) {
+    bool detected = false;
+    const auto box = face_box(img, detected);
+    if (!box) {
+      previous.reset();
+      ema.reset();
+      pose_ema.reset();
+      FrameResult r;
+      r.detected = detected;
+      return r;
+    }
+    FrameResult r = analyse(img, *box, false);
+    r.detected = detected;
+    if (r.detected) box_model = retarget::box_model(*box, r.landmarks);
+    previous = r.landmarks;
+    previous_thumb = thumbnail(img, box_from(box_model, r.landmarks));
+    ema.apply(r.weights);
+    if (r.posed) {
+      float p[3] = {static_cast<float>(r.pose.yaw_deg), static_cast<float>(r.pose.pitch_deg),
+                    static_cast<float>(r.pose.roll_deg)};
       pose_ema.apply(p);
       r.pose = {p[0], p[1], p[2]};
     }
     return r;
+  }
+
+  std::vector<FrameResult> process_photo(const Image& img, bool all_faces) {
+    std::vector<face::FaceBox> boxes = detector.detect_all(img, o.detect_scale > 0 ? o.detect_scale : (img.width > 800 ? 0.5 : 1.0));
+    if (!all_faces && boxes.size() > 1) boxes.resize(1);
+    std::vector<FrameResult> out;
+    for (const auto& b : boxes) {
+      out.push_back(analyse(img, b, true));
+      out.back().detected = true;
+    }
+    return out;
   }
 };
 
@@ -285,5 +343,8 @@ Retargeter::Retargeter(const train::Model& model, const Character& character, co
     : impl_(std::make_unique<Impl>(model, character, options, fps, predictor)) {}
 Retargeter::~Retargeter() = default;
 FrameResult Retargeter::process(const Image& frame) { return impl_->process(frame); }
+std::vector<FrameResult> Retargeter::process_photo(const Image& photo, bool all_faces) {
+  return impl_->process_photo(photo, all_faces);
+}
 
 }  // namespace fxr::retarget

@@ -13,15 +13,13 @@
 
 #include "core/character.hpp"
 #include "core/image.hpp"
+#include "face/detector.hpp"
 #include "face/align.hpp"
 #include "render/camera.hpp"
 #include "retarget/eyes.hpp"
 
 namespace fxr::train {
 class Model;
-}
-namespace fxr::face {
-class LandmarkPredictor;
 }
 
 namespace fxr::retarget {
@@ -59,6 +57,17 @@ struct RetargetOptions {
   // landmarks before the network, so it sees how this face moves, not how it
   // differs from the character at rest.
   std::optional<face::Points68> landmark_offset;
+  // The actor's straight ahead (the rest frames' median head rotation): the
+  // pose is reported relative to it, so the avatar faces its camera when the
+  // actor faces theirs wherever their camera sits.
+  std::optional<render::Pose> straight_ahead;
+  // The actor's gaze zero per eye (the rest frames' median iris offset): a
+  // fixed zero instead of the running median.
+  std::optional<std::array<GazeOffset, 2>> gaze_zero;
+  // Independent photos: the detector on every image, no tracking, no
+  // smoothing, no learning across images; blink and gaze from each face alone
+  // against the priors in blink_options / gaze_options.
+  bool photos = false;
 };
 
 struct FrameResult {
@@ -66,10 +75,13 @@ struct FrameResult {
   bool detected = false;       // the detector ran (tracking was lost or checked)
   std::vector<float> weights;  // the model's order; empty when !found
   render::Pose pose;           // degrees, the renderer's convention
+  bool posed = false;          // the head pose was estimated (else pose is 0)
   face::Points68 landmarks{};  // image pixels
   face::Points68 network_input{};  // aligned (and calibrated) landmarks, template frame
   std::array<double, 2> openness{}, blink{};  // [kLeft], [kRight]
   std::array<std::optional<face::Vec2>, 2> iris;
+  std::array<GazeOffset, 2> gaze{};  // iris offsets (valid where iris is)
+  face::FaceBox box{};               // the face box the landmarks came from
 };
 
 class Retargeter {
@@ -81,6 +93,9 @@ class Retargeter {
              const face::LandmarkPredictor& predictor);
   ~Retargeter();
   FrameResult process(const Image& frame);
+  // One photo on its own (options.photos): the most confident face, or with
+  // `all_faces` every face, most confident first (empty when none).
+  std::vector<FrameResult> process_photo(const Image& photo, bool all_faces);
 
  private:
   struct Impl;

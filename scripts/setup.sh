@@ -18,6 +18,8 @@ packages=(
   # Tests: Blender opens our glTF files; python3 checks CLI outputs (and
   # python3-opencv cuts a face-free clip from real footage).
   blender python3 python3-numpy python3-h5py python3-opencv
+  # Live output (issue 15): the VMC protocol is OSC over UDP; liblo sends it.
+  liblo-dev
 )
 
 missing=()

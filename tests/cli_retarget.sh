@@ -149,7 +149,7 @@ grep -q "calibration: the actor's neutral from [0-9]* rest frames" "$work/cal.lo
 grep "calibration:\|r(jawOpen" "$work/cal.log"
 [ "$(tail -n +2 "$work/cal.csv" | wc -l)" -eq "$frames" ] || fail "calibrated CSV rows"
 expect_error "calibrate one image" "--calibrate needs 10 rest frames" "$work/one_cal.csv" \
-  "${run[@]/$video/$work/frames/f00.png}" -o "$work/one_cal.csv" --calibrate
+  "${run[@]/$video/$work/frames/f00.png}" -o "$work/one_cal.csv" --calibrate --fps 10
 
 # Blender animates the .glb: a curve per shape key with one key per frame with
 # a face, the head pivot animated, and the CSV's values.

@@ -16,6 +16,7 @@
 #include "core/error.hpp"
 #include "core/gltf_io.hpp"
 #include "core/image.hpp"
+#include "core/resources.hpp"
 #include "train/conventions.hpp"
 #include "train/inputs.hpp"
 
@@ -142,7 +143,7 @@ Reference mlp_reference(const AblationOptions& opts, const Dataset& d) {
     const fs::path run = opts.out / "full";
     // Debian's interpreter, where python3-torch and python3-h5py live (a
     // python3 earlier on PATH may lack them).
-    std::string cmd = "/usr/bin/python3 " + quoted(opts.reference_script.string()) + " mlp --data " + quoted(opts.data.string()) +
+    std::string cmd = "/usr/bin/python3 " + quoted(resource_path(opts.reference_script).string()) + " mlp --data " + quoted(opts.data.string()) +
                       " --split " + quoted((run / "split.json").string()) + " --landmarks " +
                       landmark_source_name(opts.config.landmarks) + " --out " + quoted(out.string());
     if (opts.config.landmarks == LandmarkSource::Mapped) {

@@ -6,6 +6,7 @@
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "core/gltf_io.hpp"
 #include "core/hash.hpp"
 #include "face/align.hpp"
 #include "train/metrics.hpp"
@@ -53,8 +54,8 @@ std::vector<float> floats(const Eigen::MatrixXd& m) {  // row-major
 }  // namespace
 
 std::string character_hash(const Dataset& d) {
-  const auto at = d.character.find("#fnv1a=");
-  return at == std::string::npos ? d.character : d.character.substr(at + 7);
+  const std::string h = record_hash(d.character);
+  return h.empty() ? d.character : h;
 }
 
 std::string template_hash(const Dataset& d) {

@@ -14,6 +14,7 @@
 #include "core/error.hpp"
 #include "core/gltf_io.hpp"
 #include "core/hash.hpp"
+#include "core/resources.hpp"
 #include "core/image.hpp"
 #include "core/progress.hpp"
 #include "core/random.hpp"
@@ -260,7 +261,7 @@ RunSetup set_up(const TrainConfig& cfg, const TrainOptions& opts) {
   RunSetup r;
   r.data = read_dataset(opts.data);
   const Dataset& d = r.data;
-  r.regions_text = read_file(cfg.regions);
+  r.regions_text = read_file(resource_path(cfg.regions));
   r.regions = parse_region_map(r.regions_text, cfg.regions.filename().string(), d.blendshape_names);
   const bool dataset_points = cfg.landmarks == LandmarkSource::Dataset;
   check_finite(dataset_points ? d.landmarks : d.landmarks_projected,
@@ -293,6 +294,25 @@ RunSetup set_up(const TrainConfig& cfg, const TrainOptions& opts) {
 
 }  // namespace
 
+// The character for the reprojection metric and the run's record: the one
+// given, else the dataset's own (by name and hash) beside the dataset or in
+// data/characters; none found: the metric is skipped, with a warning.
+fs::path run_character(const TrainOptions& opts, const Dataset& d) {
+  if (!opts.character.empty()) {
+    if (character_record(opts.character) != d.character) {
+      spdlog::warn("{}: not the character {} was made with ({})", opts.character.string(), opts.data.string(),
+                   d.character);
+    }
+    return opts.character;
+  }
+  const fs::path dir = opts.data.parent_path();
+  if (auto found = locate_character(d.character, {dir / "characters", dir, "data/characters"})) return *found;
+  spdlog::warn("{}: its character {} is not beside it nor in data/characters; no reprojection metric, and the run "
+               "records no character file (pass --character)",
+               opts.data.string(), d.character);
+  return {};
+}
+
 TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
   validate(cfg);
   const RunFiles files{opts.out};
@@ -301,6 +321,7 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
   const Split& split = setup.split;
   const size_t k = d.targets;
   const std::string variant = variant_name(cfg.variant);
+  const fs::path character = run_character(opts, d);
 
   // A run directory holds one run: resume it or refuse to mix.
   json meta;
@@ -373,6 +394,7 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
             {"data_hash", setup.data_hash},
             {"data_landmark_source", d.landmark_source},
             {"character", d.character},
+            {"character_file", character.empty() ? json() : json(fs::absolute(character).lexically_normal().string())},
             {"config_key", setup.key},
             {"config_yaml", cfg.source_text},
             {"seed", cfg.seed},
@@ -482,8 +504,8 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
   const std::vector<float> test_x = setup.inputs->evaluation(split.test, kTestStream);
   const std::vector<float> pred = run_net(net, test_x.data(), split.test.size(), k);
   report.test = weight_errors(d, split.test, pred);
-  if (!opts.character.empty()) {
-    const Character c = load_character(opts.character);
+  if (!character.empty()) {
+    const Character c = load_character(character);
     add_reprojection(report.test, d, split.test, pred, c, setup.regions.point_lists());
   }
   write_json(files.metrics(), evaluation_json(report.test, d.blendshape_names, setup.regions.region_names()));
@@ -503,7 +525,8 @@ struct Model::Impl {
   Variant variant;
   Output output = Output::Sigmoid;
   NetworkSizes sizes;
-  std::string data_hash;
+  std::string data_hash, character;
+  fs::path character_file;
   std::vector<std::string> names;
   face::AlignmentTemplate alignment;
   RegionMap regions;
@@ -528,6 +551,10 @@ Model::Model(const fs::path& run) : impl_(std::make_unique<Impl>()) {
     impl_->regions = parse_region_map(meta.at("regions_yaml"), run.string() + "/model.json regions", impl_->names);
     impl_->sizes = sizes_from(meta.at("network"));
     impl_->data_hash = meta.at("data_hash");
+    impl_->character = meta.value("character", "");
+    if (meta.contains("character_file") && meta["character_file"].is_string()) {
+      impl_->character_file = meta["character_file"].get<std::string>();
+    }
     impl_->net = LandmarkNet(impl_->variant, impl_->regions, impl_->sizes, impl_->output, impl_->alignment.size);
     if (fs::exists(files.split())) {
       const json s = read_json(files.split());
@@ -559,6 +586,8 @@ Output Model::output() const { return impl_->output; }
 const RegionMap& Model::regions() const { return impl_->regions; }
 const NetworkSizes& Model::sizes() const { return impl_->sizes; }
 const std::string& Model::data_hash() const { return impl_->data_hash; }
+const std::string& Model::character_record() const { return impl_->character; }
+const fs::path& Model::character_file() const { return impl_->character_file; }
 
 std::vector<NamedArray> Model::arrays() const {
   std::vector<NamedArray> out;

@@ -29,7 +29,9 @@ namespace fxr::train {
 
 struct TrainOptions {
   std::filesystem::path data, out;
-  std::filesystem::path character;  // for the reprojection metric; empty: skip it
+  // For the reprojection metric and the run's record; empty: the dataset's
+  // own, found beside it or in data/characters (none: the metric is skipped).
+  std::filesystem::path character;
   bool resume = false;
   bool quiet = false;       // no progress bar (tests, ablation)
   std::string log_prefix;   // prepended to per-epoch log lines
@@ -89,6 +91,10 @@ class Model {
   const RegionMap& regions() const;
   const NetworkSizes& sizes() const;
   const std::string& data_hash() const;  // of the dataset it was trained on
+  // The character it was trained on: its record ("name#fnv1a=hash", from the
+  // dataset) and the file the run found it in (empty when none was found).
+  const std::string& character_record() const;
+  const std::filesystem::path& character_file() const;
   // Every parameter and buffer by name (what the ONNX writer exports).
   std::vector<NamedArray> arrays() const;
   const Split& split() const;

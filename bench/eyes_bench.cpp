@@ -44,9 +44,18 @@ struct Sample {
   double blink = 0;
   fxr::render::Pose pose, estimated;
   bool found = false;
-  std::array<double, 2> openness{};
-  std::array<std::optional<GazeOffset>, 2> offset;
+  fxr::Image image;
+  fxr::face::Points68 points{};
+  std::array<double, 2> openness{};              // raw lid opening
+  std::array<std::optional<GazeOffset>, 2> offset;  // raw iris offset (no parallax removed)
 };
+
+// What a photo's eye module reads of one eye with these options.
+fxr::retarget::EyeModule::Reading read(const Sample& s, Side side, const fxr::retarget::BlinkCalibrator::Options& b,
+                                       const GazeCalibrator::Options& g) {
+  fxr::retarget::EyeModule m(side, {b, g, true, true});
+  return m.read(s.image, s.points, s.estimated);
+}
 
 // The eight eyeLook weights of a conjugate gaze, per eye {in, out, up, down}.
 std::array<double, 4> look_truth(const Sample& s, Side side) {
@@ -95,6 +104,17 @@ Priors fit(const std::vector<Sample>& train) {
   }
   p.blink.prior_open = median(open);
   p.blink.prior_closed = shut.empty() ? p.blink.closed_prior * p.blink.prior_open : median(shut);
+  // How far the lid follows a full look down: open-eyed opening at
+  // eyeLookDown >= 0.75 against looking ahead vertically.
+  std::vector<double> ahead, down;
+  for (const Sample& s : train) {
+    if (!s.found || s.blink > 0) continue;
+    for (size_t e = 0; e < 2; ++e) {
+      if (s.vertical == 0) ahead.push_back(s.openness[e]);
+      if (s.vertical <= -0.75) down.push_back(s.openness[e] / -s.vertical);
+    }
+  }
+  if (!ahead.empty() && !down.empty()) p.blink.lid_follows_down = 1.0 - median(down) / median(ahead);
   constexpr double kRad = 3.14159265358979323846 / 180.0;
   for (int axis = 0; axis < 2; ++axis) {
     std::vector<std::array<double, 5>> rows;  // 1, pos, neg, parallax term, measured
@@ -134,31 +154,23 @@ Priors fit(const std::vector<Sample>& train) {
 }
 
 // r per output on `test`: eyeLook{In,Out,Up,Down}{Left,Right}, then eyeBlink{Left,Right}.
-std::array<double, 10> score(const std::vector<Sample>& test, const Priors& p, bool with_blinks) {
+std::array<double, 10> score(const std::vector<Sample>& test, const Priors& p, bool with_blinks, bool conjugate = true) {
   std::array<std::vector<double>, 10> truth, pred;
-  const GazeCalibrator::Options go = [&] {
-    GazeCalibrator::Options o = p.gaze;
-    o.calibrate = false;
-    return o;
-  }();
   for (const Sample& s : test) {
     if (!s.found || (!with_blinks && s.blink > 0)) continue;
+    std::array<fxr::retarget::EyeModule::Reading, 2> both{read(s, kLeft, p.blink, p.gaze), read(s, kRight, p.blink, p.gaze)};
+    if (conjugate) fxr::retarget::conjugate_gaze(both, s.points);
     for (Side side : {kLeft, kRight}) {
       const auto e = size_t(side);
-      const double b = fxr::retarget::BlinkCalibrator::from_priors(s.openness[e], p.blink);
-      fxr::retarget::GazeWeights g;
-      if (s.offset[e]) {
-        GazeCalibrator cal(go);
-        g = cal.update(fxr::retarget::remove_parallax(*s.offset[e], side, s.estimated, p.gaze.parallax), b);
-      }
+      const auto& r = both[e];
       const auto t = look_truth(s, side);
-      const double w[4] = {g.in, g.out, g.up, g.down};
+      const double w[4] = {r.gaze.in, r.gaze.out, r.gaze.up, r.gaze.down};
       for (size_t l = 0; l < 4; ++l) {
         truth[l + 4 * e].push_back(t[l]);
         pred[l + 4 * e].push_back(w[l]);
       }
       truth[8 + e].push_back(s.blink);
-      pred[8 + e].push_back(b);
+      pred[8 + e].push_back(r.blink);
     }
   }
   std::array<double, 10> r{};
@@ -224,12 +236,17 @@ int main(int argc, char** argv) {
         }
         const double focal = renderer.camera(s.pose).focal();
         s.estimated = fxr::face::estimate_pose(p, model68, {focal, 0.5 * size - 0.5, 0.5 * size - 0.5}).value_or(s.pose);
+        s.image = f.image;
+        s.points = p;
         std::vector<Eigen::Vector2f> irises, eyes(p.begin() + 36, p.begin() + 48);
+        GazeCalibrator::Options raw;
+        raw.parallax = {};
         for (Side side : {kLeft, kRight}) {
-          s.openness[size_t(side)] = fxr::retarget::eye_openness(p, side);
-          if (const auto iris = fxr::retarget::locate_iris(f.image, p, side)) {
-            s.offset[size_t(side)] = fxr::retarget::gaze_offset(p, side, *iris);
-            irises.push_back(*iris);
+          const auto r = read(s, side, {}, raw);
+          s.openness[size_t(side)] = r.openness;
+          if (r.iris) {
+            s.offset[size_t(side)] = r.offset;
+            irises.push_back(*r.iris);
           }
         }
         if (argc > 6 && tiles.size() < 16) {
@@ -287,18 +304,19 @@ int main(int argc, char** argv) {
     const Priors shipped, fitted = fit(train);
     std::printf("eyes: %zu renders (%zu faces found), %d px, |yaw| <= %.0f deg, |pitch| <= 10; fit on %zu, scored on %zu\n",
                 samples.size(), found, size, max_yaw, train.size(), test.size());
-    std::printf("fitted priors: lid open %.3f shut %.3f; gaze zero h %.4f v %.4f; range in %.4f out %.4f up %.4f down %.4f; "
-                "parallax h %.4f v %.4f\n",
-                fitted.blink.prior_open, fitted.blink.prior_closed, fitted.gaze.zero.horizontal,
+    std::printf("fitted priors: lid open %.3f shut %.3f, follows a look down %.3f; gaze zero h %.4f v %.4f; range in %.4f "
+                "out %.4f up %.4f down %.4f; parallax h %.4f v %.4f\n",
+                fitted.blink.prior_open, fitted.blink.prior_closed, fitted.blink.lid_follows_down, fitted.gaze.zero.horizontal,
                 fitted.gaze.zero.vertical, fitted.gaze.in_range, fitted.gaze.out_range, fitted.gaze.up_range,
                 fitted.gaze.down_range, fitted.gaze.parallax.horizontal, fitted.gaze.parallax.vertical);
     const char* names[10] = {"eyeLookInLeft",  "eyeLookOutLeft",  "eyeLookUpLeft",  "eyeLookDownLeft",  "eyeLookInRight",
                              "eyeLookOutRight", "eyeLookUpRight", "eyeLookDownRight", "eyeBlinkLeft",  "eyeBlinkRight"};
-    const auto a = score(test, shipped, false), b = score(test, fitted, false);
+    const auto a = score(test, shipped, false), b = score(test, fitted, false), one = score(test, shipped, false, false);
     const auto a_b = score(test, shipped, true), b_b = score(test, fitted, true);
-    std::printf("| output | r, shipped | r, fitted | r with blinks, shipped | r with blinks, fitted |\n|---|---|---|---|---|\n");
+    std::printf("| output | r, shipped | r, fitted | r, shipped, each eye alone | r with blinks, shipped | r with blinks, "
+                "fitted |\n|---|---|---|---|---|---|\n");
     for (size_t i = 0; i < 10; ++i) {
-      std::printf("| %s | %.3f | %.3f | %.3f | %.3f |\n", names[i], a[i], b[i], a_b[i], b_b[i]);
+      std::printf("| %s | %.3f | %.3f | %.3f | %.3f | %.3f |\n", names[i], a[i], b[i], one[i], a_b[i], b_b[i]);
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "eyes: %s\n", e.what());

@@ -56,6 +56,10 @@ void run_datagen(const DatagenArgs& a) {
   cfg.source_text += "\n# fxr datagen overrides\ncount: " + std::to_string(cfg.count) + "\nseed: " +
                      std::to_string(cfg.seed) + "\nlandmarks: " + cfg.landmarks + "\nface_box: " + cfg.face_box + "\n";
   check_writable(a.out);
+  if (!fs::exists(a.character)) {
+    throw Error(a.character + ": no such file (--character; relative paths are from the current folder: run " +
+                "fxr character import, or pass the .glb)");
+  }
   const Character c = load_character(a.character);
   datagen::Generator gen(c, a.character, cfg);
   datagen::RunOptions o;
@@ -270,7 +274,8 @@ DataCommands::DataCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
   Args& a = *args_;
   auto* dg = app.add_subcommand("datagen", "Generate the synthetic training set (HDF5)");
   dg->add_option("--config", a.datagen.config, "Datagen config YAML (see configs/datagen.yaml; default: built-in)");
-  dg->add_option("--character", a.datagen.character, "Character .glb")->capture_default_str();
+  dg->add_option("--character", a.datagen.character, "Character .glb (fxr character import; relative to the current folder)")
+      ->capture_default_str();
   dg->add_option("--count", a.datagen.count, "Samples (overrides the config)")->check(CLI::PositiveNumber);
   dg->add_option("-o,--out", a.datagen.out, "Output .h5 (written atomically)")->capture_default_str();
   dg->add_option("--seed", a.datagen.seed, "Seed (overrides the config); sample i depends only on (seed, i)")

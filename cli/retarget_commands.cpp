@@ -413,7 +413,9 @@ RetargetCommands::RetargetCommands(CLI::App& app) : args_(std::make_unique<Args>
   Args& a = *args_;
   auto* rt = app.add_subcommand("retarget", "Drive the character from a video: per-frame blendshape weights and head pose");
   a.retarget.add(rt);
-  rt->add_option("-o,--out", a.retarget.out, "Output CSV: frame,time_s,<blendshapes>,yaw,pitch,roll,face_found")
+  rt->add_option("-o,--out", a.retarget.out,
+                 "Output CSV: frame,time_s,<blendshapes>,yaw,pitch,roll,face_found (photos: file first, in place of "
+                 "frame,time_s)")
       ->required();
   rt->add_flag("--arkit", a.retarget.arkit, "Write the CSV as ARKit's 52 shapes in the Live Link Face layout");
   rt->add_flag("--photos", a.retarget.photos,

@@ -56,9 +56,9 @@ std::optional<ActorCalibration> calibrate_actor(const Track& first, const Charac
     const FrameResult& f = first.frames[i];
     if (!rest[i]) continue;
     if (f.posed) {
-      yaw.push_back(f.pose.yaw_deg);
-      pitch.push_back(f.pose.pitch_deg);
-      roll.push_back(f.pose.roll_deg);
+      yaw.push_back(f.camera_pose.yaw_deg);
+      pitch.push_back(f.camera_pose.pitch_deg);
+      roll.push_back(f.camera_pose.roll_deg);
     }
     for (size_t s = 0; s < 2; ++s) {
       if (!f.iris[s]) continue;

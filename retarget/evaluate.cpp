@@ -287,7 +287,8 @@ struct SimilarityScorer::Impl {
     std::array<face::Points68, 3> got;
     const Weights* methods[3] = {&predicted, nullptr, &fitted};
     for (int m = 0; m < 3; ++m) {
-      const auto p = rendered(methods[m] ? *methods[m] : Weights{}, r.pose);
+      // The character as the camera sees the frame, whatever the avatar's straight ahead.
+      const auto p = rendered(methods[m] ? *methods[m] : Weights{}, r.camera_pose);
       if (!p) {
         ++misses;
         return;

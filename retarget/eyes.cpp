@@ -135,12 +135,17 @@ std::optional<Vec2> locate_iris(const Image& img, const face::Points68& p, Side 
   const float eye_w = (poly[0] - poly[3]).norm();
   const float r = 0.2f * eye_w, r2 = r * r, ring2 = (1.6f * r) * (1.6f * r);
   const int reach = static_cast<int>(std::ceil(1.6f * r));
+  // A centre within 0.35 corner distances of the mid-point along the corner
+  // line (a full look sideways is ~0.2): the lashes meet at the corners, and
+  // a narrowed eye (a look down) would otherwise find them there.
+  const Vec2 mid = 0.5f * (poly[0] + poly[3]), axis = (poly[0] - poly[3]) / eye_w;
   std::vector<float> score(grey.size(), -1e9f);
   float best_score = -1e9f;
   int bx = -1, by = -1;
   for (int y = 0; y < ch; ++y) {
     for (int x = 0; x < cw; ++x) {
       if (!mask[size_t(y) * size_t(cw) + size_t(x)]) continue;
+      if (std::abs((Vec2(float(x), float(y)) - mid).dot(axis)) > 0.35f * eye_w) continue;
       double disc = 0, ring = 0;
       int nd = 0, nr = 0;
       for (int dy = -reach; dy <= reach; ++dy) {
@@ -243,11 +248,73 @@ GazeWeights GazeCalibrator::update(const GazeOffset& g, double blink) {
     h_.add(g.horizontal);
     v_.add(g.vertical);
   }
+  return weights(g, blink);
+}
+
+GazeWeights GazeCalibrator::peek(const GazeOffset& g) const { return weights(g, 0.0); }
+
+GazeWeights GazeCalibrator::weights(const GazeOffset& g, double blink) const {
   const double dh = g.horizontal - (o_.calibrate ? h_.value() : o_.zero.horizontal);
   const double dv = g.vertical - (o_.calibrate ? v_.value() : o_.zero.vertical);
   const double keep = std::clamp(1.0 - blink / 0.5, 0.0, 1.0);
   auto w = [keep](double x, double range) { return static_cast<float>(keep * std::clamp(x / range, 0.0, 1.0)); };
   return {w(-dh, o_.in_range), w(dh, o_.out_range), w(dv, o_.up_range), w(-dv, o_.down_range)};
+}
+
+EyeModule::EyeModule(Side side, const Options& o)
+    : side_(side), o_(o), blink_(o.blink), gaze_([&o] {
+        GazeCalibrator::Options g = o.gaze;
+        if (o.photo) g.calibrate = false;
+        return g;
+      }()) {}
+
+EyeModule::Reading EyeModule::read(const Image& img, const face::Points68& p, const render::Pose& pose) {
+  Reading r;
+  r.openness = eye_openness(p, side_);
+  if (o_.iris) {
+    r.iris = locate_iris(img, p, side_);
+    if (r.iris) r.offset = remove_parallax(gaze_offset(p, side_, *r.iris), side_, pose, o_.gaze.parallax);
+  }
+  // A look down explains a lid at most (1 - lid_follows_down) of the open
+  // one: an eye shut further is a blink whatever its "iris" reads (trusted
+  // fully from 0.55 of the open opening, not at all under 0.35).
+  const double open = o_.photo || blink_.open_centre() <= 0 ? o_.blink.prior_open : blink_.open_centre();
+  const double trust = std::clamp((r.openness / open - 0.35) / 0.2, 0.0, 1.0);
+  const double down = r.iris ? trust * static_cast<double>(gaze_.peek(r.offset).down) : 0.0;
+  const double opening = r.openness / (1.0 - o_.blink.lid_follows_down * down);
+  r.blink = o_.photo ? BlinkCalibrator::from_priors(opening, o_.blink) : blink_.update(opening);
+  // No iris (shut or tiny): looking ahead.
+  if (r.iris) {
+    r.gaze = gaze_.update(r.offset, r.blink);
+    r.open_gaze = gaze_.peek(r.offset);
+    r.keep = std::clamp(1.0 - r.blink / 0.5, 0.0, 1.0);
+  }
+  return r;
+}
+
+void conjugate_gaze(std::array<EyeModule::Reading, 2>& eyes, const face::Points68& p) {
+  // Towards the subject's left and up: the Left eye looks out, the Right in.
+  double across = 0, up = 0, total = 0;
+  for (Side s : {kLeft, kRight}) {
+    const EyeModule::Reading& e = eyes[size_t(s)];
+    if (!e.iris) continue;
+    const EyeIndices idx = eye_indices(s);
+    const double w = static_cast<double>((p[idx.outer] - p[idx.inner]).norm()) * e.keep;
+    const GazeWeights& g = e.open_gaze;
+    across += w * static_cast<double>(s == kLeft ? g.out - g.in : g.in - g.out);
+    up += w * static_cast<double>(g.up - g.down);
+    total += w;
+  }
+  if (total <= 0) return;
+  across /= total;
+  up /= total;
+  for (Side s : {kLeft, kRight}) {
+    EyeModule::Reading& e = eyes[size_t(s)];
+    const double outward = s == kLeft ? across : -across;
+    const auto k = e.keep;
+    e.gaze = {static_cast<float>(k * std::max(0.0, -outward)), static_cast<float>(k * std::max(0.0, outward)),
+              static_cast<float>(k * std::max(0.0, up)), static_cast<float>(k * std::max(0.0, -up))};
+  }
 }
 
 }  // namespace fxr::retarget

@@ -161,6 +161,7 @@ std::string track_json(const Track& t) {
       for (size_t k = 0; k < t.names.size(); ++k) w[t.names[k]] = f.weights[k];
       j["weights"] = std::move(w);
       j["pose"] = {f.pose.yaw_deg, f.pose.pitch_deg, f.pose.roll_deg};
+      j["camera_pose"] = {f.camera_pose.yaw_deg, f.camera_pose.pitch_deg, f.camera_pose.roll_deg};
       nlohmann::json lm = nlohmann::json::array();
       for (const auto& p : f.landmarks) lm.push_back({p.x(), p.y()});
       j["landmarks"] = std::move(lm);

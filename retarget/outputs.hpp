@@ -44,6 +44,7 @@ std::vector<float> to_arkit(const std::vector<std::string>& names, const std::ve
 std::string track_arkit_csv(const Track& t);
 
 // [{"frame", "time_s", "face_found", "weights": {name: w}, "pose": [y,p,r],
+//   "camera_pose": [y,p,r] (differs from pose after --calibrate's straight ahead),
 //   "landmarks": [[x,y] x 68], "blink": [l,r], "iris": [[x,y]|null, ...],
 //   "gaze_offset": [[h,v]|null, ...]}]; photos: "file" (and "face", "box")
 //   instead of "frame" and "time_s".

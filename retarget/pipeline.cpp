@@ -92,17 +92,15 @@ double correlation(const Thumb& a, const Thumb& b) {
   return s;
 }
 
-GazeCalibrator::Options fixed_zero(GazeCalibrator::Options o, const GazeOffset& zero) {
-  o.calibrate = false;
-  o.zero = zero;
-  return o;
-}
-
-// A video's gaze calibrator: the running median, or the actor's measured
-// zero when --calibrate found one.
-GazeCalibrator gaze_calibrator(const RetargetOptions& o, Side side) {
-  if (o.gaze_zero) return GazeCalibrator(fixed_zero(o.gaze_options, (*o.gaze_zero)[size_t(side)]));
-  return GazeCalibrator(o.gaze_options);
+// One eye's modules: a video's learn the actor (the gaze zero fixed when
+// --calibrate measured it), a photo's read the face alone.
+EyeModule eye_module(const RetargetOptions& o, Side side, bool photo) {
+  EyeModule::Options m{o.blink_options, o.gaze_options, photo, o.gaze == EyeSource::Modules};
+  if (!photo && o.gaze_zero) {
+    m.gaze.calibrate = false;
+    m.gaze.zero = (*o.gaze_zero)[size_t(side)];
+  }
+  return EyeModule(side, m);
 }
 
 }  // namespace
@@ -147,9 +145,7 @@ struct Retargeter::Impl {
   face::Model68 model68;
   datagen::ReasonableArray reasonable;
   Ema ema, pose_ema;
-  std::array<BlinkCalibrator, 2> blink;
-  std::array<GazeCalibrator, 2> gaze;
-  std::array<GazeCalibrator, 2> photo_gaze;  // fixed zero: a face alone
+  std::array<EyeModule, 2> eyes, photo_eyes;  // [kLeft], [kRight]
   std::array<std::optional<size_t>, 2> blink_index;
   // eyeLook{In,Out,Up,Down} per side.
   std::array<std::array<std::optional<size_t>, 4>, 2> look_index;
@@ -167,10 +163,8 @@ struct Retargeter::Impl {
         reasonable(datagen::ReasonableArray::load(opt.reasonable, m.blendshape_names())),
         ema(ema_alpha_at(opt.ema, fps)),
         pose_ema(ema_alpha_at(opt.ema, fps)),
-        blink{BlinkCalibrator(opt.blink_options), BlinkCalibrator(opt.blink_options)},
-        gaze{gaze_calibrator(opt, kLeft), gaze_calibrator(opt, kRight)},
-        photo_gaze{GazeCalibrator(fixed_zero(opt.gaze_options, opt.gaze_options.zero)),
-                   GazeCalibrator(fixed_zero(opt.gaze_options, opt.gaze_options.zero))} {
+        eyes{eye_module(opt, kLeft, false), eye_module(opt, kRight, false)},
+        photo_eyes{eye_module(opt, kLeft, true), eye_module(opt, kRight, true)} {
     const auto& names = m.blendshape_names();
     for (const auto& n : names) {
       if (!c.find_target(n)) {
@@ -260,28 +254,24 @@ struct Retargeter::Impl {
     }
     const auto pose = face::estimate_pose(r.landmarks, model68, {f, centre.x(), centre.y()});
 
+    std::array<EyeModule::Reading, 2> read;
+    for (size_t s = 0; s < 2; ++s) read[s] = (photo ? photo_eyes : eyes)[s].read(img, r.landmarks, pose.value_or(render::Pose{}));
+    if (o.conjugate_gaze) conjugate_gaze(read, r.landmarks);
     for (int s = 0; s < 2; ++s) {
-      const auto side = static_cast<Side>(s);
-      r.openness[size_t(s)] = eye_openness(r.landmarks, side);
-      r.blink[size_t(s)] = photo ? BlinkCalibrator::from_priors(r.openness[size_t(s)], o.blink_options)
-                                 : blink[size_t(s)].update(r.openness[size_t(s)]);
-      const auto bi = blink_index[size_t(s)];
-      if (bi) {
+      const EyeModule::Reading& e = read[size_t(s)];
+      r.openness[size_t(s)] = e.openness;
+      r.blink[size_t(s)] = e.blink;
+      r.iris[size_t(s)] = e.iris;
+      r.gaze[size_t(s)] = e.offset;
+      if (const auto bi = blink_index[size_t(s)]) {
         if (o.blink == EyeSource::Modules) {
-          r.weights[*bi] = static_cast<float>(r.blink[size_t(s)]);
+          r.weights[*bi] = static_cast<float>(e.blink);
         } else {
           r.blink[size_t(s)] = r.weights[*bi];
         }
       }
       if (o.gaze == EyeSource::Network) continue;
-      r.iris[size_t(s)] = locate_iris(img, r.landmarks, side);
-      GazeWeights g;  // no iris found (eye shut or tiny): looking ahead
-      if (r.iris[size_t(s)]) {
-        r.gaze[size_t(s)] = remove_parallax(gaze_offset(r.landmarks, side, *r.iris[size_t(s)]), side,
-                                            pose.value_or(render::Pose{}), o.gaze_options.parallax);
-        g = (photo ? photo_gaze[size_t(s)] : gaze[size_t(s)]).update(r.gaze[size_t(s)], r.blink[size_t(s)]);
-      }
-      const float values[4] = {g.in, g.out, g.up, g.down};
+      const float values[4] = {e.gaze.in, e.gaze.out, e.gaze.up, e.gaze.down};
       for (int l = 0; l < 4; ++l) {
         if (const auto li = look_index[size_t(s)][size_t(l)]) r.weights[*li] = values[l];
       }
@@ -289,15 +279,16 @@ struct Retargeter::Impl {
     if (o.postprocess) reasonable.apply(r.weights);
 
     if (pose) {
-      r.pose = *pose;
+      r.camera_pose = r.pose = *pose;
       r.posed = true;
-      if (o.straight_ahead) {
-        // Relative to the actor's straight ahead, in their head's frame.
-        r.pose = face::pose_from_rotation(render::pose_rotation(*o.straight_ahead).transpose() *
-                                          render::pose_rotation(*pose));
-      }
     }
     return r;
+  }
+
+  // Relative to the actor's straight ahead, in their head's frame.
+  render::Pose relative(const render::Pose& camera) const {
+    if (!o.straight_ahead) return camera;
+    return face::pose_from_rotation(render::pose_rotation(*o.straight_ahead).transpose() * render::pose_rotation(camera));
   }
 
   FrameResult process(const Image& img) {
@@ -318,10 +309,11 @@ struct Retargeter::Impl {
     previous_thumb = thumbnail(img, box_from(box_model, r.landmarks));
     ema.apply(r.weights);
     if (r.posed) {
-      float p[3] = {static_cast<float>(r.pose.yaw_deg), static_cast<float>(r.pose.pitch_deg),
-                    static_cast<float>(r.pose.roll_deg)};
+      float p[3] = {static_cast<float>(r.camera_pose.yaw_deg), static_cast<float>(r.camera_pose.pitch_deg),
+                    static_cast<float>(r.camera_pose.roll_deg)};
       pose_ema.apply(p);
-      r.pose = {p[0], p[1], p[2]};
+      r.camera_pose = {p[0], p[1], p[2]};
+      r.pose = relative(r.camera_pose);
     }
     return r;
   }

@@ -50,6 +50,7 @@ struct RetargetOptions {
   EyeSource blink = EyeSource::Modules, gaze = EyeSource::Modules;
   BlinkCalibrator::Options blink_options;
   GazeCalibrator::Options gaze_options;
+  bool conjugate_gaze = true;  // one gaze for both eyes (eyes.hpp's conjugate_gaze)
   double detect_scale = 0;  // full-frame detector scale; 0: 1, or 0.5 above 800 px wide
   int verify_every = 30;    // frames between detector checks that the tracked face is there
   double focal = 0;         // pixels, for the head pose; 0: the image width
@@ -74,8 +75,9 @@ struct FrameResult {
   bool found = false;
   bool detected = false;       // the detector ran (tracking was lost or checked)
   std::vector<float> weights;  // the model's order; empty when !found
-  render::Pose pose;           // degrees, the renderer's convention
-  bool posed = false;          // the head pose was estimated (else pose is 0)
+  render::Pose pose;           // degrees, the renderer's convention (relative to the straight ahead, if set)
+  render::Pose camera_pose;    // the same relative to the camera (what the image shows)
+  bool posed = false;          // the head pose was estimated (else both are 0)
   face::Points68 landmarks{};  // image pixels
   face::Points68 network_input{};  // aligned (and calibrated) landmarks, template frame
   std::array<double, 2> openness{}, blink{};  // [kLeft], [kRight]

@@ -6,14 +6,45 @@
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "core/gltf_io.hpp"
 #include "core/hash.hpp"
 #include "core/image.hpp"
 #include "core/random.hpp"
+#include "core/resources.hpp"
 #include "core/yaml_util.hpp"
 #include "test_util.hpp"
 
 namespace fxr {
 namespace {
+
+TEST(Resources, ARelativeDefaultIsFoundInTheShareFolderOrSourceTreeAndAnythingElseStaysAsGiven) {
+  namespace fs = std::filesystem;
+  // The test binary is not installed: configs/ comes from the source tree.
+  ASSERT_FALSE(fs::exists("configs/reasonable.yaml"));
+  EXPECT_EQ(fs::weakly_canonical(resource_path("configs/reasonable.yaml")),
+            fs::weakly_canonical(fs::path(FXR_CONFIGS_DIR) / "reasonable.yaml"));
+  EXPECT_EQ(resource_path("configs/no_such.yaml"), fs::path("configs/no_such.yaml"));
+  EXPECT_EQ(resource_path("/abs/x.yaml"), fs::path("/abs/x.yaml"));
+  const fs::path here = fs::path(FXR_TEST_TMP) / "resource_here.yaml";
+  write_file_atomic(here, "a: 1\n");
+  EXPECT_EQ(resource_path(here), here);
+}
+
+TEST(CharacterRecord, NamesTheFileByNameAndHashAndIsFoundOnlyWithTheSameBytes) {
+  namespace fs = std::filesystem;
+  const fs::path root = fs::path(FXR_TEST_TMP) / "record";
+  fs::remove_all(root);
+  for (const char* d : {"a", "b", "c"}) fs::create_directories(root / d);
+  write_file_atomic(root / "b" / "me.glb", "other bytes");
+  write_file_atomic(root / "c" / "me.glb", "my bytes");
+  const std::string record = character_record(root / "c" / "me.glb");
+  EXPECT_EQ(record, "me.glb#fnv1a=" + hex(fnv1a("my bytes")));
+  EXPECT_EQ(record_hash(record), hex(fnv1a("my bytes")));
+  EXPECT_EQ(record_hash("me.glb"), "");
+  EXPECT_EQ(locate_character(record, {root / "a", root / "b", root / "c"}), root / "c" / "me.glb");
+  EXPECT_EQ(locate_character(record, {root / "a", root / "b"}), std::nullopt);
+  EXPECT_EQ(locate_character("me.glb", {root / "c"}), std::nullopt);  // no hash: nothing to match
+}
 
 TEST(Rng, SameSeedSameStreamSameDraws) {
   Rng a(42, 7), b(42, 7), c(42, 8), d(43, 7);

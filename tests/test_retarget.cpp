@@ -3,6 +3,11 @@
 #include <gtest/gtest.h>
 #include <tiny_gltf.h>
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
 #include <Eigen/Geometry>
 #include <cmath>
 #include <fstream>
@@ -17,6 +22,7 @@
 #include "retarget/eyes.hpp"
 #include "retarget/outputs.hpp"
 #include "retarget/pipeline.hpp"
+#include "retarget/vmc.hpp"
 #include "test_util.hpp"
 
 namespace fxr::retarget {
@@ -108,6 +114,9 @@ TEST(Gaze, OffsetHasTheRightSignAndSize) {
 
   GazeCalibrator::Options o;
   o.calibrate = false;
+  o.zero = {};
+  o.in_range = o.out_range = 0.2;
+  o.up_range = o.down_range = 0.12;
   GazeCalibrator fixed(o);
   GazeWeights w = fixed.update({0.1, 0.06}, 0.0);  // half of each range
   EXPECT_FLOAT_EQ(w.out, 0.5f);
@@ -120,14 +129,92 @@ TEST(Gaze, OffsetHasTheRightSignAndSize) {
   EXPECT_FLOAT_EQ(fixed.update({0.1, 0.0}, 0.25).out, 0.25f);  // closing: suppressed
   EXPECT_FLOAT_EQ(fixed.update({0.1, 0.0}, 0.5).out, 0.0f);
 
+  // A fixed zero (a photo's prior): offsets are measured from it, and each
+  // direction has its own range.
+  o.zero = {0.02, 0.1};
+  o.up_range = 0.1;
+  o.down_range = 0.05;
+  GazeCalibrator prior(o);
+  w = prior.update({0.02, 0.1}, 0.0);
+  EXPECT_FLOAT_EQ(std::max({w.in, w.out, w.up, w.down}), 0.0f);
+  EXPECT_FLOAT_EQ(prior.update({0.02, 0.15}, 0.0).up, 0.5f);
+  EXPECT_FLOAT_EQ(prior.update({0.02, 0.075}, 0.0).down, 0.5f);
+  EXPECT_FLOAT_EQ(prior.update({-0.08, 0.1}, 0.0).in, 0.5f);
+
   // Calibrated: an actor whose iris rests 0.04 out and 0.03 down reads as
   // centred there, and a look is measured from that rest.
-  GazeCalibrator calibrated;
+  GazeCalibrator::Options running;
+  running.out_range = 0.2;
+  GazeCalibrator calibrated(running);
   for (int i = 0; i < 200; ++i) calibrated.update({0.04, -0.03}, 0.0);
   w = calibrated.update({0.04, -0.03}, 0.0);
   EXPECT_LT(std::max({w.in, w.out, w.up, w.down}), 0.03f);
   w = calibrated.update({0.14, -0.03}, 0.0);
   EXPECT_NEAR(w.out, 0.5f, 0.03f);
+}
+
+TEST(Gaze, ParallaxOfATurnedHeadIsRemovedPerEye) {
+  // yaw 30 deg: sin = 0.5. The face turns to the subject's left: the Left
+  // eye's iris shifts towards its outer corner (+), the Right eye's inwards.
+  const Parallax p{0.1, 0.2};
+  const GazeOffset g{0.3, 0.4};
+  GazeOffset l = remove_parallax(g, kLeft, {30, 0, 0}, p), r = remove_parallax(g, kRight, {30, 0, 0}, p);
+  EXPECT_NEAR(l.horizontal, 0.25, 1e-12);
+  EXPECT_NEAR(r.horizontal, 0.35, 1e-12);
+  EXPECT_NEAR(l.vertical, 0.4, 1e-12);
+  // Chin up (pitch > 0) lifts both irises against the corners.
+  l = remove_parallax(g, kLeft, {0, -30, 0}, p);
+  EXPECT_NEAR(l.vertical, 0.5, 1e-12);
+  EXPECT_NEAR(l.horizontal, 0.3, 1e-12);
+  // No parallax, no change.
+  r = remove_parallax(g, kRight, {25, 10, 3}, {});
+  EXPECT_EQ(r.horizontal, 0.3);
+  EXPECT_EQ(r.vertical, 0.4);
+}
+
+TEST(Gaze, BothEyesShareOneGazeWeightedByTheirSizeAndOpening) {
+  const Points68 p = face_with_eyes(0.3, 0.3);  // both eyes 30 px wide
+  std::array<EyeModule::Reading, 2> e;
+  for (auto& r : e) {
+    r.iris = Vec2(0, 0);
+    r.keep = 1;
+  }
+  // The Left eye reads 0.6 out (to the subject's left), the Right 0.2 in (also
+  // to the left) and 0.4 up: one gaze, 0.4 to the left and 0.2 up.
+  e[kLeft].open_gaze = {0, 0.6f, 0, 0};
+  e[kRight].open_gaze = {0.2f, 0, 0.4f, 0};
+  conjugate_gaze(e, p);
+  EXPECT_NEAR(e[kLeft].gaze.out, 0.4f, 1e-6);
+  EXPECT_NEAR(e[kRight].gaze.in, 0.4f, 1e-6);
+  EXPECT_EQ(e[kLeft].gaze.in, 0.0f);
+  EXPECT_EQ(e[kRight].gaze.out, 0.0f);
+  EXPECT_NEAR(e[kLeft].gaze.up, 0.2f, 1e-6);
+  EXPECT_NEAR(e[kRight].gaze.up, 0.2f, 1e-6);
+  // A closing eye counts less and is faded: keep 0.5 on the Right.
+  e[kRight].keep = 0.5;
+  conjugate_gaze(e, p);
+  const float across = (0.6f + 0.5f * 0.2f) / 1.5f;
+  EXPECT_NEAR(e[kLeft].gaze.out, across, 1e-6);
+  EXPECT_NEAR(e[kRight].gaze.in, 0.5f * across, 1e-6);
+  // Neither eye has an iris: nothing changes.
+  std::array<EyeModule::Reading, 2> none;
+  none[kLeft].gaze = {0.1f, 0, 0, 0};
+  conjugate_gaze(none, p);
+  EXPECT_EQ(none[kLeft].gaze.in, 0.1f);
+}
+
+TEST(Blink, APhotoReadsItsLidsAgainstThePriors) {
+  BlinkCalibrator::Options o;
+  o.prior_open = 0.3;
+  o.prior_closed = 0.1;
+  o.low_edge = 0.25;
+  EXPECT_EQ(BlinkCalibrator::from_priors(0.3, o), 0.0);
+  EXPECT_EQ(BlinkCalibrator::from_priors(0.35, o), 0.0);  // wider than the prior: open
+  EXPECT_EQ(BlinkCalibrator::from_priors(0.1, o), 1.0);
+  EXPECT_EQ(BlinkCalibrator::from_priors(0.05, o), 1.0);
+  // Half-way is 0.5 of the range, (0.5 - 0.25) / 0.75 after the low edge.
+  EXPECT_NEAR(BlinkCalibrator::from_priors(0.2, o), 1.0 / 3.0, 1e-12);
+  EXPECT_EQ(BlinkCalibrator::from_priors(0.26, o), 0.0);  // a 20% narrowing is under the low edge
 }
 
 // A drawn eye: skin, a white almond between the landmarks, a dark iris.
@@ -277,6 +364,79 @@ TEST(Outputs, CsvHasOneRowPerFrameAndMarksFramesWithoutAFace) {
   EXPECT_EQ(rows[2][2], "0.0200");
   EXPECT_EQ(rows[0][2 + t.names.size()], "30.00");
   EXPECT_EQ(rows[2].back(), "1");
+}
+
+TEST(Outputs, PhotoCsvNamesEachFileAndWithEveryFaceItsIndexAndBox) {
+  Track t = small_track();
+  t.frames.resize(3);
+  t.photos = {{"a.jpg", -1}, {"sub/b, c.jpg", -1}, {"d.png", -1}};
+  std::stringstream csv(track_csv(t));
+  std::string line;
+  std::getline(csv, line);
+  EXPECT_EQ(line.substr(0, 5 + t.names[0].size()), "file," + t.names[0]);
+  std::getline(csv, line);
+  EXPECT_EQ(line.substr(0, 6), "a.jpg,");
+  std::getline(csv, line);
+  EXPECT_EQ(line.substr(0, 15), "\"sub/b, c.jpg\",");  // a comma in a name is quoted
+  EXPECT_EQ(line.back(), '0');                          // small_track's frame 1 has no face
+  // Every face: face index and box after the file.
+  t.all_faces = true;
+  t.photos = {{"a.jpg", 0}, {"a.jpg", 1}, {"d.png", -1}};
+  t.frames[0].box = {10, 20, 110.5f, 121};
+  t.frames[1] = t.frames[0];
+  t.frames[1].box.left = 200;
+  t.frames[2] = FrameResult{};
+  std::stringstream all(track_csv(t));
+  std::getline(all, line);
+  EXPECT_EQ(line.substr(0, 47), "file,face,box_left,box_top,box_right,box_bottom");
+  std::getline(all, line);
+  EXPECT_EQ(line.substr(0, 30), "a.jpg,0,10.0,20.0,110.5,121.0,");
+  std::getline(all, line);
+  EXPECT_EQ(line.substr(0, 14), "a.jpg,1,200.0,");
+  std::getline(all, line);
+  EXPECT_EQ(line.substr(0, 12), "d.png,,,,,,,");  // no face: no index, no box
+  EXPECT_EQ(line.back(), '0');
+}
+
+TEST(Vmc, ABadAddressIsOneErrorAndAFrameIsOneOscBundleOnTheWire) {
+  const std::vector<std::string> names = small_track().names;
+  for (const std::string bad : {"127.0.0.1", "127.0.0.1:", ":39539", "127.0.0.1:0", "127.0.0.1:70000", "h:39539x"}) {
+    try {
+      VmcSender s(bad, names);
+      ADD_FAILURE() << bad << " accepted";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("--vmc " + bad + ": expected HOST:PORT"), std::string::npos) << e.what();
+    }
+  }
+  // A receiving socket on loopback gets one bundle per frame with a face.
+  const int sock = ::socket(AF_INET, SOCK_DGRAM, 0);
+  ASSERT_GE(sock, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  ASSERT_EQ(::bind(sock, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
+  socklen_t len = sizeof addr;
+  ASSERT_EQ(::getsockname(sock, reinterpret_cast<sockaddr*>(&addr), &len), 0);
+  timeval tv{2, 0};
+  ::setsockopt(sock, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  VmcSender s("127.0.0.1:" + std::to_string(ntohs(addr.sin_port)), names);
+  const Track t = small_track();
+  s.send(t.frames[1]);  // no face: nothing sent
+  s.send(t.frames[2]);
+  EXPECT_EQ(s.bundles_sent(), 1u);
+  char buf[65536];
+  const ssize_t n = ::recv(sock, buf, sizeof buf, 0);
+  ::close(sock);
+  ASSERT_GT(n, 16);
+  EXPECT_EQ(std::string(buf, 8), std::string("#bundle\0", 8));
+  // 52 Blend/Val of (string, float), Apply, Bone/Pos (string, 7 floats).
+  const std::string wire(buf, static_cast<size_t>(n));
+  size_t vals = 0;
+  for (size_t at = wire.find("/VMC/Ext/Blend/Val"); at != std::string::npos; at = wire.find("/VMC/Ext/Blend/Val", at + 1)) ++vals;
+  EXPECT_EQ(vals, 52u);
+  EXPECT_NE(wire.find("/VMC/Ext/Blend/Apply"), std::string::npos);
+  EXPECT_NE(wire.find("/VMC/Ext/Bone/Pos"), std::string::npos);
+  EXPECT_NE(wire.find("EyeBlinkLeft"), std::string::npos);
 }
 
 TEST(Outputs, ArkitMergesSplitShapesInLiveLinkFaceOrder) {

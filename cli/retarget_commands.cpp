@@ -187,8 +187,10 @@ bool photo_input(const RetargetArgs& a) {
 
 // Every image alone: the detector on each, nothing tracked, smoothed or
 // learnt across images; an unreadable image is a row without a face.
+// `each` sees every readable image and its faces (the preview sheet).
 Track photo_pass(const RetargetArgs& a, const train::Model& model, const Character& character,
-                 const face::LandmarkPredictor& predictor) {
+                 const face::LandmarkPredictor& predictor,
+                 const std::function<void(const Image&, const std::vector<FrameResult>&, const std::string&)>& each) {
   const std::vector<fs::path> files = image_files(a.input);
   const fs::path root = fs::is_directory(a.input) ? fs::path(a.input) : fs::path(a.input).parent_path();
   retarget::RetargetOptions o = a.options();
@@ -210,7 +212,10 @@ Track photo_pass(const RetargetArgs& a, const train::Model& model, const Charact
       spdlog::warn("{}; its row has face_found 0", e.what());
       ++unreadable;
     }
-    if (img) found = pipeline.process_photo(*img, a.all_faces);
+    if (img) {
+      found = pipeline.process_photo(*img, a.all_faces);
+      if (each) each(*img, found, name);
+    }
     if (found.empty()) {
       t.frames.emplace_back();
       t.photos.push_back({name, -1});
@@ -257,14 +262,14 @@ void run_retarget(RetargetArgs a) {
   }
   if (fs::path(a.out).extension() != ".csv") throw Error(a.out + ": -o must be a .csv file");
   if (!a.glb.empty() && fs::path(a.glb).extension() != ".glb") throw Error(a.glb + ": --glb must be a .glb file");
-  if (!a.preview.empty() && fs::path(a.preview).extension() != ".mp4") {
-    throw Error(a.preview + ": --preview must be an .mp4 file");
-  }
   const bool photos = photo_input(a);
+  if (!a.preview.empty() && fs::path(a.preview).extension() != (photos ? ".png" : ".mp4")) {
+    throw Error(a.preview + (photos ? ": --preview of photos is a .png contact sheet" : ": --preview must be an .mp4 file"));
+  }
   if (photos) {
     const std::pair<bool, const char*> sequence_only[] = {{a.arkit, "--arkit"},       {!a.glb.empty(), "--glb"},
-                                                          {!a.preview.empty(), "--preview"}, {!a.vmc.empty(), "--vmc"},
-                                                          {a.realtime, "--realtime"}, {a.calibrate, "--calibrate"}};
+                                                          {!a.vmc.empty(), "--vmc"},   {a.realtime, "--realtime"},
+                                                          {a.calibrate, "--calibrate"}};
     for (const auto& [set, flag] : sequence_only) {
       if (set) throw Error(std::string(flag) + ": for a sequence (a video, or a folder of frames with --fps), not photos");
     }
@@ -277,12 +282,39 @@ void run_retarget(RetargetArgs a) {
   const std::vector<Character> characters = load_characters(a.characters, model, a.model);
   if (photos) {
     const face::LandmarkPredictor predictor;
-    const Track t = photo_pass(a, model, characters[0], predictor);
+    // --preview: the first 24 faces beside each character, one sheet.
+    std::unique_ptr<retarget::Preview> sheet;
+    std::vector<Image> tiles;
+    std::vector<std::string> captions;
+    if (!a.preview.empty()) {
+      std::vector<const Character*> cs;
+      for (const auto& c : characters) cs.push_back(&c);
+      sheet = std::make_unique<retarget::Preview>(cs, model.blendshape_names(), 256, a.threads);
+    }
+    const Track t = photo_pass(a, model, characters[0], predictor,
+                               [&](const Image& img, const std::vector<FrameResult>& faces, const std::string& name) {
+                                 for (size_t k = 0; sheet && k < faces.size() && tiles.size() < 24; ++k) {
+                                   tiles.push_back(sheet->compose(img, faces[k]));
+                                   captions.push_back(faces.size() > 1 ? fmt::format("{} #{}", name, k) : name);
+                                 }
+                               });
     write_file_atomic(a.out, retarget::track_csv(t));
     spdlog::info("wrote {}", a.out);
     if (!a.json.empty()) {
       write_file_atomic(a.json, retarget::track_json(t));
       spdlog::info("wrote {}", a.json);
+    }
+    if (sheet && !tiles.empty()) {
+      // Photos differ in shape: every tile padded to the widest.
+      int w = 0;
+      for (const Image& tile : tiles) w = std::max(w, tile.width);
+      for (Image& tile : tiles) {
+        Image padded(w, tile.height, 40);
+        for (int y = 0; y < tile.height; ++y) std::copy_n(tile.at(0, y), size_t(tile.width) * 3, padded.at(0, y));
+        tile = std::move(padded);
+      }
+      write_png(contact_sheet(tiles, captions, 3, "fxr retarget: " + fs::path(a.input).filename().string()), a.preview);
+      spdlog::info("wrote {} ({} faces)", a.preview, tiles.size());
     }
     return;
   }
@@ -428,7 +460,9 @@ RetargetCommands::RetargetCommands(CLI::App& app) : args_(std::make_unique<Args>
                  "Stream each frame live over the VMC protocol (OSC/UDP) to HOST:PORT, e.g. VSeeFace at "
                  "127.0.0.1:39539: ARKit blendshapes (perfect sync names) and the head rotation");
   rt->add_flag("--realtime", a.retarget.realtime, "With --vmc: send a file's frames at its frame rate");
-  rt->add_option("--preview", a.retarget.preview, "Preview .mp4: the frame beside each character (and a .png strip)");
+  rt->add_option("--preview", a.retarget.preview,
+                 "Preview .mp4: the frame beside each character (and a .png strip); for photos a .png sheet of the "
+                 "first 24 faces");
   rt->add_option("--glb", a.retarget.glb, "The character as .glb with the animation (morph weights, head rotation)");
   rt->add_option("--json", a.retarget.json, "Per-frame JSON: weights, pose, landmarks, blink, iris");
   rt->add_option("--threads", a.retarget.threads, "Render threads for the preview (0: all cores)")->capture_default_str();

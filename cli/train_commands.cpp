@@ -267,7 +267,8 @@ TrainCommands::TrainCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
   ab->add_option("-o,--out", a.ablate.out, "Output folder (one run directory per variant, ablation.md/csv, curves.png)")
       ->required();
   ab->add_option("--reference-mlp", a.ablate.reference,
-                 "Script of the plain-MLP reference (python3 + torch) for the table; none: skip it")
+                 "Script of the plain-MLP reference (python3 + torch) for the table; none: skip it (" +
+                     resource_search_text() + ")")
       ->capture_default_str();
   ab->add_option("--parallel", a.ablate.parallel, "Runs trained at once (one core each)")
       ->capture_default_str()

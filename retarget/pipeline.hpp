@@ -82,7 +82,7 @@ struct FrameResult {
   face::Points68 network_input{};  // aligned (and calibrated) landmarks, template frame
   std::array<double, 2> openness{}, blink{};  // [kLeft], [kRight]
   std::array<std::optional<face::Vec2>, 2> iris;
-  std::array<GazeOffset, 2> gaze{};  // iris offsets (valid where iris is)
+  std::array<GazeOffset, 2> gaze{};  // iris offsets, parallax removed (valid where iris is)
   face::FaceBox box{};               // the face box the landmarks came from
 };
 

@@ -24,9 +24,11 @@ mkdir -p "$work/elsewhere"
 (cd "$work/elsewhere" && "$fxr" retarget --model "$model" --input ../photos -o ../photos.csv --json ../photos.json \
   2>../photos.log) || { cat "$work/photos.log"; fail "retarget photos from another folder"; }
 grep -q "broken.jpg.*face_found 0" "$work/photos.log" || fail "no warning naming broken.jpg: $(cat "$work/photos.log")"
-"$fxr" retarget --model "$model" --input "$work/photos" -o "$work/photos_ema.csv" --ema 0.2 2>/dev/null \
-  || fail "retarget photos --ema"
-cmp -s "$work/photos.csv" "$work/photos_ema.csv" || fail "photos: --ema changed the rows (smoothing across photos)"
+"$fxr" retarget --model "$model" --input "$work/photos" -o "$work/photos_ema.csv" --ema 0.2 \
+  --preview "$work/sheet.png" 2>/dev/null || fail "retarget photos --ema --preview"
+/usr/bin/python3 -c "import cv2, sys; im = cv2.imread(sys.argv[1]); assert im is not None and im.shape[0] > 2 * 256 and im.shape[1] > 3 * 512, None if im is None else im.shape" \
+  "$work/sheet.png" || fail "photos --preview: no contact sheet of 6 faces"
+cmp -s "$work/photos.csv" "$work/photos_ema.csv" || fail "photos: --ema or --preview changed the rows"
 "$fxr" retarget --model "$model" --input "$work/photos/kim1_crop.jpg" -o "$work/kim.csv" 2>/dev/null \
   || fail "retarget one photo"
 # A photo with the same face twice, side by side.
@@ -86,8 +88,10 @@ assert abs(float(t[0]["yaw"]) - float(t[1]["yaw"])) < 2, [r["yaw"] for r in t]
 PY
 echo "photos: a file column, an unreadable image as a row without a face, the same row alone and in a folder, two faces"
 out=$work/bad.csv
-expect_error "photos with --preview" "for a sequence" "$out" \
+expect_error "photos with a video preview" "a .png contact sheet" "$out" \
   "$fxr" retarget --model "$model" --input "$work/photos" -o "$out" --preview "$work/bad.mp4"
+expect_error "photos with --glb" "for a sequence" "$out" \
+  "$fxr" retarget --model "$model" --input "$work/photos" -o "$out" --glb "$work/bad.glb"
 expect_error "all faces of a video" "--all-faces: for photos" "$out" \
   "$fxr" retarget --model "$model" --input "$video" -o "$out" --all-faces
 expect_error "photos of a video" "--photos" "$out" "$fxr" retarget --model "$model" --input "$video" -o "$out" --photos

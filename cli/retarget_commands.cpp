@@ -90,6 +90,11 @@ struct EvaluateArgs : PipelineArgs {
   int every = 1;
 };
 
+// A video's own rate, else --fps, else 30.
+double frame_rate(const FrameSource& frames, const PipelineArgs& a) {
+  return frames.fps() > 0 ? frames.fps() : (a.fps > 0 ? a.fps : 30.0);
+}
+
 // The --character files, or the one the run was trained on (its record in
 // model.json), so a run works from any folder.
 std::vector<Character> load_characters(const std::vector<std::string>& paths, const train::Model& model,
@@ -121,7 +126,7 @@ Track pipeline_pass(const PipelineArgs& a, const retarget::RetargetOptions& o, c
   FrameSource frames(a.input);
   Track t;
   t.names = model.blendshape_names();
-  t.fps = frames.fps() > 0 ? frames.fps() : (a.fps > 0 ? a.fps : 30.0);
+  t.fps = frame_rate(frames, a);
   retarget::Retargeter pipeline(model, character, o, t.fps, predictor);
   const long total = frames.frame_count();
   Progress progress(what, total > 0 ? static_cast<size_t>(total) : 0);
@@ -236,11 +241,6 @@ Track photo_pass(const RetargetArgs& a, const train::Model& model, const Charact
   return t;
 }
 
-double input_fps(const PipelineArgs& a) {
-  FrameSource probe(a.input);
-  return probe.fps() > 0 ? probe.fps() : (a.fps > 0 ? a.fps : 30.0);
-}
-
 void log_summary(const retarget::TrackSummary& s) {
   spdlog::info("r(jawOpen, inner-lip gap) = {:.3f}; mean frame-to-frame change {:.4f}; detector ran on {} frames",
                s.jaw_lip_r, s.mean_change, s.detector_runs);
@@ -320,7 +320,8 @@ void run_retarget(RetargetArgs a) {
   }
   std::unique_ptr<retarget::VmcSender> vmc;
   if (!a.vmc.empty()) vmc = std::make_unique<retarget::VmcSender>(a.vmc, model.blendshape_names());
-  const double fps = input_fps(a);
+  // --realtime paces the stream at the input's rate.
+  const double fps = a.realtime ? frame_rate(FrameSource(a.input), a) : 0;
   std::chrono::steady_clock::time_point stream_start;
   std::unique_ptr<retarget::Preview> preview;
   std::unique_ptr<VideoWriter> video;
@@ -335,7 +336,7 @@ void run_retarget(RetargetArgs a) {
     std::vector<const Character*> cs;
     for (const auto& c : characters) cs.push_back(&c);
     preview = std::make_unique<retarget::Preview>(cs, model.blendshape_names(), h, a.threads);
-    video = std::make_unique<VideoWriter>(a.preview, fps);
+    video = std::make_unique<VideoWriter>(a.preview, frame_rate(probe, a));
     strip_every = std::max(1L, probe.frame_count() / 6);
   }
   const face::LandmarkPredictor predictor;  // one for every pass (~0.7 s to load)

@@ -144,21 +144,22 @@ port_file=$work/port
 receiver=$!
 for _ in $(seq 50); do [ -s "$port_file" ] && break; sleep 0.1; done
 port=$(cat "$port_file")
-start=$(date +%s.%N)
 "$fxr" retarget --model "$model" --input "$work/clip.mp4" -o "$work/live.csv" --arkit --vmc "127.0.0.1:$port" --realtime \
   2>"$work/live.log" || { kill $receiver; cat "$work/live.log"; fail "retarget --vmc"; }
-end=$(date +%s.%N)
 wait $receiver || fail "OSC receiver"
-/usr/bin/python3 - "$work/received.json" "$work/live.csv" "$start" "$end" <<'PY' || fail "VMC messages"
+/usr/bin/python3 - "$work/received.json" "$work/live.csv" <<'PY' || fail "VMC messages"
 import csv, json, math, sys
 import numpy as np
-bundles = json.load(open(sys.argv[1]))
+got = json.load(open(sys.argv[1]))
+bundles, times = got["packets"], got["times"]
 rows = list(csv.reader(open(sys.argv[2])))
 head, rows = rows[0], rows[1:]
 shapes = head[2:54]
 found = [r for r in rows if r[1] != "0"]
 assert len(bundles) == len(found) == 50, (len(bundles), len(found))
-assert float(sys.argv[4]) - float(sys.argv[3]) >= 49 / 25 - 0.05, "--realtime did not pace the clip"
+# --realtime: the 50 frames of a 25 fps clip arrive over ~1.96 s (unpaced: ~0.7 s here).
+span = times[-1] - times[0]
+assert span >= 49 / 25 - 0.1, ("--realtime did not pace the clip", span)
 for b, r in zip(bundles, found):
     names = [m[0] for m in b]
     assert names == ["/VMC/Ext/Blend/Val"] * 52 + ["/VMC/Ext/Blend/Apply", "/VMC/Ext/Bone/Pos"], names
@@ -180,7 +181,7 @@ for b, r in zip(bundles, found):
     got_q = np.array(bone[4:8])
     assert min(np.abs(got_q - unity).max(), np.abs(got_q + unity).max()) < 2e-4, (got_q, unity)
 print("vmc: %d bundles of 52 Blend/Val + Apply + Bone/Pos Head; values and head rotation match the CSV; "
-      "paced over %.2f s" % (len(bundles), float(sys.argv[4]) - float(sys.argv[3])))
+      "paced over %.2f s" % (len(bundles), span))
 PY
 expect_error "bad vmc port" "--vmc 127.0.0.1:notaport" "$out" \
   "$fxr" retarget --model "$model" --input "$work/clip.mp4" -o "$out" --vmc 127.0.0.1:notaport

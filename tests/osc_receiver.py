@@ -1,6 +1,7 @@
 """An OSC 1.0 reader independent of liblo: receives UDP packets on 127.0.0.1,
-decodes bundles and messages (types s, f, i), and writes them as JSON, one
-list of [address, [args]] per packet. Usage: osc_receiver.py PORT_FILE OUT.json
+decodes bundles and messages (types s, f, i), and writes them as JSON:
+{"packets": one list of [address, [args]] per packet, "times": each packet's
+arrival in seconds}. Usage: osc_receiver.py PORT_FILE OUT.json
 IDLE_S: the chosen port goes to PORT_FILE; it stops IDLE_S seconds after the
 last packet (or 120 s after starting with none)."""
 import json
@@ -55,16 +56,17 @@ def main():
         f.write(str(sock.getsockname()[1]))
     import os
     os.replace(port_file + ".tmp", port_file)
-    packets, deadline = [], time.time() + 120
+    packets, times, deadline = [], [], time.time() + 120
     while True:
         sock.settimeout(max(0.01, deadline - time.time()))
         try:
             data, _ = sock.recvfrom(65536)
         except socket.timeout:
             break
+        times.append(time.time())
         packets.append(packet(data))
         deadline = time.time() + idle
-    json.dump(packets, open(out_path, "w"))
+    json.dump({"packets": packets, "times": times}, open(out_path, "w"))
 
 
 main()

@@ -182,21 +182,21 @@ Track run_pipeline(const PipelineArgs& a, const train::Model& model, const Chara
   return pipeline_pass(a, o, model, character, predictor, what, std::forward<Each>(each));
 }
 
-// An image or a folder of images is independent photos, unless --fps makes
-// the folder a sequence; --photos says so outright.
-bool photo_input(const RetargetArgs& a) {
-  const std::vector<fs::path> files = image_files(a.input);
+// The photos to read one by one: an image or a folder of images, unless --fps
+// makes the folder a sequence (--photos says so outright); empty for a sequence.
+std::vector<fs::path> photo_files(const RetargetArgs& a) {
+  std::vector<fs::path> files = image_files(a.input);
   if (a.photos && files.empty()) throw Error("--photos: " + a.input + " is a video (its frames are a sequence)");
-  return a.photos || (!files.empty() && a.fps == 0);
+  if (!a.photos && a.fps > 0) files.clear();
+  return files;
 }
 
 // Every image alone: the detector on each, nothing tracked, smoothed or
 // learnt across images; an unreadable image is a row without a face.
 // `each` sees every readable image and its faces (the preview sheet).
-Track photo_pass(const RetargetArgs& a, const train::Model& model, const Character& character,
-                 const face::LandmarkPredictor& predictor,
+Track photo_pass(const RetargetArgs& a, const std::vector<fs::path>& files, const train::Model& model,
+                 const Character& character, const face::LandmarkPredictor& predictor,
                  const std::function<void(const Image&, const std::vector<FrameResult>&, const std::string&)>& each) {
-  const std::vector<fs::path> files = image_files(a.input);
   const fs::path root = fs::is_directory(a.input) ? fs::path(a.input) : fs::path(a.input).parent_path();
   retarget::RetargetOptions o = a.options();
   o.photos = true;
@@ -262,7 +262,8 @@ void run_retarget(RetargetArgs a) {
   }
   if (fs::path(a.out).extension() != ".csv") throw Error(a.out + ": -o must be a .csv file");
   if (!a.glb.empty() && fs::path(a.glb).extension() != ".glb") throw Error(a.glb + ": --glb must be a .glb file");
-  const bool photos = photo_input(a);
+  const std::vector<fs::path> photo_list = photo_files(a);
+  const bool photos = !photo_list.empty();
   if (!a.preview.empty() && fs::path(a.preview).extension() != (photos ? ".png" : ".mp4")) {
     throw Error(a.preview + (photos ? ": --preview of photos is a .png contact sheet" : ": --preview must be an .mp4 file"));
   }
@@ -291,7 +292,7 @@ void run_retarget(RetargetArgs a) {
       for (const auto& c : characters) cs.push_back(&c);
       sheet = std::make_unique<retarget::Preview>(cs, model.blendshape_names(), 256, a.threads);
     }
-    const Track t = photo_pass(a, model, characters[0], predictor,
+    const Track t = photo_pass(a, photo_list, model, characters[0], predictor,
                                [&](const Image& img, const std::vector<FrameResult>& faces, const std::string& name) {
                                  for (size_t k = 0; sheet && k < faces.size() && tiles.size() < 24; ++k) {
                                    tiles.push_back(sheet->compose(img, faces[k]));
@@ -305,14 +306,6 @@ void run_retarget(RetargetArgs a) {
       spdlog::info("wrote {}", a.json);
     }
     if (sheet && !tiles.empty()) {
-      // Photos differ in shape: every tile padded to the widest.
-      int w = 0;
-      for (const Image& tile : tiles) w = std::max(w, tile.width);
-      for (Image& tile : tiles) {
-        Image padded(w, tile.height, 40);
-        for (int y = 0; y < tile.height; ++y) std::copy_n(tile.at(0, y), size_t(tile.width) * 3, padded.at(0, y));
-        tile = std::move(padded);
-      }
       write_png(contact_sheet(tiles, captions, 3, "fxr retarget: " + fs::path(a.input).filename().string()), a.preview);
       spdlog::info("wrote {} ({} faces)", a.preview, tiles.size());
     }

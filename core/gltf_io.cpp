@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cstring>
 #include <sstream>
+#include <string_view>
 
 #include "core/appearance.hpp"
 #include "core/atomic_file.hpp"
@@ -459,18 +460,22 @@ Character load_character(const std::filesystem::path& path) {
   return c;
 }
 
+namespace {
+constexpr std::string_view kRecordHash = "#fnv1a=";
+}  // namespace
+
 std::string character_record(const std::filesystem::path& file) {
-  return file.filename().string() + "#fnv1a=" + hex(fnv1a(read_file(file)));
+  return file.filename().string() + std::string(kRecordHash) + hex(fnv1a(read_file(file)));
 }
 
 std::string record_hash(const std::string& record) {
-  const auto at = record.find("#fnv1a=");
-  return at == std::string::npos ? "" : record.substr(at + 7);
+  const auto at = record.find(kRecordHash);
+  return at == std::string::npos ? "" : record.substr(at + kRecordHash.size());
 }
 
 std::optional<std::filesystem::path> locate_character(const std::string& record,
                                                       const std::vector<std::filesystem::path>& folders) {
-  const auto at = record.find("#fnv1a=");
+  const auto at = record.find(kRecordHash);
   if (at == std::string::npos || at == 0) return std::nullopt;
   const std::string name = record.substr(0, at);
   for (const auto& folder : folders) {

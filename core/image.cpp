@@ -90,7 +90,12 @@ void draw_points(Image& img, std::span<const Eigen::Vector2f> points, std::array
 Image contact_sheet(const std::vector<Image>& tiles, const std::vector<std::string>& captions,
                     int columns, const std::string& title) {
   if (tiles.empty()) throw Error("contact sheet without tiles");
-  const int tw = tiles[0].width, th = tiles[0].height;
+  // Cells fit the largest tile; a smaller one sits at its cell's top left.
+  int tw = 0, th = 0;
+  for (const Image& t : tiles) {
+    tw = std::max(tw, t.width);
+    th = std::max(th, t.height);
+  }
   const int caption_h = std::max(14, th / 10), title_h = 36;
   const int rows = (static_cast<int>(tiles.size()) + columns - 1) / columns;
   cv::Mat sheet(title_h + rows * (th + caption_h), columns * tw, CV_8UC3, cv::Scalar(24, 24, 24));
@@ -100,8 +105,9 @@ Image contact_sheet(const std::vector<Image>& tiles, const std::vector<std::stri
   for (size_t i = 0; i < tiles.size(); ++i) {
     const int r = static_cast<int>(i) / columns, col = static_cast<int>(i) % columns;
     const int x = col * tw, y = title_h + r * (th + caption_h);
-    cv::Mat tile_rgb(th, tw, CV_8UC3, const_cast<uint8_t*>(tiles[i].rgb.data()));
-    cv::cvtColor(tile_rgb, sheet(cv::Rect(x, y, tw, th)), cv::COLOR_RGB2BGR);
+    const Image& t = tiles[i];
+    cv::Mat tile_rgb(t.height, t.width, CV_8UC3, const_cast<uint8_t*>(t.rgb.data()));
+    cv::cvtColor(tile_rgb, sheet(cv::Rect(x, y, t.width, t.height)), cv::COLOR_RGB2BGR);
     if (i < captions.size()) {
       cv::putText(sheet, captions[i], {x + 4, y + th + caption_h - 4}, cv::FONT_HERSHEY_SIMPLEX,
                   scale, cv::Scalar(220, 220, 220), 1, cv::LINE_AA);

@@ -35,7 +35,8 @@ void draw_points(Image& img, std::span<const Eigen::Vector2f> points, std::array
 // Resampled to w x h (area filter when shrinking, bilinear otherwise).
 Image resized(const Image& img, int w, int h);
 
-// Tiles of equal size in a grid with a caption under each.
+// Tiles in a grid with a caption under each; every cell has the size of the
+// largest tile.
 Image contact_sheet(const std::vector<Image>& tiles, const std::vector<std::string>& captions,
                     int columns, const std::string& title);
 

@@ -253,10 +253,16 @@ GazeWeights GazeCalibrator::update(const GazeOffset& g, double blink) {
 
 GazeWeights GazeCalibrator::peek(const GazeOffset& g) const { return weights(g, 0.0); }
 
+namespace {
+// How much gaze a closing eye keeps: all when open, none from blink 0.5 on
+// (the lid, not the iris, moves the measured centre then).
+double gaze_kept(double blink) { return std::clamp(1.0 - blink / 0.5, 0.0, 1.0); }
+}  // namespace
+
 GazeWeights GazeCalibrator::weights(const GazeOffset& g, double blink) const {
   const double dh = g.horizontal - (o_.calibrate ? h_.value() : o_.zero.horizontal);
   const double dv = g.vertical - (o_.calibrate ? v_.value() : o_.zero.vertical);
-  const double keep = std::clamp(1.0 - blink / 0.5, 0.0, 1.0);
+  const double keep = gaze_kept(blink);
   auto w = [keep](double x, double range) { return static_cast<float>(keep * std::clamp(x / range, 0.0, 1.0)); };
   return {w(-dh, o_.in_range), w(dh, o_.out_range), w(dv, o_.up_range), w(-dv, o_.down_range)};
 }
@@ -287,7 +293,7 @@ EyeModule::Reading EyeModule::read(const Image& img, const face::Points68& p, co
   if (r.iris) {
     r.gaze = gaze_.update(r.offset, r.blink);
     r.open_gaze = gaze_.peek(r.offset);
-    r.keep = std::clamp(1.0 - r.blink / 0.5, 0.0, 1.0);
+    r.keep = gaze_kept(r.blink);
   }
   return r;
 }

@@ -59,6 +59,8 @@ struct CommonArgs {
 
 struct TrainArgs : CommonArgs {
   std::string variant;
+  bool distributed = false;
+  int timeout_s = 300;
 };
 
 struct PredictArgs {
@@ -99,10 +101,13 @@ void run_train(const TrainArgs& a) {
   o.out = a.out;
   o.character = a.character;
   o.resume = a.resume;
+  o.distributed = a.distributed;
+  o.timeout_s = a.timeout_s;
   if (!a.character.empty() && !fs::exists(o.character)) {
     throw Error(a.character + ": no such character (needed for the reprojection metric)");
   }
   const train::TrainReport r = train::train(cfg, o);
+  if (r.rank != 0) return;  // rank 0 reports for all
   std::printf("%s: %lld parameters, %zu epochs (best %d), %.0f s training\n", train::variant_name(cfg.variant).c_str(),
               static_cast<long long>(r.parameters), r.log.size(), r.best_epoch, r.train_seconds);
   print_eval("test split", r.test);
@@ -219,6 +224,14 @@ TrainCommands::TrainCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
   tr->add_option("--variant", a.train.variant, "none | conv | full (overrides the config; default full)");
   tr->add_option("-o,--out", a.train.out, "Run directory (model.json, best.pt, last.pt, log.csv, metrics.json)")
       ->required();
+  tr->add_flag("--distributed", a.train.distributed,
+               "Data-parallel over processes (Gloo over TCP): the ranks meet at MASTER_ADDR:MASTER_PORT with RANK and "
+               "WORLD_SIZE, or as Slurm's srun tasks (the first node of the job); each takes its slice of every global "
+               "batch of batch x ranks samples; rank 0 writes --out (see scripts/slurm/train.sbatch)");
+  tr->add_option("--timeout", a.train.timeout_s,
+                 "With --distributed: seconds to wait for the other ranks (to join, or at each step) before giving up")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 86400));
   tr->callback([&a] { run_train(a.train); });
 
   auto* pr = app.add_subcommand("predict", "Predict blendshape weights for a dataset with a trained model");

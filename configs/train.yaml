@@ -6,6 +6,7 @@
 variant: full            # none | conv | full (--variant overrides)
 epochs: 25
 batch: 128               # the paper: 16 (noisier steps, 3x slower here, worse test error)
+accumulate: 1            # parts of `batch` samples summed per step: a step of N ranks on one process
 lr: 1.0e-3
 lr_schedule: cosine      # cosine (lr -> 0 over the epochs) | step (halve every lr_halve_every)
 lr_halve_every: 3        # step only

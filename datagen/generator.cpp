@@ -532,9 +532,16 @@ std::pair<int, int> parse_shard(const std::string& text) {
 void merge_shards(const std::vector<fs::path>& files, const fs::path& out) {
   if (files.empty()) throw Error("datagen merge: no shard files given");
   check_writable(out);
+  // Sorted with their names, so an error names the file at fault.
+  std::vector<std::pair<Dataset, fs::path>> read;
+  for (const auto& f : files) read.emplace_back(read_dataset(f), f);
+  std::sort(read.begin(), read.end(), [](const auto& a, const auto& b) { return a.first.first_sample < b.first.first_sample; });
   std::vector<Dataset> shards;
-  for (const auto& f : files) shards.push_back(read_dataset(f));
-  std::sort(shards.begin(), shards.end(), [](const Dataset& a, const Dataset& b) { return a.first_sample < b.first_sample; });
+  std::vector<fs::path> names;
+  for (auto& [d, f] : read) {
+    shards.push_back(std::move(d));
+    names.push_back(f);
+  }
   Dataset merged = shards[0];
   uint64_t expect = shards[0].count;
   if (shards[0].first_sample != 0) throw Error("datagen merge: no shard starts at sample 0 (shard 0 missing?)");
@@ -543,7 +550,7 @@ void merge_shards(const std::vector<fs::path>& files, const fs::path& out) {
     if (s.config != merged.config || s.config_dir != merged.config_dir || s.seed != merged.seed || s.character != merged.character ||
         s.total_count != merged.total_count || s.landmark_source != merged.landmark_source ||
         s.face_box_source != merged.face_box_source) {
-      throw Error("datagen merge: " + files[i].string() + " comes from another run (config, seed or character differ)");
+      throw Error("datagen merge: " + names[i].string() + " comes from another run (config, seed or character differ)");
     }
     if (s.first_sample != expect) {
       throw Error("datagen merge: samples " + std::to_string(expect) + ".. are missing (or a shard is repeated)");

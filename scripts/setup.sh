@@ -20,6 +20,9 @@ packages=(
   blender python3 python3-numpy python3-h5py python3-opencv
   # Live output (issue 15): the VMC protocol is OSC over UDP; liblo sends it.
   liblo-dev
+  # Scale-out (issue 12): a one-node Slurm cluster in the tests, and the Gloo
+  # headers libtorch's c10d ProcessGroupGloo includes.
+  slurm-wlm munge libgloo-dev
 )
 
 missing=()

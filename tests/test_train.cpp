@@ -2,13 +2,17 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <map>
 #include <nlohmann/json.hpp>
+#include <thread>
+#include <unistd.h>
 
 #include "core/atomic_file.hpp"
 #include "render/face_renderer.hpp"
 #include "test_data.hpp"
 #include "core/random.hpp"
 #include "train/conventions.hpp"
+#include "train/distributed.hpp"
 #include "train/metrics.hpp"
 #include "train/network.hpp"
 #include "train/trainer.hpp"
@@ -245,6 +249,102 @@ TEST(Network, LossEqualsTheHandComputedValue) {
   EXPECT_NEAR(loss.item<double>(), 0.55 / 6 + 0.0205, 1e-7);
   auto [l0, a0, act0] = loss_terms(pred, torch::zeros({2, 3}), 1.0, 0.1);
   EXPECT_EQ(act0.item<float>(), 0.f);  // no active truth: the term is 0, not NaN
+}
+
+// One rank's part of a batch, normalised by the whole batch's counts: the
+// parts' losses add up to the whole batch's.
+TEST(Network, LossPartsAddUpToTheWholeBatch) {
+  const torch::Tensor pred = torch::tensor({0.5f, 0.2f, 0.0f, 0.9f, 0.1f, 0.3f}).view({2, 3});
+  const torch::Tensor truth = torch::tensor({1.0f, 0.0f, 0.0f, 0.5f, 0.0f, 0.0f}).view({2, 3});
+  auto [loss, all, active] = loss_terms(pred, truth, 1.0, 0.1);
+  auto [l0, a0, act0] = loss_terms_part(pred.narrow(0, 0, 1), truth.narrow(0, 0, 1), 1.0, 0.1, 6, 2);
+  auto [l1, a1, act1] = loss_terms_part(pred.narrow(0, 1, 1), truth.narrow(0, 1, 1), 1.0, 0.1, 6, 2);
+  EXPECT_NEAR(a0.item<double>() + a1.item<double>(), all.item<double>(), 1e-7);
+  EXPECT_NEAR(act0.item<double>() + act1.item<double>(), active.item<double>(), 1e-7);
+  EXPECT_NEAR(l0.item<double>() + l1.item<double>(), loss.item<double>(), 1e-7);
+  EXPECT_NEAR(act0.item<double>(), 0.25 / 2, 1e-7);  // 0.25 of the batch's two active weights
+}
+
+Env env_of(std::map<std::string, std::string> vars) {
+  return [vars](const std::string& name) -> std::optional<std::string> {
+    const auto it = vars.find(name);
+    if (it == vars.end()) return std::nullopt;
+    return it->second;
+  };
+}
+
+TEST(Distributed, RendezvousFromTheEnvironmentOrSlurmAndMissingVariablesNamed) {
+  const Rendezvous e = rendezvous_from(env_of({{"MASTER_ADDR", "10.0.0.5"}, {"MASTER_PORT", "29500"}, {"RANK", "3"},
+                                               {"WORLD_SIZE", "4"}, {"SLURM_PROCID", "0"}}));
+  EXPECT_EQ(e.addr, "10.0.0.5");
+  EXPECT_EQ(e.port, 29500);
+  EXPECT_EQ(e.rank, 3);
+  EXPECT_EQ(e.world, 4);
+  EXPECT_EQ(e.source, "env");  // explicit variables win over Slurm's
+  const Rendezvous s = rendezvous_from(env_of({{"SLURM_PROCID", "1"}, {"SLURM_NTASKS", "8"},
+                                               {"SLURM_JOB_NODELIST", "cpu[007-012,020],gpu1"}, {"SLURM_JOB_ID", "123456"}}));
+  EXPECT_EQ(s.addr, "cpu007");
+  EXPECT_EQ(s.port, 20000 + 123456 % 20000);
+  EXPECT_EQ(s.rank, 1);
+  EXPECT_EQ(s.world, 8);
+  EXPECT_EQ(rendezvous_from(env_of({{"SLURM_PROCID", "0"}, {"SLURM_NTASKS", "2"}, {"SLURM_JOB_NODELIST", "vm"},
+                                    {"MASTER_ADDR", "127.0.0.1"}, {"MASTER_PORT", "4242"}}))
+                .addr,
+            "127.0.0.1");
+  EXPECT_EQ(first_node("n1"), "n1");
+  EXPECT_EQ(first_node("a[1-3]"), "a1");
+  EXPECT_EQ(first_node("rack[2]-n[4-5]"), "rack2-n[4-5]");
+  EXPECT_EQ(first_node("x,y[1-2]"), "x");
+
+  auto error = [](std::map<std::string, std::string> v) { return error_of([&] { rendezvous_from(env_of(v)); }); };
+  EXPECT_NE(error({}).find("no rendezvous: set MASTER_ADDR, MASTER_PORT, RANK and WORLD_SIZE"), std::string::npos);
+  EXPECT_NE(error({{"RANK", "0"}, {"MASTER_ADDR", "h"}}).find("MASTER_PORT, WORLD_SIZE not set"), std::string::npos);
+  EXPECT_NE(error({{"RANK", "2"}, {"WORLD_SIZE", "2"}, {"MASTER_ADDR", "h"}, {"MASTER_PORT", "1"}}).find("RANK='2'"),
+            std::string::npos);
+  EXPECT_NE(error({{"RANK", "0"}, {"WORLD_SIZE", "two"}, {"MASTER_ADDR", "h"}, {"MASTER_PORT", "1"}}).find("WORLD_SIZE='two'"),
+            std::string::npos);
+  EXPECT_NE(error({{"SLURM_PROCID", "0"}}).find("SLURM_NTASKS, SLURM_JOB_NODELIST not"), std::string::npos);
+}
+
+// Three ranks (threads of this process, over TCP): every rank gets the
+// rank-order sum ((a + b) + c), bit for bit, on values where the order of a
+// float sum shows.
+TEST(Distributed, SumInRankOrderIsTheSequentialSumOnEveryRank) {
+  constexpr int kWorld = 3;
+  constexpr size_t kN = 1001;  // not a multiple of the ranks: a padded chunk
+  auto value = [](int r, size_t i) {
+    const float big[kWorld] = {1e8f, -1e8f, 1.f};
+    return i % 2 ? big[r] : static_cast<float>(r + 1) * 0.1f + static_cast<float>(i) * 1e-3f;
+  };
+  std::vector<float> expect(kN);
+  for (size_t i = 0; i < kN; ++i) expect[i] = (value(0, i) + value(1, i)) + value(2, i);
+  EXPECT_NE(value(0, 1) + (value(1, 1) + value(2, 1)), expect[1]);  // the order shows
+  std::vector<std::vector<float>> got(kWorld);
+  std::vector<std::string> errors(kWorld);
+  const int port = 21000 + static_cast<int>(::getpid() % 20000);
+  std::vector<std::thread> ranks;
+  for (int r = 0; r < kWorld; ++r) {
+    ranks.emplace_back([&, r] {
+      try {
+        ProcessGroup g({"127.0.0.1", port, r, kWorld, "test"}, std::chrono::seconds(30));
+        EXPECT_EQ(g.rank(), r);
+        got[r].resize(kN);
+        for (size_t i = 0; i < kN; ++i) got[r][i] = value(r, i);
+        g.sum_in_rank_order(got[r]);
+        std::string bytes = r == 1 ? std::string("from rank 1\0with a zero", 24) : "";
+        g.broadcast(bytes, 1);
+        if (bytes != std::string("from rank 1\0with a zero", 24)) errors[r] = "broadcast: " + bytes;
+        g.barrier();
+      } catch (const std::exception& e) {
+        errors[r] = e.what();
+      }
+    });
+  }
+  for (auto& t : ranks) t.join();
+  for (int r = 0; r < kWorld; ++r) {
+    EXPECT_EQ(errors[r], "") << r;
+    EXPECT_EQ(got[r], expect) << r;
+  }
 }
 
 // The network can fit: 64 samples, full batch, to a small fraction of the

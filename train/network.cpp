@@ -444,6 +444,15 @@ std::array<torch::Tensor, 3> loss_terms(const torch::Tensor& pred, const torch::
   return {w_all * all + w_active * active, all, active};
 }
 
+std::array<torch::Tensor, 3> loss_terms_part(const torch::Tensor& pred, const torch::Tensor& truth, double w_all,
+                                             double w_active, double entries, double active) {
+  const torch::Tensor sq = (pred - truth).square();
+  const torch::Tensor mask = (truth > 0).to(torch::kFloat);
+  const torch::Tensor all = sq.sum() / entries;
+  const torch::Tensor act = (sq * mask).sum() / std::max(1.0, active);
+  return {w_all * all + w_active * act, all, act};
+}
+
 int64_t LandmarkNetImpl::parameter_count() const {
   int64_t total = 0;
   for (const auto& p : parameters()) total += p.numel();

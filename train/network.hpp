@@ -127,6 +127,12 @@ std::vector<int64_t> mirror_targets(const std::vector<std::string>& names);
 // weights whose truth is > 0; 0 when none is). Returns {loss, all, active}.
 std::array<torch::Tensor, 3> loss_terms(const torch::Tensor& pred, const torch::Tensor& truth, double w_all,
                                         double w_active);
+// The same loss for one rank's part of a batch split across ranks: sums over
+// the part divided by the whole batch's count of weights (`entries`) and of
+// active weights (`active`, taken as 1 when 0), so that the parts' losses and
+// gradients add up to the whole batch's.
+std::array<torch::Tensor, 3> loss_terms_part(const torch::Tensor& pred, const torch::Tensor& truth, double w_all,
+                                             double w_active, double entries, double active);
 
 
 }  // namespace fxr::train

@@ -127,6 +127,7 @@ void validate(const TrainConfig& c) {
   };
   need(c.epochs >= 1, "epochs must be >= 1");
   need(c.batch >= 1, "batch must be >= 1");
+  need(c.accumulate >= 1 && c.accumulate <= 4096, "accumulate must be in [1, 4096]");
   need(c.lr > 0, "lr must be > 0");
   need(c.lr_halve_every >= 1, "lr_halve_every must be >= 1");
   need(c.beta1 >= 0 && c.beta1 < 1 && c.beta2 >= 0 && c.beta2 < 1, "adam betas must be in [0,1)");

@@ -36,7 +36,11 @@ std::string lr_schedule_name(LrSchedule s);
 struct TrainConfig {
   Variant variant = Variant::Full;
   int epochs = 25;
-  int batch = 128;
+  int batch = 128;       // samples per step (per rank when distributed)
+  // A step sums the gradients of this many parts of `batch` samples each, in
+  // order (gradient accumulation): one process then takes the steps a run on
+  // as many ranks takes, bit for bit.
+  int accumulate = 1;
   double lr = 1e-3;
   LrSchedule lr_schedule = LrSchedule::Cosine;
   int lr_halve_every = 3;  // step: lr *= 0.5 every this many epochs
@@ -67,6 +71,8 @@ void for_each_setting(C& c, F&& f) {
   f("variant", c.variant, true);
   f("epochs", c.epochs, false);
   f("batch", c.batch, true);
+  // Keyed by the trainer, with the ranks, as the number of parts of a step.
+  f("accumulate", c.accumulate, false);
   f("lr", c.lr, true);
   f("lr_schedule", c.lr_schedule, true);
   f("lr_halve_every", c.lr_halve_every, true);

@@ -3,7 +3,9 @@
 #include <spdlog/spdlog.h>
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <chrono>
+#include <functional>
 #include <cmath>
 #include <nlohmann/json.hpp>
 #include <numeric>
@@ -19,6 +21,7 @@
 #include "core/progress.hpp"
 #include "core/random.hpp"
 #include "train/conventions.hpp"
+#include "train/distributed.hpp"
 #include "train/inputs.hpp"
 #include "train/network.hpp"
 
@@ -121,8 +124,8 @@ std::string archive_bytes(torch::serialize::OutputArchive& a) {
   return s.str();
 }
 
-void load_archive(torch::serialize::InputArchive& a, const fs::path& file) {
-  const std::string bytes = read_file(file);
+// `bytes` read from `file` (named in the error).
+void load_archive_bytes(torch::serialize::InputArchive& a, const std::string& bytes, const fs::path& file) {
   std::istringstream s(bytes);
   try {
     a.load_from(s);
@@ -130,6 +133,8 @@ void load_archive(torch::serialize::InputArchive& a, const fs::path& file) {
     throw Error(file.string() + ": not a torch checkpoint (corrupt?)");
   }
 }
+
+void load_archive(torch::serialize::InputArchive& a, const fs::path& file) { load_archive_bytes(a, read_file(file), file); }
 
 // Loads parameters into `net`, naming the file when they do not fit.
 void load_net(LandmarkNet& net, torch::serialize::InputArchive& a, const fs::path& file, const std::string& variant) {
@@ -313,37 +318,159 @@ fs::path run_character(const TrainOptions& opts, const Dataset& d) {
   return {};
 }
 
+namespace {
+
+// Model and optimizer state, as last.pt holds it.
+std::string state_bytes(LandmarkNet& net, const FusedAdam& adam) {
+  torch::serialize::OutputArchive a, am, ao;
+  net->save(am);
+  adam.save(ao);
+  a.write("model", am);
+  a.write("optimizer", ao);
+  return archive_bytes(a);
+}
+
+void load_state(const std::string& bytes, const fs::path& file, const std::string& variant, LandmarkNet& net,
+                FusedAdam& adam) {
+  torch::serialize::InputArchive a, am, ao;
+  load_archive_bytes(a, bytes, file);
+  a.read("model", am);
+  a.read("optimizer", ao);
+  load_net(net, am, file, variant);
+  adam.load(ao);
+}
+
+// What rank 0 found in the run directory, for the others.
+struct RunStart {
+  json meta;                // model.json of the run resumed; null when new
+  std::string state;        // last.pt's bytes when resumed
+};
+
+// Rank 0's check of the run directory: one run per directory, resumed only
+// with the same variant, data, config and parts per step.
+RunStart open_run(const RunFiles& files, const TrainOptions& opts, const std::string& variant,
+                  const std::string& data_hash, const std::string& key, int parts) {
+  RunStart s;
+  if (!fs::exists(files.model())) {
+    fs::create_directories(opts.out);
+    check_writable(files.model());
+    return s;
+  }
+  if (!opts.resume) {
+    throw Error(opts.out.string() + " already holds a run (--resume continues it; or choose another --out)");
+  }
+  s.meta = read_json(files.model());
+  const json& meta = s.meta;
+  if (meta.value("format", 0) != kRunFormat) {
+    throw Error(opts.out.string() + " holds a run of an older fxr (run format " + std::to_string(meta.value("format", 0)) +
+                "); train into a new directory");
+  }
+  if (meta.value("variant", "") != variant) {
+    throw Error(opts.out.string() + " holds a '" + meta.value("variant", "?") + "' run, not '" + variant + "'");
+  }
+  if (meta.value("data_hash", "") != data_hash) throw Error(opts.out.string() + " was trained on another dataset");
+  if (const int was = meta.value("parts", 1); was != parts) {
+    throw Error(opts.out.string() + " was trained with steps of " + std::to_string(was) +
+                " part(s) (ranks x accumulate); resume it with " + std::to_string(was) + ", not " +
+                std::to_string(parts));
+  }
+  if (meta.value("config_key", "") != key) throw Error(opts.out.string() + " was trained with another config");
+  if (fs::exists(files.last())) s.state = read_file(files.last());
+  return s;
+}
+
+// Rank 0's RunStart on every rank; rank 0's refusal ends the others with
+// its reason.
+RunStart share_start(ProcessGroup& group, const std::function<RunStart()>& open) {
+  std::string status;
+  RunStart s;
+  if (group.rank() == 0) {
+    try {
+      s = open();
+    } catch (const Error& e) {
+      status = e.what();
+      group.broadcast(status);
+      throw;
+    }
+    status = "ok";
+    group.broadcast(status);
+  } else {
+    group.broadcast(status);
+    if (status != "ok") {
+      throw Error("rank " + std::to_string(group.rank()) + " of " + std::to_string(group.world()) +
+                  ": rank 0 refused the run: " + status);
+    }
+  }
+  std::string meta = s.meta.is_null() ? "" : s.meta.dump();
+  group.broadcast(meta);
+  if (!meta.empty()) s.meta = json::parse(meta);
+  return s;
+}
+
+// Sums the ranks' gradients and losses in rank order, in place (a parameter
+// without a gradient, on a rank with no samples in the step, adds zero): then
+// every rank holds the global batch's gradient and loss, the same bits as one
+// process accumulating the ranks' parts in order.
+void sum_over_ranks(ProcessGroup& group, const std::vector<torch::Tensor>& params, std::array<float, 3>& losses,
+                    std::vector<float>& flat) {
+  size_t o = 0;
+  for (const auto& p : params) {
+    const auto n = static_cast<size_t>(p.numel());
+    const torch::Tensor& g = p.grad();
+    if (g.defined()) {
+      std::copy_n(g.contiguous().data_ptr<float>(), n, &flat[o]);
+    } else {
+      std::fill_n(&flat[o], n, 0.f);
+    }
+    o += n;
+  }
+  for (size_t i = 0; i < 3; ++i) flat[o + i] = losses[i];
+  group.sum_in_rank_order(flat);
+  o = 0;
+  torch::NoGradGuard no_grad;
+  for (auto p : params) {
+    const auto n = p.numel();
+    if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
+    p.mutable_grad().copy_(torch::from_blob(&flat[o], p.sizes(), torch::kFloat));
+    o += static_cast<size_t>(n);
+  }
+  for (size_t i = 0; i < 3; ++i) losses[i] = flat[o + i];
+}
+
+}  // namespace
+
 TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
   validate(cfg);
+  if (opts.distributed && cfg.accumulate > 1) {
+    throw Error("train: accumulate: " + std::to_string(cfg.accumulate) +
+                " with --distributed: each rank's slice is one part of a step (the global batch is batch x ranks); set "
+                "accumulate: 1");
+  }
+  std::unique_ptr<ProcessGroup> group;
+  if (opts.distributed) {
+    const Rendezvous r = rendezvous_from(process_env());
+    if (r.rank == 0) spdlog::info("train: {} ranks meet at {}:{} (from {})", r.world, r.addr, r.port, r.source);
+    group = std::make_unique<ProcessGroup>(r, std::chrono::seconds(opts.timeout_s));
+  }
+  const int rank = group ? group->rank() : 0, ranks = group ? group->world() : 1;
+  const bool writer = rank == 0;
   const RunFiles files{opts.out};
   const RunSetup setup = set_up(cfg, opts);
   const Dataset& d = setup.data;
   const Split& split = setup.split;
   const size_t k = d.targets;
   const std::string variant = variant_name(cfg.variant);
-  const fs::path character = run_character(opts, d);
+  const fs::path character = writer ? run_character(opts, d) : fs::path();
+  // A step is `parts` slices of `batch` samples, summed in order: one per
+  // rank, or accumulated on one process. Another count is another run; the
+  // same count is the same run either way (a run may resume on the other).
+  const int parts = ranks * cfg.accumulate;
+  const std::string key = parts > 1 ? hex(fnv1a(setup.key + "|parts=" + std::to_string(parts))) : setup.key;
 
-  // A run directory holds one run: resume it or refuse to mix.
-  json meta;
-  const bool exists = fs::exists(files.model());
-  if (exists && !opts.resume) {
-    throw Error(opts.out.string() + " already holds a run (--resume continues it; or choose another --out)");
-  }
-  if (exists) {
-    meta = read_json(files.model());
-    if (meta.value("format", 0) != kRunFormat) {
-      throw Error(opts.out.string() + " holds a run of an older fxr (run format " + std::to_string(meta.value("format", 0)) +
-                  "); train into a new directory");
-    }
-    if (meta.value("variant", "") != variant) {
-      throw Error(opts.out.string() + " holds a '" + meta.value("variant", "?") + "' run, not '" + variant + "'");
-    }
-    if (meta.value("data_hash", "") != setup.data_hash) throw Error(opts.out.string() + " was trained on another dataset");
-    if (meta.value("config_key", "") != setup.key) throw Error(opts.out.string() + " was trained with another config");
-  } else {
-    fs::create_directories(opts.out);
-    check_writable(files.model());
-  }
+  auto open = [&] { return open_run(files, opts, variant, setup.data_hash, key, parts); };
+  RunStart start = group ? share_start(*group, open) : open();
+  json meta = start.meta;
+  const bool exists = !meta.is_null();
 
   torch::set_num_threads(cfg.threads);
   LandmarkNet net(cfg.variant, setup.regions, cfg.sizes, cfg.output, static_cast<int>(d.align_size));
@@ -363,20 +490,26 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
 
   FusedAdam adam(net->parameters(), {cfg.lr, cfg.beta1, cfg.beta2, cfg.eps, cfg.weight_decay, cfg.decoupled_weight_decay});
   TrainReport report;
+  report.rank = rank;
+  report.ranks = ranks;
   report.parameters = net->parameter_count();
   double best_val = std::numeric_limits<double>::infinity();
-  if (exists && fs::exists(files.last())) {
-    torch::serialize::InputArchive a, am, ao;
-    load_archive(a, files.last());
-    a.read("model", am);
-    a.read("optimizer", ao);
-    load_net(net, am, files.last(), variant);
-    adam.load(ao);
+  if (exists) {
     report.log = log_from(meta.at("log"));
     report.best_epoch = meta.at("best_epoch");
     best_val = meta.at("best_val_loss");
     report.train_seconds = meta.at("train_seconds");
   }
+  // Every rank starts from rank 0's state, resumed or new.
+  if (group) {
+    std::string state = writer ? state_bytes(net, adam) : "";
+    if (writer && !start.state.empty()) state = start.state;
+    group->broadcast(state);
+    if (!writer) load_state(state, files.last(), variant, net, adam);
+  }
+  if (writer && !start.state.empty()) load_state(start.state, files.last(), variant, net, adam);
+  start.state.clear();
+
   auto write_meta = [&] {
     meta = {{"format", kRunFormat},
             {"fxr_version", FXR_VERSION},
@@ -395,7 +528,7 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
             {"data_landmark_source", d.landmark_source},
             {"character", d.character},
             {"character_file", character.empty() ? json() : json(fs::absolute(character).lexically_normal().string())},
-            {"config_key", setup.key},
+            {"config_key", key},
             {"config_yaml", cfg.source_text},
             {"seed", cfg.seed},
             {"epochs_done", report.log.size()},
@@ -403,9 +536,12 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
             {"best_val_loss", std::isfinite(best_val) ? best_val : -1.0},
             {"train_seconds", report.train_seconds},
             {"log", log_json(report.log)}};
+    // Recorded only when a step has several parts, so other runs keep their
+    // bytes.
+    if (parts > 1) meta["parts"] = parts;
     write_json(files.model(), meta);
   };
-  if (!exists) {
+  if (writer && !exists) {
     write_json(files.split(), {{"train", split.train}, {"val", split.val}, {"test", split.test}});
     if (setup.conventions) setup.conventions->save(files.conventions());
     write_meta();
@@ -413,13 +549,22 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
 
   const size_t n_train = split.train.size();
   std::vector<float> x(n_train * 136), y(n_train * k);
-  const std::vector<float> val_x = setup.inputs->evaluation(split.val, kValStream);
-  const std::vector<float> val_truth = rows_of(d.weights, split.val, k);
-  const auto bsz = static_cast<size_t>(cfg.batch);
+  const std::vector<float> val_x = writer ? setup.inputs->evaluation(split.val, kValStream) : std::vector<float>();
+  const std::vector<float> val_truth = writer ? rows_of(d.weights, split.val, k) : std::vector<float>();
+  // A step takes batch x parts samples; rank r its r-th part of them.
+  const size_t bsz = static_cast<size_t>(cfg.batch) * static_cast<size_t>(parts);
+  const std::vector<torch::Tensor> params = net->parameters();
+  std::vector<float> flat;
+  if (group) {
+    size_t n = 3;
+    for (const auto& p : params) n += static_cast<size_t>(p.numel());
+    flat.resize(n);
+  }
 
   for (int epoch = static_cast<int>(report.log.size()); epoch < cfg.epochs; ++epoch) {
     const auto t0 = std::chrono::steady_clock::now();
-    // Shuffle and noise depend only on (seed, epoch): a resumed run draws the same.
+    // Shuffle and noise depend only on (seed, epoch): a resumed run, and
+    // every rank, draws the same.
     std::vector<size_t> order = split.train;
     Rng shuffle(cfg.seed, kShuffleStream + static_cast<uint64_t>(epoch));
     for (size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[static_cast<size_t>(shuffle.uniform() * static_cast<double>(i))]);
@@ -431,21 +576,44 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
     net->train();
     const size_t batches = (n_train + bsz - 1) / bsz;
     std::unique_ptr<Progress> bar;
-    if (!opts.quiet) {
+    if (!opts.quiet && writer) {
       bar = std::make_unique<Progress>(opts.log_prefix + variant + " epoch " + std::to_string(epoch + 1) + "/" +
                                            std::to_string(cfg.epochs), batches);
     }
     double sum = 0, sum_all = 0, sum_active = 0;
     for (size_t b = 0; b < batches; ++b) {
       const size_t lo = b * bsz, n = std::min(bsz, n_train - lo);
-      const torch::Tensor xb = view(x, lo * 136, {static_cast<int64_t>(n), 68, 2});
-      const torch::Tensor yb = view(y, lo * k, {static_cast<int64_t>(n), static_cast<int64_t>(k)});
-      auto [loss, all, active] = loss_terms(net->forward(xb), yb, cfg.loss_all, cfg.loss_active);
-      loss.backward();
+      std::array<float, 3> losses{0, 0, 0};
+      if (parts == 1) {
+        const torch::Tensor xb = view(x, lo * 136, {static_cast<int64_t>(n), 68, 2});
+        const torch::Tensor yb = view(y, lo * k, {static_cast<int64_t>(n), static_cast<int64_t>(k)});
+        auto [loss, all, active] = loss_terms(net->forward(xb), yb, cfg.loss_all, cfg.loss_active);
+        loss.backward();
+        losses = {loss.item<float>(), all.item<float>(), active.item<float>()};
+      } else {
+        // Each part's loss is normalised by the whole step's counts, so the
+        // parts' gradients add up to the step's.
+        const auto active_count = static_cast<double>(std::count_if(&y[lo * k], &y[(lo + n) * k], [](float v) { return v > 0; }));
+        const int first = group ? rank : 0, last = group ? rank + 1 : parts;
+        for (int part = first; part < last; ++part) {
+          const size_t a = lo + n * static_cast<size_t>(part) / static_cast<size_t>(parts);
+          const size_t e = lo + n * static_cast<size_t>(part + 1) / static_cast<size_t>(parts);
+          if (e == a) continue;
+          const torch::Tensor xb = view(x, a * 136, {static_cast<int64_t>(e - a), 68, 2});
+          const torch::Tensor yb = view(y, a * k, {static_cast<int64_t>(e - a), static_cast<int64_t>(k)});
+          auto [loss, all, active] = loss_terms_part(net->forward(xb), yb, cfg.loss_all, cfg.loss_active,
+                                                     static_cast<double>(n * k), active_count);
+          loss.backward();  // adds to the parts before it
+          losses[0] += loss.item<float>();
+          losses[1] += all.item<float>();
+          losses[2] += active.item<float>();
+        }
+        if (group) sum_over_ranks(*group, params, losses, flat);
+      }
+      sum += losses[0];
+      sum_all += losses[1];
+      sum_active += losses[2];
       adam.step();
-      sum += loss.item<double>();
-      sum_all += all.item<double>();
-      sum_active += active.item<double>();
       if (bar) bar->advance();
     }
     if (bar) bar->finish();
@@ -458,17 +626,18 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
     e.lr = lr;
     e.seconds = seconds;
     e.samples_per_s = static_cast<double>(n_train) / seconds;
+    report.log.push_back(e);
+    report.train_seconds += seconds;
+    if (!writer) continue;
     {
       const std::vector<float> pv = run_net(net, val_x.data(), split.val.size(), k);
       torch::NoGradGuard no_grad;
       const auto n = static_cast<int64_t>(split.val.size());
       auto [vl, va, vact] = loss_terms(view(pv, 0, {n, static_cast<int64_t>(k)}), view(val_truth, 0, {n, static_cast<int64_t>(k)}),
                                        cfg.loss_all, cfg.loss_active);
-      e.val_loss = vl.item<double>();
-      e.val_mse = va.item<double>();
+      report.log.back().val_loss = e.val_loss = vl.item<double>();
+      report.log.back().val_mse = e.val_mse = va.item<double>();
     }
-    report.log.push_back(e);
-    report.train_seconds += seconds;
     spdlog::info("{}{} epoch {}/{}: loss {:.5f} (all {:.5f}, active {:.5f}), val loss {:.5f}, val mse {:.5f}, lr {:.3g}, "
                  "{:.0f} samples/s",
                  opts.log_prefix, variant, e.epoch, cfg.epochs, e.loss, e.loss_all, e.loss_active, e.val_loss,
@@ -482,18 +651,12 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
       net->save(a);
       write_file_atomic(files.best(), archive_bytes(a));
     }
-    {
-      torch::serialize::OutputArchive a, am, ao;
-      net->save(am);
-      adam.save(ao);
-      a.write("model", am);
-      a.write("optimizer", ao);
-      write_file_atomic(files.last(), archive_bytes(a));
-    }
+    write_file_atomic(files.last(), state_bytes(net, adam));
     write_meta();
     write_file_atomic(files.log(), log_csv(report.log));
     write_curves(files.curves(), report.log, opts.out.filename().string() + " (" + variant + ")", loss_label(cfg));
   }
+  if (!writer) return report;
 
   // Test-split figures of the best model, on the run's own kind of input.
   {

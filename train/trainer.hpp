@@ -35,6 +35,13 @@ struct TrainOptions {
   bool resume = false;
   bool quiet = false;       // no progress bar (tests, ablation)
   std::string log_prefix;   // prepended to per-epoch log lines
+  // Data-parallel over processes (train/distributed.hpp's rendezvous): each
+  // rank takes its slice of every global batch of batch x ranks samples and
+  // gradients are summed every step; rank 0 alone touches the run directory
+  // (its state reaches the others by broadcast). A rank that gets no answer
+  // within timeout_s, or whose peer died, throws fxr::Error.
+  bool distributed = false;
+  int timeout_s = 300;
 };
 
 struct EpochLog {
@@ -48,14 +55,15 @@ struct TrainReport {
   int best_epoch = 0;
   int64_t parameters = 0;
   double train_seconds = 0;  // epochs only, summed over runs when resumed
-  Evaluation test;
+  Evaluation test;          // rank 0's (the other ranks neither validate nor test)
+  int rank = 0, ranks = 1;
 };
 
 // Trains (or resumes) into opts.out; throws fxr::Error with one clear line on
 // bad input: blendshapes the regions file does not map, NaN landmarks, a
 // conventions file of another character or template, a run of another
-// variant, dataset or config in opts.out, or any run there without
-// opts.resume.
+// variant, dataset, config or number of ranks in opts.out, or any run
+// there without opts.resume.
 TrainReport train(const TrainConfig& cfg, const TrainOptions& opts);
 
 // The train/val/test split of a run (or of a dataset and config).

@@ -32,6 +32,9 @@ namespace fs = std::filesystem;
 using json = nlohmann::json;
 
 constexpr uint64_t kSplitStream = 0x5b17, kShuffleStream = 1ULL << 40, kNoiseStream = 1ULL << 41;
+// A step of several parts draws each part's noise from its own stream, so a
+// rank prepares its part alone (and one process accumulating draws the same).
+constexpr uint64_t kPartNoiseStream = 1ULL << 44;
 // 2: input statistics and the output function (format 1 runs scaled inputs
 // by a constant and had no such buffers).
 constexpr int kRunFormat = 2;
@@ -563,13 +566,15 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
 
   for (int epoch = static_cast<int>(report.log.size()); epoch < cfg.epochs; ++epoch) {
     const auto t0 = std::chrono::steady_clock::now();
-    // Shuffle and noise depend only on (seed, epoch): a resumed run, and
-    // every rank, draws the same.
+    // Shuffle and noise depend only on (seed, epoch, and the step's part):
+    // a resumed run, and every rank, draws the same.
     std::vector<size_t> order = split.train;
     Rng shuffle(cfg.seed, kShuffleStream + static_cast<uint64_t>(epoch));
     for (size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[static_cast<size_t>(shuffle.uniform() * static_cast<double>(i))]);
-    Rng noise(cfg.seed, kNoiseStream + static_cast<uint64_t>(epoch));
-    setup.inputs->training(order, noise, x.data());
+    if (parts == 1) {
+      Rng noise(cfg.seed, kNoiseStream + static_cast<uint64_t>(epoch));
+      setup.inputs->training(order, noise, x.data());
+    }
     for (size_t s = 0; s < n_train; ++s) std::copy_n(&d.weights[order[s] * k], k, &y[s * k]);
     const double lr = learning_rate(cfg, epoch);
     adam.set_lr(lr);
@@ -580,7 +585,7 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
       bar = std::make_unique<Progress>(opts.log_prefix + variant + " epoch " + std::to_string(epoch + 1) + "/" +
                                            std::to_string(cfg.epochs), batches);
     }
-    double sum = 0, sum_all = 0, sum_active = 0;
+    double sum = 0, sum_all = 0, sum_active = 0, sync_seconds = 0;
     for (size_t b = 0; b < batches; ++b) {
       const size_t lo = b * bsz, n = std::min(bsz, n_train - lo);
       std::array<float, 3> losses{0, 0, 0};
@@ -599,6 +604,11 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
           const size_t a = lo + n * static_cast<size_t>(part) / static_cast<size_t>(parts);
           const size_t e = lo + n * static_cast<size_t>(part + 1) / static_cast<size_t>(parts);
           if (e == a) continue;
+          const std::vector<size_t> samples(order.begin() + static_cast<std::ptrdiff_t>(a),
+                                            order.begin() + static_cast<std::ptrdiff_t>(e));
+          Rng noise(cfg.seed, kPartNoiseStream + (static_cast<uint64_t>(epoch) * batches + b) * static_cast<uint64_t>(parts) +
+                                  static_cast<uint64_t>(part));
+          setup.inputs->training(samples, noise, &x[a * 136]);
           const torch::Tensor xb = view(x, a * 136, {static_cast<int64_t>(e - a), 68, 2});
           const torch::Tensor yb = view(y, a * k, {static_cast<int64_t>(e - a), static_cast<int64_t>(k)});
           auto [loss, all, active] = loss_terms_part(net->forward(xb), yb, cfg.loss_all, cfg.loss_active,
@@ -608,7 +618,11 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
           losses[1] += all.item<float>();
           losses[2] += active.item<float>();
         }
-        if (group) sum_over_ranks(*group, params, losses, flat);
+        if (group) {
+          const auto s0 = std::chrono::steady_clock::now();
+          sum_over_ranks(*group, params, losses, flat);
+          sync_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - s0).count();
+        }
       }
       sum += losses[0];
       sum_all += losses[1];
@@ -638,10 +652,14 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
       report.log.back().val_loss = e.val_loss = vl.item<double>();
       report.log.back().val_mse = e.val_mse = va.item<double>();
     }
+    // With ranks: the time a step spends in the sum (waiting for the
+    // slowest rank, then the transfer).
+    const std::string sync =
+        group ? fmt::format(", sync {:.2f} ms/step", 1e3 * sync_seconds / static_cast<double>(batches)) : "";
     spdlog::info("{}{} epoch {}/{}: loss {:.5f} (all {:.5f}, active {:.5f}), val loss {:.5f}, val mse {:.5f}, lr {:.3g}, "
-                 "{:.0f} samples/s",
+                 "{:.0f} samples/s{}",
                  opts.log_prefix, variant, e.epoch, cfg.epochs, e.loss, e.loss_all, e.loss_active, e.val_loss,
-                 e.val_mse, lr, e.samples_per_s);
+                 e.val_mse, lr, e.samples_per_s, sync);
     // Best first, then last, then the metadata that points at them: a kill in
     // between leaves the previous epoch's consistent state.
     if (e.val_loss < best_val) {

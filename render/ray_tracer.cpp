@@ -48,8 +48,9 @@ RayTracer::RayTracer(std::vector<Triangle> triangles, size_t vertex_count, unsig
   if (!impl_->device) throw Error("Embree: cannot create a device (CPU without SSE2?)");
   rtcSetDeviceErrorFunction(impl_->device, on_embree_error, nullptr);
   impl_->scene = rtcNewScene(impl_->device);
-  // ROBUST: watertight triangle tests, so a ray through a shared vertex (every
-  // landmark is one) cannot slip between the triangles around it.
+  // DYNAMIC: the mesh changes every frame (refit below). Not ROBUST: a
+  // visibility ray aimed at a landmark vertex that slips between its
+  // triangles hits something behind it, and so still reads as visible.
   rtcSetSceneFlags(impl_->scene, RTC_SCENE_FLAG_DYNAMIC);
   rtcSetSceneBuildQuality(impl_->scene, RTC_BUILD_QUALITY_LOW);
   impl_->geometry = rtcNewGeometry(impl_->device, RTC_GEOMETRY_TYPE_TRIANGLE);

@@ -8,10 +8,12 @@
 #include "core/atomic_file.hpp"
 #include "core/dataset.hpp"
 #include "core/error.hpp"
+#include "core/image.hpp"
 #include "datagen/config.hpp"
 #include "datagen/generator.hpp"
 #include "datagen/reasonable.hpp"
 #include "datagen/samplers.hpp"
+#include "render/face_renderer.hpp"
 #include "test_util.hpp"
 
 namespace fxr::datagen {
@@ -233,6 +235,43 @@ TEST(Generator, ShardsMergeToTheSingleRunByteForByte) {
   EXPECT_NE(error_of([&] { merge_shards({shards[0], shards[2]}, merged); }).find("are missing"), std::string::npos);
   EXPECT_NE(error_of([&] { merge_shards({shards[0], shards[1]}, merged); }).find("hold"), std::string::npos);
   EXPECT_EQ(read_file(whole), read_file(merged)) << "a failed merge leaves the old output alone";
+}
+
+// Whatever a renderer drew before, a frame renders the same, so shards and
+// threads agree. The case that failed while the BVH's topology came from a
+// renderer's first mesh: the shipped config's sample 1023 (block 20) drawn by
+// the worker that began the run at sample 0, and by the one that began shard
+// 1/2 of 2,000 at sample 1000: four of that shard's 1,000 images differed.
+TEST(Generator, AFrameRendersTheSameWhateverTheRendererDrewFirst) {
+  const Character& c = test::ict();
+  DatagenConfig cfg = default_datagen_config();
+  cfg.count = 2000;
+  cfg.landmarks = cfg.face_box = "projected";
+  cfg.expression.reasonable = kConfigs / "reasonable.yaml";
+  Generator g(c, test::kCharacterFile, cfg);
+  auto draw = [&](uint64_t i) {
+    const Dataset d = g.sample(i).data;
+    Weights w;
+    for (size_t k = 0; k < d.targets; ++k) {
+      if (d.weights[k] > 0) w.emplace_back(k, d.weights[k]);
+    }
+    return std::pair{w, render::Pose{d.pose[0], d.pose[1], d.pose[2]}};
+  };
+  auto face = [&](uint64_t block) { return identity_face(c, identity_coefficients(cfg, block, c.identity_modes.size())); };
+  const auto [w0, p0] = draw(0);
+  const auto [w1000, p1000] = draw(1000);
+  const auto [w1023, p1023] = draw(1023);
+  render::RenderConfig rc = cfg.render;
+  rc.threads = 1;
+  render::FaceRenderer run(c, rc), shard(c, rc);
+  run.set_face(face(0));
+  run.render(w0, p0, 1);
+  run.set_face(face(20));
+  shard.set_face(face(20));
+  shard.render(w1000, p1000, 1);
+  for (uint64_t seed : {1, 2, 3}) {
+    EXPECT_TRUE(run.render(w1023, p1023, seed).image.rgb == shard.render(w1023, p1023, seed).image.rgb) << "seed " << seed;
+  }
 }
 
 TEST(Generator, DetectorRunsRecordMissesAndAgreeWithTheMesh) {

@@ -8,13 +8,7 @@ fxr=$1 character=$2 work=$3 configs=$4
 rm -rf "$work" && mkdir -p "$work"
 source "$(dirname "$0")/cli_lib.sh"
 
-cat > "$work/fast.yaml" <<YAML
-image_size: 128
-landmarks: projected
-face_box: projected
-identity: {sigma: 1.0, every: 10}
-expression: {reasonable: $configs/reasonable.yaml}
-YAML
+fast_datagen_config "$work/fast.yaml" 10
 
 # Reference run, then the same run killed mid-way and resumed.
 "$fxr" datagen --config "$work/fast.yaml" --character "$character" --count 4000 --seed 5 -o "$work/ref.h5" 2>/dev/null \

@@ -11,13 +11,7 @@ source "$(dirname "$0")/cli_lib.sh"
 cd "$work" || fail "cd $work"
 port=$((30000 + $$ % 20000))
 
-cat > fast.yaml <<YAML
-image_size: 128
-landmarks: projected
-face_box: projected
-identity: {sigma: 1.0, every: 50}
-expression: {reasonable: $configs/reasonable.yaml}
-YAML
+fast_datagen_config fast.yaml
 "$fxr" datagen --config fast.yaml --character "$character" --count 1200 --seed 7 -o d.h5 2>/dev/null || fail "datagen"
 # A step schedule, so a run may stop after one epoch and resume to two.
 common="regions: $configs/regions.yaml

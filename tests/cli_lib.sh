@@ -15,3 +15,15 @@ expect_error() {
   [ -n "$out" ] && [ -e "$out" ] && fail "$what: left $out"
   echo "ok: $what -> $err"
 }
+
+# fast_datagen_config FILE [EVERY]: a quick datagen config (128 px, the mesh's
+# own points and face box, a new identity every EVERY samples, default 50).
+fast_datagen_config() {
+  cat > "$1" <<YAML
+image_size: 128
+landmarks: projected
+face_box: projected
+identity: {sigma: 1.0, every: ${2:-50}}
+expression: {reasonable: $configs/reasonable.yaml}
+YAML
+}

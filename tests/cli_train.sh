@@ -10,13 +10,7 @@ scripts=$(cd "$(dirname "$0")/../scripts" && pwd)
 rm -rf "$work" && mkdir -p "$work"
 source "$(dirname "$0")/cli_lib.sh"
 
-cat > "$work/fast.yaml" <<YAML
-image_size: 128
-landmarks: projected
-face_box: projected
-identity: {sigma: 1.0, every: 50}
-expression: {reasonable: $configs/reasonable.yaml}
-YAML
+fast_datagen_config "$work/fast.yaml"
 "$fxr" datagen --config "$work/fast.yaml" --character "$character" --count 1500 --seed 7 -o "$work/d.h5" 2>/dev/null \
   || fail "datagen"
 "$fxr" datagen --config "$work/fast.yaml" --character "$character" --count 300 --seed 8 -o "$work/unseen.h5" 2>/dev/null \

@@ -29,13 +29,7 @@ wait_jobs() {
   fail "jobs still queued after 5 min"
 }
 
-cat > fast.yaml <<YAML
-image_size: 128
-landmarks: projected
-face_box: projected
-identity: {sigma: 1.0, every: 50}
-expression: {reasonable: $configs/reasonable.yaml}
-YAML
+fast_datagen_config fast.yaml
 gen=(--config fast.yaml --character "$character" --count 1200 --seed 7)
 gen8=(--config fast.yaml --character "$character" --count 1200 --seed 8)
 "$fxr" datagen "${gen[@]}" -o single.h5 2>/dev/null || fail "single-machine datagen"

@@ -624,9 +624,9 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
           sync_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - s0).count();
         }
       }
-      sum += losses[0];
-      sum_all += losses[1];
-      sum_active += losses[2];
+      sum += static_cast<double>(losses[0]);
+      sum_all += static_cast<double>(losses[1]);
+      sum_active += static_cast<double>(losses[2]);
       adam.step();
       if (bar) bar->advance();
     }

@@ -216,13 +216,11 @@ int main(int argc, char** argv) {
       s.pose = {rng.uniform(-max_yaw, max_yaw), rng.uniform(-10, 10), rng.uniform(-5, 5)};
       fxr::Weights w;
       for (Side side : {kLeft, kRight}) {
-        const char* suffix = side == kLeft ? "Left" : "Right";
         const auto t = look_truth(s, side);
-        const char* looks[4] = {"eyeLookIn", "eyeLookOut", "eyeLookUp", "eyeLookDown"};
         for (size_t l = 0; l < 4; ++l) {
-          if (t[l] > 0) w.emplace_back(target(std::string(looks[l]) + suffix), static_cast<float>(t[l]));
+          if (t[l] > 0) w.emplace_back(target(fxr::kEyeLookNames[side][l]), static_cast<float>(t[l]));
         }
-        if (s.blink > 0) w.emplace_back(target(std::string("eyeBlink") + suffix), static_cast<float>(s.blink));
+        if (s.blink > 0) w.emplace_back(target(fxr::kEyeBlinkNames[side]), static_cast<float>(s.blink));
       }
       const fxr::render::Frame f = renderer.render(w, s.pose);
       const auto box = detector.detect(f.image);
@@ -309,14 +307,13 @@ int main(int argc, char** argv) {
                 fitted.blink.prior_open, fitted.blink.prior_closed, fitted.blink.lid_follows_down, fitted.gaze.zero.horizontal,
                 fitted.gaze.zero.vertical, fitted.gaze.in_range, fitted.gaze.out_range, fitted.gaze.up_range,
                 fitted.gaze.down_range, fitted.gaze.parallax.horizontal, fitted.gaze.parallax.vertical);
-    const char* names[10] = {"eyeLookInLeft",  "eyeLookOutLeft",  "eyeLookUpLeft",  "eyeLookDownLeft",  "eyeLookInRight",
-                             "eyeLookOutRight", "eyeLookUpRight", "eyeLookDownRight", "eyeBlinkLeft",  "eyeBlinkRight"};
+    auto name = [](size_t i) { return i < 8 ? fxr::kEyeLookNames[i / 4][i % 4] : fxr::kEyeBlinkNames[i - 8]; };
     const auto a = score(test, shipped, false), b = score(test, fitted, false), one = score(test, shipped, false, false);
     const auto a_b = score(test, shipped, true), b_b = score(test, fitted, true);
     std::printf("| output | r, shipped | r, fitted | r, shipped, each eye alone | r with blinks, shipped | r with blinks, "
                 "fitted |\n|---|---|---|---|---|---|\n");
     for (size_t i = 0; i < 10; ++i) {
-      std::printf("| %s | %.3f | %.3f | %.3f | %.3f | %.3f |\n", names[i], a[i], b[i], one[i], a_b[i], b_b[i]);
+      std::printf("| %s | %.3f | %.3f | %.3f | %.3f | %.3f |\n", name(i), a[i], b[i], one[i], a_b[i], b_b[i]);
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "eyes: %s\n", e.what());

@@ -10,6 +10,7 @@
 #include <cstdlib>
 #include <vector>
 
+#include "core/landmarks.hpp"
 #include "core/dataset.hpp"
 #include "train/onnx_export.hpp"
 #include "train/trainer.hpp"
@@ -36,7 +37,7 @@ int main(int argc, char** argv) {
              std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     };
     const double torch = time([&] {
-      for (size_t b = 0; b < n; b += batch) model.predict(&d.landmarks[b * 136], std::min(batch, n - b));
+      for (size_t b = 0; b < n; b += batch) model.predict(&d.landmarks[b * fxr::kLandmarkFloats], std::min(batch, n - b));
     });
     const double opencv = time([&] { onnx.predict(d.landmarks.data(), n, batch); });
     std::printf("batch %zu: libtorch %.0f samples/s, OpenCV dnn %.0f samples/s\n", batch, torch, opencv);

@@ -247,6 +247,9 @@ int main(int argc, char** argv) {
   } catch (const fxr::Error& e) {
     std::fprintf(stderr, "fxr: error: %s\n", e.what());
     return 1;
+  } catch (const fxr::InternalError& e) {
+    std::fprintf(stderr, "fxr: internal error (a bug in fxr; please report it): %s\n", e.what());
+    return 70;  // EX_SOFTWARE
   } catch (const std::exception& e) {
     std::fprintf(stderr, "fxr: error: %s\n", e.what());
     return 1;

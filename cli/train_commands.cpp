@@ -158,10 +158,10 @@ void run_predict(const PredictArgs& a) {
     if (samples.empty()) throw Error(a.model + ": the run has no '" + a.split + "' split");
     if (samples.back() >= d.count) throw Error(a.data + ": fewer samples than the run's split (another dataset?)");
   }
-  std::vector<float> x(samples.size() * 136), truth(samples.size() * d.targets);
+  std::vector<float> x(samples.size() * kLandmarkFloats), truth(samples.size() * d.targets);
   std::vector<uint32_t> index;
   for (size_t s = 0; s < samples.size(); ++s) {
-    std::copy_n(&d.landmarks[samples[s] * 136], 136, &x[s * 136]);
+    std::copy_n(&d.landmarks[samples[s] * kLandmarkFloats], kLandmarkFloats, &x[s * kLandmarkFloats]);
     std::copy_n(&d.weights[samples[s] * d.targets], d.targets, &truth[s * d.targets]);
     index.push_back(static_cast<uint32_t>(samples[s]));
   }
@@ -269,7 +269,7 @@ TrainCommands::TrainCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
   fit->add_option("--shape-modes", a.conventions.options.shape_modes,
                   "Principal components of the projected shape the offset is also linear in (0: pose only)")
       ->capture_default_str()
-      ->check(CLI::Range(0, 136));
+      ->check(CLI::Range(0, static_cast<int>(kLandmarkFloats)));
   fit->add_option("--holdout", a.conventions.options.holdout, "Fraction of identity blocks held out for the report")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 0.9));

@@ -64,6 +64,20 @@ void Character::validate() const {
   }
 }
 
+std::vector<size_t> target_indices(const Character& c, const std::vector<std::string>& names) {
+  std::vector<size_t> out;
+  out.reserve(names.size());
+  for (const auto& n : names) {
+    const auto k = c.find_target(n);
+    if (!k) {
+      throw Error("the model's blendshape '" + n + "' is not in the character (" + c.identity +
+                  "): model and character must share one blendshape set");
+    }
+    out.push_back(*k);
+  }
+  return out;
+}
+
 Weights parse_weights(const Character& c, std::string_view text) {
   Weights out;
   size_t pos = 0;

@@ -5,6 +5,7 @@
 // face looks along +Z, the subject's left is +X (glTF conventions).
 #include <Eigen/Core>
 #include <array>
+#include <cstddef>
 #include <cstdint>
 #include <optional>
 #include <span>
@@ -12,12 +13,19 @@
 #include <utility>
 #include <vector>
 
+#include "core/landmarks.hpp"
+
 namespace fxr {
 
 using Vec3 = Eigen::Vector3f;
 using Triangle = std::array<uint32_t, 3>;
 
-inline constexpr int kNumLandmarks = 68;
+// The eye blendshapes (ARKit's names), by side, the subject's Left then Right,
+// and look direction, In, Out, Up, Down.
+inline constexpr std::array<std::array<const char*, 4>, 2> kEyeLookNames{
+    {{"eyeLookInLeft", "eyeLookOutLeft", "eyeLookUpLeft", "eyeLookDownLeft"},
+     {"eyeLookInRight", "eyeLookOutRight", "eyeLookUpRight", "eyeLookDownRight"}}};
+inline constexpr std::array<const char*, 2> kEyeBlinkNames{"eyeBlinkLeft", "eyeBlinkRight"};
 
 // A contiguous run of vertices that forms one part of the head (ICT's parts).
 struct VertexRange {
@@ -69,6 +77,10 @@ struct Character {
 
 // Blendshape weights by target index; absent targets are 0.
 using Weights = std::vector<std::pair<size_t, float>>;
+
+// The character's target index of each of a model's blendshape names, in
+// order. Throws fxr::Error naming the first name the character lacks.
+std::vector<size_t> target_indices(const Character& c, const std::vector<std::string>& names);
 
 // Parses "jawOpen=0.8,mouthSmileLeft=0.5" against the character's targets.
 // Unknown names and weights outside [0,1] are errors naming the entry.

@@ -22,6 +22,8 @@
 #include <string>
 #include <vector>
 
+#include "core/landmarks.hpp"
+
 namespace fxr {
 
 inline constexpr int kDatasetFormatVersion = 1;
@@ -88,7 +90,7 @@ inline size_t identity_block(const Dataset& d) {
 
 // Landmark j of sample i in a [N,68,2] field (i = 0 for /template).
 inline Eigen::Vector2f landmark(const std::vector<float>& field, size_t i, size_t j) {
-  return {field[i * 136 + 2 * j], field[i * 136 + 2 * j + 1]};
+  return {field[i * kLandmarkFloats + 2 * j], field[i * kLandmarkFloats + 2 * j + 1]};
 }
 
 // Values per sample of a field with this per-sample shape.

@@ -3,8 +3,11 @@
 // so the same seed gives the same draws on every standard library: std::
 // distributions are implementation-defined and would break byte-identical output.
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <numbers>
+#include <utility>
+#include <vector>
 
 namespace fxr {
 
@@ -40,6 +43,13 @@ class Rng {
     return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * std::numbers::pi * u2);
   }
   double normal(double mean, double sigma) { return mean + sigma * normal(); }
+
+  // Fisher-Yates from the back, one uniform() a step: the one shuffle fxr
+  // draws (splits, epochs, the Reasonable Array's greedy orders).
+  template <class T>
+  void shuffle(std::vector<T>& v) {
+    for (size_t i = v.size(); i > 1; --i) std::swap(v[i - 1], v[static_cast<size_t>(uniform() * static_cast<double>(i))]);
+  }
 
  private:
   static uint64_t rotl(uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }

@@ -57,10 +57,8 @@ FaceRenderer::FaceRenderer(const Character& character, const RenderConfig& confi
       }
     }
   }
-  const char* gaze_names[8] = {"eyeLookOutLeft", "eyeLookInLeft", "eyeLookUpLeft", "eyeLookDownLeft",
-                               "eyeLookOutRight", "eyeLookInRight", "eyeLookUpRight", "eyeLookDownRight"};
   for (size_t i = 0; i < 8; ++i) {
-    const auto k = character.find_target(gaze_names[i]);
+    const auto k = character.find_target(kEyeLookNames[i / 4][i % 4]);
     gaze_targets_[i] = k ? static_cast<int>(*k) : -1;
   }
   for (const auto& t : tracer_.triangles()) {
@@ -78,7 +76,7 @@ FaceRenderer::FaceRenderer(const Character& character, const RenderConfig& confi
 }
 
 void FaceRenderer::set_face(std::vector<Vec3> neutral) {
-  if (neutral.size() != character_.vertex_count()) throw Error("set_face: vertex count differs from the character");
+  FXR_CHECK(neutral.size() == character_.vertex_count());
   const auto eyes = fit_eyes(character_, neutral);
   adopt_face(std::move(neutral), eyes, head_centre_of(eyes));
 }
@@ -102,7 +100,7 @@ void FaceRenderer::rotate_eyes(const Weights& weights) {
   }
   const GazeSpec& spec = config_.gaze;
   for (size_t s = 0; s < 2; ++s) {
-    const double out = g[s * 4], in = g[s * 4 + 1], up = g[s * 4 + 2], down = g[s * 4 + 3];
+    const double in = g[s * 4], out = g[s * 4 + 1], up = g[s * 4 + 2], down = g[s * 4 + 3];
     if (out == 0 && in == 0 && up == 0 && down == 0) continue;
     // Outward is +X for the left eye and -X for the right; up is a negative turn about +X.
     const double side = s == 0 ? 1.0 : -1.0;

@@ -93,7 +93,7 @@ class FaceRenderer {
   std::vector<Vec3> positions_, normals_, face_normals_;
   std::vector<uint32_t> adjacency_offsets_, adjacency_;  // vertex -> drawn triangles
   std::array<std::vector<uint32_t>, 2> eye_vertices_;
-  std::array<int, 8> gaze_targets_{};  // eyeLook{Out,In,Up,Down} x {Left,Right}; -1 absent
+  std::array<int, 8> gaze_targets_{};  // kEyeLookNames, side-major; -1 absent
   std::vector<uint8_t> lash_triangle_;  // per tracer triangle
   std::vector<Vec3> albedo_;
   std::vector<float> specular_;

@@ -18,16 +18,10 @@ constexpr int kTile = 16;    // pixels per tile side
 constexpr int kPacket = 4;   // 4x4 rays per packet
 constexpr float kShadowBias = 2e-5f;  // metres along the normal: 0.02 mm
 
-void on_embree_error(void*, RTCError code, const char* message) {
-  // Embree calls this from inside its API; we record nothing here and check
-  // rtcGetDeviceError after each call that can fail, so errors become fxr::Error.
-  (void)code;
-  (void)message;
-}
-
-void check(RTCDevice device, const char* what) {
-  const RTCError e = rtcGetDeviceError(device);
-  if (e != RTC_ERROR_NONE) throw Error(std::string("Embree failed in ") + what + " (code " + std::to_string(e) + ")");
+// Embree's own text for the last error (it calls this from inside its API;
+// check() turns it into an fxr::Error after each call that can fail).
+void on_embree_error(void* message_out, RTCError, const char* message) {
+  if (message_out && message) *static_cast<std::string*>(message_out) = message;
 }
 
 }  // namespace
@@ -39,14 +33,27 @@ struct RayTracer::Impl {
   float* vertices = nullptr;
   size_t vertex_count = 0;
   bool built = false;
+  std::string embree_message;
 };
+
+namespace {
+
+void check(RTCDevice device, std::string& message, const char* what) {
+  const RTCError e = rtcGetDeviceError(device);
+  if (e == RTC_ERROR_NONE) return;
+  const std::string text = message.empty() ? "code " + std::to_string(e) : message + ", code " + std::to_string(e);
+  message.clear();
+  throw Error(std::string("Embree failed in ") + what + " (" + text + ")");
+}
+
+}  // namespace
 
 RayTracer::RayTracer(std::vector<Triangle> triangles, size_t vertex_count, unsigned threads)
     : impl_(std::make_unique<Impl>()), triangles_(std::move(triangles)) {
   const std::string cfg = threads ? "threads=" + std::to_string(threads) : "";
   impl_->device = rtcNewDevice(cfg.c_str());
   if (!impl_->device) throw Error("Embree: cannot create a device (CPU without SSE2?)");
-  rtcSetDeviceErrorFunction(impl_->device, on_embree_error, nullptr);
+  rtcSetDeviceErrorFunction(impl_->device, on_embree_error, &impl_->embree_message);
   impl_->scene = rtcNewScene(impl_->device);
   // DYNAMIC: the mesh changes every frame (refit below). Not ROBUST: a
   // visibility ray aimed at a landmark vertex that slips between its
@@ -59,7 +66,7 @@ RayTracer::RayTracer(std::vector<Triangle> triangles, size_t vertex_count, unsig
       impl_->geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), vertex_count));
   auto* idx = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(
       impl_->geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t), triangles_.size()));
-  check(impl_->device, "buffer allocation");
+  check(impl_->device, impl_->embree_message, "buffer allocation");
   std::memcpy(idx, triangles_.data(), triangles_.size() * sizeof(Triangle));
   std::memset(impl_->vertices, 0, vertex_count * 3 * sizeof(float));
   // Deforming mesh: after the first build only refit the BVH (topology fixed).
@@ -74,12 +81,12 @@ RayTracer::~RayTracer() {
 }
 
 void RayTracer::set_positions(std::span<const Vec3> positions) {
-  if (positions.size() != impl_->vertex_count) throw Error("RayTracer: vertex count changed");
+  FXR_CHECK(positions.size() == impl_->vertex_count);
   std::memcpy(impl_->vertices, positions.data(), positions.size() * sizeof(Vec3));
   rtcUpdateGeometryBuffer(impl_->geometry, RTC_BUFFER_TYPE_VERTEX, 0);
   rtcCommitGeometry(impl_->geometry);
   rtcCommitScene(impl_->scene);
-  check(impl_->device, "BVH build/refit");
+  check(impl_->device, impl_->embree_message, "BVH build/refit");
   impl_->built = true;
 }
 
@@ -112,7 +119,7 @@ bool RayTracer::occluded(const Eigen::Vector3f& o, const Eigen::Vector3f& d, flo
 
 void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surface& s,
                        WorkerPool& pool, std::vector<float>& out) const {
-  if (!impl_->built) throw Error("RayTracer::render before set_positions");
+  FXR_CHECK(impl_->built);  // set_positions first
   const int w = cam.width(), h = cam.height();
   out.assign(size_t(w) * size_t(h) * 3, 0.0f);
   const int tiles_x = (w + kTile - 1) / kTile, tiles_y = (h + kTile - 1) / kTile;

@@ -124,7 +124,7 @@ Signals signals_of(const Track& t, const std::vector<uint8_t>& rest) {
   const auto jaw = index_of(t.names, "jawOpen");
   const TargetMean smile(t.names, {"mouthSmileLeft", "mouthSmileRight"});
   const TargetMean brow(t.names, {"browInnerUpLeft", "browInnerUpRight", "browOuterUpLeft", "browOuterUpRight"});
-  const TargetMean blink(t.names, {"eyeBlinkLeft", "eyeBlinkRight"});
+  const TargetMean blink(t.names, {kEyeBlinkNames[0], kEyeBlinkNames[1]});
   Signals g;
   for (size_t i = 0; i < t.frames.size(); ++i) {
     const FrameResult& f = t.frames[i];
@@ -254,7 +254,7 @@ struct SimilarityScorer::Impl {
     render::RenderConfig cfg;
     cfg.width = cfg.height = 256;
     renderer = std::make_unique<render::FaceRenderer>(c, cfg);
-    for (const auto& n : m.blendshape_names()) target.push_back(*c.find_target(n));
+    target = target_indices(c, m.blendshape_names());
     regions = m.regions().region_names();
     points = m.regions().point_lists();
     regions.emplace_back("jaw");

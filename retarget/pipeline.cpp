@@ -147,7 +147,7 @@ struct Retargeter::Impl {
   Ema ema, pose_ema;
   std::array<EyeModule, 2> eyes, photo_eyes;  // [kLeft], [kRight]
   std::array<std::optional<size_t>, 2> blink_index;
-  // eyeLook{In,Out,Up,Down} per side.
+  // kEyeLookNames' targets in the model, [side][direction].
   std::array<std::array<std::optional<size_t>, 4>, 2> look_index;
   std::optional<Points68> previous;  // landmarks of the last frame with a face
   Thumb previous_thumb{};            // its face box's thumbnail
@@ -166,19 +166,10 @@ struct Retargeter::Impl {
         eyes{eye_module(opt, kLeft, false), eye_module(opt, kRight, false)},
         photo_eyes{eye_module(opt, kLeft, true), eye_module(opt, kRight, true)} {
     const auto& names = m.blendshape_names();
-    for (const auto& n : names) {
-      if (!c.find_target(n)) {
-        throw Error("the model's blendshape '" + n + "' is not in the character (" + c.identity +
-                    "): model and character must share one blendshape set");
-      }
-    }
-    const char* sides[2] = {"Left", "Right"};
-    const char* looks[4] = {"In", "Out", "Up", "Down"};
-    for (int s = 0; s < 2; ++s) {
-      blink_index[size_t(s)] = index_of(names, std::string("eyeBlink").append(sides[s]));
-      for (int l = 0; l < 4; ++l) {
-        look_index[size_t(s)][size_t(l)] = index_of(names, std::string("eyeLook").append(looks[l]).append(sides[s]));
-      }
+    target_indices(c, names);  // throws unless the character has every one
+    for (size_t s = 0; s < 2; ++s) {
+      blink_index[s] = index_of(names, kEyeBlinkNames[s]);
+      for (size_t l = 0; l < 4; ++l) look_index[s][l] = index_of(names, kEyeLookNames[s][l]);
     }
   }
 

@@ -26,11 +26,7 @@ Preview::Preview(const std::vector<const Character*>& characters, const std::vec
   cfg.threads = threads;
   for (const Character* c : characters) {
     Impl::Avatar a;
-    for (const auto& n : names) {
-      const auto k = c->find_target(n);
-      if (!k) throw Error("preview: the character (" + c->identity + ") has no blendshape '" + n + "'");
-      a.target.push_back(*k);
-    }
+    a.target = target_indices(*c, names);
     a.renderer = std::make_unique<render::FaceRenderer>(*c, cfg);
     impl_->avatars.push_back(std::move(a));
   }

@@ -47,6 +47,15 @@ TEST(Weights, RejectsUnknownNamesRangeAndGarbage) {
   EXPECT_EQ(message("jawOpen=nan"), "--weights: 'nan' for jawOpen is not a number");
 }
 
+TEST(Weights, AModelsNamesMapToTheCharactersTargetsOrTheFirstMissingOneIsNamed) {
+  const Character c = tetrahedron();
+  EXPECT_EQ(target_indices(c, {"mouthSmileLeft", "jawOpen"}), (std::vector<size_t>{1, 0}));
+  EXPECT_TRUE(target_indices(c, {}).empty());
+  EXPECT_EQ(test::error_of([&] { target_indices(c, {"jawOpen", "browDownLeft", "eyeWideLeft"}); }),
+            "the model's blendshape 'browDownLeft' is not in the character (" + c.identity +
+                "): model and character must share one blendshape set");
+}
+
 TEST(Deform, ZeroWeightIsExactlyNeutralAndWeightsAreLinear) {
   const Character c = tetrahedron();
   std::vector<Vec3> p;

@@ -1,8 +1,12 @@
 // Random numbers, atomic files, strict YAML.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <map>
+#include <numeric>
+#include <vector>
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
@@ -72,6 +76,43 @@ TEST(Rng, UniformAndNormalHaveTheRightMoments) {
   EXPECT_NEAR(su / n, 0.5, 0.005);
   EXPECT_NEAR(sn / n, 0.0, 0.01);
   EXPECT_NEAR(sn2 / n, 1.0, 0.01);
+}
+
+TEST(Rng, ShuffleIsAUniformPermutationFixedBySeed) {
+  // Each of the 6 orders of 3 items about equally often, and one seed one order.
+  std::map<std::vector<int>, int> seen;
+  Rng r(5);
+  for (int i = 0; i < 60000; ++i) {
+    std::vector<int> v{0, 1, 2};
+    r.shuffle(v);
+    ++seen[v];
+  }
+  ASSERT_EQ(seen.size(), 6u);
+  for (const auto& [order, count] : seen) EXPECT_NEAR(count, 10000, 400);
+  std::vector<int> a(50), b;
+  std::iota(a.begin(), a.end(), 0);
+  b = a;
+  Rng(9, 3).shuffle(a);
+  Rng(9, 3).shuffle(b);
+  EXPECT_EQ(a, b);
+  std::vector<int> sorted = a;
+  std::sort(sorted.begin(), sorted.end());
+  for (int i = 0; i < 50; ++i) EXPECT_EQ(sorted[size_t(i)], i);
+}
+
+TEST(Check, ABrokenInvariantIsAnInternalErrorNamingTheCodeNotAUserError) {
+  const int line = __LINE__ + 2;
+  try {
+    FXR_CHECK(1 + 1 == 3);
+    FAIL() << "no throw";
+  } catch (const Error&) {
+    FAIL() << "a broken invariant must not look like bad input";
+  } catch (const InternalError& e) {
+    EXPECT_NE(std::string(e.what()).find("test_core.cpp:" + std::to_string(line) + ": check failed: 1 + 1 == 3"),
+              std::string::npos)
+        << e.what();
+  }
+  EXPECT_NO_THROW(FXR_CHECK(2 + 2 == 4));
 }
 
 TEST(AtomicFile, WritesAndReplacesWithoutLeftovers) {

@@ -19,6 +19,7 @@ using json = nlohmann::json;
 
 constexpr int kFormat = 1;
 constexpr double kPoseUnit = 30.0;  // degrees: pose features are in units of 30 deg, about +-1.5
+constexpr int kColumns = static_cast<int>(kLandmarkFloats);  // Eigen indexes with signed ints
 
 // Exponents (a, b, c) of yaw^a pitch^b roll^c with 1 <= a+b+c <= degree, by degree.
 std::vector<std::array<int, 3>> monomials(int degree) {
@@ -75,8 +76,8 @@ std::vector<double> Conventions::features(const float* projected, const float* p
   }
   for (int m = 0; m < options_.shape_modes; ++m) {
     double z = 0;
-    for (size_t c = 0; c < 136; ++c) {
-      z += static_cast<double>(shape_basis_[static_cast<size_t>(m) * 136 + c]) *
+    for (size_t c = 0; c < kLandmarkFloats; ++c) {
+      z += static_cast<double>(shape_basis_[static_cast<size_t>(m) * kLandmarkFloats + c]) *
            static_cast<double>(projected[c] - shape_mean_[c]);
     }
     f.push_back(z);
@@ -86,7 +87,7 @@ std::vector<double> Conventions::features(const float* projected, const float* p
 
 Conventions Conventions::fit(const Dataset& d, const ConventionsOptions& o) {
   if (o.pose_degree < 0 || o.pose_degree > 4) throw Error("conventions: pose degree must be in [0,4]");
-  if (o.shape_modes < 0 || o.shape_modes > 136) throw Error("conventions: shape modes must be in [0,136]");
+  if (o.shape_modes < 0 || o.shape_modes > kColumns) throw Error("conventions: shape modes must be in [0,136]");
   if (!(o.holdout >= 0 && o.holdout < 1)) throw Error("conventions: holdout must be in [0,1)");
   if (d.landmark_source != "detector") {
     throw Error("it has no detector landmarks: its /landmarks are '" + d.landmark_source +
@@ -102,13 +103,13 @@ Conventions Conventions::fit(const Dataset& d, const ConventionsOptions& o) {
   const auto n = static_cast<Eigen::Index>(d.count);
 
   // Both sets on their own points: how each is aligned when it is the input.
-  Eigen::MatrixXd proj(n, 136), resid(n, 136);
+  Eigen::MatrixXd proj(n, kColumns), resid(n, kColumns);
   for (Eigen::Index i = 0; i < n; ++i) {
-    float own[136];
-    face::write_points(face::align(face::points_from(&d.landmarks_projected[static_cast<size_t>(i) * 136]), tmpl), own);
-    for (int c2 = 0; c2 < 136; ++c2) {
+    float own[kLandmarkFloats];
+    face::write_points(face::align(face::points_from(&d.landmarks_projected[static_cast<size_t>(i) * kLandmarkFloats]), tmpl), own);
+    for (int c2 = 0; c2 < kColumns; ++c2) {
       proj(i, c2) = own[c2];
-      resid(i, c2) = static_cast<double>(d.landmarks[static_cast<size_t>(i) * 136 + static_cast<size_t>(c2)]) -
+      resid(i, c2) = static_cast<double>(d.landmarks[static_cast<size_t>(i) * kLandmarkFloats + static_cast<size_t>(c2)]) -
                      static_cast<double>(own[c2]);
     }
   }
@@ -127,13 +128,13 @@ Conventions Conventions::fit(const Dataset& d, const ConventionsOptions& o) {
     const Eigen::RowVectorXd mean = proj.colwise().mean();
     const Eigen::MatrixXd centred = proj.rowwise() - mean;
     Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(centred.transpose() * centred / static_cast<double>(n));
-    c.shape_mean_.assign(136, 0.f);
-    for (int j = 0; j < 136; ++j) c.shape_mean_[static_cast<size_t>(j)] = static_cast<float>(mean(j));
-    c.shape_basis_.assign(static_cast<size_t>(o.shape_modes) * 136, 0.f);
+    c.shape_mean_.assign(kLandmarkFloats, 0.f);
+    for (int j = 0; j < kColumns; ++j) c.shape_mean_[static_cast<size_t>(j)] = static_cast<float>(mean(j));
+    c.shape_basis_.assign(static_cast<size_t>(o.shape_modes) * kLandmarkFloats, 0.f);
     for (int m = 0; m < o.shape_modes; ++m) {
       const Eigen::Index col = 135 - m;  // eigenvalues ascend
       const double sd = std::sqrt(std::max(es.eigenvalues()(col), 1e-12));
-      for (int j = 0; j < 136; ++j) c.shape_basis_[static_cast<size_t>(m) * 136 + static_cast<size_t>(j)] = static_cast<float>(es.eigenvectors()(j, col) / sd);
+      for (int j = 0; j < kColumns; ++j) c.shape_basis_[static_cast<size_t>(m) * kLandmarkFloats + static_cast<size_t>(j)] = static_cast<float>(es.eigenvectors()(j, col) / sd);
     }
   }
   c.feature_names_ = {"1"};
@@ -154,11 +155,11 @@ Conventions Conventions::fit(const Dataset& d, const ConventionsOptions& o) {
   }
   for (int m = 0; m < o.shape_modes; ++m) c.feature_names_.push_back("shape" + std::to_string(m));
 
-  std::vector<float> row(136);
+  std::vector<float> row(kLandmarkFloats);
   const auto nf = static_cast<Eigen::Index>(c.feature_names_.size());
   Eigen::MatrixXd x(n, nf);
   for (Eigen::Index i = 0; i < n; ++i) {
-    for (int j = 0; j < 136; ++j) row[static_cast<size_t>(j)] = static_cast<float>(proj(i, j));
+    for (int j = 0; j < kColumns; ++j) row[static_cast<size_t>(j)] = static_cast<float>(proj(i, j));
     const std::vector<double> f = c.features(row.data(), &d.pose[static_cast<size_t>(i) * 3]);
     for (Eigen::Index j = 0; j < nf; ++j) x(i, j) = f[static_cast<size_t>(j)];
   }
@@ -197,20 +198,20 @@ Conventions Conventions::fit(const Dataset& d, const ConventionsOptions& o) {
 
 void Conventions::map(const float* projected, const float* pose, float* out) const {
   const std::vector<double> f = features(projected, pose);
-  for (size_t c = 0; c < 136; ++c) {
+  for (size_t c = 0; c < kLandmarkFloats; ++c) {
     double v = projected[c];
-    for (size_t j = 0; j < f.size(); ++j) v += f[j] * static_cast<double>(coefficients_[j * 136 + c]);
+    for (size_t j = 0; j < f.size(); ++j) v += f[j] * static_cast<double>(coefficients_[j * kLandmarkFloats + c]);
     out[c] = static_cast<float>(v);
   }
 }
 
 void Conventions::add_noise(float* points, double scale, Rng& rng) const {
   if (scale <= 0) return;
-  double z[136];
+  double z[kLandmarkFloats];
   for (double& v : z) v = rng.normal();
-  for (size_t r = 0; r < 136; ++r) {
+  for (size_t r = 0; r < kLandmarkFloats; ++r) {
     double s = 0;
-    for (size_t j = 0; j < 136; ++j) s += static_cast<double>(noise_factor_[r * 136 + j]) * z[j];
+    for (size_t j = 0; j < kLandmarkFloats; ++j) s += static_cast<double>(noise_factor_[r * kLandmarkFloats + j]) * z[j];
     points[r] += static_cast<float>(scale * s);
   }
 }
@@ -291,12 +292,12 @@ Conventions Conventions::load(const fs::path& file) {
   }
   // The arrays must fit the features (a hand-edited or truncated file).
   const int deg = c.options_.pose_degree, modes = c.options_.shape_modes;
-  const size_t nf = deg < 0 || deg > 4 || modes < 0 || modes > 136
+  const size_t nf = deg < 0 || deg > 4 || modes < 0 || modes > kColumns
                         ? 0
                         : 1 + monomials(deg).size() + (deg >= 2 ? 2 : 0) + static_cast<size_t>(modes);
-  if (nf == 0 || c.shape_basis_.size() != static_cast<size_t>(modes) * 136 ||
+  if (nf == 0 || c.shape_basis_.size() != static_cast<size_t>(modes) * kLandmarkFloats ||
       c.shape_mean_.size() != (modes > 0 ? 136u : 0u) || c.feature_names_.size() != nf ||
-      c.coefficients_.size() != nf * 136 || c.noise_factor_.size() != 136 * 136) {
+      c.coefficients_.size() != nf * kLandmarkFloats || c.noise_factor_.size() != kLandmarkFloats * kLandmarkFloats) {
     throw Error(file.string() + ": a conventions file whose arrays do not fit its features (corrupt?)");
   }
   return c;

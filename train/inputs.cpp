@@ -16,10 +16,10 @@ RunInputs::RunInputs(const Dataset& d, const TrainConfig& cfg, const face::Align
   if (cfg.landmarks == LandmarkSource::Mapped && !conventions) throw Error("train: mapped landmarks need conventions");
   // Projected points are stored through the detector's similarity in a
   // detector dataset; fitted on themselves they are what an input would be.
-  base_.resize(d.count * 136);
+  base_.resize(d.count * kLandmarkFloats);
   for (size_t i = 0; i < d.count; ++i) {
-    face::write_points(face::align(face::points_from(&d.landmarks_projected[i * 136]), t), &base_[i * 136]);
-    if (cfg.landmarks == LandmarkSource::Mapped) conventions->map(&base_[i * 136], &d.pose[i * 3], &base_[i * 136]);
+    face::write_points(face::align(face::points_from(&d.landmarks_projected[i * kLandmarkFloats]), t), &base_[i * kLandmarkFloats]);
+    if (cfg.landmarks == LandmarkSource::Mapped) conventions->map(&base_[i * kLandmarkFloats], &d.pose[i * 3], &base_[i * kLandmarkFloats]);
   }
 }
 
@@ -34,17 +34,17 @@ void RunInputs::finish(float* p, bool noisy, Rng& rng) const {
   if (iso) {
     const double iod = std::hypot(p[2 * 45] - p[2 * 36], p[2 * 45 + 1] - p[2 * 36 + 1]);
     const double sigma = cfg_.noise_iod * iod;
-    for (size_t c = 0; c < 136; ++c) p[c] += static_cast<float>(rng.normal(0.0, sigma));
+    for (size_t c = 0; c < kLandmarkFloats; ++c) p[c] += static_cast<float>(rng.normal(0.0, sigma));
   }
   if (iso || mapped) face::write_points(face::align(face::points_from(p), tmpl_), p);
 }
 
 std::vector<float> RunInputs::evaluation(const std::vector<size_t>& samples, uint64_t stream) const {
-  std::vector<float> out(samples.size() * 136);
+  std::vector<float> out(samples.size() * kLandmarkFloats);
   const bool mapped = cfg_.landmarks == LandmarkSource::Mapped;
   for (size_t s = 0; s < samples.size(); ++s) {
-    float* p = &out[s * 136];
-    std::copy_n(base(samples[s]), 136, p);
+    float* p = &out[s * kLandmarkFloats];
+    std::copy_n(base(samples[s]), kLandmarkFloats, p);
     if (mapped) {
       Rng rng(cfg_.seed, stream + samples[s]);
       conventions_->add_noise(p, cfg_.conventions_noise, rng);
@@ -56,29 +56,29 @@ std::vector<float> RunInputs::evaluation(const std::vector<size_t>& samples, uin
 
 void RunInputs::training(const std::vector<size_t>& order, Rng& rng, float* out) const {
   for (size_t s = 0; s < order.size(); ++s) {
-    float* p = out + s * 136;
-    std::copy_n(base(order[s]), 136, p);
+    float* p = out + s * kLandmarkFloats;
+    std::copy_n(base(order[s]), kLandmarkFloats, p);
     finish(p, true, rng);
   }
 }
 
 void RunInputs::statistics(const std::vector<size_t>& samples, std::vector<float>& mean, std::vector<float>& std) const {
-  std::vector<double> s(136, 0.0), s2(136, 0.0);
+  std::vector<double> s(kLandmarkFloats, 0.0), s2(kLandmarkFloats, 0.0);
   Rng unused(0);
   for (size_t i : samples) {
-    float p[136];
-    std::copy_n(base(i), 136, p);
+    float p[kLandmarkFloats];
+    std::copy_n(base(i), kLandmarkFloats, p);
     finish(p, false, unused);
-    for (size_t c = 0; c < 136; ++c) {
+    for (size_t c = 0; c < kLandmarkFloats; ++c) {
       const auto v = static_cast<double>(p[c]);
       s[c] += v;
       s2[c] += v * v;
     }
   }
   const auto n = static_cast<double>(std::max<size_t>(1, samples.size()));
-  mean.resize(136);
-  std.resize(136);
-  for (size_t c = 0; c < 136; ++c) {
+  mean.resize(kLandmarkFloats);
+  std.resize(kLandmarkFloats);
+  for (size_t c = 0; c < kLandmarkFloats; ++c) {
     const double m = s[c] / n;
     mean[c] = static_cast<float>(m);
     std[c] = static_cast<float>(std::max(1e-3, std::sqrt(std::max(0.0, s2[c] / n - m * m))));

@@ -35,7 +35,7 @@ class RunInputs {
  private:
   // Sample i before noise: for dataset and projected already aligned, for
   // mapped in the detector's conventions, to be aligned after the noise.
-  const float* base(size_t i) const { return &base_[i * 136]; }
+  const float* base(size_t i) const { return &base_[i * kLandmarkFloats]; }
   void finish(float* p, bool noisy, Rng& rng) const;
 
   const TrainConfig& cfg_;

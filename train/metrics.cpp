@@ -262,7 +262,7 @@ std::vector<float> LeastSquaresBaseline::solve_all(const Dataset& d, const std::
   std::vector<float> out(samples.size() * k_);
   WorkerPool pool;
   pool.parallel_for(samples.size(), [&](size_t s) {
-    const std::vector<float> w = solve(&landmarks[samples[s] * 136]);
+    const std::vector<float> w = solve(&landmarks[samples[s] * kLandmarkFloats]);
     std::copy(w.begin(), w.end(), out.begin() + static_cast<std::ptrdiff_t>(s * k_));
   });
   return out;

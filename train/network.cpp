@@ -1,3 +1,4 @@
+#include "core/landmarks.hpp"
 #include "train/network.hpp"
 
 #include <algorithm>
@@ -127,7 +128,7 @@ LandmarkNetImpl::LandmarkNetImpl(Variant variant, const RegionMap& regions, cons
   }
   const int64_t m = sizes.mlp_hidden, h = sizes.hidden;
   if (variant == Variant::None) {
-    mlp_w_ = {add("mlp0_w", {m, 136}), add("mlp1_w", {m, m}), add("mlp2_w", {k_, m})};
+    mlp_w_ = {add("mlp0_w", {m, kLandmarkFloats}), add("mlp1_w", {m, m}), add("mlp2_w", {k_, m})};
     mlp_b_ = {add("mlp0_b", {m}), add("mlp1_b", {m}), add("mlp2_b", {k_})};
     return;
   }
@@ -163,7 +164,7 @@ LandmarkNetImpl::LandmarkNetImpl(Variant variant, const RegionMap& regions, cons
   region_b_ = add("region_b", {r_, 1, h});
   const int64_t cx = sizes.context;
   if (cx > 0) {
-    ctx_w0_ = add("ctx0_w", {cx, 136});
+    ctx_w0_ = add("ctx0_w", {cx, kLandmarkFloats});
     ctx_b0_ = add("ctx0_b", {cx});
     ctx_w1_ = add("ctx1_w", {cx, cx});
     ctx_b1_ = add("ctx1_b", {cx});
@@ -222,9 +223,9 @@ torch::Tensor LandmarkNetImpl::normalise(const torch::Tensor& landmarks) const {
 }
 
 void LandmarkNetImpl::set_input_statistics(const std::vector<float>& mean, const std::vector<float>& std) {
-  if (mean.size() != 136 || std.size() != 136) throw Error("network: input statistics must be 136 values each");
+  if (mean.size() != kLandmarkFloats || std.size() != kLandmarkFloats) throw Error("network: input statistics must be 136 values each");
   torch::NoGradGuard no_grad;
-  for (size_t i = 0; i < 136; ++i) {
+  for (size_t i = 0; i < kLandmarkFloats; ++i) {
     if (!(std[i] > 0) || !std::isfinite(mean[i])) throw Error("network: input std must be > 0 and the mean finite");
     input_mean_.view({-1})[static_cast<int64_t>(i)] = mean[i];
     input_scale_.view({-1})[static_cast<int64_t>(i)] = 1.f / std[i];
@@ -301,7 +302,7 @@ torch::Tensor LandmarkNetImpl::logits(const torch::Tensor& landmarks) {
 }
 
 torch::Tensor LandmarkNetImpl::context(const torch::Tensor& x) const {
-  const torch::Tensor t = leaky(linear(x.reshape({x.size(0), 136}), ctx_w0_, ctx_b0_));
+  const torch::Tensor t = leaky(linear(x.reshape({x.size(0), kLandmarkFloats}), ctx_w0_, ctx_b0_));
   return leaky(linear(t, ctx_w1_, ctx_b1_));
 }
 
@@ -309,7 +310,7 @@ torch::Tensor LandmarkNetImpl::body(const torch::Tensor& landmarks) {
   const torch::Tensor x = normalise(landmarks);
   const int64_t n = x.size(0);
   if (variant_ == Variant::None) {
-    torch::Tensor t = x.reshape({n, 136});
+    torch::Tensor t = x.reshape({n, kLandmarkFloats});
     t = leaky(linear(t, mlp_w_[0], mlp_b_[0]));
     t = leaky(linear(t, mlp_w_[1], mlp_b_[1]));
     return linear(t, mlp_w_[2], mlp_b_[2]);
@@ -350,7 +351,7 @@ void LandmarkNetImpl::initialise(uint64_t seed) {
   if (variant_ == Variant::None) return;
   const int64_t c1 = sizes_.conv1, c2 = sizes_.conv2, kw = sizes_.kernel, h = sizes_.hidden;
   if (sizes_.context > 0) {
-    fill_all(ctx_w0_, 136.0, static_cast<double>(sizes_.context));
+    fill_all(ctx_w0_, static_cast<double>(kLandmarkFloats), static_cast<double>(sizes_.context));
     fill_all(ctx_w1_, static_cast<double>(sizes_.context), static_cast<double>(sizes_.context));
   }
   fill_all(conv1_w_, 2.0 * kw, static_cast<double>(c1 * kw));  // the conv's fans

@@ -148,14 +148,14 @@ std::string regions_graph(Graph& g, const Arrays& a, const std::string& xn, cons
   // conv1's windows by a 0/1 selection matrix (tap 68 = past the region: zero).
   const NamedArray& taps = a["tap_index"];
   const auto n_taps = static_cast<int64_t>(taps.values.size());
-  std::vector<float> select(static_cast<size_t>(136 * n_taps * 2), 0.f);
+  std::vector<float> select(static_cast<size_t>(kLandmarkFloats * n_taps * 2), 0.f);
   for (int64_t i = 0; i < n_taps; ++i) {
     const auto t = static_cast<int64_t>(taps.values[static_cast<size_t>(i)]);
     if (t >= 68) continue;
     select[static_cast<size_t>((2 * t) * n_taps * 2 + 2 * i)] = 1.f;
     select[static_cast<size_t>((2 * t + 1) * n_taps * 2 + 2 * i + 1)] = 1.f;
   }
-  std::string t = g.apply("MatMul", {xn, g.constant("tap_select", {136, n_taps * 2}, select)});
+  std::string t = g.apply("MatMul", {xn, g.constant("tap_select", {kLandmarkFloats, n_taps * 2}, select)});
   t = g.reshape(t, {r, l, k * 2});
   onnx::NodeProto* tr = g.op("Transpose", {t});
   Graph::attr(tr, "perm", std::vector<int64_t>{0, 1, 3, 2});
@@ -351,14 +351,14 @@ void export_onnx(const Model& model, const fs::path& out, const ExportOptions& o
     }
     return std::string();
   };
-  const std::string flat = g.apply("Reshape", {"landmarks", g.ints("flat136", {-1, 136})});
+  const std::string flat = g.apply("Reshape", {"landmarks", g.ints("flat136", {-1, kLandmarkFloats})});
   // (x - mean) * scale on [N,136] with [136] constants: OpenCV 4.6 reads them
   // as a per-channel shift and scale (a [1,68,2] one it cannot broadcast).
   auto standardised = [&](const std::string& x) {
-    std::vector<float> neg(136);
-    for (size_t c = 0; c < 136; ++c) neg[c] = -a["input_mean"].values[c];
-    return g.apply("Mul", {g.apply("Add", {x, g.constant("input_shift", {136}, neg)}),
-                           g.constant("input_scale", {136}, a["input_scale"].values)});
+    std::vector<float> neg(kLandmarkFloats);
+    for (size_t c = 0; c < kLandmarkFloats; ++c) neg[c] = -a["input_mean"].values[c];
+    return g.apply("Mul", {g.apply("Add", {x, g.constant("input_shift", {kLandmarkFloats}, neg)}),
+                           g.constant("input_scale", {kLandmarkFloats}, a["input_scale"].values)});
   };
   std::string logits = logits_of(standardised(flat));
   if (model.sizes().symmetric) {
@@ -367,14 +367,14 @@ void export_onnx(const Model& model, const fs::path& out, const ExportOptions& o
     // target order, and the mean of both views, as the network does.
     const NamedArray& mp = a["mirror_points"];
     const float width = a["mirror_offset"].values[0];
-    std::vector<float> flip(136 * 136, 0.f), shift(136, 0.f);  // flip [out, in]
+    std::vector<float> flip(kLandmarkFloats * kLandmarkFloats, 0.f), shift(kLandmarkFloats, 0.f);  // flip [out, in]
     for (size_t j = 0; j < 68; ++j) {
       const auto from = static_cast<size_t>(mp.values[j]);
-      flip[(2 * j) * 136 + 2 * from] = -1.f;
-      flip[(2 * j + 1) * 136 + 2 * from + 1] = 1.f;
+      flip[(2 * j) * kLandmarkFloats + 2 * from] = -1.f;
+      flip[(2 * j + 1) * kLandmarkFloats + 2 * from + 1] = 1.f;
       shift[2 * j] = width;
     }
-    const std::string mirrored = g.gemm(flat, g.constant("mirror_flip", {136, 136}, flip), g.constant("mirror_shift", {136}, shift));
+    const std::string mirrored = g.gemm(flat, g.constant("mirror_flip", {kLandmarkFloats, kLandmarkFloats}, flip), g.constant("mirror_shift", {kLandmarkFloats}, shift));
     const NamedArray& mt = a["mirror_targets"];
     std::vector<float> swap(static_cast<size_t>(k * k), 0.f);
     for (int64_t t = 0; t < k; ++t) swap[static_cast<size_t>(static_cast<int64_t>(mt.values[static_cast<size_t>(t)]) * k + t)] = 1.f;
@@ -452,7 +452,7 @@ std::vector<float> OnnxModel::predict(const float* aligned, size_t n, size_t bat
   for (size_t b = 0; b < n; b += batch) {
     const int m = static_cast<int>(std::min(batch, n - b));
     const int dims[3] = {m, 68, 2};
-    const cv::Mat in(3, dims, CV_32F, const_cast<float*>(aligned + b * 136));
+    const cv::Mat in(3, dims, CV_32F, const_cast<float*>(aligned + b * kLandmarkFloats));
     impl_->net.setInput(in, "landmarks");
     const cv::Mat y = impl_->net.forward("weights");
     if (y.total() != static_cast<size_t>(m) * k) throw Error("onnx: the model's output is not [N,K]");

@@ -199,7 +199,7 @@ std::vector<float> run_net(LandmarkNet& net, const float* landmarks, size_t n, s
   constexpr size_t kBatch = 1024;
   for (size_t b = 0; b < n; b += kBatch) {
     const auto m = static_cast<int64_t>(std::min(kBatch, n - b));
-    const torch::Tensor x = torch::from_blob(const_cast<float*>(landmarks + b * 136), {m, 68, 2}, torch::kFloat);
+    const torch::Tensor x = torch::from_blob(const_cast<float*>(landmarks + b * kLandmarkFloats), {m, 68, 2}, torch::kFloat);
     const torch::Tensor p = net->forward(x).contiguous();
     std::copy_n(p.data_ptr<float>(), static_cast<size_t>(m) * k, &out[b * k]);
   }
@@ -228,7 +228,7 @@ Split make_split(const Dataset& d, const TrainConfig& cfg) {
   std::vector<size_t> order(units);
   std::iota(order.begin(), order.end(), 0);
   Rng rng(cfg.seed, kSplitStream);
-  for (size_t i = units; i > 1; --i) std::swap(order[i - 1], order[static_cast<size_t>(rng.uniform() * static_cast<double>(i))]);
+  rng.shuffle(order);
   const auto n_val = static_cast<size_t>(std::max(1.0, std::round(cfg.val_fraction * static_cast<double>(units))));
   const auto n_test = static_cast<size_t>(std::max(1.0, std::round(cfg.test_fraction * static_cast<double>(units))));
   if (units < n_val + n_test + 1) {
@@ -273,7 +273,7 @@ RunSetup set_up(const TrainConfig& cfg, const TrainOptions& opts) {
   r.regions = parse_region_map(r.regions_text, cfg.regions.filename().string(), d.blendshape_names);
   const bool dataset_points = cfg.landmarks == LandmarkSource::Dataset;
   check_finite(dataset_points ? d.landmarks : d.landmarks_projected,
-               opts.data.string() + (dataset_points ? ": /landmarks" : ": /landmarks_projected"), 136);
+               opts.data.string() + (dataset_points ? ": /landmarks" : ": /landmarks_projected"), kLandmarkFloats);
   check_finite(d.weights, opts.data.string() + ": /weights", d.targets);
   r.tmpl = dataset_template(d);
   if (cfg.sizes.symmetric) {
@@ -479,7 +479,7 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
   LandmarkNet net(cfg.variant, setup.regions, cfg.sizes, cfg.output, static_cast<int>(d.align_size));
   net->initialise(cfg.seed);
   // The input statistics and the starting output are the training split's.
-  std::vector<float> in_mean(136, 0.5f * static_cast<float>(d.align_size)), in_std(136, in_mean[0]);
+  std::vector<float> in_mean(kLandmarkFloats, 0.5f * static_cast<float>(d.align_size)), in_std(kLandmarkFloats, in_mean[0]);
   if (cfg.input == InputNorm::Standardise) setup.inputs->statistics(split.train, in_mean, in_std);
   net->set_input_statistics(in_mean, in_std);
   if (cfg.output_bias_mean) {
@@ -551,7 +551,7 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
   }
 
   const size_t n_train = split.train.size();
-  std::vector<float> x(n_train * 136), y(n_train * k);
+  std::vector<float> x(n_train * kLandmarkFloats), y(n_train * k);
   const std::vector<float> val_x = writer ? setup.inputs->evaluation(split.val, kValStream) : std::vector<float>();
   const std::vector<float> val_truth = writer ? rows_of(d.weights, split.val, k) : std::vector<float>();
   // A step takes batch x parts samples; rank r its r-th part of them.
@@ -569,8 +569,7 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
     // Shuffle and noise depend only on (seed, epoch, and the step's part):
     // a resumed run, and every rank, draws the same.
     std::vector<size_t> order = split.train;
-    Rng shuffle(cfg.seed, kShuffleStream + static_cast<uint64_t>(epoch));
-    for (size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[static_cast<size_t>(shuffle.uniform() * static_cast<double>(i))]);
+    Rng(cfg.seed, kShuffleStream + static_cast<uint64_t>(epoch)).shuffle(order);
     if (parts == 1) {
       Rng noise(cfg.seed, kNoiseStream + static_cast<uint64_t>(epoch));
       setup.inputs->training(order, noise, x.data());
@@ -590,7 +589,7 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
       const size_t lo = b * bsz, n = std::min(bsz, n_train - lo);
       std::array<float, 3> losses{0, 0, 0};
       if (parts == 1) {
-        const torch::Tensor xb = view(x, lo * 136, {static_cast<int64_t>(n), 68, 2});
+        const torch::Tensor xb = view(x, lo * kLandmarkFloats, {static_cast<int64_t>(n), 68, 2});
         const torch::Tensor yb = view(y, lo * k, {static_cast<int64_t>(n), static_cast<int64_t>(k)});
         auto [loss, all, active] = loss_terms(net->forward(xb), yb, cfg.loss_all, cfg.loss_active);
         loss.backward();
@@ -608,8 +607,8 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
                                             order.begin() + static_cast<std::ptrdiff_t>(e));
           Rng noise(cfg.seed, kPartNoiseStream + (static_cast<uint64_t>(epoch) * batches + b) * static_cast<uint64_t>(parts) +
                                   static_cast<uint64_t>(part));
-          setup.inputs->training(samples, noise, &x[a * 136]);
-          const torch::Tensor xb = view(x, a * 136, {static_cast<int64_t>(e - a), 68, 2});
+          setup.inputs->training(samples, noise, &x[a * kLandmarkFloats]);
+          const torch::Tensor xb = view(x, a * kLandmarkFloats, {static_cast<int64_t>(e - a), 68, 2});
           const torch::Tensor yb = view(y, a * k, {static_cast<int64_t>(e - a), static_cast<int64_t>(k)});
           auto [loss, all, active] = loss_terms_part(net->forward(xb), yb, cfg.loss_all, cfg.loss_active,
                                                      static_cast<double>(n * k), active_count);
@@ -755,7 +754,7 @@ Model::~Model() = default;
 Model::Model(Model&&) noexcept = default;
 
 std::vector<float> Model::predict(const float* aligned, size_t n) const {
-  check_finite({aligned, n * 136}, "predict: landmarks", 136);
+  check_finite({aligned, n * kLandmarkFloats}, "predict: landmarks", kLandmarkFloats);
   return run_net(impl_->net, aligned, n, impl_->names.size());
 }
 

@@ -282,7 +282,7 @@ struct Generator::Impl {
       t.align += since(t0);
 
       for (size_t j = 0; j < kNumLandmarks; ++j) {
-        const size_t o = slot * 136 + 2 * j;
+        const size_t o = slot * kLandmarkFloats + 2 * j;
         d.landmarks[o] = a[j].x();
         d.landmarks[o + 1] = a[j].y();
         d.landmarks_projected[o] = ap[j].x();

@@ -86,7 +86,7 @@ size_t ReasonableArray::max_compatible(uint64_t seed) const {
       if (std::all_of(chosen.begin(), chosen.end(), [&](size_t c) { return allowed(c, k); })) chosen.push_back(k);
     }
     best = std::max(best, chosen.size());
-    for (size_t i = n_; i > 1; --i) std::swap(order[i - 1], order[static_cast<size_t>(rng.uniform() * double(i))]);
+    rng.shuffle(order);
   }
   return best;
 }

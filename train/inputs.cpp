@@ -6,6 +6,14 @@
 
 namespace fxr::train {
 
+void check_finite(std::span<const float> v, const std::string& what, size_t per_sample) {
+  for (size_t i = 0; i < v.size(); ++i) {
+    if (!std::isfinite(v[i])) {
+      throw Error(what + ": sample " + std::to_string(i / per_sample) + " has a non-finite value (NaN or inf)");
+    }
+  }
+}
+
 RunInputs::RunInputs(const Dataset& d, const TrainConfig& cfg, const face::AlignmentTemplate& t,
                      const Conventions* conventions)
     : cfg_(cfg), tmpl_(t), conventions_(conventions) {

@@ -3,6 +3,8 @@
 // (dataset, projected or mapped), aligned the way real footage is (a
 // similarity fitted on the points themselves), with the training noise.
 #include <cstdint>
+#include <span>
+#include <string>
 #include <vector>
 
 #include "core/dataset.hpp"
@@ -12,6 +14,10 @@
 #include "train/train_config.hpp"
 
 namespace fxr::train {
+
+// Throws fxr::Error naming `what` and the sample (index / per_sample) at the
+// first NaN or infinity in v.
+void check_finite(std::span<const float> v, const std::string& what, size_t per_sample);
 
 // Streams of the evaluation noise of mapped points (validation, test).
 inline constexpr uint64_t kValStream = 1ULL << 42, kTestStream = 1ULL << 43;

@@ -466,4 +466,18 @@ int64_t LandmarkNetImpl::parameter_count() const {
   return total;
 }
 
+std::vector<float> run_net(LandmarkNet& net, const float* landmarks, size_t n, size_t k) {
+  torch::NoGradGuard no_grad;
+  net->eval();
+  std::vector<float> out(n * k);
+  constexpr size_t kBatch = 1024;
+  for (size_t b = 0; b < n; b += kBatch) {
+    const auto m = static_cast<int64_t>(std::min(kBatch, n - b));
+    const torch::Tensor x = torch::from_blob(const_cast<float*>(landmarks + b * kLandmarkFloats), {m, 68, 2}, torch::kFloat);
+    const torch::Tensor p = net->forward(x).contiguous();
+    std::copy_n(p.data_ptr<float>(), static_cast<size_t>(m) * k, &out[b * k]);
+  }
+  return out;
+}
+
 }  // namespace fxr::train

@@ -134,5 +134,8 @@ std::array<torch::Tensor, 3> loss_terms(const torch::Tensor& pred, const torch::
 std::array<torch::Tensor, 3> loss_terms_part(const torch::Tensor& pred, const torch::Tensor& truth, double w_all,
                                              double w_active, double entries, double active);
 
+// Predictions of `net` (in eval mode) for n contiguous landmark sets (n x
+// kLandmarkFloats floats, read in place), in batches of 1024: n x k weights.
+std::vector<float> run_net(LandmarkNet& net, const float* landmarks, size_t n, size_t k);
 
 }  // namespace fxr::train

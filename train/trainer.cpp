@@ -9,21 +9,19 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 #include <numeric>
-#include <span>
-#include <sstream>
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/gltf_io.hpp"
 #include "core/hash.hpp"
 #include "core/resources.hpp"
-#include "core/image.hpp"
 #include "core/progress.hpp"
 #include "core/random.hpp"
 #include "train/conventions.hpp"
 #include "train/distributed.hpp"
 #include "train/inputs.hpp"
 #include "train/network.hpp"
+#include "train/run_dir.hpp"
 
 namespace fxr::train {
 namespace {
@@ -35,187 +33,9 @@ constexpr uint64_t kSplitStream = 0x5b17, kShuffleStream = 1ULL << 40, kNoiseStr
 // A step of several parts draws each part's noise from its own stream, so a
 // rank prepares its part alone (and one process accumulating draws the same).
 constexpr uint64_t kPartNoiseStream = 1ULL << 44;
-// 2: input statistics and the output function (format 1 runs scaled inputs
-// by a constant and had no such buffers).
-constexpr int kRunFormat = 2;
-
-json sizes_json(const NetworkSizes& s) {
-  return {{"conv1", s.conv1}, {"conv2", s.conv2}, {"kernel", s.kernel}, {"hidden", s.hidden},
-          {"head_hidden", s.head_hidden}, {"mlp_hidden", s.mlp_hidden}, {"context", s.context},
-          {"symmetric", s.symmetric}};
-}
-
-NetworkSizes sizes_from(const json& j) {
-  NetworkSizes s;
-  s.conv1 = j.at("conv1");
-  s.conv2 = j.at("conv2");
-  s.kernel = j.at("kernel");
-  s.hidden = j.at("hidden");
-  s.head_hidden = j.at("head_hidden");
-  s.mlp_hidden = j.at("mlp_hidden");
-  s.context = j.at("context");
-  s.symmetric = j.at("symmetric");
-  return s;
-}
-
-json evaluation_json(const Evaluation& e, const std::vector<std::string>& names,
-                     const std::vector<std::string>& region_names) {
-  json per_target = json::object(), per_region = json::object(), r2 = json::object();
-  for (size_t t = 0; t < e.per_target.size(); ++t) per_target[names[t]] = e.per_target[t];
-  for (size_t t = 0; t < e.per_target_r2.size(); ++t) {
-    r2[names[t]] = std::isfinite(e.per_target_r2[t]) ? json(e.per_target_r2[t]) : json();
-  }
-  for (size_t r = 0; r < e.reprojection_per_region.size(); ++r) per_region[region_names[r]] = e.reprojection_per_region[r];
-  return {{"samples", e.samples}, {"mse_all", e.mse_all}, {"mse_active", e.mse_active},
-          {"reprojection_px2", e.reprojection}, {"reprojection_per_region_px2", per_region},
-          {"per_target_mse", per_target}, {"per_target_r2", r2}, {"median_r2", e.median_r2},
-          {"learned_targets", e.learned}, {"learned_threshold_r2", kLearnedR2}};
-}
-
-json log_json(const std::vector<EpochLog>& log) {
-  json a = json::array();
-  for (const auto& e : log) {
-    a.push_back({{"epoch", e.epoch}, {"loss", e.loss}, {"loss_all", e.loss_all}, {"loss_active", e.loss_active},
-                 {"val_loss", e.val_loss}, {"val_mse", e.val_mse}, {"lr", e.lr}, {"samples_per_s", e.samples_per_s},
-                 {"seconds", e.seconds}});
-  }
-  return a;
-}
-
-std::vector<EpochLog> log_from(const json& a) {
-  std::vector<EpochLog> log;
-  for (const auto& j : a) {
-    EpochLog e;
-    e.epoch = j.at("epoch");
-    e.loss = j.at("loss");
-    e.loss_all = j.at("loss_all");
-    e.loss_active = j.at("loss_active");
-    e.val_loss = j.at("val_loss");
-    e.val_mse = j.at("val_mse");
-    e.lr = j.at("lr");
-    e.samples_per_s = j.at("samples_per_s");
-    e.seconds = j.at("seconds");
-    log.push_back(e);
-  }
-  return log;
-}
-
-std::string log_csv(const std::vector<EpochLog>& log) {
-  std::string s = "epoch,loss,loss_all,loss_active,val_loss,val_mse,lr,samples_per_s,seconds\n";
-  char buf[256];
-  for (const auto& e : log) {
-    std::snprintf(buf, sizeof buf, "%d,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.1f,%.2f\n", e.epoch, e.loss, e.loss_all,
-                  e.loss_active, e.val_loss, e.val_mse, e.lr, e.samples_per_s, e.seconds);
-    s += buf;
-  }
-  return s;
-}
-
-json read_json(const fs::path& file) {
-  try {
-    return json::parse(read_file(file));
-  } catch (const json::exception& e) {
-    throw Error(file.string() + ": not valid JSON (" + e.what() + ")");
-  }
-}
-
-void write_json(const fs::path& file, const json& j) { write_file_atomic(file, j.dump(1) + "\n"); }
-
-std::string archive_bytes(torch::serialize::OutputArchive& a) {
-  std::ostringstream s;
-  a.save_to(s);
-  return s.str();
-}
-
-// `bytes` read from `file` (named in the error).
-void load_archive_bytes(torch::serialize::InputArchive& a, const std::string& bytes, const fs::path& file) {
-  std::istringstream s(bytes);
-  try {
-    a.load_from(s);
-  } catch (const c10::Error&) {
-    throw Error(file.string() + ": not a torch checkpoint (corrupt?)");
-  }
-}
-
-void load_archive(torch::serialize::InputArchive& a, const fs::path& file) { load_archive_bytes(a, read_file(file), file); }
-
-// Loads parameters into `net`, naming the file when they do not fit.
-void load_net(LandmarkNet& net, torch::serialize::InputArchive& a, const fs::path& file, const std::string& variant) {
-  try {
-    net->load(a);
-  } catch (const c10::Error&) {
-    throw Error(file.string() + ": its parameters do not fit a '" + variant +
-                "' network with these regions and sizes (a checkpoint of another variant?)");
-  }
-}
-
-void check_finite(std::span<const float> v, const std::string& what, size_t per_sample) {
-  for (size_t i = 0; i < v.size(); ++i) {
-    if (!std::isfinite(v[i])) {
-      throw Error(what + ": sample " + std::to_string(i / per_sample) + " has a non-finite value (NaN or inf)");
-    }
-  }
-}
-
-struct RunFiles {
-  fs::path dir;
-  fs::path model() const { return dir / "model.json"; }
-  fs::path split() const { return dir / "split.json"; }
-  fs::path last() const { return dir / "last.pt"; }
-  fs::path best() const { return dir / "best.pt"; }
-  fs::path log() const { return dir / "log.csv"; }
-  fs::path curves() const { return dir / "curves.png"; }
-  fs::path metrics() const { return dir / "metrics.json"; }
-  fs::path per_target() const { return dir / "per_target.csv"; }
-  fs::path conventions() const { return dir / "conventions.json"; }
-};
-
-json template_json(const face::AlignmentTemplate& t) {
-  json pts = json::array();
-  for (const auto& p : t.points) pts.push_back({p.x(), p.y()});
-  return {{"size", t.size}, {"points", pts}, {"fit_indices", t.fit_indices}};
-}
-
-face::AlignmentTemplate template_from(const json& j) {
-  face::AlignmentTemplate t;
-  t.size = j.at("size");
-  for (size_t i = 0; i < t.points.size(); ++i) {
-    t.points[i] = face::Vec2(j.at("points").at(i).at(0).get<float>(), j.at("points").at(i).at(1).get<float>());
-  }
-  t.fit_indices = j.at("fit_indices").get<std::vector<int>>();
-  return t;
-}
 
 torch::Tensor view(const std::vector<float>& v, size_t offset, std::vector<int64_t> shape) {
   return torch::from_blob(const_cast<float*>(v.data() + offset), shape, torch::kFloat);
-}
-
-// Predictions of `net` for n contiguous landmark sets (n x 136 floats), in
-// batches, read in place.
-std::vector<float> run_net(LandmarkNet& net, const float* landmarks, size_t n, size_t k) {
-  torch::NoGradGuard no_grad;
-  net->eval();
-  std::vector<float> out(n * k);
-  constexpr size_t kBatch = 1024;
-  for (size_t b = 0; b < n; b += kBatch) {
-    const auto m = static_cast<int64_t>(std::min(kBatch, n - b));
-    const torch::Tensor x = torch::from_blob(const_cast<float*>(landmarks + b * kLandmarkFloats), {m, 68, 2}, torch::kFloat);
-    const torch::Tensor p = net->forward(x).contiguous();
-    std::copy_n(p.data_ptr<float>(), static_cast<size_t>(m) * k, &out[b * k]);
-  }
-  return out;
-}
-
-void write_curves(const fs::path& file, const std::vector<EpochLog>& log, const std::string& title,
-                  const std::string& loss) {
-  Curve train{"train loss", {}, {}, {31, 119, 180}, false}, val{"val loss", {}, {}, {214, 39, 40}, true};
-  for (const auto& e : log) {
-    train.x.push_back(e.epoch);
-    train.y.push_back(std::max(e.loss, 1e-12));
-    val.x.push_back(e.epoch);
-    val.y.push_back(std::max(e.val_loss, 1e-12));
-  }
-  write_png(line_chart({train, val}, title, "epoch", loss, true), file);
 }
 
 }  // namespace
@@ -300,88 +120,6 @@ RunSetup set_up(const TrainConfig& cfg, const TrainOptions& opts) {
   return r;
 }
 
-}  // namespace
-
-// The character for the reprojection metric and the run's record: the one
-// given, else the dataset's own (by name and hash) beside the dataset or in
-// data/characters; none found: the metric is skipped, with a warning.
-fs::path run_character(const TrainOptions& opts, const Dataset& d) {
-  if (!opts.character.empty()) {
-    if (character_record(opts.character) != d.character) {
-      spdlog::warn("{}: not the character {} was made with ({})", opts.character.string(), opts.data.string(),
-                   d.character);
-    }
-    return opts.character;
-  }
-  const fs::path dir = opts.data.parent_path();
-  if (auto found = locate_character(d.character, {dir / "characters", dir, "data/characters"})) return *found;
-  spdlog::warn("{}: its character {} is not beside it nor in data/characters; no reprojection metric, and the run "
-               "records no character file (pass --character)",
-               opts.data.string(), d.character);
-  return {};
-}
-
-namespace {
-
-// Model and optimizer state, as last.pt holds it.
-std::string state_bytes(LandmarkNet& net, const FusedAdam& adam) {
-  torch::serialize::OutputArchive a, am, ao;
-  net->save(am);
-  adam.save(ao);
-  a.write("model", am);
-  a.write("optimizer", ao);
-  return archive_bytes(a);
-}
-
-void load_state(const std::string& bytes, const fs::path& file, const std::string& variant, LandmarkNet& net,
-                FusedAdam& adam) {
-  torch::serialize::InputArchive a, am, ao;
-  load_archive_bytes(a, bytes, file);
-  a.read("model", am);
-  a.read("optimizer", ao);
-  load_net(net, am, file, variant);
-  adam.load(ao);
-}
-
-// What rank 0 found in the run directory, for the others.
-struct RunStart {
-  json meta;                // model.json of the run resumed; null when new
-  std::string state;        // last.pt's bytes when resumed
-};
-
-// Rank 0's check of the run directory: one run per directory, resumed only
-// with the same variant, data, config and parts per step.
-RunStart open_run(const RunFiles& files, const TrainOptions& opts, const std::string& variant,
-                  const std::string& data_hash, const std::string& key, int parts) {
-  RunStart s;
-  if (!fs::exists(files.model())) {
-    fs::create_directories(opts.out);
-    check_writable(files.model());
-    return s;
-  }
-  if (!opts.resume) {
-    throw Error(opts.out.string() + " already holds a run (--resume continues it; or choose another --out)");
-  }
-  s.meta = read_json(files.model());
-  const json& meta = s.meta;
-  if (meta.value("format", 0) != kRunFormat) {
-    throw Error(opts.out.string() + " holds a run of an older fxr (run format " + std::to_string(meta.value("format", 0)) +
-                "); train into a new directory");
-  }
-  if (meta.value("variant", "") != variant) {
-    throw Error(opts.out.string() + " holds a '" + meta.value("variant", "?") + "' run, not '" + variant + "'");
-  }
-  if (meta.value("data_hash", "") != data_hash) throw Error(opts.out.string() + " was trained on another dataset");
-  if (const int was = meta.value("parts", 1); was != parts) {
-    throw Error(opts.out.string() + " was trained with steps of " + std::to_string(was) +
-                " part(s) (ranks x accumulate); resume it with " + std::to_string(was) + ", not " +
-                std::to_string(parts));
-  }
-  if (meta.value("config_key", "") != key) throw Error(opts.out.string() + " was trained with another config");
-  if (fs::exists(files.last())) s.state = read_file(files.last());
-  return s;
-}
-
 // Rank 0's RunStart on every rank; rank 0's refusal ends the others with
 // its reason.
 RunStart share_start(ProcessGroup& group, const std::function<RunStart()>& open) {
@@ -440,193 +178,180 @@ void sum_over_ranks(ProcessGroup& group, const std::vector<torch::Tensor>& param
   for (size_t i = 0; i < 3; ++i) losses[i] = flat[o + i];
 }
 
-}  // namespace
-
-TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
-  validate(cfg);
-  if (opts.distributed && cfg.accumulate > 1) {
-    throw Error("train: accumulate: " + std::to_string(cfg.accumulate) +
-                " with --distributed: each rank's slice is one part of a step (the global batch is batch x ranks); set "
-                "accumulate: 1");
+// One run in progress. The constructor reads, checks and (rank 0) opens the
+// run directory and brings every rank to the same starting state; run() then
+// trains epoch by epoch and tests the best model.
+class Training {
+ public:
+  Training(const TrainConfig& cfg, const TrainOptions& opts)
+      : cfg_(cfg), opts_(opts), group_(join(cfg, opts)), rank_(group_ ? group_->rank() : 0),
+        ranks_(group_ ? group_->world() : 1), writer_(rank_ == 0), files_{opts.out}, setup_(set_up(cfg, opts)),
+        d_(setup_.data), split_(setup_.split), k_(d_.targets), variant_(variant_name(cfg.variant)),
+        character_(writer_ ? run_character(opts, d_) : fs::path()),
+        // A step is `parts` slices of `batch` samples, summed in order: one per
+        // rank, or accumulated on one process. Another count is another run; the
+        // same count is the same run either way (a run may resume on the other).
+        parts_(ranks_ * cfg.accumulate),
+        key_(parts_ > 1 ? hex(fnv1a(setup_.key + "|parts=" + std::to_string(parts_))) : setup_.key) {
+    open();
   }
-  std::unique_ptr<ProcessGroup> group;
-  if (opts.distributed) {
+
+  TrainReport run() {
+    const size_t n_train = split_.train.size();
+    x_.resize(n_train * kLandmarkFloats);
+    y_.resize(n_train * k_);
+    if (writer_) {
+      val_x_ = setup_.inputs->evaluation(split_.val, kValStream);
+      val_truth_ = rows_of(d_.weights, split_.val, k_);
+    }
+    params_ = net_->parameters();
+    if (group_) {
+      size_t n = 3;
+      for (const auto& p : params_) n += static_cast<size_t>(p.numel());
+      flat_.resize(n);
+    }
+    for (int epoch = static_cast<int>(report_.log.size()); epoch < cfg_.epochs; ++epoch) {
+      double sync_seconds = 0;
+      run_epoch(epoch, sync_seconds);
+      if (!writer_) continue;
+      validation(report_.log.back(), sync_seconds);
+      checkpoint(report_.log.back());
+    }
+    if (writer_) write_test_metrics();
+    return report_;
+  }
+
+ private:
+  static std::unique_ptr<ProcessGroup> join(const TrainConfig& cfg, const TrainOptions& opts) {
+    ::fxr::train::validate(cfg);
+    if (opts.distributed && cfg.accumulate > 1) {
+      throw Error("train: accumulate: " + std::to_string(cfg.accumulate) +
+                  " with --distributed: each rank's slice is one part of a step (the global batch is batch x ranks); "
+                  "set accumulate: 1");
+    }
+    if (!opts.distributed) return nullptr;
     const Rendezvous r = rendezvous_from(process_env());
     if (r.rank == 0) spdlog::info("train: {} ranks meet at {}:{} (from {})", r.world, r.addr, r.port, r.source);
-    group = std::make_unique<ProcessGroup>(r, std::chrono::seconds(opts.timeout_s));
-  }
-  const int rank = group ? group->rank() : 0, ranks = group ? group->world() : 1;
-  const bool writer = rank == 0;
-  const RunFiles files{opts.out};
-  const RunSetup setup = set_up(cfg, opts);
-  const Dataset& d = setup.data;
-  const Split& split = setup.split;
-  const size_t k = d.targets;
-  const std::string variant = variant_name(cfg.variant);
-  const fs::path character = writer ? run_character(opts, d) : fs::path();
-  // A step is `parts` slices of `batch` samples, summed in order: one per
-  // rank, or accumulated on one process. Another count is another run; the
-  // same count is the same run either way (a run may resume on the other).
-  const int parts = ranks * cfg.accumulate;
-  const std::string key = parts > 1 ? hex(fnv1a(setup.key + "|parts=" + std::to_string(parts))) : setup.key;
-
-  auto open = [&] { return open_run(files, opts, variant, setup.data_hash, key, parts); };
-  RunStart start = group ? share_start(*group, open) : open();
-  json meta = start.meta;
-  const bool exists = !meta.is_null();
-
-  torch::set_num_threads(cfg.threads);
-  LandmarkNet net(cfg.variant, setup.regions, cfg.sizes, cfg.output, static_cast<int>(d.align_size));
-  net->initialise(cfg.seed);
-  // The input statistics and the starting output are the training split's.
-  std::vector<float> in_mean(kLandmarkFloats, 0.5f * static_cast<float>(d.align_size)), in_std(kLandmarkFloats, in_mean[0]);
-  if (cfg.input == InputNorm::Standardise) setup.inputs->statistics(split.train, in_mean, in_std);
-  net->set_input_statistics(in_mean, in_std);
-  if (cfg.output_bias_mean) {
-    // Accumulated in float, not with mean_weights(): the last bit of the
-    // starting bias changes every trained run's bytes and figures.
-    std::vector<float> weight_mean(k, 0.f);
-    for (size_t i : split.train)
-      for (size_t t = 0; t < k; ++t) weight_mean[t] += d.weights[i * k + t] / static_cast<float>(split.train.size());
-    net->set_output_bias(weight_mean);
+    return std::make_unique<ProcessGroup>(r, std::chrono::seconds(opts.timeout_s));
   }
 
-  FusedAdam adam(net->parameters(), {cfg.lr, cfg.beta1, cfg.beta2, cfg.eps, cfg.weight_decay, cfg.decoupled_weight_decay});
-  TrainReport report;
-  report.rank = rank;
-  report.ranks = ranks;
-  report.parameters = net->parameter_count();
-  double best_val = std::numeric_limits<double>::infinity();
-  if (exists) {
-    report.log = log_from(meta.at("log"));
-    report.best_epoch = meta.at("best_epoch");
-    best_val = meta.at("best_val_loss");
-    report.train_seconds = meta.at("train_seconds");
-  }
-  // Every rank starts from rank 0's state, resumed or new.
-  if (group) {
-    std::string state = writer ? state_bytes(net, adam) : "";
-    if (writer && !start.state.empty()) state = start.state;
-    group->broadcast(state);
-    if (!writer) load_state(state, files.last(), variant, net, adam);
-  }
-  if (writer && !start.state.empty()) load_state(start.state, files.last(), variant, net, adam);
-  start.state.clear();
+  // Rank 0 checks the run directory (new, or resumed); every rank then holds
+  // its verdict, its model.json, and the network and Adam state to start from.
+  void open() {
+    auto open_dir = [&] { return open_run(files_, opts_, variant_, setup_.data_hash, key_, parts_); };
+    RunStart start = group_ ? share_start(*group_, open_dir) : open_dir();
+    meta_ = start.meta;
+    const bool exists = !meta_.is_null();
 
-  auto write_meta = [&] {
-    meta = {{"format", kRunFormat},
-            {"fxr_version", FXR_VERSION},
-            {"variant", variant},
-            {"output", output_name(cfg.output)},
-            {"blendshape_names", d.blendshape_names},
-            {"regions_yaml", setup.regions_text},
-            {"network", sizes_json(cfg.sizes)},
-            {"parameters", report.parameters},
-            {"alignment", template_json(setup.tmpl)},
-            {"input", {{"normalisation", input_norm_name(cfg.input)}, {"mean", in_mean}, {"std", in_std}}},
-            {"landmarks", landmark_source_name(cfg.landmarks)},
-            {"conventions", setup.conventions ? json(files.conventions().filename().string()) : json()},
-            {"data", fs::absolute(opts.data).string()},
-            {"data_hash", setup.data_hash},
-            {"data_landmark_source", d.landmark_source},
-            {"character", d.character},
-            {"character_file", character.empty() ? json() : json(fs::absolute(character).lexically_normal().string())},
-            {"config_key", key},
-            {"config_yaml", cfg.source_text},
-            {"seed", cfg.seed},
-            {"epochs_done", report.log.size()},
-            {"best_epoch", report.best_epoch},
-            {"best_val_loss", std::isfinite(best_val) ? best_val : -1.0},
-            {"train_seconds", report.train_seconds},
-            {"log", log_json(report.log)}};
+    torch::set_num_threads(cfg_.threads);
+    net_ = LandmarkNet(cfg_.variant, setup_.regions, cfg_.sizes, cfg_.output, static_cast<int>(d_.align_size));
+    net_->initialise(cfg_.seed);
+    // The input statistics and the starting output are the training split's.
+    in_mean_.assign(kLandmarkFloats, 0.5f * static_cast<float>(d_.align_size));
+    in_std_.assign(kLandmarkFloats, in_mean_[0]);
+    if (cfg_.input == InputNorm::Standardise) setup_.inputs->statistics(split_.train, in_mean_, in_std_);
+    net_->set_input_statistics(in_mean_, in_std_);
+    if (cfg_.output_bias_mean) {
+      // Accumulated in float, not with mean_weights(): the last bit of the
+      // starting bias changes every trained run's bytes and figures.
+      std::vector<float> weight_mean(k_, 0.f);
+      for (size_t i : split_.train)
+        for (size_t t = 0; t < k_; ++t) weight_mean[t] += d_.weights[i * k_ + t] / static_cast<float>(split_.train.size());
+      net_->set_output_bias(weight_mean);
+    }
+
+    adam_ = std::make_unique<FusedAdam>(net_->parameters(), FusedAdam::Options{cfg_.lr, cfg_.beta1, cfg_.beta2, cfg_.eps,
+                                                                             cfg_.weight_decay, cfg_.decoupled_weight_decay});
+    report_.rank = rank_;
+    report_.ranks = ranks_;
+    report_.parameters = net_->parameter_count();
+    if (exists) {
+      report_.log = log_from(meta_.at("log"));
+      report_.best_epoch = meta_.at("best_epoch");
+      best_val_ = meta_.at("best_val_loss");
+      report_.train_seconds = meta_.at("train_seconds");
+    }
+    // Every rank starts from rank 0's state, resumed or new.
+    if (group_) {
+      std::string state = writer_ ? state_bytes(net_, *adam_) : "";
+      if (writer_ && !start.state.empty()) state = start.state;
+      group_->broadcast(state);
+      if (!writer_) load_state(state, files_.last(), variant_, net_, *adam_);
+    }
+    if (writer_ && !start.state.empty()) load_state(start.state, files_.last(), variant_, net_, *adam_);
+    if (writer_ && !exists) {
+      write_json(files_.split(), {{"train", split_.train}, {"val", split_.val}, {"test", split_.test}});
+      if (setup_.conventions) setup_.conventions->save(files_.conventions());
+      write_meta();
+    }
+  }
+
+  void write_meta() {
+    meta_ = {{"format", kRunFormat},
+             {"fxr_version", FXR_VERSION},
+             {"variant", variant_},
+             {"output", output_name(cfg_.output)},
+             {"blendshape_names", d_.blendshape_names},
+             {"regions_yaml", setup_.regions_text},
+             {"network", sizes_json(cfg_.sizes)},
+             {"parameters", report_.parameters},
+             {"alignment", template_json(setup_.tmpl)},
+             {"input", {{"normalisation", input_norm_name(cfg_.input)}, {"mean", in_mean_}, {"std", in_std_}}},
+             {"landmarks", landmark_source_name(cfg_.landmarks)},
+             {"conventions", setup_.conventions ? json(files_.conventions().filename().string()) : json()},
+             {"data", fs::absolute(opts_.data).string()},
+             {"data_hash", setup_.data_hash},
+             {"data_landmark_source", d_.landmark_source},
+             {"character", d_.character},
+             {"character_file", character_.empty() ? json() : json(fs::absolute(character_).lexically_normal().string())},
+             {"config_key", key_},
+             {"config_yaml", cfg_.source_text},
+             {"seed", cfg_.seed},
+             {"epochs_done", report_.log.size()},
+             {"best_epoch", report_.best_epoch},
+             {"best_val_loss", std::isfinite(best_val_) ? best_val_ : -1.0},
+             {"train_seconds", report_.train_seconds},
+             {"log", log_json(report_.log)}};
     // Recorded only when a step has several parts, so other runs keep their
     // bytes.
-    if (parts > 1) meta["parts"] = parts;
-    write_json(files.model(), meta);
-  };
-  if (writer && !exists) {
-    write_json(files.split(), {{"train", split.train}, {"val", split.val}, {"test", split.test}});
-    if (setup.conventions) setup.conventions->save(files.conventions());
-    write_meta();
+    if (parts_ > 1) meta_["parts"] = parts_;
+    write_json(files_.model(), meta_);
   }
 
-  const size_t n_train = split.train.size();
-  std::vector<float> x(n_train * kLandmarkFloats), y(n_train * k);
-  const std::vector<float> val_x = writer ? setup.inputs->evaluation(split.val, kValStream) : std::vector<float>();
-  const std::vector<float> val_truth = writer ? rows_of(d.weights, split.val, k) : std::vector<float>();
-  // A step takes batch x parts samples; rank r its r-th part of them.
-  const size_t bsz = static_cast<size_t>(cfg.batch) * static_cast<size_t>(parts);
-  const std::vector<torch::Tensor> params = net->parameters();
-  std::vector<float> flat;
-  if (group) {
-    size_t n = 3;
-    for (const auto& p : params) n += static_cast<size_t>(p.numel());
-    flat.resize(n);
-  }
-
-  for (int epoch = static_cast<int>(report.log.size()); epoch < cfg.epochs; ++epoch) {
+  // One epoch of steps; appends its EpochLog (without the validation
+  // figures) and leaves in sync_seconds the time a step spent in the ranks' sum.
+  void run_epoch(int epoch, double& sync_seconds) {
     const auto t0 = std::chrono::steady_clock::now();
+    const size_t n_train = split_.train.size();
     // Shuffle and noise depend only on (seed, epoch, and the step's part):
     // a resumed run, and every rank, draws the same.
-    std::vector<size_t> order = split.train;
-    Rng(cfg.seed, kShuffleStream + static_cast<uint64_t>(epoch)).shuffle(order);
-    if (parts == 1) {
-      Rng noise(cfg.seed, kNoiseStream + static_cast<uint64_t>(epoch));
-      setup.inputs->training(order, noise, x.data());
+    std::vector<size_t> order = split_.train;
+    Rng(cfg_.seed, kShuffleStream + static_cast<uint64_t>(epoch)).shuffle(order);
+    if (parts_ == 1) {
+      Rng noise(cfg_.seed, kNoiseStream + static_cast<uint64_t>(epoch));
+      setup_.inputs->training(order, noise, x_.data());
     }
-    for (size_t s = 0; s < n_train; ++s) std::copy_n(&d.weights[order[s] * k], k, &y[s * k]);
-    const double lr = learning_rate(cfg, epoch);
-    adam.set_lr(lr);
-    net->train();
+    for (size_t s = 0; s < n_train; ++s) std::copy_n(&d_.weights[order[s] * k_], k_, &y_[s * k_]);
+    const double lr = learning_rate(cfg_, epoch);
+    adam_->set_lr(lr);
+    net_->train();
+    // A step takes batch x parts samples; rank r its r-th part of them.
+    const size_t bsz = static_cast<size_t>(cfg_.batch) * static_cast<size_t>(parts_);
     const size_t batches = (n_train + bsz - 1) / bsz;
     std::unique_ptr<Progress> bar;
-    if (!opts.quiet && writer) {
-      bar = std::make_unique<Progress>(opts.log_prefix + variant + " epoch " + std::to_string(epoch + 1) + "/" +
-                                           std::to_string(cfg.epochs), batches);
+    if (!opts_.quiet && writer_) {
+      bar = std::make_unique<Progress>(opts_.log_prefix + variant_ + " epoch " + std::to_string(epoch + 1) + "/" +
+                                           std::to_string(cfg_.epochs), batches);
     }
-    double sum = 0, sum_all = 0, sum_active = 0, sync_seconds = 0;
+    double sum = 0, sum_all = 0, sum_active = 0;
     for (size_t b = 0; b < batches; ++b) {
       const size_t lo = b * bsz, n = std::min(bsz, n_train - lo);
-      std::array<float, 3> losses{0, 0, 0};
-      if (parts == 1) {
-        const torch::Tensor xb = view(x, lo * kLandmarkFloats, {static_cast<int64_t>(n), 68, 2});
-        const torch::Tensor yb = view(y, lo * k, {static_cast<int64_t>(n), static_cast<int64_t>(k)});
-        auto [loss, all, active] = loss_terms(net->forward(xb), yb, cfg.loss_all, cfg.loss_active);
-        loss.backward();
-        losses = {loss.item<float>(), all.item<float>(), active.item<float>()};
-      } else {
-        // Each part's loss is normalised by the whole step's counts, so the
-        // parts' gradients add up to the step's.
-        const auto active_count = static_cast<double>(std::count_if(&y[lo * k], &y[(lo + n) * k], [](float v) { return v > 0; }));
-        const int first = group ? rank : 0, last = group ? rank + 1 : parts;
-        for (int part = first; part < last; ++part) {
-          const size_t a = lo + n * static_cast<size_t>(part) / static_cast<size_t>(parts);
-          const size_t e = lo + n * static_cast<size_t>(part + 1) / static_cast<size_t>(parts);
-          if (e == a) continue;
-          const std::vector<size_t> samples(order.begin() + static_cast<std::ptrdiff_t>(a),
-                                            order.begin() + static_cast<std::ptrdiff_t>(e));
-          Rng noise(cfg.seed, kPartNoiseStream + (static_cast<uint64_t>(epoch) * batches + b) * static_cast<uint64_t>(parts) +
-                                  static_cast<uint64_t>(part));
-          setup.inputs->training(samples, noise, &x[a * kLandmarkFloats]);
-          const torch::Tensor xb = view(x, a * kLandmarkFloats, {static_cast<int64_t>(e - a), 68, 2});
-          const torch::Tensor yb = view(y, a * k, {static_cast<int64_t>(e - a), static_cast<int64_t>(k)});
-          auto [loss, all, active] = loss_terms_part(net->forward(xb), yb, cfg.loss_all, cfg.loss_active,
-                                                     static_cast<double>(n * k), active_count);
-          loss.backward();  // adds to the parts before it
-          losses[0] += loss.item<float>();
-          losses[1] += all.item<float>();
-          losses[2] += active.item<float>();
-        }
-        if (group) {
-          const auto s0 = std::chrono::steady_clock::now();
-          sum_over_ranks(*group, params, losses, flat);
-          sync_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - s0).count();
-        }
-      }
+      const std::array<float, 3> losses =
+          parts_ == 1 ? step(lo, n) : step_in_parts(order, epoch, b, batches, lo, n, sync_seconds);
       sum += static_cast<double>(losses[0]);
       sum_all += static_cast<double>(losses[1]);
       sum_active += static_cast<double>(losses[2]);
-      adam.step();
+      adam_->step();
       if (bar) bar->advance();
     }
     if (bar) bar->finish();
@@ -639,147 +364,146 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) {
     e.lr = lr;
     e.seconds = seconds;
     e.samples_per_s = static_cast<double>(n_train) / seconds;
-    report.log.push_back(e);
-    report.train_seconds += seconds;
-    if (!writer) continue;
+    report_.log.push_back(e);
+    report_.train_seconds += seconds;
+    sync_seconds = sync_seconds / static_cast<double>(batches);  // per step from here
+  }
+
+  // The gradient of samples [lo, lo + n) of the epoch's order (one part).
+  std::array<float, 3> step(size_t lo, size_t n) {
+    const torch::Tensor xb = view(x_, lo * kLandmarkFloats, {static_cast<int64_t>(n), 68, 2});
+    const torch::Tensor yb = view(y_, lo * k_, {static_cast<int64_t>(n), static_cast<int64_t>(k_)});
+    auto [loss, all, active] = loss_terms(net_->forward(xb), yb, cfg_.loss_all, cfg_.loss_active);
+    loss.backward();
+    return {loss.item<float>(), all.item<float>(), active.item<float>()};
+  }
+
+  // The same step as parts (this rank's, or all of them in order on one
+  // process), each part's loss normalised by the whole step's counts so the
+  // parts' gradients add up to the step's; with ranks, summed across them.
+  std::array<float, 3> step_in_parts(const std::vector<size_t>& order, int epoch, size_t b, size_t batches, size_t lo,
+                                     size_t n, double& sync_seconds) {
+    std::array<float, 3> losses{0, 0, 0};
+    const auto active_count =
+        static_cast<double>(std::count_if(&y_[lo * k_], &y_[(lo + n) * k_], [](float v) { return v > 0; }));
+    const int first = group_ ? rank_ : 0, last = group_ ? rank_ + 1 : parts_;
+    for (int part = first; part < last; ++part) {
+      const size_t a = lo + n * static_cast<size_t>(part) / static_cast<size_t>(parts_);
+      const size_t e = lo + n * static_cast<size_t>(part + 1) / static_cast<size_t>(parts_);
+      if (e == a) continue;
+      const std::vector<size_t> samples(order.begin() + static_cast<std::ptrdiff_t>(a),
+                                        order.begin() + static_cast<std::ptrdiff_t>(e));
+      Rng noise(cfg_.seed, kPartNoiseStream + (static_cast<uint64_t>(epoch) * batches + b) * static_cast<uint64_t>(parts_) +
+                               static_cast<uint64_t>(part));
+      setup_.inputs->training(samples, noise, &x_[a * kLandmarkFloats]);
+      const torch::Tensor xb = view(x_, a * kLandmarkFloats, {static_cast<int64_t>(e - a), 68, 2});
+      const torch::Tensor yb = view(y_, a * k_, {static_cast<int64_t>(e - a), static_cast<int64_t>(k_)});
+      auto [loss, all, active] = loss_terms_part(net_->forward(xb), yb, cfg_.loss_all, cfg_.loss_active,
+                                                 static_cast<double>(n * k_), active_count);
+      loss.backward();  // adds to the parts before it
+      losses[0] += loss.item<float>();
+      losses[1] += all.item<float>();
+      losses[2] += active.item<float>();
+    }
+    if (group_) {
+      const auto s0 = std::chrono::steady_clock::now();
+      sum_over_ranks(*group_, params_, losses, flat_);
+      sync_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - s0).count();
+    }
+    return losses;
+  }
+
+  // Rank 0: the validation figures into e, and the epoch's log line.
+  void validation(EpochLog& e, double sync_per_step) {
     {
-      const std::vector<float> pv = run_net(net, val_x.data(), split.val.size(), k);
+      const std::vector<float> pv = run_net(net_, val_x_.data(), split_.val.size(), k_);
       torch::NoGradGuard no_grad;
-      const auto n = static_cast<int64_t>(split.val.size());
-      auto [vl, va, vact] = loss_terms(view(pv, 0, {n, static_cast<int64_t>(k)}), view(val_truth, 0, {n, static_cast<int64_t>(k)}),
-                                       cfg.loss_all, cfg.loss_active);
-      report.log.back().val_loss = e.val_loss = vl.item<double>();
-      report.log.back().val_mse = e.val_mse = va.item<double>();
+      const auto n = static_cast<int64_t>(split_.val.size());
+      auto [vl, va, vact] = loss_terms(view(pv, 0, {n, static_cast<int64_t>(k_)}),
+                                       view(val_truth_, 0, {n, static_cast<int64_t>(k_)}), cfg_.loss_all, cfg_.loss_active);
+      e.val_loss = vl.item<double>();
+      e.val_mse = va.item<double>();
     }
     // With ranks: the time a step spends in the sum (waiting for the
     // slowest rank, then the transfer).
-    const std::string sync =
-        group ? fmt::format(", sync {:.2f} ms/step", 1e3 * sync_seconds / static_cast<double>(batches)) : "";
+    const std::string sync = group_ ? fmt::format(", sync {:.2f} ms/step", 1e3 * sync_per_step) : "";
     spdlog::info("{}{} epoch {}/{}: loss {:.5f} (all {:.5f}, active {:.5f}), val loss {:.5f}, val mse {:.5f}, lr {:.3g}, "
                  "{:.0f} samples/s{}",
-                 opts.log_prefix, variant, e.epoch, cfg.epochs, e.loss, e.loss_all, e.loss_active, e.val_loss,
-                 e.val_mse, lr, e.samples_per_s, sync);
-    // Best first, then last, then the metadata that points at them: a kill in
-    // between leaves the previous epoch's consistent state.
-    if (e.val_loss < best_val) {
-      best_val = e.val_loss;
-      report.best_epoch = e.epoch;
+                 opts_.log_prefix, variant_, e.epoch, cfg_.epochs, e.loss, e.loss_all, e.loss_active, e.val_loss,
+                 e.val_mse, e.lr, e.samples_per_s, sync);
+  }
+
+  // Rank 0, after each epoch. Best first, then last, then the metadata that
+  // points at them: a kill in between leaves the previous epoch's consistent
+  // state.
+  void checkpoint(const EpochLog& e) {
+    if (e.val_loss < best_val_) {
+      best_val_ = e.val_loss;
+      report_.best_epoch = e.epoch;
       torch::serialize::OutputArchive a;
-      net->save(a);
-      write_file_atomic(files.best(), archive_bytes(a));
+      net_->save(a);
+      write_file_atomic(files_.best(), archive_bytes(a));
     }
-    write_file_atomic(files.last(), state_bytes(net, adam));
+    write_file_atomic(files_.last(), state_bytes(net_, *adam_));
     write_meta();
-    write_file_atomic(files.log(), log_csv(report.log));
-    write_curves(files.curves(), report.log, opts.out.filename().string() + " (" + variant + ")", loss_label(cfg));
+    write_file_atomic(files_.log(), log_csv(report_.log));
+    write_curves(files_.curves(), report_.log, opts_.out.filename().string() + " (" + variant_ + ")", loss_label(cfg_));
   }
-  if (!writer) return report;
 
-  // Test-split figures of the best model, on the run's own kind of input.
-  {
-    torch::serialize::InputArchive a;
-    load_archive(a, files.best());
-    load_net(net, a, files.best(), variant);
+  // Rank 0, at the end: test-split figures of the best model, on the run's
+  // own kind of input (metrics.json, per_target.csv).
+  void write_test_metrics() {
+    {
+      torch::serialize::InputArchive a;
+      load_archive(a, files_.best());
+      load_net(net_, a, files_.best(), variant_);
+    }
+    const std::vector<float> test_x = setup_.inputs->evaluation(split_.test, kTestStream);
+    const std::vector<float> pred = run_net(net_, test_x.data(), split_.test.size(), k_);
+    report_.test = weight_errors(d_, split_.test, pred);
+    if (!character_.empty()) {
+      const Character c = load_character(character_);
+      add_reprojection(report_.test, d_, split_.test, pred, c, setup_.regions.point_lists());
+    }
+    write_json(files_.metrics(), evaluation_json(report_.test, d_.blendshape_names, setup_.regions.region_names()));
+    std::string pt = "target,region_or_group,test_mse,test_r2\n";
+    for (size_t t = 0; t < k_; ++t) {
+      char buf[96];
+      std::snprintf(buf, sizeof buf, ",%.6g,%.4f\n", report_.test.per_target[t], report_.test.per_target_r2[t]);
+      pt += d_.blendshape_names[t] + "," + setup_.regions.source_name(setup_.regions.target_source[t]) + buf;
+    }
+    write_file_atomic(files_.per_target(), pt);
   }
-  const std::vector<float> test_x = setup.inputs->evaluation(split.test, kTestStream);
-  const std::vector<float> pred = run_net(net, test_x.data(), split.test.size(), k);
-  report.test = weight_errors(d, split.test, pred);
-  if (!character.empty()) {
-    const Character c = load_character(character);
-    add_reprojection(report.test, d, split.test, pred, c, setup.regions.point_lists());
-  }
-  write_json(files.metrics(), evaluation_json(report.test, d.blendshape_names, setup.regions.region_names()));
-  std::string pt = "target,region_or_group,test_mse,test_r2\n";
-  for (size_t t = 0; t < k; ++t) {
-    char buf[96];
-    std::snprintf(buf, sizeof buf, ",%.6g,%.4f\n", report.test.per_target[t], report.test.per_target_r2[t]);
-    pt += d.blendshape_names[t] + "," + setup.regions.source_name(setup.regions.target_source[t]) + buf;
-  }
-  write_file_atomic(files.per_target(), pt);
-  return report;
-}
 
-void set_torch_threads(int threads) { torch::set_num_threads(threads); }
+  const TrainConfig& cfg_;
+  const TrainOptions& opts_;
+  std::unique_ptr<ProcessGroup> group_;
+  const int rank_, ranks_;
+  const bool writer_;  // rank 0: the only one that touches the run directory
+  const RunFiles files_;
+  const RunSetup setup_;
+  const Dataset& d_;
+  const Split& split_;
+  const size_t k_;
+  const std::string variant_;
+  const fs::path character_;
+  const int parts_;
+  const std::string key_;
 
-struct Model::Impl {
-  Variant variant;
-  Output output = Output::Sigmoid;
-  NetworkSizes sizes;
-  std::string data_hash, character;
-  fs::path character_file;
-  std::vector<std::string> names;
-  face::AlignmentTemplate alignment;
-  RegionMap regions;
-  Split split;
-  LandmarkNet net{nullptr};
+  json meta_;
+  LandmarkNet net_{nullptr};
+  std::unique_ptr<FusedAdam> adam_;
+  std::vector<float> in_mean_, in_std_;
+  TrainReport report_;
+  double best_val_ = std::numeric_limits<double>::infinity();
+
+  std::vector<float> x_, y_, val_x_, val_truth_;  // the epoch's inputs and truth; validation's
+  std::vector<torch::Tensor> params_;
+  std::vector<float> flat_;  // the ranks' sum: every gradient, then the 3 losses
 };
 
-Model::Model(const fs::path& run) : impl_(std::make_unique<Impl>()) {
-  const RunFiles files{run};
-  if (!fs::is_directory(run)) throw Error(run.string() + ": no such run directory (made by fxr train)");
-  if (!fs::exists(files.model())) throw Error(run.string() + ": no model.json (not a run directory made by fxr train)");
-  const json meta = read_json(files.model());
-  if (meta.value("format", 0) != kRunFormat) {
-    throw Error(run.string() + ": a run of an older fxr (run format " + std::to_string(meta.value("format", 0)) +
-                ", this fxr reads " + std::to_string(kRunFormat) + "); train it again");
-  }
-  try {
-    impl_->variant = parse_variant(meta.at("variant"));
-    impl_->output = parse_output(meta.at("output"));
-    impl_->names = meta.at("blendshape_names").get<std::vector<std::string>>();
-    impl_->alignment = template_from(meta.at("alignment"));
-    impl_->regions = parse_region_map(meta.at("regions_yaml"), run.string() + "/model.json regions", impl_->names);
-    impl_->sizes = sizes_from(meta.at("network"));
-    impl_->data_hash = meta.at("data_hash");
-    impl_->character = meta.value("character", "");
-    if (meta.contains("character_file") && meta["character_file"].is_string()) {
-      impl_->character_file = meta["character_file"].get<std::string>();
-    }
-    impl_->net = LandmarkNet(impl_->variant, impl_->regions, impl_->sizes, impl_->output, impl_->alignment.size);
-    if (fs::exists(files.split())) {
-      const json s = read_json(files.split());
-      impl_->split = {s.at("train"), s.at("val"), s.at("test")};
-    }
-  } catch (const json::exception& e) {
-    throw Error(files.model().string() + ": " + e.what());
-  }
-  if (!fs::exists(files.best())) throw Error(run.string() + ": no best.pt yet (training has not finished an epoch)");
-  torch::serialize::InputArchive a;
-  load_archive(a, files.best());
-  load_net(impl_->net, a, files.best(), variant_name(impl_->variant));
-  impl_->net->eval();
-}
+}  // namespace
 
-Model::~Model() = default;
-Model::Model(Model&&) noexcept = default;
-
-std::vector<float> Model::predict(const float* aligned, size_t n) const {
-  check_finite({aligned, n * kLandmarkFloats}, "predict: landmarks", kLandmarkFloats);
-  return run_net(impl_->net, aligned, n, impl_->names.size());
-}
-
-const std::vector<std::string>& Model::blendshape_names() const { return impl_->names; }
-const face::AlignmentTemplate& Model::alignment() const { return impl_->alignment; }
-const Split& Model::split() const { return impl_->split; }
-Variant Model::variant() const { return impl_->variant; }
-Output Model::output() const { return impl_->output; }
-const RegionMap& Model::regions() const { return impl_->regions; }
-const NetworkSizes& Model::sizes() const { return impl_->sizes; }
-const std::string& Model::data_hash() const { return impl_->data_hash; }
-const std::string& Model::character_record() const { return impl_->character; }
-const fs::path& Model::character_file() const { return impl_->character_file; }
-
-std::vector<NamedArray> Model::arrays() const {
-  std::vector<NamedArray> out;
-  auto add = [&](const std::string& name, const torch::Tensor& t) {
-    const torch::Tensor f = t.to(torch::kFloat).contiguous();
-    NamedArray a{name, f.sizes().vec(), {}};
-    a.values.assign(f.data_ptr<float>(), f.data_ptr<float>() + f.numel());
-    out.push_back(std::move(a));
-  };
-  for (const auto& p : impl_->net->named_parameters()) add(p.key(), p.value());
-  for (const auto& b : impl_->net->named_buffers()) add(b.key(), b.value());
-  return out;
-}
+TrainReport train(const TrainConfig& cfg, const TrainOptions& opts) { return Training(cfg, opts).run(); }
 
 }  // namespace fxr::train

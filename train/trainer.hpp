@@ -1,6 +1,7 @@
 #pragma once
 // Training a landmarks-to-weights network on an fxr dataset, the trained model
-// ("run directory") and prediction with it. No torch in this header.
+// ("run directory") and prediction with it. No torch in this header (the
+// directory's files and checkpoints: train/run_dir.hpp, internal).
 //
 // A run directory holds:
 //   model.json    variant, output, sizes, regions, blendshape names, alignment

@@ -1,0 +1,307 @@
+#include "train/run_dir.hpp"
+
+#include <spdlog/spdlog.h>
+#include <torch/torch.h>
+
+#include <cmath>
+#include <sstream>
+
+#include "core/atomic_file.hpp"
+#include "core/error.hpp"
+#include "core/gltf_io.hpp"
+#include "core/image.hpp"
+#include "train/inputs.hpp"
+
+namespace fxr::train {
+
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+
+json read_json(const fs::path& file) {
+  try {
+    return json::parse(read_file(file));
+  } catch (const json::exception& e) {
+    throw Error(file.string() + ": not valid JSON (" + e.what() + ")");
+  }
+}
+
+void write_json(const fs::path& file, const json& j) { write_file_atomic(file, j.dump(1) + "\n"); }
+
+json sizes_json(const NetworkSizes& s) {
+  return {{"conv1", s.conv1}, {"conv2", s.conv2}, {"kernel", s.kernel}, {"hidden", s.hidden},
+          {"head_hidden", s.head_hidden}, {"mlp_hidden", s.mlp_hidden}, {"context", s.context},
+          {"symmetric", s.symmetric}};
+}
+
+NetworkSizes sizes_from(const json& j) {
+  NetworkSizes s;
+  s.conv1 = j.at("conv1");
+  s.conv2 = j.at("conv2");
+  s.kernel = j.at("kernel");
+  s.hidden = j.at("hidden");
+  s.head_hidden = j.at("head_hidden");
+  s.mlp_hidden = j.at("mlp_hidden");
+  s.context = j.at("context");
+  s.symmetric = j.at("symmetric");
+  return s;
+}
+
+json template_json(const face::AlignmentTemplate& t) {
+  json pts = json::array();
+  for (const auto& p : t.points) pts.push_back({p.x(), p.y()});
+  return {{"size", t.size}, {"points", pts}, {"fit_indices", t.fit_indices}};
+}
+
+face::AlignmentTemplate template_from(const json& j) {
+  face::AlignmentTemplate t;
+  t.size = j.at("size");
+  for (size_t i = 0; i < t.points.size(); ++i) {
+    t.points[i] = face::Vec2(j.at("points").at(i).at(0).get<float>(), j.at("points").at(i).at(1).get<float>());
+  }
+  t.fit_indices = j.at("fit_indices").get<std::vector<int>>();
+  return t;
+}
+
+json log_json(const std::vector<EpochLog>& log) {
+  json a = json::array();
+  for (const auto& e : log) {
+    a.push_back({{"epoch", e.epoch}, {"loss", e.loss}, {"loss_all", e.loss_all}, {"loss_active", e.loss_active},
+                 {"val_loss", e.val_loss}, {"val_mse", e.val_mse}, {"lr", e.lr}, {"samples_per_s", e.samples_per_s},
+                 {"seconds", e.seconds}});
+  }
+  return a;
+}
+
+std::vector<EpochLog> log_from(const json& a) {
+  std::vector<EpochLog> log;
+  for (const auto& j : a) {
+    EpochLog e;
+    e.epoch = j.at("epoch");
+    e.loss = j.at("loss");
+    e.loss_all = j.at("loss_all");
+    e.loss_active = j.at("loss_active");
+    e.val_loss = j.at("val_loss");
+    e.val_mse = j.at("val_mse");
+    e.lr = j.at("lr");
+    e.samples_per_s = j.at("samples_per_s");
+    e.seconds = j.at("seconds");
+    log.push_back(e);
+  }
+  return log;
+}
+
+std::string log_csv(const std::vector<EpochLog>& log) {
+  std::string s = "epoch,loss,loss_all,loss_active,val_loss,val_mse,lr,samples_per_s,seconds\n";
+  char buf[256];
+  for (const auto& e : log) {
+    std::snprintf(buf, sizeof buf, "%d,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.1f,%.2f\n", e.epoch, e.loss, e.loss_all,
+                  e.loss_active, e.val_loss, e.val_mse, e.lr, e.samples_per_s, e.seconds);
+    s += buf;
+  }
+  return s;
+}
+
+void write_curves(const fs::path& file, const std::vector<EpochLog>& log, const std::string& title,
+                  const std::string& loss) {
+  Curve train{"train loss", {}, {}, {31, 119, 180}, false}, val{"val loss", {}, {}, {214, 39, 40}, true};
+  for (const auto& e : log) {
+    train.x.push_back(e.epoch);
+    train.y.push_back(std::max(e.loss, 1e-12));
+    val.x.push_back(e.epoch);
+    val.y.push_back(std::max(e.val_loss, 1e-12));
+  }
+  write_png(line_chart({train, val}, title, "epoch", loss, true), file);
+}
+
+json evaluation_json(const Evaluation& e, const std::vector<std::string>& names,
+                     const std::vector<std::string>& region_names) {
+  json per_target = json::object(), per_region = json::object(), r2 = json::object();
+  for (size_t t = 0; t < e.per_target.size(); ++t) per_target[names[t]] = e.per_target[t];
+  for (size_t t = 0; t < e.per_target_r2.size(); ++t) {
+    r2[names[t]] = std::isfinite(e.per_target_r2[t]) ? json(e.per_target_r2[t]) : json();
+  }
+  for (size_t r = 0; r < e.reprojection_per_region.size(); ++r) per_region[region_names[r]] = e.reprojection_per_region[r];
+  return {{"samples", e.samples}, {"mse_all", e.mse_all}, {"mse_active", e.mse_active},
+          {"reprojection_px2", e.reprojection}, {"reprojection_per_region_px2", per_region},
+          {"per_target_mse", per_target}, {"per_target_r2", r2}, {"median_r2", e.median_r2},
+          {"learned_targets", e.learned}, {"learned_threshold_r2", kLearnedR2}};
+}
+
+std::string archive_bytes(torch::serialize::OutputArchive& a) {
+  std::ostringstream s;
+  a.save_to(s);
+  return s.str();
+}
+
+// `bytes` read from `file` (named in the error).
+void load_archive_bytes(torch::serialize::InputArchive& a, const std::string& bytes, const fs::path& file) {
+  std::istringstream s(bytes);
+  try {
+    a.load_from(s);
+  } catch (const c10::Error&) {
+    throw Error(file.string() + ": not a torch checkpoint (corrupt?)");
+  }
+}
+
+void load_archive(torch::serialize::InputArchive& a, const fs::path& file) { load_archive_bytes(a, read_file(file), file); }
+
+// Loads parameters into `net`, naming the file when they do not fit.
+void load_net(LandmarkNet& net, torch::serialize::InputArchive& a, const fs::path& file, const std::string& variant) {
+  try {
+    net->load(a);
+  } catch (const c10::Error&) {
+    throw Error(file.string() + ": its parameters do not fit a '" + variant +
+                "' network with these regions and sizes (a checkpoint of another variant?)");
+  }
+}
+
+std::string state_bytes(LandmarkNet& net, const FusedAdam& adam) {
+  torch::serialize::OutputArchive a, am, ao;
+  net->save(am);
+  adam.save(ao);
+  a.write("model", am);
+  a.write("optimizer", ao);
+  return archive_bytes(a);
+}
+
+void load_state(const std::string& bytes, const fs::path& file, const std::string& variant, LandmarkNet& net,
+                FusedAdam& adam) {
+  torch::serialize::InputArchive a, am, ao;
+  load_archive_bytes(a, bytes, file);
+  a.read("model", am);
+  a.read("optimizer", ao);
+  load_net(net, am, file, variant);
+  adam.load(ao);
+}
+
+RunStart open_run(const RunFiles& files, const TrainOptions& opts, const std::string& variant,
+                  const std::string& data_hash, const std::string& key, int parts) {
+  RunStart s;
+  if (!fs::exists(files.model())) {
+    fs::create_directories(opts.out);
+    check_writable(files.model());
+    return s;
+  }
+  if (!opts.resume) {
+    throw Error(opts.out.string() + " already holds a run (--resume continues it; or choose another --out)");
+  }
+  s.meta = read_json(files.model());
+  const json& meta = s.meta;
+  if (meta.value("format", 0) != kRunFormat) {
+    throw Error(opts.out.string() + " holds a run of an older fxr (run format " + std::to_string(meta.value("format", 0)) +
+                "); train into a new directory");
+  }
+  if (meta.value("variant", "") != variant) {
+    throw Error(opts.out.string() + " holds a '" + meta.value("variant", "?") + "' run, not '" + variant + "'");
+  }
+  if (meta.value("data_hash", "") != data_hash) throw Error(opts.out.string() + " was trained on another dataset");
+  if (const int was = meta.value("parts", 1); was != parts) {
+    throw Error(opts.out.string() + " was trained with steps of " + std::to_string(was) +
+                " part(s) (ranks x accumulate); resume it with " + std::to_string(was) + ", not " +
+                std::to_string(parts));
+  }
+  if (meta.value("config_key", "") != key) throw Error(opts.out.string() + " was trained with another config");
+  if (fs::exists(files.last())) s.state = read_file(files.last());
+  return s;
+}
+
+fs::path run_character(const TrainOptions& opts, const Dataset& d) {
+  if (!opts.character.empty()) {
+    if (character_record(opts.character) != d.character) {
+      spdlog::warn("{}: not the character {} was made with ({})", opts.character.string(), opts.data.string(),
+                   d.character);
+    }
+    return opts.character;
+  }
+  const fs::path dir = opts.data.parent_path();
+  if (auto found = locate_character(d.character, {dir / "characters", dir, "data/characters"})) return *found;
+  spdlog::warn("{}: its character {} is not beside it nor in data/characters; no reprojection metric, and the run "
+               "records no character file (pass --character)",
+               opts.data.string(), d.character);
+  return {};
+}
+
+void set_torch_threads(int threads) { torch::set_num_threads(threads); }
+
+struct Model::Impl {
+  Variant variant;
+  Output output = Output::Sigmoid;
+  NetworkSizes sizes;
+  std::string data_hash, character;
+  fs::path character_file;
+  std::vector<std::string> names;
+  face::AlignmentTemplate alignment;
+  RegionMap regions;
+  Split split;
+  LandmarkNet net{nullptr};
+};
+
+Model::Model(const fs::path& run) : impl_(std::make_unique<Impl>()) {
+  const RunFiles files{run};
+  if (!fs::is_directory(run)) throw Error(run.string() + ": no such run directory (made by fxr train)");
+  if (!fs::exists(files.model())) throw Error(run.string() + ": no model.json (not a run directory made by fxr train)");
+  const json meta = read_json(files.model());
+  if (meta.value("format", 0) != kRunFormat) {
+    throw Error(run.string() + ": a run of an older fxr (run format " + std::to_string(meta.value("format", 0)) +
+                ", this fxr reads " + std::to_string(kRunFormat) + "); train it again");
+  }
+  try {
+    impl_->variant = parse_variant(meta.at("variant"));
+    impl_->output = parse_output(meta.at("output"));
+    impl_->names = meta.at("blendshape_names").get<std::vector<std::string>>();
+    impl_->alignment = template_from(meta.at("alignment"));
+    impl_->regions = parse_region_map(meta.at("regions_yaml"), run.string() + "/model.json regions", impl_->names);
+    impl_->sizes = sizes_from(meta.at("network"));
+    impl_->data_hash = meta.at("data_hash");
+    impl_->character = meta.value("character", "");
+    if (meta.contains("character_file") && meta["character_file"].is_string()) {
+      impl_->character_file = meta["character_file"].get<std::string>();
+    }
+    impl_->net = LandmarkNet(impl_->variant, impl_->regions, impl_->sizes, impl_->output, impl_->alignment.size);
+    if (fs::exists(files.split())) {
+      const json s = read_json(files.split());
+      impl_->split = {s.at("train"), s.at("val"), s.at("test")};
+    }
+  } catch (const json::exception& e) {
+    throw Error(files.model().string() + ": " + e.what());
+  }
+  if (!fs::exists(files.best())) throw Error(run.string() + ": no best.pt yet (training has not finished an epoch)");
+  torch::serialize::InputArchive a;
+  load_archive(a, files.best());
+  load_net(impl_->net, a, files.best(), variant_name(impl_->variant));
+  impl_->net->eval();
+}
+
+Model::~Model() = default;
+Model::Model(Model&&) noexcept = default;
+
+std::vector<float> Model::predict(const float* aligned, size_t n) const {
+  check_finite({aligned, n * kLandmarkFloats}, "predict: landmarks", kLandmarkFloats);
+  return run_net(impl_->net, aligned, n, impl_->names.size());
+}
+
+const std::vector<std::string>& Model::blendshape_names() const { return impl_->names; }
+const face::AlignmentTemplate& Model::alignment() const { return impl_->alignment; }
+const Split& Model::split() const { return impl_->split; }
+Variant Model::variant() const { return impl_->variant; }
+Output Model::output() const { return impl_->output; }
+const RegionMap& Model::regions() const { return impl_->regions; }
+const NetworkSizes& Model::sizes() const { return impl_->sizes; }
+const std::string& Model::data_hash() const { return impl_->data_hash; }
+const std::string& Model::character_record() const { return impl_->character; }
+const fs::path& Model::character_file() const { return impl_->character_file; }
+
+std::vector<NamedArray> Model::arrays() const {
+  std::vector<NamedArray> out;
+  auto add = [&](const std::string& name, const torch::Tensor& t) {
+    const torch::Tensor f = t.to(torch::kFloat).contiguous();
+    NamedArray a{name, f.sizes().vec(), {}};
+    a.values.assign(f.data_ptr<float>(), f.data_ptr<float>() + f.numel());
+    out.push_back(std::move(a));
+  };
+  for (const auto& p : impl_->net->named_parameters()) add(p.key(), p.value());
+  for (const auto& b : impl_->net->named_buffers()) add(b.key(), b.value());
+  return out;
+}
+
+}  // namespace fxr::train

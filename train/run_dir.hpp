@@ -1,0 +1,82 @@
+#pragma once
+// The run directory fxr train writes and Model reads (internal to train/):
+// its files, model.json's parts, the checkpoints (last.pt: model and Adam;
+// best.pt: the model) and rank 0's check before a run starts or resumes.
+// Errors name the file at fault.
+#include <nlohmann/json.hpp>
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "core/dataset.hpp"
+#include "face/align.hpp"
+#include "train/metrics.hpp"
+#include "train/network.hpp"
+#include "train/trainer.hpp"
+
+namespace fxr::train {
+
+// 2: input statistics and the output function (format 1 runs scaled inputs
+// by a constant and had no such buffers).
+inline constexpr int kRunFormat = 2;
+
+struct RunFiles {
+  std::filesystem::path dir;
+  std::filesystem::path model() const { return dir / "model.json"; }
+  std::filesystem::path split() const { return dir / "split.json"; }
+  std::filesystem::path last() const { return dir / "last.pt"; }
+  std::filesystem::path best() const { return dir / "best.pt"; }
+  std::filesystem::path log() const { return dir / "log.csv"; }
+  std::filesystem::path curves() const { return dir / "curves.png"; }
+  std::filesystem::path metrics() const { return dir / "metrics.json"; }
+  std::filesystem::path per_target() const { return dir / "per_target.csv"; }
+  std::filesystem::path conventions() const { return dir / "conventions.json"; }
+};
+
+// model.json and its parts. read_json: one line naming a file that is not JSON.
+nlohmann::json read_json(const std::filesystem::path& file);
+void write_json(const std::filesystem::path& file, const nlohmann::json& j);  // atomically
+nlohmann::json sizes_json(const NetworkSizes& s);
+NetworkSizes sizes_from(const nlohmann::json& j);
+nlohmann::json template_json(const face::AlignmentTemplate& t);
+face::AlignmentTemplate template_from(const nlohmann::json& j);
+nlohmann::json log_json(const std::vector<EpochLog>& log);
+std::vector<EpochLog> log_from(const nlohmann::json& a);
+// log.csv, curves.png and metrics.json.
+std::string log_csv(const std::vector<EpochLog>& log);
+void write_curves(const std::filesystem::path& file, const std::vector<EpochLog>& log, const std::string& title,
+                  const std::string& loss);
+nlohmann::json evaluation_json(const Evaluation& e, const std::vector<std::string>& names,
+                               const std::vector<std::string>& region_names);
+
+// Checkpoints. The loaders throw fxr::Error naming `file` when the bytes are
+// not a torch archive or do not fit the network.
+std::string archive_bytes(torch::serialize::OutputArchive& a);
+void load_archive_bytes(torch::serialize::InputArchive& a, const std::string& bytes, const std::filesystem::path& file);
+void load_archive(torch::serialize::InputArchive& a, const std::filesystem::path& file);
+void load_net(LandmarkNet& net, torch::serialize::InputArchive& a, const std::filesystem::path& file,
+              const std::string& variant);
+// Model and optimizer state, as last.pt holds it.
+std::string state_bytes(LandmarkNet& net, const FusedAdam& adam);
+void load_state(const std::string& bytes, const std::filesystem::path& file, const std::string& variant,
+                LandmarkNet& net, FusedAdam& adam);
+
+// What rank 0 found in the run directory, for the others.
+struct RunStart {
+  nlohmann::json meta;               // model.json of the run resumed; null when new
+  std::string state;        // last.pt's bytes when resumed
+};
+
+// Rank 0's check of the run directory: one run per directory, resumed only
+// with the same variant, data, config and parts per step (ranks x accumulate).
+// A new run gets the directory made and its model.json checked writable.
+RunStart open_run(const RunFiles& files, const TrainOptions& opts, const std::string& variant,
+                  const std::string& data_hash, const std::string& key, int parts);
+
+// The character for the reprojection metric and the run's record: the one
+// given, else the dataset's own (by name and hash) beside the dataset or in
+// data/characters; none found: empty, with a warning.
+std::filesystem::path run_character(const TrainOptions& opts, const Dataset& d);
+
+}  // namespace fxr::train

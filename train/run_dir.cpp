@@ -27,24 +27,13 @@ json read_json(const fs::path& file) {
 
 void write_json(const fs::path& file, const json& j) { write_file_atomic(file, j.dump(1) + "\n"); }
 
-json sizes_json(const NetworkSizes& s) {
-  return {{"conv1", s.conv1}, {"conv2", s.conv2}, {"kernel", s.kernel}, {"hidden", s.hidden},
-          {"head_hidden", s.head_hidden}, {"mlp_hidden", s.mlp_hidden}, {"context", s.context},
-          {"symmetric", s.symmetric}};
-}
+// One list of fields each: model.json's "network" and "log" entries.
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(NetworkSizes, conv1, conv2, kernel, hidden, head_hidden, mlp_hidden, context, symmetric)
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(EpochLog, epoch, loss, loss_all, loss_active, val_loss, val_mse, lr, samples_per_s,
+                                   seconds)
 
-NetworkSizes sizes_from(const json& j) {
-  NetworkSizes s;
-  s.conv1 = j.at("conv1");
-  s.conv2 = j.at("conv2");
-  s.kernel = j.at("kernel");
-  s.hidden = j.at("hidden");
-  s.head_hidden = j.at("head_hidden");
-  s.mlp_hidden = j.at("mlp_hidden");
-  s.context = j.at("context");
-  s.symmetric = j.at("symmetric");
-  return s;
-}
+json sizes_json(const NetworkSizes& s) { return s; }
+NetworkSizes sizes_from(const json& j) { return j.get<NetworkSizes>(); }
 
 json template_json(const face::AlignmentTemplate& t) {
   json pts = json::array();
@@ -62,33 +51,8 @@ face::AlignmentTemplate template_from(const json& j) {
   return t;
 }
 
-json log_json(const std::vector<EpochLog>& log) {
-  json a = json::array();
-  for (const auto& e : log) {
-    a.push_back({{"epoch", e.epoch}, {"loss", e.loss}, {"loss_all", e.loss_all}, {"loss_active", e.loss_active},
-                 {"val_loss", e.val_loss}, {"val_mse", e.val_mse}, {"lr", e.lr}, {"samples_per_s", e.samples_per_s},
-                 {"seconds", e.seconds}});
-  }
-  return a;
-}
-
-std::vector<EpochLog> log_from(const json& a) {
-  std::vector<EpochLog> log;
-  for (const auto& j : a) {
-    EpochLog e;
-    e.epoch = j.at("epoch");
-    e.loss = j.at("loss");
-    e.loss_all = j.at("loss_all");
-    e.loss_active = j.at("loss_active");
-    e.val_loss = j.at("val_loss");
-    e.val_mse = j.at("val_mse");
-    e.lr = j.at("lr");
-    e.samples_per_s = j.at("samples_per_s");
-    e.seconds = j.at("seconds");
-    log.push_back(e);
-  }
-  return log;
-}
+json log_json(const std::vector<EpochLog>& log) { return log; }
+std::vector<EpochLog> log_from(const json& a) { return a.get<std::vector<EpochLog>>(); }
 
 std::string log_csv(const std::vector<EpochLog>& log) {
   std::string s = "epoch,loss,loss_all,loss_active,val_loss,val_mse,lr,samples_per_s,seconds\n";

@@ -37,10 +37,9 @@ datagen::DatagenConfig effective_config(const DatagenArgs& a) {
   if (a.seed >= 0) cfg.seed = static_cast<uint64_t>(a.seed);
   if (!a.landmarks.empty()) {
     if (a.landmarks == "projected") {
-      cfg.landmarks = "projected";
-      cfg.face_box = "projected";  // nothing to detect: the fast path
+      cfg.landmarks = cfg.face_box = datagen::PointSource::Projected;  // nothing to detect: the fast path
     } else if (a.landmarks == "detector" || a.landmarks == "both") {
-      cfg.landmarks = "detector";  // both sets are always stored
+      cfg.landmarks = datagen::PointSource::Detector;  // both sets are always stored
     } else {
       throw Error("--landmarks: '" + a.landmarks + "' is not detector, projected or both");
     }
@@ -54,7 +53,8 @@ void run_datagen(const DatagenArgs& a) {
   // CLI overrides become part of the recorded config, so shards, resume and
   // `dataset show` see the same settings.
   cfg.source_text += "\n# fxr datagen overrides\ncount: " + std::to_string(cfg.count) + "\nseed: " +
-                     std::to_string(cfg.seed) + "\nlandmarks: " + cfg.landmarks + "\nface_box: " + cfg.face_box + "\n";
+                     std::to_string(cfg.seed) + "\nlandmarks: " + datagen::point_source_name(cfg.landmarks) +
+                     "\nface_box: " + datagen::point_source_name(cfg.face_box) + "\n";
   check_writable(a.out);
   if (!fs::exists(a.character)) {
     throw Error(a.character + ": no such file (--character; relative paths are from the current folder: run " +
@@ -69,7 +69,8 @@ void run_datagen(const DatagenArgs& a) {
   o.save_images = a.save_images;
   o.threads = a.threads;
   spdlog::info("datagen: {} samples{} -> {} (landmarks {}, face box {}, identity sigma {})", cfg.count,
-               o.shards > 1 ? " (shard " + a.shard + ")" : "", a.out, cfg.landmarks, cfg.face_box, cfg.identity.sigma);
+               o.shards > 1 ? " (shard " + a.shard + ")" : "", a.out, datagen::point_source_name(cfg.landmarks),
+               datagen::point_source_name(cfg.face_box), cfg.identity.sigma);
   const datagen::RunReport r = gen.run(o);
   spdlog::info("wrote {}: {} samples ({} resumed) in {:.1f} s, {:.0f} samples/s; detector misses replaced: {}",
                a.out, r.samples, r.resumed, r.seconds, r.generated / std::max(1e-9, r.seconds), r.failed_attempts);
@@ -105,7 +106,7 @@ void run_info(const std::string& file) {
     for (size_t j = 0; j < 68; ++j) {
       err += double((landmark(d.image_landmarks, i, j) - landmark(d.image_landmarks_projected, i, j)).norm());
     }
-    iod += double((landmark(d.image_landmarks_projected, i, 36) - landmark(d.image_landmarks_projected, i, 45)).norm());
+    iod += double(face::eye_corner_distance(face::points_from(&d.image_landmarks_projected[i * kLandmarkFloats])));
   }
   std::printf("landmarks vs projected: mean %.2f px in the image (%.1f%% of the eye-corner distance)\n",
               err / double(n * 68), 100.0 * err / 68.0 / std::max(1e-9, iod));

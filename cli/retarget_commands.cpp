@@ -394,7 +394,7 @@ void run_evaluate(EvaluateArgs a) {
   const std::vector<Character> characters = load_characters(a.characters, model, a.model);
   const face::LandmarkPredictor predictor;  // one for the passes and the scorer (~0.7 s to load)
   std::vector<std::string> names;
-  std::vector<retarget::Evaluation> evals;
+  std::vector<retarget::VideoEvaluation> evals;
   std::vector<retarget::TrackSummary> tracks;
   std::vector<Image> chart_images;
   for (const std::string& input : a.inputs) {
@@ -404,7 +404,7 @@ void run_evaluate(EvaluateArgs a) {
     const Track t = run_pipeline(a, model, characters[0], predictor, "evaluate", [&](const Image&, const FrameResult& r, size_t i) {
       if (a.every > 0 && r.found && with_face++ % static_cast<size_t>(a.every) == 0) scorer.add(r, i);
     });
-    retarget::Evaluation e = scorer.result(retarget::rest_mask(t));
+    retarget::VideoEvaluation e = scorer.result(retarget::rest_mask(t));
     if (a.every > 0 && e.frames == 0) throw Error(input + ": no frame could be scored (the character's renders had no face)");
     names.push_back(fs::path(input).filename().string());
     evals.push_back(std::move(e));

@@ -85,7 +85,7 @@ struct AblateArgs : CommonArgs {
   std::string same_face, unseen, domain_conventions, reference = "scripts/reference_train.py";
 };
 
-void print_eval(const char* what, const train::Evaluation& e) {
+void print_eval(const char* what, const train::Metrics& e) {
   std::printf("%s: %zu samples, weight MSE %.5f, active MSE %.5f, median R2 %.3f, %d learned targets (R2 > %g)",
               what, e.samples, e.mse_all, e.mse_active, e.median_r2, e.learned, train::kLearnedR2);
   if (e.reprojection >= 0) std::printf(", landmark reprojection %.3f px^2", e.reprojection);

@@ -4,7 +4,7 @@ namespace fxr {
 
 WorkerPool::WorkerPool(unsigned threads) {
   if (threads == 0) threads = std::max(1u, std::thread::hardware_concurrency());
-  for (unsigned i = 1; i < threads; ++i) workers_.emplace_back([this] { worker_loop(); });
+  for (unsigned i = 1; i < threads; ++i) workers_.emplace_back([this, i] { worker_loop(i); });
 }
 
 WorkerPool::~WorkerPool() {
@@ -16,7 +16,7 @@ WorkerPool::~WorkerPool() {
   for (auto& t : workers_) t.join();
 }
 
-void WorkerPool::run_items() {
+void WorkerPool::run_items(unsigned worker) {
   for (;;) {
     size_t i;
     {
@@ -25,7 +25,7 @@ void WorkerPool::run_items() {
       i = next_++;
     }
     try {
-      (*job_)(i);
+      (*job_)(i, worker);
     } catch (...) {
       std::lock_guard lock(mutex_);
       if (!error_) error_ = std::current_exception();
@@ -34,7 +34,7 @@ void WorkerPool::run_items() {
   }
 }
 
-void WorkerPool::worker_loop() {
+void WorkerPool::worker_loop(unsigned worker) {
   uint64_t seen = 0;
   for (;;) {
     {
@@ -44,7 +44,7 @@ void WorkerPool::worker_loop() {
       seen = generation_;
       ++active_;
     }
-    run_items();
+    run_items(worker);
     {
       std::lock_guard lock(mutex_);
       --active_;
@@ -54,6 +54,10 @@ void WorkerPool::worker_loop() {
 }
 
 void WorkerPool::parallel_for(size_t n, const std::function<void(size_t)>& fn) {
+  parallel_for(n, [&fn](size_t i, unsigned) { fn(i); });
+}
+
+void WorkerPool::parallel_for(size_t n, const std::function<void(size_t, unsigned)>& fn) {
   if (n == 0) return;
   {
     std::lock_guard lock(mutex_);
@@ -64,7 +68,7 @@ void WorkerPool::parallel_for(size_t n, const std::function<void(size_t)>& fn) {
     ++generation_;
   }
   wake_.notify_all();
-  run_items();
+  run_items(0);
   std::exception_ptr error;
   {
     std::unique_lock lock(mutex_);

@@ -1,6 +1,8 @@
 #pragma once
-// A small persistent worker pool. parallel_for hands out indices dynamically but
-// every index writes only its own output, so results do not depend on scheduling.
+// fxr's one worker pool: persistent threads, indices handed out dynamically,
+// the first exception stops the handing out and is rethrown to the caller.
+// Every index writes only its own output, so results do not depend on
+// scheduling.
 #include <condition_variable>
 #include <cstddef>
 #include <functional>
@@ -21,15 +23,19 @@ class WorkerPool {
   // Calls fn(i) for i in [0, n), on the pool and the calling thread; returns when
   // all are done. The first exception thrown by fn is rethrown here.
   void parallel_for(size_t n, const std::function<void(size_t)>& fn);
+  // The same with the worker running it, in [0, threads()): for per-worker
+  // state (a renderer, a detector) made once and reused.
+  void parallel_for(size_t n, const std::function<void(size_t item, unsigned worker)>& fn);
+  unsigned threads() const { return static_cast<unsigned>(workers_.size()) + 1; }
 
  private:
-  void worker_loop();
-  void run_items();
+  void worker_loop(unsigned worker);
+  void run_items(unsigned worker);
 
   std::vector<std::thread> workers_;
   std::mutex mutex_;
   std::condition_variable wake_, done_;
-  const std::function<void(size_t)>* job_ = nullptr;
+  const std::function<void(size_t, unsigned)>* job_ = nullptr;
   size_t job_size_ = 0;
   size_t next_ = 0;
   size_t active_ = 0;

@@ -25,14 +25,16 @@ DatagenConfig default_datagen_config() {
   return c;
 }
 
+std::string point_source_name(PointSource s) { return s == PointSource::Detector ? "detector" : "projected"; }
+
+PointSource parse_point_source(const std::string& text, const std::string& what) {
+  if (text == "detector") return PointSource::Detector;
+  if (text == "projected") return PointSource::Projected;
+  throw Error("datagen: " + what + " must be detector or projected, not '" + text + "'");
+}
+
 void validate(const DatagenConfig& c) {
   if (c.count < 1) throw Error("datagen: count must be >= 1");
-  if (c.landmarks != "detector" && c.landmarks != "projected") {
-    throw Error("datagen: landmarks must be detector or projected, not '" + c.landmarks + "'");
-  }
-  if (c.face_box != "detector" && c.face_box != "projected") {
-    throw Error("datagen: face_box must be detector or projected, not '" + c.face_box + "'");
-  }
   if (c.image_size < 64 || c.image_size > 2048) throw Error("datagen: image_size must be in [64, 2048]");
   if (c.max_attempts < 1 || c.max_attempts > 64) throw Error("datagen: max_attempts must be in [1, 64]");
   if (c.detect_face_px < 80 || c.detect_face_px > 400) throw Error("datagen: detect_face_px must be in [80, 400]");
@@ -72,8 +74,11 @@ DatagenConfig parse_datagen_config(const std::string& text, const std::string& n
   root.get("count", c.count);
   root.get("seed", c.seed);
   root.get("image_size", c.image_size);
-  root.get("landmarks", c.landmarks);
-  root.get("face_box", c.face_box);
+  std::string landmarks = point_source_name(c.landmarks), face_box = point_source_name(c.face_box);
+  root.get("landmarks", landmarks);
+  root.get("face_box", face_box);
+  c.landmarks = parse_point_source(landmarks, "landmarks");
+  c.face_box = parse_point_source(face_box, "face_box");
   root.get("max_attempts", c.max_attempts);
   root.get("detect_face_px", c.detect_face_px);
   YamlMap al = root.map("alignment");

@@ -9,6 +9,13 @@
 
 namespace fxr::datagen {
 
+// Where a sample's landmarks, or its face box, come from: dlib on the render,
+// or the mesh's own projected points.
+enum class PointSource { Detector, Projected };
+std::string point_source_name(PointSource s);  // "detector" | "projected"
+// Throws fxr::Error naming `what` unless text is detector or projected.
+PointSource parse_point_source(const std::string& text, const std::string& what);
+
 struct AxisSpec {
   double mean = 0, sigma = 0, limit = 0;  // truncated normal in [mean-limit, mean+limit]
 };
@@ -28,7 +35,7 @@ struct ExpressionSpec {
   std::filesystem::path reasonable = "configs/reasonable.yaml";
 };
 
-struct IdentitySpec {
+struct IdentitySampling {
   double sigma = 1.0;    // ICT identity modes c_i ~ N(0, sigma); 0 = the character's own face
   int every = 50;        // a new identity every this many samples
   double generic_scale = 0;    // generic variation: per-region scale jitter (fraction)
@@ -39,8 +46,8 @@ struct DatagenConfig {
   int count = 30000;
   uint64_t seed = 1;
   int image_size = 256;
-  std::string landmarks = "detector";  // what /landmarks holds: detector | projected
-  std::string face_box = "detector";   // detector | projected (crop from the projected landmarks)
+  PointSource landmarks = PointSource::Detector;  // what /landmarks holds
+  PointSource face_box = PointSource::Detector;   // projected: the crop from the projected landmarks
   int max_attempts = 8;                // draws per sample before giving up (detector misses)
   double detect_face_px = 100;         // renders are scaled so the face is this wide for detection
   int align_size = 128;
@@ -48,7 +55,7 @@ struct DatagenConfig {
   bool align_all_points = false;       // fit the similarity on all 68 points, not the rigid ones
   PoseSpec pose;
   ExpressionSpec expression;
-  IdentitySpec identity;
+  IdentitySampling identity;
   render::RenderConfig render;         // randomize.enabled defaults to true here
   std::string source_text;             // the YAML as given ("" for defaults)
   std::filesystem::path base_dir;      // relative paths in the YAML are relative to this

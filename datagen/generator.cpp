@@ -1,18 +1,16 @@
 #include "datagen/generator.hpp"
 
-#include <atomic>
 #include <charconv>
 #include <chrono>
 #include <cstring>
 #include <map>
-#include <mutex>
-#include <thread>
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/gltf_io.hpp"
 #include "core/hash.hpp"
 #include "core/image.hpp"
+#include "core/parallel.hpp"
 #include "core/progress.hpp"
 #include "core/random.hpp"
 #include "datagen/samplers.hpp"
@@ -138,7 +136,7 @@ struct Generator::Impl {
   std::unique_ptr<face::LandmarkPredictor> predictor;
   uint64_t hash = 0;
 
-  bool needs_image() const { return cfg.landmarks == "detector" || cfg.face_box == "detector"; }
+  bool needs_image() const { return cfg.landmarks == PointSource::Detector || cfg.face_box == PointSource::Detector; }
 
   struct Worker {
     render::FaceRenderer renderer;
@@ -235,7 +233,7 @@ struct Generator::Impl {
 
       t0 = Clock::now();
       face::FaceBox box;
-      if (cfg.face_box == "detector") {
+      if (cfg.face_box == PointSource::Detector) {
         // Scale the render so the face is about detect_face_px wide: dlib's
         // window is 80 px, and every pyramid level above that is wasted time.
         const double scale = std::clamp(cfg.detect_face_px / double(box_from_landmarks(projected.points).width()), 0.25, 2.0);
@@ -250,7 +248,7 @@ struct Generator::Impl {
         box = box_from_landmarks(projected.points);
       }
       face::Points68 source = projected.points;
-      if (cfg.landmarks == "detector") {
+      if (cfg.landmarks == PointSource::Detector) {
         t0 = Clock::now();
         source = predictor->predict(image, box);
         t.predict += since(t0);
@@ -313,8 +311,8 @@ struct Generator::Impl {
 
   void fill_attributes(Dataset& d) const {
     for (const auto& t : character.targets) d.blendshape_names.push_back(t.name);
-    d.landmark_source = cfg.landmarks;
-    d.face_box_source = cfg.face_box;
+    d.landmark_source = point_source_name(cfg.landmarks);
+    d.face_box_source = point_source_name(cfg.face_box);
     d.character = character_name;
     d.config = cfg.source_text;
     d.config_dir = cfg.base_dir.string();
@@ -378,9 +376,9 @@ Generator::Generator(const Character& c, const fs::path& character_file, Datagen
     throw Error("datagen: identity.sigma > 0 needs a character with identity modes (re-import it; "
                 "or set identity.sigma: 0)");
   }
-  if (m.cfg.landmarks == "detector") m.predictor = std::make_unique<face::LandmarkPredictor>();
+  if (m.cfg.landmarks == PointSource::Detector) m.predictor = std::make_unique<face::LandmarkPredictor>();
   std::string key = m.cfg.source_text + "|" + std::to_string(m.cfg.count) + "|" + std::to_string(m.cfg.seed) + "|" +
-                    m.cfg.landmarks + "|" + m.cfg.face_box + "|" + std::to_string(m.cfg.image_size) + "|" +
+                    point_source_name(m.cfg.landmarks) + "|" + point_source_name(m.cfg.face_box) + "|" + std::to_string(m.cfg.image_size) + "|" +
                     record_hash(m.character_name) + "|" + std::to_string(kDatasetFormatVersion);
   m.hash = fnv1a(key);
 }
@@ -438,55 +436,39 @@ RunReport Generator::run(const RunOptions& o) {
     }
   }
 
-  const unsigned threads = o.threads ? o.threads : std::max(1u, std::thread::hardware_concurrency());
   std::unique_ptr<Progress> progress;
   if (!o.quiet) progress = std::make_unique<Progress>("datagen", last - first, report.resumed);
-  std::atomic<size_t> next{0};
-  std::mutex mutex;
-  std::exception_ptr error;
-  Timings total;
-  auto work = [&] {
-    try {
-      auto w = m.make_worker();
-      Timings t;
-      for (;;) {
-        const size_t job = next++;
-        if (job >= todo.size()) break;
-        {
-          std::lock_guard lock(mutex);
-          if (error) break;
-        }
-        const size_t b = todo[job];
-        const auto [lo, hi] = block_range(b);
-        Dataset d;
-        d.resize(hi - lo, m.character.targets.size());
-        m.prerender(*w, lo, hi, t, !o.save_images.empty());
-        for (size_t i = lo; i < hi; ++i) {
-          Image img;
-          m.make_sample(*w, i, d, i - lo, t, o.save_images.empty() ? nullptr : &img);
-          if (!o.save_images.empty()) {
-            char name[32];
-            std::snprintf(name, sizeof name, "sample_%07zu.png", i);
-            write_png(img, o.save_images / name);
-          }
-          if (progress) progress->advance();
-        }
-        const auto t0 = Clock::now();
-        write_file_atomic(part_file(b), encode_part(d, m.hash, b, lo));
-        t.write += since(t0);
+  // One renderer and detector per worker, made for its first block and reused.
+  // A failure stops the handing out of blocks; the part files written stay
+  // for --resume.
+  WorkerPool pool(o.threads);  // 0: one per core
+  std::vector<decltype(m.make_worker())> workers(pool.threads());
+  std::vector<Timings> timings(pool.threads());
+  pool.parallel_for(todo.size(), [&](size_t job, unsigned worker) {
+    if (!workers[worker]) workers[worker] = m.make_worker();
+    auto& w = workers[worker];
+    Timings& t = timings[worker];
+    const size_t b = todo[job];
+    const auto [lo, hi] = block_range(b);
+    Dataset d;
+    d.resize(hi - lo, m.character.targets.size());
+    m.prerender(*w, lo, hi, t, !o.save_images.empty());
+    for (size_t i = lo; i < hi; ++i) {
+      Image img;
+      m.make_sample(*w, i, d, i - lo, t, o.save_images.empty() ? nullptr : &img);
+      if (!o.save_images.empty()) {
+        char name[32];
+        std::snprintf(name, sizeof name, "sample_%07zu.png", i);
+        write_png(img, o.save_images / name);
       }
-      std::lock_guard lock(mutex);
-      total.add(t);
-    } catch (...) {
-      std::lock_guard lock(mutex);
-      if (!error) error = std::current_exception();
+      if (progress) progress->advance();
     }
-  };
-  std::vector<std::thread> pool;
-  for (unsigned i = 1; i < threads; ++i) pool.emplace_back(work);
-  work();
-  for (auto& th : pool) th.join();
-  if (error) std::rethrow_exception(error);  // part files stay for --resume
+    const auto t0 = Clock::now();
+    write_file_atomic(part_file(b), encode_part(d, m.hash, b, lo));
+    t.write += since(t0);
+  });
+  Timings total;
+  for (const Timings& t : timings) total.add(t);
   if (progress) progress->finish();
 
   // Assemble the shard (or the whole set) from the part files, in order.

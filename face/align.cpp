@@ -74,6 +74,8 @@ AlignmentTemplate make_template(const Character& c, int size, double margin, boo
   return t;
 }
 
+float eye_corner_distance(const Points68& p) { return (p[kOuterEyeCorner[1]] - p[kOuterEyeCorner[0]]).norm(); }
+
 Points68 points_from(const float* xy) {
   Points68 out;
   for (size_t j = 0; j < out.size(); ++j) out[j] = {xy[2 * j], xy[2 * j + 1]};

@@ -46,6 +46,12 @@ AlignmentTemplate make_template(const Character& c, int size = 128, double margi
 // The 68 points in the template frame.
 Points68 align(const Points68& points, const AlignmentTemplate& t);
 
+// The outer eye corners (iBUG 36, the subject's right, and 45): their
+// distance is fxr's measure of face size (noise, mouth width, lip gap, the
+// head-pose start).
+inline constexpr size_t kOuterEyeCorner[2] = {36, 45};
+float eye_corner_distance(const Points68& p);  // |p[45] - p[36]|
+
 // 68 points from / into 136 interleaved floats (x0 y0 x1 y1 ...), the layout
 // of the dataset's landmark fields and of the network's input.
 Points68 points_from(const float* xy);

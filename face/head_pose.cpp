@@ -70,7 +70,7 @@ std::optional<render::Pose> estimate_pose(const Points68& points, const Model68&
   // Start from a frontal head at the distance its eye-corner spacing implies:
   // without a guess the iterative solver can settle on a head facing away.
   const double eyes_3d = double((model[36] - model[45]).norm());
-  const double eyes_px = double((points[36] - points[45]).norm());
+  const double eyes_px = double(eye_corner_distance(points));
   if (!(eyes_px > 1)) return std::nullopt;
   const Eigen::Vector2d mid = 0.5 * (points[36] + points[45]).cast<double>();
   const double z = k.focal * eyes_3d / eyes_px;

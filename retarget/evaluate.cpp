@@ -56,7 +56,7 @@ double brow_height(const face::Points68& p) {
 }
 
 double mouth_width(const face::Points68& p) {
-  const auto eyes = static_cast<double>((p[45] - p[36]).norm());
+  const auto eyes = static_cast<double>(face::eye_corner_distance(p));
   return eyes > 0 ? static_cast<double>((p[54] - p[48]).norm()) / eyes : 0;
 }
 
@@ -321,8 +321,8 @@ SimilarityScorer::SimilarityScorer(const train::Model& model, const Character& c
 SimilarityScorer::~SimilarityScorer() = default;
 void SimilarityScorer::add(const FrameResult& r, size_t index) { impl_->add(r, index); }
 
-Evaluation SimilarityScorer::result(const std::vector<uint8_t>& rest) const {
-  Evaluation e;
+VideoEvaluation SimilarityScorer::result(const std::vector<uint8_t>& rest) const {
+  VideoEvaluation e;
   e.regions = impl_->regions;
   e.frames = impl_->frames;
   e.render_misses = impl_->misses;
@@ -330,7 +330,7 @@ Evaluation SimilarityScorer::result(const std::vector<uint8_t>& rest) const {
   const size_t stride = 1 + impl_->points.size();
   const double n = static_cast<double>(std::max<size_t>(1, e.frames));
   for (size_t m = 0; m < 3; ++m) {
-    Similarity s;
+    MethodSimilarity s;
     s.method = names[m];
     s.all = impl_->sums[m * stride] / n;
     for (size_t g = 0; g < impl_->points.size(); ++g) s.per_region.push_back(impl_->sums[m * stride + 1 + g] / n);
@@ -362,7 +362,7 @@ std::string fixed(double v, int digits) {
 }
 
 // One video's landmark-similarity section.
-std::string similarity_markdown(const std::string& video, const Evaluation& e, const TrackSummary& s) {
+std::string similarity_markdown(const std::string& video, const VideoEvaluation& e, const TrackSummary& s) {
   char buf[1024];
   std::string md;
   append(md, {"\n## ", video, ": landmark similarity\n\n"});
@@ -390,7 +390,7 @@ nlohmann::json number(double v) { return std::isnan(v) ? nlohmann::json() : nloh
 
 }  // namespace
 
-std::string evaluation_markdown(const std::vector<std::string>& videos, const std::vector<Evaluation>& evals,
+std::string evaluation_markdown(const std::vector<std::string>& videos, const std::vector<VideoEvaluation>& evals,
                                 const std::vector<TrackSummary>& tracks, const std::string& command) {
   std::string md;
   append(md, {"# How the model reads real footage\n\n`", command, "`\n\n"});
@@ -423,11 +423,11 @@ std::string evaluation_markdown(const std::vector<std::string>& videos, const st
   return md;
 }
 
-std::string evaluation_json(const std::vector<std::string>& videos, const std::vector<Evaluation>& evals,
+std::string evaluation_json(const std::vector<std::string>& videos, const std::vector<VideoEvaluation>& evals,
                             const std::vector<TrackSummary>& tracks) {
   nlohmann::json out = nlohmann::json::array();
   for (size_t v = 0; v < videos.size(); ++v) {
-    const Evaluation& e = evals[v];
+    const VideoEvaluation& e = evals[v];
     const TrackSummary& s = tracks[v];
     nlohmann::json methods = nlohmann::json::array();
     for (const auto& m : e.methods) {

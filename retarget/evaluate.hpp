@@ -64,15 +64,15 @@ double top5(const std::vector<std::string>& names, const std::vector<float>& w);
 // frame's weights and head pose, the same detector on the render, both sets
 // aligned to the model's template, mean squared distance (px^2 of the 128
 // frame), overall, per region and for the jaw contour.
-struct Similarity {
+struct MethodSimilarity {
   std::string method;
   double all = 0;
   std::vector<double> per_region;  // regions of the model, then the jaw contour
   double rest_top5 = 0;            // top5() over the scored rest frames
 };
-struct Evaluation {
+struct VideoEvaluation {
   std::vector<std::string> regions;  // names of per_region
-  std::vector<Similarity> methods;   // the model, neutral weights, least squares
+  std::vector<MethodSimilarity> methods;   // the model, neutral weights, least squares
   size_t frames = 0;                 // frames scored (face in the video and in all renders)
   size_t render_misses = 0;          // frames where a render's face was not detected
   size_t rest_frames = 0;            // scored frames at rest
@@ -85,7 +85,7 @@ class SimilarityScorer {
   // Scores frame `index` (with a face) of the track; misses are counted.
   void add(const FrameResult& r, size_t index);
   // The figures; `rest` (rest_mask of the whole track) picks the rest frames.
-  Evaluation result(const std::vector<uint8_t>& rest) const;
+  VideoEvaluation result(const std::vector<uint8_t>& rest) const;
 
  private:
   struct Impl;
@@ -96,9 +96,9 @@ class SimilarityScorer {
 // which may be empty (frames 0), and its track figures): a table of the
 // track figures, then each video's similarity table; markdown, or JSON (an
 // array, one object per video).
-std::string evaluation_markdown(const std::vector<std::string>& videos, const std::vector<Evaluation>& evals,
+std::string evaluation_markdown(const std::vector<std::string>& videos, const std::vector<VideoEvaluation>& evals,
                                 const std::vector<TrackSummary>& tracks, const std::string& command);
-std::string evaluation_json(const std::vector<std::string>& videos, const std::vector<Evaluation>& evals,
+std::string evaluation_json(const std::vector<std::string>& videos, const std::vector<VideoEvaluation>& evals,
                             const std::vector<TrackSummary>& tracks);
 
 }  // namespace fxr::retarget

@@ -132,7 +132,7 @@ double ema_alpha_at(double alpha, double fps) {
 }
 
 double lip_gap(const Points68& p) {
-  const auto eyes = static_cast<double>((p[45] - p[36]).norm());
+  const auto eyes = static_cast<double>(face::eye_corner_distance(p));
   if (eyes <= 0) return 0;
   return static_cast<double>((p[67] - p[61]).norm() + (p[66] - p[62]).norm() + (p[65] - p[63]).norm()) / (3.0 * eyes);
 }

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <fstream>
 #include <map>
@@ -13,6 +14,7 @@
 #include "core/gltf_io.hpp"
 #include "core/hash.hpp"
 #include "core/image.hpp"
+#include "core/parallel.hpp"
 #include "core/random.hpp"
 #include "core/resources.hpp"
 #include "core/yaml_util.hpp"
@@ -113,6 +115,30 @@ TEST(Check, ABrokenInvariantIsAnInternalErrorNamingTheCodeNotAUserError) {
         << e.what();
   }
   EXPECT_NO_THROW(FXR_CHECK(2 + 2 == 4));
+}
+
+TEST(WorkerPool, EveryItemRunsOnceOnAWorkerAndTheFirstErrorStopsTheRest) {
+  WorkerPool pool(3);
+  ASSERT_EQ(pool.threads(), 3u);
+  std::vector<int> runs(1000, 0);
+  std::vector<size_t> per_worker(pool.threads(), 0);  // each worker writes only its own slot
+  pool.parallel_for(runs.size(), [&](size_t i, unsigned worker) {
+    ASSERT_LT(worker, pool.threads());
+    ++runs[i];
+    ++per_worker[worker];
+  });
+  for (int r : runs) ASSERT_EQ(r, 1);
+  EXPECT_EQ(std::accumulate(per_worker.begin(), per_worker.end(), size_t{0}), runs.size());
+  std::atomic<size_t> started{0};
+  EXPECT_THROW(pool.parallel_for(100000,
+                                 [&](size_t i) {
+                                   ++started;
+                                   if (i == 10) throw Error("item 10");
+                                 }),
+               Error);
+  EXPECT_LT(started.load(), 100000u) << "items after the error are not handed out";
+  pool.parallel_for(5, [&](size_t i) { runs[i] = 7; });  // the pool works after an error
+  EXPECT_EQ(runs[4], 7);
 }
 
 TEST(AtomicFile, WritesAndReplacesWithoutLeftovers) {

@@ -19,7 +19,7 @@ inline std::filesystem::path small_dataset(const std::string& name, int count) {
   c.image_size = 128;
   c.render.width = c.render.height = 128;
   c.identity.every = 20;
-  c.landmarks = c.face_box = "projected";
+  c.landmarks = c.face_box = datagen::PointSource::Projected;
   c.expression.reasonable = std::filesystem::path(FXR_CONFIGS_DIR) / "reasonable.yaml";
   datagen::Generator g(ict(), kCharacterFile, c);
   datagen::RunOptions o;

@@ -170,8 +170,7 @@ DatagenConfig small_config(int count, const std::string& landmarks = "projected"
   c.image_size = 128;
   c.render.width = c.render.height = 128;
   c.identity.every = 10;
-  c.landmarks = landmarks;
-  c.face_box = landmarks;
+  c.landmarks = c.face_box = parse_point_source(landmarks, "landmarks");
   c.expression.reasonable = kConfigs / "reasonable.yaml";
   c.source_text = "# test config " + landmarks;
   return c;
@@ -246,7 +245,7 @@ TEST(Generator, AFrameRendersTheSameWhateverTheRendererDrewFirst) {
   const Character& c = test::ict();
   DatagenConfig cfg = default_datagen_config();
   cfg.count = 2000;
-  cfg.landmarks = cfg.face_box = "projected";
+  cfg.landmarks = cfg.face_box = PointSource::Projected;
   cfg.expression.reasonable = kConfigs / "reasonable.yaml";
   Generator g(c, test::kCharacterFile, cfg);
   auto draw = [&](uint64_t i) {

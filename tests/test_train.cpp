@@ -442,7 +442,7 @@ TEST(Trainer, ResumedRunEqualsAnUninterruptedOneAndCheckpointsPredictIdentically
     test_pred.insert(test_pred.end(), pa.begin() + static_cast<std::ptrdiff_t>(i * 53),
                      pa.begin() + static_cast<std::ptrdiff_t>((i + 1) * 53));
   }
-  const Evaluation e = weight_errors(d, ma.split().test, test_pred);
+  const Metrics e = weight_errors(d, ma.split().test, test_pred);
   EXPECT_NEAR(e.mse_all, whole.test.mse_all, 1e-9);
   const auto metrics = nlohmann::json::parse(read_file(a / "metrics.json"));
   EXPECT_NEAR(metrics["mse_all"].get<double>(), whole.test.mse_all, 1e-9);
@@ -571,7 +571,7 @@ TEST(Metrics, PerTargetR2AndLearnedTargets) {
   const Dataset d = read_dataset(small_dataset("r2", 300));
   std::vector<size_t> all(d.count);
   std::iota(all.begin(), all.end(), 0);
-  const Evaluation exact = weight_errors(d, all, d.weights);
+  const Metrics exact = weight_errors(d, all, d.weights);
   int varying = 0;
   for (size_t t = 0; t < d.targets; ++t) {
     if (std::isnan(exact.per_target_r2[t])) continue;
@@ -588,7 +588,7 @@ TEST(Metrics, PerTargetR2AndLearnedTargets) {
     for (size_t i = 0; i < d.count; ++i) m += static_cast<double>(d.weights[i * d.targets + t]);
     for (size_t i = 0; i < d.count; ++i) mean[i * d.targets + t] = static_cast<float>(m / static_cast<double>(d.count));
   }
-  const Evaluation e = weight_errors(d, all, mean);
+  const Metrics e = weight_errors(d, all, mean);
   EXPECT_EQ(e.learned, 0);
   EXPECT_NEAR(e.median_r2, 0.0, 1e-5);
 }
@@ -712,13 +712,13 @@ TEST(Metrics, ReprojectionIsZeroForTheTruthAndGrowsWithTheError) {
   const Dataset d = read_dataset(data);
   std::vector<size_t> all(d.count);
   std::iota(all.begin(), all.end(), 0);
-  Evaluation exact = weight_errors(d, all, d.weights);
+  Metrics exact = weight_errors(d, all, d.weights);
   EXPECT_EQ(exact.mse_all, 0.0);
   add_reprojection(exact, d, all, d.weights, test::ict(), {{48, 49, 50}});
   EXPECT_LT(exact.reprojection, 1e-8);
   std::vector<float> zeros(d.weights.size(), 0.f), half(d.weights);
   for (float& w : half) w *= 0.5f;
-  Evaluation e0 = weight_errors(d, all, zeros), e1 = weight_errors(d, all, half);
+  Metrics e0 = weight_errors(d, all, zeros), e1 = weight_errors(d, all, half);
   add_reprojection(e0, d, all, zeros, test::ict(), {});
   add_reprojection(e1, d, all, half, test::ict(), {});
   EXPECT_GT(e0.reprojection, e1.reprojection);

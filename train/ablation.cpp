@@ -7,15 +7,13 @@
 #include <cstdlib>
 #include <nlohmann/json.hpp>
 #include <optional>
-#include <exception>
-#include <mutex>
 #include <numeric>
-#include <thread>
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/gltf_io.hpp"
 #include "core/image.hpp"
+#include "core/parallel.hpp"
 #include "core/resources.hpp"
 #include "train/conventions.hpp"
 #include "train/inputs.hpp"
@@ -35,37 +33,18 @@ struct Job {
 // Runs the jobs, `parallel` at a time; each trains on its own thread with one
 // torch thread, so results are those of sequential runs.
 void run_jobs(std::vector<Job>& jobs, const fs::path& out, const fs::path& character, bool resume, unsigned parallel) {
-  std::mutex m;
-  size_t next = 0;
-  std::exception_ptr error;
-  auto worker = [&] {
-    for (;;) {
-      size_t j;
-      {
-        std::lock_guard lock(m);
-        if (next >= jobs.size() || error) return;
-        j = next++;
-      }
-      try {
-        TrainOptions o;
-        o.data = jobs[j].data;
-        o.out = out / jobs[j].name;
-        o.character = character;
-        o.quiet = true;
-        o.log_prefix = "[" + jobs[j].name + "] ";
-        // A finished run is reused; an unfinished one continues.
-        o.resume = resume;
-        jobs[j].report = train(jobs[j].config, o);
-      } catch (...) {
-        std::lock_guard lock(m);
-        if (!error) error = std::current_exception();
-      }
-    }
-  };
-  std::vector<std::thread> threads;
-  for (unsigned t = 0; t < std::max(1u, parallel); ++t) threads.emplace_back(worker);
-  for (auto& t : threads) t.join();
-  if (error) std::rethrow_exception(error);
+  WorkerPool pool(std::max(1u, parallel));
+  pool.parallel_for(jobs.size(), [&](size_t j) {
+    TrainOptions o;
+    o.data = jobs[j].data;
+    o.out = out / jobs[j].name;
+    o.character = character;
+    o.quiet = true;
+    o.log_prefix = "[" + jobs[j].name + "] ";
+    // A finished run is reused; an unfinished one continues.
+    o.resume = resume;
+    jobs[j].report = train(jobs[j].config, o);
+  });
 }
 
 // Fixed-point with `digits` decimals ("%.*f").
@@ -84,9 +63,9 @@ std::string cell(double v, int digits) {
   return s;
 }
 
-Evaluation reference(const Dataset& d, const std::vector<size_t>& samples, const std::vector<float>& pred,
+Metrics reference(const Dataset& d, const std::vector<size_t>& samples, const std::vector<float>& pred,
                      const Character& c, const std::vector<std::vector<int>>& regions) {
-  Evaluation e = weight_errors(d, samples, pred);
+  Metrics e = weight_errors(d, samples, pred);
   add_reprojection(e, d, samples, pred, c, regions);
   return e;
 }
@@ -129,9 +108,9 @@ std::string quoted(const std::string& s) {
 
 // The plain-MLP reference of scripts/reference_train.py on the run's split
 // and landmark source (mapped through the run's own conventions file), as
-// an Evaluation (its per-target MSE and R2; no reprojection).
+// an Metrics (its per-target MSE and R2; no reprojection).
 struct Reference {
-  Evaluation test;
+  Metrics test;
   int64_t parameters = 0;
   int epochs = 0;
   double seconds = 0;
@@ -164,7 +143,7 @@ Reference mlp_reference(const AblationOptions& opts, const Dataset& d) {
   ref.parameters = j.at("parameters");
   ref.epochs = j.at("epochs");
   ref.seconds = j.at("train_seconds");
-  Evaluation& e = ref.test;
+  Metrics& e = ref.test;
   e.samples = j.at("samples");
   e.mse_all = j.at("mse_all");
   e.mse_active = j.at("mse_active");
@@ -212,8 +191,8 @@ void run_ablation(const AblationOptions& opts) {
   std::vector<size_t> rows(split.test.size());
   std::iota(rows.begin(), rows.end(), 0);
   const std::vector<float> ls_pred = ls.solve_all(d, test_x, rows);
-  const Evaluation e_ls = reference(d, split.test, ls_pred, c, regions);
-  const Evaluation e_mean = reference(d, split.test, mean_prediction(d, split.train, split.test.size()), c, regions);
+  const Metrics e_ls = reference(d, split.test, ls_pred, c, regions);
+  const Metrics e_mean = reference(d, split.test, mean_prediction(d, split.train, split.test.size()), c, regions);
   std::optional<Reference> e_mlp;
   if (!opts.reference_script.empty()) e_mlp = mlp_reference(opts, d);
 
@@ -230,7 +209,7 @@ void run_ablation(const AblationOptions& opts) {
       "| variant | parameters | epochs (best) | train time | test MSE | active MSE | median R2 | learned | "
       "reprojection (px^2) |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|\n";
   auto row = [&](const std::string& name, const std::string& params, const std::string& epochs,
-                 const std::string& seconds, const Evaluation& e) {
+                 const std::string& seconds, const Metrics& e) {
     const std::string reproj = e.reprojection >= 0 ? fmt(e.reprojection, 3) : "-";
     csv += name + "," + params + "," + epochs + "," + seconds + "," + fmt(e.mse_all, 6) + "," +
            fmt(e.mse_active, 6) + "," + fmt(e.median_r2, 4) + "," + std::to_string(e.learned) + "," +
@@ -255,7 +234,7 @@ void run_ablation(const AblationOptions& opts) {
   md += "\n|---|";
   for (size_t r = 0; r < region_names.size(); ++r) md += "---:|";
   md += "\n";
-  auto region_row = [&](const std::string& name, const Evaluation& e) {
+  auto region_row = [&](const std::string& name, const Metrics& e) {
     md += "| " + name + " |";
     for (double x : e.reprojection_per_region) md += cell(x, 3);
     md += "\n";
@@ -329,14 +308,14 @@ void run_domain(const DomainOptions& opts) {
 
   std::vector<size_t> all(unseen.count);
   std::iota(all.begin(), all.end(), 0);
-  std::vector<Evaluation> evals;
+  std::vector<Metrics> evals;
   for (const auto& j : jobs) {
     const Model m(opts.out / j.name);
     if (m.blendshape_names() != unseen.blendshape_names) {
       throw Error(opts.unseen.string() + ": its blendshapes differ from the model's");
     }
     const std::vector<float> pred = m.predict(unseen.landmarks.data(), unseen.count);
-    Evaluation e = weight_errors(unseen, all, pred);
+    Metrics e = weight_errors(unseen, all, pred);
     add_reprojection(e, unseen, all, pred, c, m.regions().point_lists());
     evals.push_back(e);
   }

@@ -40,7 +40,9 @@ void RunInputs::finish(float* p, bool noisy, Rng& rng) const {
   if (noisy && mapped) conventions_->add_noise(p, cfg_.conventions_noise, rng);
   const bool iso = noisy && cfg_.noise_iod > 0;
   if (iso) {
-    const double iod = std::hypot(p[2 * 45] - p[2 * 36], p[2 * 45 + 1] - p[2 * 36 + 1]);
+    // face::eye_corner_distance on the flat floats (hypot: the bits runs have).
+    const size_t r = 2 * face::kOuterEyeCorner[0], l = 2 * face::kOuterEyeCorner[1];
+    const double iod = std::hypot(p[l] - p[r], p[l + 1] - p[r + 1]);
     const double sigma = cfg_.noise_iod * iod;
     for (size_t c = 0; c < kLandmarkFloats; ++c) p[c] += static_cast<float>(rng.normal(0.0, sigma));
   }

@@ -46,10 +46,10 @@ std::vector<double> mean_weights(const Dataset& d, const std::vector<size_t>& sa
   return mean;
 }
 
-Evaluation weight_errors(const Dataset& d, const std::vector<size_t>& samples, const std::vector<float>& pred) {
+Metrics weight_errors(const Dataset& d, const std::vector<size_t>& samples, const std::vector<float>& pred) {
   const size_t k = d.targets;
   if (pred.size() != samples.size() * k) throw Error("evaluate: prediction count does not match the samples");
-  Evaluation e;
+  Metrics e;
   e.samples = samples.size();
   e.per_target.assign(k, 0.0);
   double all = 0, active = 0;
@@ -88,7 +88,7 @@ Evaluation weight_errors(const Dataset& d, const std::vector<size_t>& samples, c
   return e;
 }
 
-void add_reprojection(Evaluation& e, const Dataset& d, const std::vector<size_t>& samples,
+void add_reprojection(Metrics& e, const Dataset& d, const std::vector<size_t>& samples,
                       const std::vector<float>& pred, const Character& character,
                       const std::vector<std::vector<int>>& regions, unsigned threads) {
   const size_t k = d.targets;

@@ -11,7 +11,7 @@
 
 namespace fxr::train {
 
-struct Evaluation {
+struct Metrics {
   size_t samples = 0;
   double mse_all = 0;     // mean over samples and targets of (pred - truth)^2
   double mse_active = 0;  // the same over entries whose truth is > 0
@@ -40,12 +40,12 @@ std::vector<double> mean_weights(const Dataset& d, const std::vector<size_t>& sa
 face::AlignmentTemplate dataset_template(const Dataset& d);
 
 // Weight errors of `pred` (samples.size() x K) against the dataset's weights.
-Evaluation weight_errors(const Dataset& d, const std::vector<size_t>& samples, const std::vector<float>& pred);
+Metrics weight_errors(const Dataset& d, const std::vector<size_t>& samples, const std::vector<float>& pred);
 
 // Adds the reprojection error to `e`. `character` must be the one the
 // dataset was made with (its identity modes rebuild each sample's face).
 // `regions` are point lists for the per-region figures.
-void add_reprojection(Evaluation& e, const Dataset& d, const std::vector<size_t>& samples,
+void add_reprojection(Metrics& e, const Dataset& d, const std::vector<size_t>& samples,
                       const std::vector<float>& pred, const Character& character,
                       const std::vector<std::vector<int>>& regions, unsigned threads = 0);
 

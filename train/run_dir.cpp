@@ -77,7 +77,7 @@ void write_curves(const fs::path& file, const std::vector<EpochLog>& log, const 
   write_png(line_chart({train, val}, title, "epoch", loss, true), file);
 }
 
-json evaluation_json(const Evaluation& e, const std::vector<std::string>& names,
+json evaluation_json(const Metrics& e, const std::vector<std::string>& names,
                      const std::vector<std::string>& region_names) {
   json per_target = json::object(), per_region = json::object(), r2 = json::object();
   for (size_t t = 0; t < e.per_target.size(); ++t) per_target[names[t]] = e.per_target[t];

@@ -47,7 +47,7 @@ std::vector<EpochLog> log_from(const nlohmann::json& a);
 std::string log_csv(const std::vector<EpochLog>& log);
 void write_curves(const std::filesystem::path& file, const std::vector<EpochLog>& log, const std::string& title,
                   const std::string& loss);
-nlohmann::json evaluation_json(const Evaluation& e, const std::vector<std::string>& names,
+nlohmann::json evaluation_json(const Metrics& e, const std::vector<std::string>& names,
                                const std::vector<std::string>& region_names);
 
 // Checkpoints. The loaders throw fxr::Error naming `file` when the bytes are

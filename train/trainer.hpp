@@ -56,7 +56,7 @@ struct TrainReport {
   int best_epoch = 0;
   int64_t parameters = 0;
   double train_seconds = 0;  // epochs only, summed over runs when resumed
-  Evaluation test;          // rank 0's (the other ranks neither validate nor test)
+  Metrics test;          // rank 0's (the other ranks neither validate nor test)
   int rank = 0, ranks = 1;
 };
 

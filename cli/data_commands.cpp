@@ -172,7 +172,9 @@ void run_show(const ShowArgs& a) {
     const size_t row = idx - d.first_sample;
     // The regenerated sample must be the stored one (same seed, same code).
     float worst = 0;
-    for (size_t j = 0; j < kLandmarkFloats; ++j) worst = std::max(worst, std::abs(s.data.landmarks[j] - d.landmarks[row * kLandmarkFloats + j]));
+    for (size_t j = 0; j < kLandmarkFloats; ++j) {
+      worst = std::max(worst, std::abs(s.data.landmarks[j] - d.landmarks[row * kLandmarkFloats + j]));
+    }
     if (worst > 1e-4f) spdlog::warn("sample {} regenerates {:.3f} px away from the stored one (other fxr version?)", idx, worst);
     Image img = s.image;
     std::array<Eigen::Vector2f, 68> det, proj;

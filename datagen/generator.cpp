@@ -378,7 +378,8 @@ Generator::Generator(const Character& c, const fs::path& character_file, Datagen
   }
   if (m.cfg.landmarks == PointSource::Detector) m.predictor = std::make_unique<face::LandmarkPredictor>();
   std::string key = m.cfg.source_text + "|" + std::to_string(m.cfg.count) + "|" + std::to_string(m.cfg.seed) + "|" +
-                    point_source_name(m.cfg.landmarks) + "|" + point_source_name(m.cfg.face_box) + "|" + std::to_string(m.cfg.image_size) + "|" +
+                    point_source_name(m.cfg.landmarks) + "|" + point_source_name(m.cfg.face_box) + "|" +
+                    std::to_string(m.cfg.image_size) + "|" +
                     record_hash(m.character_name) + "|" + std::to_string(kDatasetFormatVersion);
   m.hash = fnv1a(key);
 }

@@ -69,12 +69,13 @@ std::optional<render::Pose> estimate_pose(const Points68& points, const Model68&
   const cv::Matx33d cam(k.focal, 0, k.cx, 0, k.focal, k.cy, 0, 0, 1);
   // Start from a frontal head at the distance its eye-corner spacing implies:
   // without a guess the iterative solver can settle on a head facing away.
-  const double eyes_3d = double((model[36] - model[45]).norm());
+  const auto [r, l] = kOuterEyeCorner;
+  const double eyes_3d = double((model[r] - model[l]).norm());
   const double eyes_px = double(eye_corner_distance(points));
   if (!(eyes_px > 1)) return std::nullopt;
-  const Eigen::Vector2d mid = 0.5 * (points[36] + points[45]).cast<double>();
+  const Eigen::Vector2d mid = 0.5 * (points[r] + points[l]).cast<double>();
   const double z = k.focal * eyes_3d / eyes_px;
-  const Eigen::Vector3d centre = 0.5 * (model[36] + model[45]).cast<double>();
+  const Eigen::Vector3d centre = 0.5 * (model[r] + model[l]).cast<double>();
   // camera_from_model = diag(1,-1,-1) (a half turn about X) for a frontal head.
   cv::Vec3d rvec(std::numbers::pi, 0, 0);
   cv::Vec3d tvec((mid.x() - k.cx) * z / k.focal - centre.x(), (mid.y() - k.cy) * z / k.focal + centre.y(),

@@ -34,7 +34,7 @@ FaceRenderer::FaceRenderer(const Character& character, const RenderConfig& confi
       config_(config),
       appearance_(compute_appearance(character)),
       pool_(config.threads),
-      tracer_(drawn_triangles(character, appearance_), character.vertex_count(), config.threads) {
+      tracer_(drawn_triangles(character, appearance_), character.neutral, config.threads) {
   const size_t n = character.vertex_count();
   adopt_face(character.neutral, character.eyes, character.head_centre);
 
@@ -67,12 +67,6 @@ FaceRenderer::FaceRenderer(const Character& character, const RenderConfig& confi
   albedo_skin_ = config_.palette[Material::Skin];
   albedo_ = vertex_albedo(appearance_, config_.palette);
   specular_ = vertex_specular(appearance_, config_.palette);
-  // The BVH's topology is built once, here, on the character's neutral mesh;
-  // every later mesh only refits it. Built on whatever mesh came first, it
-  // would depend on what this renderer drew before, and so would the ray
-  // that meets a shared edge (which of the two triangles it hits): a shard
-  // or a second thread would then render a sample a few pixels differently.
-  pose_mesh({}, false);
 }
 
 void FaceRenderer::set_face(std::vector<Vec3> neutral) {

@@ -32,7 +32,6 @@ struct RayTracer::Impl {
   RTCGeometry geometry = nullptr;
   float* vertices = nullptr;
   size_t vertex_count = 0;
-  bool built = false;
   std::string embree_message;
 };
 
@@ -48,8 +47,9 @@ void check(RTCDevice device, std::string& message, const char* what) {
 
 }  // namespace
 
-RayTracer::RayTracer(std::vector<Triangle> triangles, size_t vertex_count, unsigned threads)
+RayTracer::RayTracer(std::vector<Triangle> triangles, std::span<const Vec3> positions, unsigned threads)
     : impl_(std::make_unique<Impl>()), triangles_(std::move(triangles)) {
+  const size_t vertex_count = positions.size();
   const std::string cfg = threads ? "threads=" + std::to_string(threads) : "";
   impl_->device = rtcNewDevice(cfg.c_str());
   if (!impl_->device) throw Error("Embree: cannot create a device (CPU without SSE2?)");
@@ -68,10 +68,10 @@ RayTracer::RayTracer(std::vector<Triangle> triangles, size_t vertex_count, unsig
       impl_->geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t), triangles_.size()));
   check(impl_->device, impl_->embree_message, "buffer allocation");
   std::memcpy(idx, triangles_.data(), triangles_.size() * sizeof(Triangle));
-  std::memset(impl_->vertices, 0, vertex_count * 3 * sizeof(float));
-  // Deforming mesh: after the first build only refit the BVH (topology fixed).
+  // Deforming mesh: after this first build only refit the BVH (topology fixed).
   rtcSetGeometryBuildQuality(impl_->geometry, RTC_BUILD_QUALITY_REFIT);
   rtcAttachGeometry(impl_->scene, impl_->geometry);
+  set_positions(positions);
 }
 
 RayTracer::~RayTracer() {
@@ -87,7 +87,6 @@ void RayTracer::set_positions(std::span<const Vec3> positions) {
   rtcCommitGeometry(impl_->geometry);
   rtcCommitScene(impl_->scene);
   check(impl_->device, impl_->embree_message, "BVH build/refit");
-  impl_->built = true;
 }
 
 std::optional<Hit> RayTracer::intersect(const Eigen::Vector3f& o, const Eigen::Vector3f& d,
@@ -119,7 +118,6 @@ bool RayTracer::occluded(const Eigen::Vector3f& o, const Eigen::Vector3f& d, flo
 
 void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surface& s,
                        WorkerPool& pool, std::vector<float>& out) const {
-  FXR_CHECK(impl_->built);  // set_positions first
   const int w = cam.width(), h = cam.height();
   out.assign(size_t(w) * size_t(h) * 3, 0.0f);
   const int tiles_x = (w + kTile - 1) / kTile, tiles_y = (h + kTile - 1) / kTile;

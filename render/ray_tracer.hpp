@@ -40,14 +40,17 @@ struct Hit {
 
 class RayTracer {
  public:
-  // `threads` sizes Embree's own pool (0: all cores).
-  RayTracer(std::vector<Triangle> triangles, size_t vertex_count, unsigned threads);
+  // Builds the BVH's topology on `positions` (a fixed mesh, so that what is
+  // drawn later does not depend on what was drawn first: set_positions only
+  // refits it, and which of two triangles a ray along their shared edge hits
+  // follows the topology). `threads` sizes Embree's own pool (0: all cores).
+  RayTracer(std::vector<Triangle> triangles, std::span<const Vec3> positions, unsigned threads);
   ~RayTracer();
   RayTracer(const RayTracer&) = delete;
   RayTracer& operator=(const RayTracer&) = delete;
 
-  // Copies positions into Embree's vertex buffer and refits the BVH (the first
-  // call builds it).
+  // Copies positions (as many as the constructor's) into Embree's vertex
+  // buffer and refits the BVH.
   void set_positions(std::span<const Vec3> positions);
 
   // First hit beyond t_near along a unit direction.

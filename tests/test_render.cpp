@@ -53,8 +53,7 @@ Vec3 pixel(const std::vector<float>& rad, int w, int x, int y) {
 
 TEST(RayTracer, LambertianSphereHasTheAnalyticRadiance) {
   Mesh m = sphere(0.1f, 256, 512, 0.5f);
-  RayTracer rt(m.triangles, m.positions.size(), 2);
-  rt.set_positions(m.positions);
+  RayTracer rt(m.triangles, m.positions, 2);
   WorkerPool pool(2);
   const int w = 129;  // odd: the centre pixel looks straight at the pole
   const Camera cam = Camera::looking_at(w, w, 20, {0, 0, 1}, {0, 0, 0});
@@ -96,8 +95,7 @@ TEST(RayTracer, AnOccluderCastsAShadow) {
   }
   m.triangles.push_back({base, base + 1, base + 2});
   m.triangles.push_back({base, base + 2, base + 3});
-  RayTracer rt(m.triangles, m.positions.size(), 1);
-  rt.set_positions(m.positions);
+  RayTracer rt(m.triangles, m.positions, 1);
   WorkerPool pool(1);
   const Camera cam = Camera::looking_at(65, 65, 20, {0.8, 0, 0.6}, {0, 0, 0.1});
   Lighting lighting;

@@ -64,7 +64,7 @@ std::string cell(double v, int digits) {
 }
 
 Metrics reference(const Dataset& d, const std::vector<size_t>& samples, const std::vector<float>& pred,
-                     const Character& c, const std::vector<std::vector<int>>& regions) {
+                  const Character& c, const std::vector<std::vector<int>>& regions) {
   Metrics e = weight_errors(d, samples, pred);
   add_reprojection(e, d, samples, pred, c, regions);
   return e;
@@ -108,7 +108,7 @@ std::string quoted(const std::string& s) {
 
 // The plain-MLP reference of scripts/reference_train.py on the run's split
 // and landmark source (mapped through the run's own conventions file), as
-// an Metrics (its per-target MSE and R2; no reprojection).
+// Metrics (its per-target MSE and R2; no reprojection).
 struct Reference {
   Metrics test;
   int64_t parameters = 0;

@@ -211,10 +211,9 @@ class Training {
       flat_.resize(n);
     }
     for (int epoch = static_cast<int>(report_.log.size()); epoch < cfg_.epochs; ++epoch) {
-      double sync_seconds = 0;
-      run_epoch(epoch, sync_seconds);
+      const double sync_per_step = run_epoch(epoch);
       if (!writer_) continue;
-      validation(report_.log.back(), sync_seconds);
+      validation(report_.log.back(), sync_per_step);
       checkpoint(report_.log.back());
     }
     if (writer_) write_test_metrics();
@@ -222,6 +221,7 @@ class Training {
   }
 
  private:
+  // Checks the config, then (with --distributed) meets the other ranks.
   static std::unique_ptr<ProcessGroup> join(const TrainConfig& cfg, const TrainOptions& opts) {
     ::fxr::train::validate(cfg);
     if (opts.distributed && cfg.accumulate > 1) {
@@ -319,8 +319,8 @@ class Training {
   }
 
   // One epoch of steps; appends its EpochLog (without the validation
-  // figures) and leaves in sync_seconds the time a step spent in the ranks' sum.
-  void run_epoch(int epoch, double& sync_seconds) {
+  // figures) and returns the seconds a step spent in the ranks' sum.
+  double run_epoch(int epoch) {
     const auto t0 = std::chrono::steady_clock::now();
     const size_t n_train = split_.train.size();
     // Shuffle and noise depend only on (seed, epoch, and the step's part):
@@ -343,7 +343,7 @@ class Training {
       bar = std::make_unique<Progress>(opts_.log_prefix + variant_ + " epoch " + std::to_string(epoch + 1) + "/" +
                                            std::to_string(cfg_.epochs), batches);
     }
-    double sum = 0, sum_all = 0, sum_active = 0;
+    double sum = 0, sum_all = 0, sum_active = 0, sync_seconds = 0;
     for (size_t b = 0; b < batches; ++b) {
       const size_t lo = b * bsz, n = std::min(bsz, n_train - lo);
       const std::array<float, 3> losses =
@@ -366,7 +366,7 @@ class Training {
     e.samples_per_s = static_cast<double>(n_train) / seconds;
     report_.log.push_back(e);
     report_.train_seconds += seconds;
-    sync_seconds = sync_seconds / static_cast<double>(batches);  // per step from here
+    return sync_seconds / static_cast<double>(batches);
   }
 
   // The gradient of samples [lo, lo + n) of the epoch's order (one part).

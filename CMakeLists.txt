@@ -17,6 +17,23 @@ endif()
 
 option(FXR_WERROR "Treat warnings as errors (on under CI)" OFF)
 option(FXR_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(FXR_BUILD_BENCH "Build the benchmark binaries (scripts/bench.sh)" ON)
+# -DFXR_SANITIZE=address,undefined builds everything with ASan and UBSan (any
+# -fsanitize list works); a finding stops the program (no recovery), so a test
+# under it fails. -DFXR_FUZZ=ON (clang) adds libFuzzer's coverage to every
+# module and builds the fuzz targets of tests/fuzz (see the README).
+set(FXR_SANITIZE "" CACHE STRING "Sanitizers to build everything with, e.g. address,undefined")
+option(FXR_FUZZ "Build the libFuzzer targets (clang)" OFF)
+if(FXR_SANITIZE)
+  add_compile_options(-fsanitize=${FXR_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer -g1)
+  add_link_options(-fsanitize=${FXR_SANITIZE})
+endif()
+if(FXR_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "FXR_FUZZ needs clang's libFuzzer: configure with -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_C_COMPILER=clang")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 set(FXR_ICT_ARCHIVE "${CMAKE_SOURCE_DIR}/../shared/assets/ict-facekit.tar.xz"
     CACHE FILEPATH "ICT-FaceKit archive or clone used by the tests")
 
@@ -26,7 +43,7 @@ target_compile_options(fxr_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow
                        -Wnon-virtual-dtor -Wold-style-cast -Wcast-align -Wunused
                        -Woverloaded-virtual -Wdouble-promotion
                        -Wformat=2 -Wimplicit-fallthrough)
-if(FXR_WERROR)
+if(FXR_WERROR AND NOT FXR_SANITIZE)  # instrumented code draws false warnings from GCC
   target_compile_options(fxr_warnings INTERFACE -Werror)
 endif()
 
@@ -50,9 +67,16 @@ add_subdirectory(render)
 add_subdirectory(face)
 add_subdirectory(datagen)
 add_subdirectory(train)
+if(FXR_FUZZ)
+  # The fuzz build is the loaders and the fuzz targets (train/CMakeLists.txt says why).
+  add_subdirectory(tests/fuzz)
+  return()
+endif()
 add_subdirectory(retarget)
 add_subdirectory(cli)
-add_subdirectory(bench)
+if(FXR_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
 
 # `cmake --install build --prefix P`: P/bin/fxr finds these through
 # core/resources (P/share/fxr), from any folder.

@@ -1,5 +1,7 @@
 #include "core/atomic_file.hpp"
 
+#include <fcntl.h>
+#include <sys/file.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -42,13 +44,16 @@ void write_file_atomic(const std::filesystem::path& path, std::string_view bytes
     if (!f) {
       throw Error("cannot write " + path.string() + ": " + std::strerror(errno));
     }
-    const bool ok = std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size();
-    const bool flushed = std::fflush(f) == 0 && ::fsync(::fileno(f)) == 0;
-    std::fclose(f);
-    if (!ok || !flushed) {
+    // The first failure's errno is the cause (ENOSPC on a full disk).
+    int err = 0;
+    if (std::fwrite(bytes.data(), 1, bytes.size(), f) != bytes.size()) err = errno;
+    if (!err && std::fflush(f) != 0) err = errno;
+    if (!err && ::fsync(::fileno(f)) != 0) err = errno;
+    if (std::fclose(f) != 0 && !err) err = errno;
+    if (err) {
       std::error_code ec;
       std::filesystem::remove(tmp, ec);
-      throw Error("cannot write " + path.string() + ": short write (disk full?)");
+      throw Error("cannot write " + path.string() + ": " + std::strerror(err));
     }
   }
   commit_temp(tmp, path);
@@ -65,6 +70,19 @@ void check_writable(const std::filesystem::path& path) {
   }
   if (fs::is_directory(path)) throw Error("cannot write " + path.string() + ": it is a directory");
 }
+
+FileLock::FileLock(const std::filesystem::path& file, const std::string& who) {
+  fd_ = ::open(file.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (fd_ < 0) throw Error("cannot lock " + file.string() + ": " + std::strerror(errno));
+  if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+    const int err = errno;
+    ::close(fd_);
+    if (err == EWOULDBLOCK) throw Error(file.parent_path().string() + ": in use by another " + who);
+    throw Error("cannot lock " + file.string() + ": " + std::strerror(err));
+  }
+}
+
+FileLock::~FileLock() { ::close(fd_); }
 
 std::string read_file(const std::filesystem::path& path) {
   if (!std::filesystem::is_regular_file(path)) {

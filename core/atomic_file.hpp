@@ -2,6 +2,7 @@
 // Outputs are written to a temporary sibling and renamed into place, so an
 // interrupted run never leaves a file that looks complete.
 #include <filesystem>
+#include <string>
 #include <string_view>
 
 namespace fxr {
@@ -19,6 +20,21 @@ void commit_temp(const std::filesystem::path& tmp, const std::filesystem::path& 
 
 // Fails early (before long work) when `path` could not be written later.
 void check_writable(const std::filesystem::path& path);
+
+// An exclusive lock on `file` (made if missing) while the object lives, so two
+// processes cannot write one output at once. flock: the kernel drops it when
+// the process ends, however it ends, so a killed run leaves no stale lock.
+// Throws fxr::Error "`file`: in use by another <who>" when one holds it.
+class FileLock {
+ public:
+  FileLock(const std::filesystem::path& file, const std::string& who);
+  ~FileLock();
+  FileLock(const FileLock&) = delete;
+  FileLock& operator=(const FileLock&) = delete;
+
+ private:
+  int fd_ = -1;
+};
 
 // Reads a whole file; throws fxr::Error naming the path if it cannot.
 std::string read_file(const std::filesystem::path& path);

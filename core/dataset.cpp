@@ -1,6 +1,9 @@
 #include "core/dataset.hpp"
 
+#include <cerrno>
+#include <cstring>
 #include <functional>
+#include <utility>
 
 #include <hdf5.h>
 
@@ -24,6 +27,7 @@ class Id {
   Id(const Id&) = delete;
   Id& operator=(const Id&) = delete;
   operator hid_t() const { return id_; }
+  hid_t release() { return std::exchange(id_, -1); }
 
  private:
   hid_t id_;
@@ -61,8 +65,14 @@ std::vector<T> read_array(hid_t file, const std::string& name, std::vector<hsize
   if (H5Sget_simple_extent_ndims(space) != static_cast<int>(want.size())) throw Error(what);
   H5Sget_simple_extent_dims(space, dims.data(), nullptr);
   if (dims != want) throw Error(what);
+  // The array must be in the file: a header claiming more than the file could
+  // hold even compressed is corrupt, not a reason to ask for terabytes.
+  const uintmax_t limit = 64 * fs::file_size(path) / sizeof(T) + 1024;
   size_t n = 1;
-  for (hsize_t d : dims) n *= d;
+  for (hsize_t d : dims) {
+    if (d != 0 && n > limit / d) throw Error(path + ": /" + name + " claims more data than the file holds (corrupt?)");
+    n *= d;
+  }
   std::vector<T> out(n);
   if (n) check(H5Dread(set, h5_type<T>(), H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()), path + ": cannot read /" + name);
   return out;
@@ -138,12 +148,19 @@ void write_h5_atomic(const fs::path& path, const std::function<void(hid_t, const
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);  // errors become one fxr::Error line
   const fs::path tmp = temp_path_for(path);
   const std::string p = path.string();
+  errno = 0;  // HDF5's file driver leaves the cause of a failed write here
   try {
     Id fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose, p + ": cannot create");
     check(H5Pset_obj_track_times(fcpl, false), p);
     Id file(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, fcpl, H5P_DEFAULT), H5Fclose, "cannot write " + p);
     body(file, p);
     check(H5Fflush(file, H5F_SCOPE_GLOBAL), "cannot write " + p);
+    check(H5Fclose(file.release()), "cannot write " + p);
+  } catch (const Error& e) {
+    const int err = errno;
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    throw err ? Error(std::string(e.what()) + ": " + std::strerror(err)) : e;
   } catch (...) {
     std::error_code ec;
     fs::remove(tmp, ec);

@@ -3,6 +3,7 @@
 #include <tiny_gltf.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <sstream>
 #include <string_view>
@@ -71,14 +72,22 @@ Value int_array(const Range& r) {
   throw Error(file + ": " + what);
 }
 
+// More than any face mesh has, and small enough that byte counts cannot overflow.
+constexpr size_t kMaxCount = size_t{1} << 24;
+
 const unsigned char* view_data(const tinygltf::Model& m, int view_index, size_t offset,
                                size_t bytes, const std::string& file) {
   if (view_index < 0 || static_cast<size_t>(view_index) >= m.bufferViews.size()) {
     fail(file, "accessor refers to a missing buffer view");
   }
   const auto& view = m.bufferViews[static_cast<size_t>(view_index)];
-  const auto& buf = m.buffers.at(static_cast<size_t>(view.buffer)).data;
-  if (view.byteOffset + offset + bytes > buf.size() || offset + bytes > view.byteLength) {
+  if (view.buffer < 0 || static_cast<size_t>(view.buffer) >= m.buffers.size()) {
+    fail(file, "buffer view refers to a missing buffer");
+  }
+  const auto& buf = m.buffers[static_cast<size_t>(view.buffer)].data;
+  // Each term is checked against the buffer first, so the sums cannot wrap.
+  if (view.byteOffset > buf.size() || offset > buf.size() || bytes > buf.size() ||
+      view.byteOffset + offset + bytes > buf.size() || offset + bytes > view.byteLength) {
     fail(file, "buffer view out of range (truncated file?)");
   }
   return buf.data() + view.byteOffset + offset;
@@ -90,6 +99,7 @@ std::vector<uint32_t> read_indices(const tinygltf::Model& m, int view, size_t of
                                    size_t limit) {
   const int size = tinygltf::GetComponentSizeInBytes(static_cast<uint32_t>(component_type));
   if (size <= 0) fail(file, "index accessor of unsupported component type");
+  if (count > kMaxCount) fail(file, "index accessor of more than 2^24 entries (corrupt?)");
   const unsigned char* p = view_data(m, view, offset, count * static_cast<size_t>(size), file);
   std::vector<uint32_t> out(count);
   for (size_t i = 0; i < count; ++i) {
@@ -118,9 +128,12 @@ std::vector<Vec3> read_vec3(const tinygltf::Model& m, int accessor_index, const 
   if (acc.componentType != TINYGLTF_COMPONENT_TYPE_FLOAT || acc.type != TINYGLTF_TYPE_VEC3) {
     fail(file, "expected a float VEC3 accessor");
   }
+  if (acc.count > kMaxCount) fail(file, "accessor of more than 2^24 vectors (corrupt?)");
   std::vector<Vec3> out(acc.count, Vec3::Zero());
   if (acc.bufferView >= 0) {
-    const auto& view = m.bufferViews.at(static_cast<size_t>(acc.bufferView));
+    if (static_cast<size_t>(acc.bufferView) >= m.bufferViews.size()) fail(file, "accessor refers to a missing buffer view");
+    const auto& view = m.bufferViews[static_cast<size_t>(acc.bufferView)];
+    if (view.byteStride > 1024) fail(file, "buffer view stride out of range");
     const size_t stride = view.byteStride ? view.byteStride : sizeof(Vec3);
     const unsigned char* p = view_data(m, acc.bufferView, acc.byteOffset,
                                        acc.count ? (acc.count - 1) * stride + sizeof(Vec3) : 0, file);
@@ -145,22 +158,34 @@ const Value& member(const Value& obj, const char* key, const std::string& file) 
 }
 
 double number(const Value& v, const std::string& file) {
-  if (!v.IsNumber()) fail(file, "extras.fxr: expected a number");
+  if (!v.IsNumber() || !std::isfinite(v.GetNumberAsDouble())) fail(file, "extras.fxr: expected a number");
   return v.GetNumberAsDouble();
+}
+
+// A count or an id: a whole number that fits (casting anything else is undefined).
+uint32_t id_number(const Value& v, const std::string& file) {
+  const double x = number(v, file);
+  if (x < 0 || x > 2147483647.0 || x != std::floor(x)) fail(file, "extras.fxr: expected an id or count");
+  return static_cast<uint32_t>(x);
+}
+
+float float_number(const Value& v, const std::string& file) {
+  const double x = number(v, file);
+  if (std::abs(x) > 1e30) fail(file, "extras.fxr: number out of range");
+  return static_cast<float>(x);
 }
 
 template <size_t N>
 std::array<uint32_t, N> id_array(const Value& v, const std::string& file, const char* what) {
   if (!v.IsArray() || v.ArrayLen() != N) fail(file, std::string("extras.fxr.") + what + ": wrong length");
   std::array<uint32_t, N> out{};
-  for (size_t i = 0; i < N; ++i) out[i] = static_cast<uint32_t>(number(v.Get(static_cast<int>(i)), file));
+  for (size_t i = 0; i < N; ++i) out[i] = id_number(v.Get(static_cast<int>(i)), file);
   return out;
 }
 
 Vec3 vec3_of(const Value& v, const std::string& file) {
   if (!v.IsArray() || v.ArrayLen() != 3) fail(file, "extras.fxr: expected [x, y, z]");
-  return Vec3(static_cast<float>(number(v.Get(0), file)), static_cast<float>(number(v.Get(1), file)),
-              static_cast<float>(number(v.Get(2), file)));
+  return Vec3(float_number(v.Get(0), file), float_number(v.Get(1), file), float_number(v.Get(2), file));
 }
 
 }  // namespace
@@ -392,7 +417,8 @@ Character load_character(const std::filesystem::path& path) {
     }
     if (prim.mode != TINYGLTF_MODE_TRIANGLES) fail(file, "only triangle primitives are supported");
     if (prim.indices < 0) fail(file, "primitive without indices");
-    const auto& ia = m.accessors.at(static_cast<size_t>(prim.indices));
+    if (static_cast<size_t>(prim.indices) >= m.accessors.size()) fail(file, "primitive refers to a missing accessor");
+    const auto& ia = m.accessors[static_cast<size_t>(prim.indices)];
     const auto idx = read_indices(m, ia.bufferView, ia.byteOffset, ia.componentType, ia.count, file,
                                   c.neutral.size());
     if (idx.size() % 3) fail(file, "index count is not a multiple of 3");
@@ -420,7 +446,7 @@ Character load_character(const std::filesystem::path& path) {
   }
 
   const Value& fx = mesh.extras.Get("fxr");
-  const int version = static_cast<int>(number(member(fx, "format_version", file), file));
+  const int version = static_cast<int>(id_number(member(fx, "format_version", file), file));
   if (version != kCharacterFormatVersion) {
     fail(file, "character format version " + std::to_string(version) + ", this fxr reads " +
                    std::to_string(kCharacterFormatVersion));
@@ -432,14 +458,13 @@ Character load_character(const std::filesystem::path& path) {
   for (size_t i = 0; i < parts.ArrayLen(); ++i) {
     const Value& p = parts.Get(static_cast<int>(i));
     c.parts.push_back({member(p, "name", file).Get<std::string>(),
-                       static_cast<uint32_t>(number(member(p, "first", file), file)),
-                       static_cast<uint32_t>(number(member(p, "count", file), file))});
+                       id_number(member(p, "first", file), file), id_number(member(p, "count", file), file)});
   }
   const Value& eyes = member(fx, "eyes", file);
   if (!eyes.IsArray() || eyes.ArrayLen() != 2) fail(file, "extras.fxr.eyes: expected two eyeballs");
   for (int s = 0; s < 2; ++s) {
     c.eyes[static_cast<size_t>(s)].centre = vec3_of(member(eyes.Get(s), "centre", file), file);
-    c.eyes[static_cast<size_t>(s)].radius = static_cast<float>(number(member(eyes.Get(s), "radius", file), file));
+    c.eyes[static_cast<size_t>(s)].radius = float_number(member(eyes.Get(s), "radius", file), file);
   }
   c.head_centre = vec3_of(member(fx, "head_centre", file), file);
   c.identity = member(fx, "identity", file).Get<std::string>();
@@ -449,7 +474,7 @@ Character load_character(const std::filesystem::path& path) {
   if (fx.Has("identity_modes")) {
     const Value& modes = fx.Get("identity_modes");
     for (size_t i = 0; i < modes.ArrayLen(); ++i) {
-      c.identity_modes.push_back(read_vec3(m, static_cast<int>(number(modes.Get(static_cast<int>(i)), file)), file));
+      c.identity_modes.push_back(read_vec3(m, static_cast<int>(id_number(modes.Get(static_cast<int>(i)), file)), file));
     }
   }
   try {

@@ -4,6 +4,7 @@
 #include <archive_entry.h>
 
 #include <charconv>
+#include <cmath>
 #include <functional>
 #include <map>
 #include <memory>
@@ -47,6 +48,7 @@ constexpr PartSpec kIctParts[] = {
 };
 constexpr uint32_t kIctVertexCount = 26719;
 constexpr float kCentimetre = 0.01f;  // ICT is in cm, glTF in metres
+constexpr la_int64_t kMaxEntryBytes = la_int64_t{1} << 30;
 
 // The files we need, by base name, from either a directory or the archive.
 class IctSource {
@@ -96,7 +98,12 @@ class IctSource {
       // The model files live in FaceXModel/, the README beside it.
       const bool in_model = path.parent_path().filename() == "FaceXModel";
       if (!wanted(name) || (name == "README.md") == in_model) continue;
-      std::string text(static_cast<size_t>(archive_entry_size(entry)), '\0');
+      // The header's size, bounded: ICT's largest file is a few MB.
+      const la_int64_t size = archive_entry_size(entry);
+      if (!archive_entry_size_is_set(entry) || size < 0 || size > kMaxEntryBytes) {
+        throw Error(source_.string() + ": corrupt entry " + path.string() + " (no size, or over 1 GiB)");
+      }
+      std::string text(static_cast<size_t>(size), '\0');
       const la_ssize_t got = archive_read_data(a.get(), text.data(), text.size());
       if (got < 0 || static_cast<size_t>(got) != text.size()) {
         throw Error(source_.string() + ": corrupt entry " + path.string() + " (" +
@@ -135,7 +142,7 @@ float parse_float(const char*& p, const char* end, const std::string& file, size
   while (p < end && (*p == ' ' || *p == '\t')) ++p;
   float v = 0;
   const auto [q, ec] = std::from_chars(p, end, v);
-  if (ec != std::errc()) obj_error(file, line, "malformed vertex line");
+  if (ec != std::errc() || !std::isfinite(v)) obj_error(file, line, "malformed vertex line");
   p = q;
   return v;
 }
@@ -175,6 +182,11 @@ Obj parse_obj(const std::string& text, const std::string& file, bool with_faces)
     p = eol + 1;
   }
   if (obj.vertices.empty()) throw Error(file + ": no vertices (not an OBJ mesh?)");
+  for (const auto& t : obj.triangles) {
+    for (const uint32_t v : t) {
+      if (v >= obj.vertices.size()) throw Error(file + ": a face refers to vertex " + std::to_string(v + 1) + " of " + std::to_string(obj.vertices.size()));
+    }
+  }
   return obj;
 }
 

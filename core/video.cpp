@@ -81,6 +81,7 @@ struct VideoWriter::Impl {
   double fps;
   cv::VideoWriter writer;
   int width = 0, height = 0;
+  size_t frames = 0;
   cv::Mat bgr;
 };
 
@@ -116,11 +117,24 @@ void VideoWriter::write(const Image& frame) {
   const cv::Mat rgb(frame.height, frame.width, CV_8UC3, const_cast<uint8_t*>(frame.rgb.data()));
   cv::cvtColor(rgb, impl_->bgr, cv::COLOR_RGB2BGR);
   impl_->writer.write(impl_->bgr);
+  ++impl_->frames;
 }
 
 void VideoWriter::close() {
   if (!impl_->writer.isOpened()) throw Error(impl_->out.string() + ": no frames to write");
   impl_->writer.release();
+  // OpenCV's writer reports no write errors: a full disk shows as a file
+  // that does not read back with every frame.
+  cv::VideoCapture check(impl_->tmp.string(), cv::CAP_FFMPEG);
+  const double frames = check.isOpened() ? check.get(cv::CAP_PROP_FRAME_COUNT) : 0;
+  check.release();
+  if (frames != static_cast<double>(impl_->frames)) {
+    std::error_code ec;
+    const auto space = std::filesystem::space(impl_->tmp.parent_path(), ec);
+    std::filesystem::remove(impl_->tmp, ec);
+    throw Error("cannot write " + impl_->out.string() + ": " +
+                (space.available < (1u << 20) ? "No space left on device" : "the video written does not read back"));
+  }
   commit_temp(impl_->tmp, impl_->out);
 }
 

@@ -47,6 +47,9 @@ std::vector<YamlMap> YamlMap::list(const std::string& key) {
 void YamlMap::finish() const {
   if (!node_ || !node_.IsMap()) return;
   for (const auto& kv : node_) {
+    if (!kv.first.IsScalar()) {
+      throw Error(where_ + ": a key that is not a name (line " + std::to_string(kv.first.Mark().line + 1) + ")");
+    }
     const auto key = kv.first.as<std::string>();
     if (!used_.contains(key)) {
       throw Error(where_ + ": unknown key '" + key + "' (line " + std::to_string(kv.first.Mark().line + 1) + ")");

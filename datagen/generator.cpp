@@ -413,11 +413,15 @@ RunReport Generator::run(const RunOptions& o) {
   if (!o.save_images.empty() && !fs::is_directory(o.save_images)) {
     throw Error("--save-images: " + o.save_images.string() + " is not a directory");
   }
+  // The parts folder is the run's: its lock keeps a second datagen (or a
+  // second --resume) out while this one writes.
   const fs::path parts = fs::path(o.out.string() + ".parts");
-  if (fs::exists(parts) && !o.resume) {
+  const bool interrupted = fs::exists(parts);
+  fs::create_directories(parts);
+  const FileLock lock(parts / "lock", "fxr datagen (one run per output)");
+  if (interrupted && !o.resume) {
     throw Error(parts.string() + " exists from an interrupted run: pass --resume to continue it, or delete it");
   }
-  fs::create_directories(parts);
   auto part_file = [&](size_t b) {
     char name[32];
     std::snprintf(name, sizeof name, "block-%08zu.bin", b);

@@ -42,6 +42,7 @@ std::vector<render::Pose> read_pose_bank(const std::filesystem::path& csv) {
       while (p < end && *p == ' ') ++p;
       if (i < 2) ok = ok && p < end && *p++ == ',';
     }
+    ok = ok && p == end;  // three numbers, nothing after them
     if (!ok) {
       if (n == 1 && out.empty()) continue;  // a header
       throw Error(csv.string() + ":" + std::to_string(n) + ": expected yaw,pitch,roll in degrees");

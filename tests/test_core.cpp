@@ -156,6 +156,19 @@ TEST(AtomicFile, WritesAndReplacesWithoutLeftovers) {
   EXPECT_EQ(files, 1) << "temporary file left behind";
 }
 
+TEST(FileLock, OneHolderAtATimeAndReleasedWithTheObject) {
+  const auto file = fxr::test::tmp_dir() / "lock-test";
+  {
+    const fxr::FileLock a(file, "test run");
+    // flock locks an open file: a second open, even in this process, is refused.
+    EXPECT_EQ(fxr::test::error_of([&] { fxr::FileLock b(file, "test run"); }),
+              file.parent_path().string() + ": in use by another test run");
+  }
+  EXPECT_EQ(fxr::test::error_of([&] { fxr::FileLock b(file, "test run"); }), "no error");
+  EXPECT_EQ(fxr::test::error_of([&] { fxr::FileLock b("/nonexistent-dir/lock", "test run"); }),
+            "cannot lock /nonexistent-dir/lock: No such file or directory");
+}
+
 TEST(AtomicFile, MissingDirectoryIsAnErrorNamingThePath) {
   try {
     write_file_atomic("/nonexistent-fxr-dir/x.bin", "data");

@@ -140,6 +140,8 @@ TEST(Samplers, PosesStayInsideTheirLimitsOver100kDraws) {
   }
   spec.bank = write_tmp("bad.csv", "10,5,0\n10,x,0\n");
   EXPECT_EQ(error_of([&] { PoseSampler{spec}; }), spec.bank.string() + ":2: expected yaw,pitch,roll in degrees");
+  spec.bank = write_tmp("trailing.csv", "10,5,0\n10,5,0.5x\n");  // nothing after the third number
+  EXPECT_EQ(error_of([&] { PoseSampler{spec}; }), spec.bank.string() + ":2: expected yaw,pitch,roll in degrees");
 }
 
 TEST(Config, DefaultsFileMatchesBuiltInsAndBadKeysAreNamed) {

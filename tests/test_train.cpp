@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <thread>
@@ -15,6 +16,7 @@
 #include "train/distributed.hpp"
 #include "train/metrics.hpp"
 #include "train/network.hpp"
+#include "train/run_meta.hpp"
 #include "train/trainer.hpp"
 
 namespace fxr::train {
@@ -422,8 +424,16 @@ TEST(Trainer, ResumedRunEqualsAnUninterruptedOneAndCheckpointsPredictIdentically
   o.out = b;
   train(fast_config("full", 1), o);  // "killed" after epoch 1
   EXPECT_NE(error_of([&] { train(fast_config("full", 3), o); }).find("already holds a run"), std::string::npos);
+  // Stopped after model.json committed epoch 1 but before its checkpoints
+  // were renamed into place, with a stage of an epoch 2 it never committed:
+  // --resume settles both and goes on as if nothing had happened.
+  const RunFiles files{b};
+  fs::rename(files.last(), files.staged(files.last(), 1));
+  fs::rename(files.best(), files.staged(files.best(), 1));
+  write_file_atomic(files.staged(files.last(), 2), "half an epoch");
   o.resume = true;
   const TrainReport resumed = train(fast_config("full", 3), o);
+  for (const auto& e : fs::directory_iterator(b)) EXPECT_NE(e.path().filename().string()[0], '.') << e.path();
   ASSERT_EQ(whole.log.size(), 3u);
   ASSERT_EQ(resumed.log.size(), 3u);
   for (size_t e = 0; e < 3; ++e) {
@@ -457,6 +467,27 @@ TEST(Trainer, ResumedRunEqualsAnUninterruptedOneAndCheckpointsPredictIdentically
   train(fast_config("conv", 1), o);
   fs::copy_file(c / "best.pt", a / "best.pt", fs::copy_options::overwrite_existing);
   EXPECT_NE(error_of([&] { Model bad(a); }).find("a checkpoint of another variant?"), std::string::npos);
+  // model.json entries out of range are one line naming the file, before
+  // any network is built.
+  const nlohmann::json meta = nlohmann::json::parse(read_file(b / "model.json"));
+  const fs::path edited = test::tmp_dir() / "run_edited";
+  fs::remove_all(edited);
+  fs::copy(b, edited);
+  auto with = [&](const std::function<void(nlohmann::json&)>& edit) {
+    nlohmann::json m = meta;
+    edit(m);
+    write_file_atomic(edited / "model.json", m.dump());
+    return error_of([&] { Model bad(edited); });
+  };
+  const std::string file = (edited / "model.json").string();
+  EXPECT_EQ(with([](auto& m) { m["network"]["hidden"] = 100000; }),
+            file + ": network sizes (conv1, conv2, hidden, head_hidden, mlp_hidden) must be in [1, 4096]");
+  EXPECT_EQ(with([](auto& m) { m["alignment"]["fit_indices"] = {0, 99}; }),
+            file + ": alignment fit_indices must be in [0, 67]");
+  EXPECT_EQ(with([](auto& m) { m["format"] = "2"; }),
+            edited.string() + ": a run of an older fxr (run format 0, this fxr reads 2); train it again");
+  EXPECT_EQ(with([](auto& m) { m = nlohmann::json::array(); }), file + ": not a run's model.json (not an object)");
+  EXPECT_EQ(with([](auto&) {}), "no error");
 }
 
 // Inputs are standardised by the training split's statistics, and the last

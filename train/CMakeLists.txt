@@ -1,7 +1,18 @@
 # train: landmarks-to-weights networks (libtorch), trainer, metrics, ablation.
 # Torch is private and only network.cpp, trainer.cpp, run_dir.cpp and distributed.cpp include
-# it (~30 s each).
-add_library(fxr_train ablation.cpp conventions.cpp distributed.cpp inputs.cpp metrics.cpp network.cpp onnx_export.cpp regions.cpp run_dir.cpp train_config.cpp trainer.cpp)
+# all of it (~30 s each); checkpoint.cpp its serialization.
+set(torch_sources distributed.cpp network.cpp run_dir.cpp trainer.cpp)
+set(other_sources ablation.cpp checkpoint.cpp conventions.cpp inputs.cpp metrics.cpp onnx_export.cpp regions.cpp
+    run_meta.cpp train_config.cpp variant.cpp)
+if(FXR_FUZZ)
+  # clang cannot compile libtorch 1.13's headers as C++20 (libstdc++ 12's
+  # constexpr vector of an incomplete IValue): the fuzz build has the loaders,
+  # and checkpoint.cpp, torch's parser, as the C++17 it is written in.
+  add_library(fxr_train ${other_sources})
+  set_source_files_properties(checkpoint.cpp PROPERTIES COMPILE_OPTIONS -std=c++17)
+else()
+  add_library(fxr_train ${torch_sources} ${other_sources})
+endif()
 target_link_libraries(fxr_train PUBLIC fxr_core fxr_face fxr_render fxr_datagen
                       PRIVATE fxr_warnings ${TORCH_LIBRARIES} onnx onnx_proto protobuf::libprotobuf opencv_dnn spdlog::spdlog nlohmann_json::nlohmann_json yaml-cpp)
 target_compile_definitions(fxr_train PRIVATE FXR_VERSION="${PROJECT_VERSION}")

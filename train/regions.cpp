@@ -16,46 +16,8 @@ std::string at(const std::string& where, const YAML::Node& n) {
   return where + " (line " + std::to_string(n.Mark().line + 1) + ")";
 }
 
-}  // namespace
-
-std::string RegionMap::source_name(int s) const {
-  const auto r = static_cast<size_t>(s);
-  return r < regions.size() ? regions[r].name : groups[r - regions.size()].name;
-}
-
-size_t RegionMap::max_region_points() const {
-  size_t m = 0;
-  for (const auto& r : regions) m = std::max(m, r.points.size());
-  return m;
-}
-
-std::vector<std::vector<int>> RegionMap::point_lists() const {
-  std::vector<std::vector<int>> out;
-  for (const auto& r : regions) out.push_back(r.points);
-  return out;
-}
-
-std::vector<std::string> RegionMap::region_names() const {
-  std::vector<std::string> out;
-  for (const auto& r : regions) out.push_back(r.name);
-  return out;
-}
-
-size_t RegionMap::max_group_regions() const {
-  size_t m = 0;
-  for (const auto& g : groups) m = std::max(m, g.regions.size());
-  return m;
-}
-
-RegionMap parse_region_map(const std::string& text, const std::string& name,
-                           const std::vector<std::string>& names) {
-  YAML::Node root;
-  try {
-    root = YAML::Load(text);
-  } catch (const YAML::Exception& e) {
-    throw Error(name + ": not valid YAML: " + e.what());
-  }
-  if (!root.IsMap()) throw Error(name + ": expected a mapping with regions, groups, targets");
+// The map of a parsed file (parse_region_map turns yaml-cpp's errors into one line).
+RegionMap region_map_of(const YAML::Node& root, const std::string& name, const std::vector<std::string>& names) {
   for (const auto& kv : root) {
     const auto key = kv.first.as<std::string>();
     if (key != "regions" && key != "groups" && key != "targets") {
@@ -134,6 +96,53 @@ RegionMap parse_region_map(const std::string& text, const std::string& name,
   }
   return m;
 }
+}  // namespace
+
+std::string RegionMap::source_name(int s) const {
+  const auto r = static_cast<size_t>(s);
+  return r < regions.size() ? regions[r].name : groups[r - regions.size()].name;
+}
+
+size_t RegionMap::max_region_points() const {
+  size_t m = 0;
+  for (const auto& r : regions) m = std::max(m, r.points.size());
+  return m;
+}
+
+std::vector<std::vector<int>> RegionMap::point_lists() const {
+  std::vector<std::vector<int>> out;
+  for (const auto& r : regions) out.push_back(r.points);
+  return out;
+}
+
+std::vector<std::string> RegionMap::region_names() const {
+  std::vector<std::string> out;
+  for (const auto& r : regions) out.push_back(r.name);
+  return out;
+}
+
+size_t RegionMap::max_group_regions() const {
+  size_t m = 0;
+  for (const auto& g : groups) m = std::max(m, g.regions.size());
+  return m;
+}
+
+RegionMap parse_region_map(const std::string& text, const std::string& name,
+                           const std::vector<std::string>& names) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(text);
+  } catch (const YAML::Exception& e) {
+    throw Error(name + ": not valid YAML: " + e.what());
+  }
+  if (!root.IsMap()) throw Error(name + ": expected a mapping with regions, groups, targets");
+  try {
+    return region_map_of(root, name, names);
+  } catch (const YAML::Exception& e) {  // a key or value of the wrong kind (a list as a name, ...)
+    throw Error(name + ": malformed (" + e.msg + " at line " + std::to_string(e.mark.line + 1) + ")");
+  }
+}
+
 
 RegionMap load_region_map(const std::filesystem::path& file, const std::vector<std::string>& names) {
   return parse_region_map(read_file(file), file.filename().string(), names);

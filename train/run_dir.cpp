@@ -17,39 +17,9 @@ namespace fxr::train {
 namespace fs = std::filesystem;
 using json = nlohmann::json;
 
-json read_json(const fs::path& file) {
-  try {
-    return json::parse(read_file(file));
-  } catch (const json::exception& e) {
-    throw Error(file.string() + ": not valid JSON (" + e.what() + ")");
-  }
-}
-
-void write_json(const fs::path& file, const json& j) { write_file_atomic(file, j.dump(1) + "\n"); }
-
-// One list of fields each: model.json's "network" and "log" entries.
-NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(NetworkSizes, conv1, conv2, kernel, hidden, head_hidden, mlp_hidden, context, symmetric)
+// One list of fields: model.json's "log" entries.
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(EpochLog, epoch, loss, loss_all, loss_active, val_loss, val_mse, lr, samples_per_s,
                                    seconds)
-
-json sizes_json(const NetworkSizes& s) { return s; }
-NetworkSizes sizes_from(const json& j) { return j.get<NetworkSizes>(); }
-
-json template_json(const face::AlignmentTemplate& t) {
-  json pts = json::array();
-  for (const auto& p : t.points) pts.push_back({p.x(), p.y()});
-  return {{"size", t.size}, {"points", pts}, {"fit_indices", t.fit_indices}};
-}
-
-face::AlignmentTemplate template_from(const json& j) {
-  face::AlignmentTemplate t;
-  t.size = j.at("size");
-  for (size_t i = 0; i < t.points.size(); ++i) {
-    t.points[i] = face::Vec2(j.at("points").at(i).at(0).get<float>(), j.at("points").at(i).at(1).get<float>());
-  }
-  t.fit_indices = j.at("fit_indices").get<std::vector<int>>();
-  return t;
-}
 
 json log_json(const std::vector<EpochLog>& log) { return log; }
 std::vector<EpochLog> log_from(const json& a) { return a.get<std::vector<EpochLog>>(); }
@@ -97,23 +67,13 @@ std::string archive_bytes(torch::serialize::OutputArchive& a) {
   return s.str();
 }
 
-// `bytes` read from `file` (named in the error).
-void load_archive_bytes(torch::serialize::InputArchive& a, const std::string& bytes, const fs::path& file) {
-  std::istringstream s(bytes);
-  try {
-    a.load_from(s);
-  } catch (const c10::Error&) {
-    throw Error(file.string() + ": not a torch checkpoint (corrupt?)");
-  }
-}
-
 void load_archive(torch::serialize::InputArchive& a, const fs::path& file) { load_archive_bytes(a, read_file(file), file); }
 
 // Loads parameters into `net`, naming the file when they do not fit.
 void load_net(LandmarkNet& net, torch::serialize::InputArchive& a, const fs::path& file, const std::string& variant) {
   try {
     net->load(a);
-  } catch (const c10::Error&) {
+  } catch (const std::exception&) {  // c10::Error, or a std one from a corrupt archive
     throw Error(file.string() + ": its parameters do not fit a '" + variant +
                 "' network with these regions and sizes (a checkpoint of another variant?)");
   }
@@ -138,6 +98,32 @@ void load_state(const std::string& bytes, const fs::path& file, const std::strin
   adam.load(ao);
 }
 
+// Checkpoints staged by an epoch that model.json committed are renamed into
+// place (the run stopped between the commit and the renames); others, of an
+// epoch never committed, are removed.
+void settle_staged(const RunFiles& files, const json& meta) {
+  const size_t done = meta.is_object() && meta.contains("epochs_done") && meta["epochs_done"].is_number_unsigned()
+                          ? meta["epochs_done"].get<size_t>()
+                          : 0;
+  const size_t best = meta.is_object() && meta.contains("best_epoch") && meta["best_epoch"].is_number_unsigned()
+                          ? meta["best_epoch"].get<size_t>()
+                          : 0;
+  for (const auto& e : fs::directory_iterator(files.dir)) {
+    const std::string name = e.path().filename().string();
+    for (const fs::path& file : {files.last(), files.best()}) {
+      const std::string staged_name = files.staged(file, 0).filename().string();
+      const std::string prefix = staged_name.substr(0, staged_name.size() - 1);  // without the 0
+      if (!name.starts_with(prefix)) continue;
+      const bool committed = name == files.staged(file, done).filename() && (file == files.last() || best == done);
+      if (committed) {
+        commit_temp(e.path(), file);
+      } else {
+        fs::remove(e.path());
+      }
+    }
+  }
+}
+
 RunStart open_run(const RunFiles& files, const TrainOptions& opts, const std::string& variant,
                   const std::string& data_hash, const std::string& key, int parts) {
   RunStart s;
@@ -151,8 +137,12 @@ RunStart open_run(const RunFiles& files, const TrainOptions& opts, const std::st
   }
   s.meta = read_json(files.model());
   const json& meta = s.meta;
-  if (meta.value("format", 0) != kRunFormat) {
-    throw Error(opts.out.string() + " holds a run of an older fxr (run format " + std::to_string(meta.value("format", 0)) +
+  settle_staged(files, meta);
+  const int format = meta.is_object() && meta.contains("format") && meta["format"].is_number_integer()
+                         ? meta["format"].get<int>()
+                         : 0;
+  if (format != kRunFormat) {
+    throw Error(opts.out.string() + " holds a run of an older fxr (run format " + std::to_string(format) +
                 "); train into a new directory");
   }
   if (meta.value("variant", "") != variant) {
@@ -188,51 +178,19 @@ fs::path run_character(const TrainOptions& opts, const Dataset& d) {
 void set_torch_threads(int threads) { torch::set_num_threads(threads); }
 
 struct Model::Impl {
-  Variant variant;
-  Output output = Output::Sigmoid;
-  NetworkSizes sizes;
-  std::string data_hash, character;
-  fs::path character_file;
-  std::vector<std::string> names;
-  face::AlignmentTemplate alignment;
-  RegionMap regions;
-  Split split;
+  RunMeta meta;
   LandmarkNet net{nullptr};
 };
 
 Model::Model(const fs::path& run) : impl_(std::make_unique<Impl>()) {
   const RunFiles files{run};
-  if (!fs::is_directory(run)) throw Error(run.string() + ": no such run directory (made by fxr train)");
-  if (!fs::exists(files.model())) throw Error(run.string() + ": no model.json (not a run directory made by fxr train)");
-  const json meta = read_json(files.model());
-  if (meta.value("format", 0) != kRunFormat) {
-    throw Error(run.string() + ": a run of an older fxr (run format " + std::to_string(meta.value("format", 0)) +
-                ", this fxr reads " + std::to_string(kRunFormat) + "); train it again");
-  }
-  try {
-    impl_->variant = parse_variant(meta.at("variant"));
-    impl_->output = parse_output(meta.at("output"));
-    impl_->names = meta.at("blendshape_names").get<std::vector<std::string>>();
-    impl_->alignment = template_from(meta.at("alignment"));
-    impl_->regions = parse_region_map(meta.at("regions_yaml"), run.string() + "/model.json regions", impl_->names);
-    impl_->sizes = sizes_from(meta.at("network"));
-    impl_->data_hash = meta.at("data_hash");
-    impl_->character = meta.value("character", "");
-    if (meta.contains("character_file") && meta["character_file"].is_string()) {
-      impl_->character_file = meta["character_file"].get<std::string>();
-    }
-    impl_->net = LandmarkNet(impl_->variant, impl_->regions, impl_->sizes, impl_->output, impl_->alignment.size);
-    if (fs::exists(files.split())) {
-      const json s = read_json(files.split());
-      impl_->split = {s.at("train"), s.at("val"), s.at("test")};
-    }
-  } catch (const json::exception& e) {
-    throw Error(files.model().string() + ": " + e.what());
-  }
+  impl_->meta = read_run_meta(files);
+  const RunMeta& m = impl_->meta;
+  impl_->net = LandmarkNet(m.variant, m.regions, m.sizes, m.output, m.alignment.size);
   if (!fs::exists(files.best())) throw Error(run.string() + ": no best.pt yet (training has not finished an epoch)");
   torch::serialize::InputArchive a;
   load_archive(a, files.best());
-  load_net(impl_->net, a, files.best(), variant_name(impl_->variant));
+  load_net(impl_->net, a, files.best(), variant_name(m.variant));
   impl_->net->eval();
 }
 
@@ -241,19 +199,19 @@ Model::Model(Model&&) noexcept = default;
 
 std::vector<float> Model::predict(const float* aligned, size_t n) const {
   check_finite({aligned, n * kLandmarkFloats}, "predict: landmarks", kLandmarkFloats);
-  return run_net(impl_->net, aligned, n, impl_->names.size());
+  return run_net(impl_->net, aligned, n, impl_->meta.names.size());
 }
 
-const std::vector<std::string>& Model::blendshape_names() const { return impl_->names; }
-const face::AlignmentTemplate& Model::alignment() const { return impl_->alignment; }
-const Split& Model::split() const { return impl_->split; }
-Variant Model::variant() const { return impl_->variant; }
-Output Model::output() const { return impl_->output; }
-const RegionMap& Model::regions() const { return impl_->regions; }
-const NetworkSizes& Model::sizes() const { return impl_->sizes; }
-const std::string& Model::data_hash() const { return impl_->data_hash; }
-const std::string& Model::character_record() const { return impl_->character; }
-const fs::path& Model::character_file() const { return impl_->character_file; }
+const std::vector<std::string>& Model::blendshape_names() const { return impl_->meta.names; }
+const face::AlignmentTemplate& Model::alignment() const { return impl_->meta.alignment; }
+const Split& Model::split() const { return impl_->meta.split; }
+Variant Model::variant() const { return impl_->meta.variant; }
+Output Model::output() const { return impl_->meta.output; }
+const RegionMap& Model::regions() const { return impl_->meta.regions; }
+const NetworkSizes& Model::sizes() const { return impl_->meta.sizes; }
+const std::string& Model::data_hash() const { return impl_->meta.data_hash; }
+const std::string& Model::character_record() const { return impl_->meta.character; }
+const fs::path& Model::character_file() const { return impl_->meta.character_file; }
 
 std::vector<NamedArray> Model::arrays() const {
   std::vector<NamedArray> out;

@@ -1,6 +1,6 @@
 #pragma once
 // The run directory fxr train writes and Model reads (internal to train/):
-// its files, model.json's parts, the checkpoints (last.pt: model and Adam;
+// model.json's training parts (run_meta.hpp: the rest), the checkpoints (last.pt: model and Adam;
 // best.pt: the model) and rank 0's check before a run starts or resumes.
 // Errors name the file at fault.
 #include <nlohmann/json.hpp>
@@ -11,36 +11,15 @@
 
 #include "core/dataset.hpp"
 #include "face/align.hpp"
+#include "train/checkpoint.hpp"
 #include "train/metrics.hpp"
 #include "train/network.hpp"
+#include "train/run_meta.hpp"
 #include "train/trainer.hpp"
 
 namespace fxr::train {
 
-// 2: input statistics and the output function (format 1 runs scaled inputs
-// by a constant and had no such buffers).
-inline constexpr int kRunFormat = 2;
-
-struct RunFiles {
-  std::filesystem::path dir;
-  std::filesystem::path model() const { return dir / "model.json"; }
-  std::filesystem::path split() const { return dir / "split.json"; }
-  std::filesystem::path last() const { return dir / "last.pt"; }
-  std::filesystem::path best() const { return dir / "best.pt"; }
-  std::filesystem::path log() const { return dir / "log.csv"; }
-  std::filesystem::path curves() const { return dir / "curves.png"; }
-  std::filesystem::path metrics() const { return dir / "metrics.json"; }
-  std::filesystem::path per_target() const { return dir / "per_target.csv"; }
-  std::filesystem::path conventions() const { return dir / "conventions.json"; }
-};
-
-// model.json and its parts. read_json: one line naming a file that is not JSON.
-nlohmann::json read_json(const std::filesystem::path& file);
-void write_json(const std::filesystem::path& file, const nlohmann::json& j);  // atomically
-nlohmann::json sizes_json(const NetworkSizes& s);
-NetworkSizes sizes_from(const nlohmann::json& j);
-nlohmann::json template_json(const face::AlignmentTemplate& t);
-face::AlignmentTemplate template_from(const nlohmann::json& j);
+// model.json's training entries.
 nlohmann::json log_json(const std::vector<EpochLog>& log);
 std::vector<EpochLog> log_from(const nlohmann::json& a);
 // log.csv, curves.png and metrics.json.
@@ -53,7 +32,6 @@ nlohmann::json evaluation_json(const Metrics& e, const std::vector<std::string>&
 // Checkpoints. The loaders throw fxr::Error naming `file` when the bytes are
 // not a torch archive or do not fit the network.
 std::string archive_bytes(torch::serialize::OutputArchive& a);
-void load_archive_bytes(torch::serialize::InputArchive& a, const std::string& bytes, const std::filesystem::path& file);
 void load_archive(torch::serialize::InputArchive& a, const std::filesystem::path& file);
 void load_net(LandmarkNet& net, torch::serialize::InputArchive& a, const std::filesystem::path& file,
               const std::string& variant);

@@ -141,10 +141,18 @@ void validate(const TrainConfig& c) {
   need(c.val_fraction > 0 && c.test_fraction > 0 && c.val_fraction + c.test_fraction < 1,
        "split fractions must be > 0 and leave training data");
   need(c.threads >= 1 && c.threads <= 256, "threads must be in [1,256]");
-  const auto& s = c.sizes;
-  need(s.conv1 >= 1 && s.conv2 >= 1 && s.hidden >= 1 && s.head_hidden >= 1 && s.mlp_hidden >= 1, "network sizes must be >= 1");
-  need(s.kernel >= 1 && s.kernel % 2 == 1, "network.kernel must be odd");
-  need(s.context >= 0 && s.context <= 4096, "network.context must be in [0,4096]");
+  const std::string sizes = sizes_problem(c.sizes);
+  need(sizes.empty(), "network." + sizes);
+}
+
+std::string sizes_problem(const NetworkSizes& s) {
+  // The bounds keep a typo (hidden: 640000) from asking for gigabytes.
+  for (const int v : {s.conv1, s.conv2, s.hidden, s.head_hidden, s.mlp_hidden}) {
+    if (v < 1 || v > kMaxWidth) return "sizes (conv1, conv2, hidden, head_hidden, mlp_hidden) must be in [1, " + std::to_string(kMaxWidth) + "]";
+  }
+  if (s.kernel < 1 || s.kernel > 15 || s.kernel % 2 == 0) return "kernel must be odd and in [1, 15]";
+  if (s.context < 0 || s.context > kMaxWidth) return "context must be in [0, " + std::to_string(kMaxWidth) + "]";
+  return "";
 }
 
 std::string settings_key(const TrainConfig& c) {

@@ -111,6 +111,10 @@ TrainConfig default_train_config();
 TrainConfig load_train_config(const std::filesystem::path& file);
 TrainConfig parse_train_config(const std::string& text, const std::string& name, const std::filesystem::path& base_dir);
 void validate(const TrainConfig& c);
+// What is wrong with network sizes ("" when nothing): widths in [1, kMaxWidth],
+// an odd kernel up to 15, a context in [0, kMaxWidth]. Configs and model.json.
+inline constexpr int kMaxWidth = 4096;
+std::string sizes_problem(const NetworkSizes& s);
 // Every keyed setting as text (and the epochs, when the schedule depends on
 // them): equal strings, equal runs given equal files.
 std::string settings_key(const TrainConfig& c);

@@ -433,21 +433,27 @@ class Training {
                  e.val_mse, e.lr, e.samples_per_s, sync);
   }
 
-  // Rank 0, after each epoch. Best first, then last, then the metadata that
-  // points at them: a kill in between leaves the previous epoch's consistent
-  // state.
+  // Rank 0, after each epoch. The checkpoints are staged under names of
+  // their epoch, the log and curves written, then model.json (the epochs
+  // done) commits the epoch and the checkpoints are renamed into place,
+  // which needs no space. A kill or a full disk anywhere leaves what --resume
+  // continues as if nothing had happened (open_run settles the stages).
   void checkpoint(const EpochLog& e) {
-    if (e.val_loss < best_val_) {
+    const size_t done = report_.log.size();
+    const bool best = e.val_loss < best_val_;
+    if (best) {
       best_val_ = e.val_loss;
       report_.best_epoch = e.epoch;
       torch::serialize::OutputArchive a;
       net_->save(a);
-      write_file_atomic(files_.best(), archive_bytes(a));
+      write_file_atomic(files_.staged(files_.best(), done), archive_bytes(a));
     }
-    write_file_atomic(files_.last(), state_bytes(net_, *adam_));
-    write_meta();
+    write_file_atomic(files_.staged(files_.last(), done), state_bytes(net_, *adam_));
     write_file_atomic(files_.log(), log_csv(report_.log));
     write_curves(files_.curves(), report_.log, opts_.out.filename().string() + " (" + variant_ + ")", loss_label(cfg_));
+    write_meta();
+    commit_temp(files_.staged(files_.last(), done), files_.last());
+    if (best) commit_temp(files_.staged(files_.best(), done), files_.best());
   }
 
   // Rank 0, at the end: test-split figures of the best model, on the run's

@@ -1,0 +1,104 @@
+#include "train/run_meta.hpp"
+
+#include <cmath>
+
+#include "core/atomic_file.hpp"
+#include "core/error.hpp"
+#include "core/landmarks.hpp"
+#include "train/train_config.hpp"
+
+namespace fxr::train {
+
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+
+json read_json(const fs::path& file) {
+  try {
+    return json::parse(read_file(file));
+  } catch (const json::exception& e) {
+    throw Error(file.string() + ": not valid JSON (" + e.what() + ")");
+  }
+}
+
+void write_json(const fs::path& file, const json& j) { write_file_atomic(file, j.dump(1) + "\n"); }
+
+// One list of fields: model.json's "network" entry.
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(NetworkSizes, conv1, conv2, kernel, hidden, head_hidden, mlp_hidden, context, symmetric)
+
+json sizes_json(const NetworkSizes& s) { return s; }
+
+NetworkSizes sizes_from(const json& j) {
+  const auto s = j.get<NetworkSizes>();
+  if (const std::string problem = sizes_problem(s); !problem.empty()) throw Error("network " + problem);
+  return s;
+}
+
+json template_json(const face::AlignmentTemplate& t) {
+  json pts = json::array();
+  for (const auto& p : t.points) pts.push_back({p.x(), p.y()});
+  return {{"size", t.size}, {"points", pts}, {"fit_indices", t.fit_indices}};
+}
+
+face::AlignmentTemplate template_from(const json& j) {
+  face::AlignmentTemplate t;
+  t.size = j.at("size");
+  if (t.size < 16 || t.size > 4096) throw Error("alignment size must be in [16, 4096]");
+  if (j.at("points").size() != t.points.size()) throw Error("alignment needs 68 points");
+  for (size_t i = 0; i < t.points.size(); ++i) {
+    const json& p = j.at("points").at(i);
+    if (p.size() != 2) throw Error("alignment points are [x, y] pairs");
+    t.points[i] = face::Vec2(p.at(0).get<float>(), p.at(1).get<float>());
+    if (!t.points[i].allFinite()) throw Error("alignment points must be finite");
+  }
+  t.fit_indices = j.at("fit_indices").get<std::vector<int>>();
+  // A similarity needs two points; an index names one of the 68.
+  if (t.fit_indices.size() < 2) throw Error("alignment fit_indices needs at least 2 landmarks");
+  for (const int i : t.fit_indices) {
+    if (i < 0 || i >= static_cast<int>(kNumLandmarks)) throw Error("alignment fit_indices must be in [0, 67]");
+  }
+  return t;
+}
+
+RunMeta read_run_meta(const RunFiles& files) {
+  const fs::path& run = files.dir;
+  if (!fs::is_directory(run)) throw Error(run.string() + ": no such run directory (made by fxr train)");
+  if (!fs::exists(files.model())) throw Error(run.string() + ": no model.json (not a run directory made by fxr train)");
+  const json meta = read_json(files.model());
+  RunMeta m;
+  const std::string file = files.model().string();
+  try {
+    if (!meta.is_object()) throw Error(file + ": not a run's model.json (not an object)");
+    const int format = meta.contains("format") && meta["format"].is_number_integer() ? meta["format"].get<int>() : 0;
+    if (format != kRunFormat) {
+      throw Error(run.string() + ": a run of an older fxr (run format " + std::to_string(format) +
+                  ", this fxr reads " + std::to_string(kRunFormat) + "); train it again");
+    }
+    m.variant = parse_variant(meta.at("variant"));
+    m.output = parse_output(meta.at("output"));
+    m.names = meta.at("blendshape_names").get<std::vector<std::string>>();
+    m.alignment = template_from(meta.at("alignment"));
+    m.regions = parse_region_map(meta.at("regions_yaml"), file + " regions", m.names);
+    m.sizes = sizes_from(meta.at("network"));
+    m.data_hash = meta.at("data_hash");
+    m.character = meta.value("character", "");
+    if (meta.contains("character_file") && meta["character_file"].is_string()) {
+      m.character_file = meta["character_file"].get<std::string>();
+    }
+  } catch (const json::exception& e) {
+    throw Error(file + ": " + e.what());
+  } catch (const Error& e) {
+    const std::string what = e.what();
+    throw what.starts_with(run.string()) ? e : Error(file + ": " + what);
+  }
+  if (fs::exists(files.split())) {
+    const json s = read_json(files.split());
+    try {
+      m.split = {s.at("train"), s.at("val"), s.at("test")};
+    } catch (const json::exception& e) {
+      throw Error(files.split().string() + ": not a run's split (" + e.what() + ")");
+    }
+  }
+  return m;
+}
+
+}  // namespace fxr::train

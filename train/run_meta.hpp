@@ -1,0 +1,69 @@
+#pragma once
+// A run directory's files and what its model.json (and split.json) say, read
+// and checked without torch (internal to train/): the network to build, the
+// frame and names of its inputs and outputs. Errors name the file at fault.
+#include <nlohmann/json.hpp>
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "face/align.hpp"
+#include "train/regions.hpp"
+#include "train/trainer.hpp"
+#include "train/variant.hpp"
+
+namespace fxr::train {
+
+// 2: input statistics and the output function (format 1 runs scaled inputs
+// by a constant and had no such buffers).
+inline constexpr int kRunFormat = 2;
+
+struct RunFiles {
+  std::filesystem::path dir;
+  std::filesystem::path model() const { return dir / "model.json"; }
+  std::filesystem::path split() const { return dir / "split.json"; }
+  std::filesystem::path last() const { return dir / "last.pt"; }
+  std::filesystem::path best() const { return dir / "best.pt"; }
+  std::filesystem::path log() const { return dir / "log.csv"; }
+  std::filesystem::path curves() const { return dir / "curves.png"; }
+  std::filesystem::path metrics() const { return dir / "metrics.json"; }
+  std::filesystem::path per_target() const { return dir / "per_target.csv"; }
+  std::filesystem::path conventions() const { return dir / "conventions.json"; }
+  // A checkpoint of epoch `epochs` (epochs done) written before model.json
+  // says so, renamed onto `file` after (see Training::checkpoint).
+  std::filesystem::path staged(const std::filesystem::path& file, size_t epochs) const {
+    std::string name = ".";  // appended, not "." + ...: GCC 12's -Wrestrict misfires on that
+    name += file.filename().string();
+    name += ".epoch-";
+    name += std::to_string(epochs);
+    return dir / name;
+  }
+};
+
+// model.json and its parts. read_json: one line naming a file that is not JSON.
+nlohmann::json read_json(const std::filesystem::path& file);
+void write_json(const std::filesystem::path& file, const nlohmann::json& j);  // atomically
+nlohmann::json sizes_json(const NetworkSizes& s);
+NetworkSizes sizes_from(const nlohmann::json& j);  // checked (sizes_problem)
+nlohmann::json template_json(const face::AlignmentTemplate& t);
+face::AlignmentTemplate template_from(const nlohmann::json& j);  // checked: finite points, fit indices in range
+
+// What Model needs of a run before its checkpoint.
+struct RunMeta {
+  Variant variant{};
+  Output output{};
+  std::vector<std::string> names;
+  face::AlignmentTemplate alignment;
+  RegionMap regions;
+  NetworkSizes sizes;
+  std::string data_hash, character;
+  std::filesystem::path character_file;
+  Split split;  // empty when the run has no split.json
+};
+// Throws fxr::Error naming the run or the file: no run there, a run of another
+// format, a model.json whose entries are missing, mistyped or out of range, a
+// split.json that is not index lists.
+RunMeta read_run_meta(const RunFiles& files);
+
+}  // namespace fxr::train

@@ -14,6 +14,8 @@ fz=$b/fuzz
 cmd=${1:-}
 
 build() {
+  # Debian's clang carries libFuzzer and the sanitizer runtimes (not needed by CI).
+  command -v clang++ >/dev/null || apt-get install -y -q clang >/dev/null
   if [ ! -f $b/build.ninja ]; then
     cmake -S . -B $b -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ \
       -DFXR_SANITIZE=address,undefined -DFXR_FUZZ=ON >/dev/null

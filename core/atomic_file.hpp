@@ -24,7 +24,8 @@ void check_writable(const std::filesystem::path& path);
 // An exclusive lock on `file` (made if missing) while the object lives, so two
 // processes cannot write one output at once. flock: the kernel drops it when
 // the process ends, however it ends, so a killed run leaves no stale lock.
-// Throws fxr::Error "`file`: in use by another <who>" when one holds it.
+// Throws fxr::Error "<file's folder>: in use by another <who>" when one
+// holds it (the lock lives in the folder it guards).
 class FileLock {
  public:
   FileLock(const std::filesystem::path& file, const std::string& who);

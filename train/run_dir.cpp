@@ -102,23 +102,19 @@ void load_state(const std::string& bytes, const fs::path& file, const std::strin
 // place (the run stopped between the commit and the renames); others, of an
 // epoch never committed, are removed.
 void settle_staged(const RunFiles& files, const json& meta) {
-  const size_t done = meta.is_object() && meta.contains("epochs_done") && meta["epochs_done"].is_number_unsigned()
-                          ? meta["epochs_done"].get<size_t>()
-                          : 0;
-  const size_t best = meta.is_object() && meta.contains("best_epoch") && meta["best_epoch"].is_number_unsigned()
-                          ? meta["best_epoch"].get<size_t>()
-                          : 0;
-  for (const auto& e : fs::directory_iterator(files.dir)) {
-    const std::string name = e.path().filename().string();
+  const int64_t done = integer_entry(meta, "epochs_done"), best = integer_entry(meta, "best_epoch");
+  // The names first: renaming and removing while the folder is read is unspecified.
+  std::vector<fs::path> entries;
+  for (const auto& e : fs::directory_iterator(files.dir)) entries.push_back(e.path());
+  for (const fs::path& entry : entries) {
     for (const fs::path& file : {files.last(), files.best()}) {
-      const std::string staged_name = files.staged(file, 0).filename().string();
-      const std::string prefix = staged_name.substr(0, staged_name.size() - 1);  // without the 0
-      if (!name.starts_with(prefix)) continue;
-      const bool committed = name == files.staged(file, done).filename() && (file == files.last() || best == done);
+      if (!entry.filename().string().starts_with(RunFiles::staged_prefix(file))) continue;
+      const bool committed = done > 0 && entry == files.staged(file, static_cast<size_t>(done)) &&
+                             (file == files.last() || best == done);
       if (committed) {
-        commit_temp(e.path(), file);
+        commit_temp(entry, file);
       } else {
-        fs::remove(e.path());
+        fs::remove(entry);
       }
     }
   }
@@ -138,10 +134,7 @@ RunStart open_run(const RunFiles& files, const TrainOptions& opts, const std::st
   s.meta = read_json(files.model());
   const json& meta = s.meta;
   settle_staged(files, meta);
-  const int format = meta.is_object() && meta.contains("format") && meta["format"].is_number_integer()
-                         ? meta["format"].get<int>()
-                         : 0;
-  if (format != kRunFormat) {
+  if (const int64_t format = integer_entry(meta, "format"); format != kRunFormat) {
     throw Error(opts.out.string() + " holds a run of an older fxr (run format " + std::to_string(format) +
                 "); train into a new directory");
   }

@@ -59,25 +59,31 @@ face::AlignmentTemplate template_from(const json& j) {
   return t;
 }
 
+int64_t integer_entry(const json& meta, const char* key) {
+  return meta.is_object() && meta.contains(key) && meta[key].is_number_integer() ? meta[key].get<int64_t>() : 0;
+}
+
 RunMeta read_run_meta(const RunFiles& files) {
   const fs::path& run = files.dir;
   if (!fs::is_directory(run)) throw Error(run.string() + ": no such run directory (made by fxr train)");
   if (!fs::exists(files.model())) throw Error(run.string() + ": no model.json (not a run directory made by fxr train)");
   const json meta = read_json(files.model());
-  RunMeta m;
   const std::string file = files.model().string();
+  if (!meta.is_object()) throw Error(file + ": not a run's model.json (not an object)");
+  if (const int64_t format = integer_entry(meta, "format"); format != kRunFormat) {
+    throw Error(run.string() + ": a run of an older fxr (run format " + std::to_string(format) +
+                ", this fxr reads " + std::to_string(kRunFormat) + "); train it again");
+  }
+  RunMeta m;
+  std::string regions_yaml;
+  // An entry missing, mistyped (json's errors) or out of range (the parts'
+  // own errors) is the file's.
   try {
-    if (!meta.is_object()) throw Error(file + ": not a run's model.json (not an object)");
-    const int format = meta.contains("format") && meta["format"].is_number_integer() ? meta["format"].get<int>() : 0;
-    if (format != kRunFormat) {
-      throw Error(run.string() + ": a run of an older fxr (run format " + std::to_string(format) +
-                  ", this fxr reads " + std::to_string(kRunFormat) + "); train it again");
-    }
     m.variant = parse_variant(meta.at("variant"));
     m.output = parse_output(meta.at("output"));
     m.names = meta.at("blendshape_names").get<std::vector<std::string>>();
     m.alignment = template_from(meta.at("alignment"));
-    m.regions = parse_region_map(meta.at("regions_yaml"), file + " regions", m.names);
+    regions_yaml = meta.at("regions_yaml");
     m.sizes = sizes_from(meta.at("network"));
     m.data_hash = meta.at("data_hash");
     m.character = meta.value("character", "");
@@ -87,9 +93,9 @@ RunMeta read_run_meta(const RunFiles& files) {
   } catch (const json::exception& e) {
     throw Error(file + ": " + e.what());
   } catch (const Error& e) {
-    const std::string what = e.what();
-    throw what.starts_with(run.string()) ? e : Error(file + ": " + what);
+    throw Error(file + ": " + e.what());
   }
+  m.regions = parse_region_map(regions_yaml, file + " regions", m.names);  // its errors name it
   if (fs::exists(files.split())) {
     const json s = read_json(files.split());
     try {

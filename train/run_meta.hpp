@@ -4,6 +4,7 @@
 // frame and names of its inputs and outputs. Errors name the file at fault.
 #include <nlohmann/json.hpp>
 
+#include <cstdint>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -33,13 +34,20 @@ struct RunFiles {
   // A checkpoint of epoch `epochs` (epochs done) written before model.json
   // says so, renamed onto `file` after (see Training::checkpoint).
   std::filesystem::path staged(const std::filesystem::path& file, size_t epochs) const {
+    return dir / (staged_prefix(file) + std::to_string(epochs));
+  }
+  // The name every stage of `file` starts with.
+  static std::string staged_prefix(const std::filesystem::path& file) {
     std::string name = ".";  // appended, not "." + ...: GCC 12's -Wrestrict misfires on that
     name += file.filename().string();
     name += ".epoch-";
-    name += std::to_string(epochs);
-    return dir / name;
+    return name;
   }
 };
+
+// An integer entry of model.json, or 0 when it is missing, of another type or
+// the file is not an object (an older fxr's run, or an edited one).
+int64_t integer_entry(const nlohmann::json& meta, const char* key);
 
 // model.json and its parts. read_json: one line naming a file that is not JSON.
 nlohmann::json read_json(const std::filesystem::path& file);

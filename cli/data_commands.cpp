@@ -13,10 +13,13 @@
 #include "core/gltf_io.hpp"
 #include "core/image.hpp"
 #include "core/progress.hpp"
+#include "core/resources.hpp"
 #include "core/video.hpp"
 #include "face/detector.hpp"
 #include "face/head_pose.hpp"
+#include "datagen/dataset_stats.hpp"
 #include "datagen/generator.hpp"
+#include "datagen/pose_bank.hpp"
 
 namespace fxr::cli {
 namespace {
@@ -24,7 +27,7 @@ namespace {
 namespace fs = std::filesystem;
 
 struct DatagenArgs {
-  std::string config, character = "data/characters/ict.glb", out = "data/ds.h5", shard, landmarks, save_images;
+  std::string config, character = kDefaultCharacter, out = "data/ds.h5", shard, landmarks, save_images;
   int count = 0;
   int64_t seed = -1;
   bool resume = false;
@@ -82,74 +85,10 @@ void run_datagen(const DatagenArgs& a) {
   }
 }
 
-void run_info(const std::string& file) {
-  const Dataset d = read_dataset(file);
-  const size_t n = d.count, k = d.targets;
-  std::printf("%s: %zu samples (samples %llu-%llu of %llu), %zu blendshapes\n", file.c_str(), n,
-              static_cast<unsigned long long>(d.first_sample),
-              static_cast<unsigned long long>(d.first_sample + n) - (n ? 1 : 0),
-              static_cast<unsigned long long>(d.total_count), k);
-  std::printf("landmarks: %s, face box: %s, image %lld px, alignment %lld px, seed %llu, character %s\n",
-              d.landmark_source.c_str(), d.face_box_source.c_str(), static_cast<long long>(d.image_size),
-              static_cast<long long>(d.align_size), static_cast<unsigned long long>(d.seed), d.character.c_str());
-  std::printf("settings:");
-  for (const auto& [key, value] : d.settings) std::printf(" %s=%g", key.c_str(), value);
-  std::printf("\n");
-  if (n == 0) return;
-  // Detector misses and detector-vs-projected agreement.
-  size_t draws = 0;
-  for (uint8_t a : d.attempts) draws += a;
-  std::printf("detector: %zu misses in %zu draws (%.2f%%), replaced by new draws\n", draws - n, draws,
-              100.0 * double(draws - n) / double(draws));
-  double err = 0, iod = 0;
-  for (size_t i = 0; i < n; ++i) {
-    for (size_t j = 0; j < 68; ++j) {
-      err += double((landmark(d.image_landmarks, i, j) - landmark(d.image_landmarks_projected, i, j)).norm());
-    }
-    iod += double(face::eye_corner_distance(face::points_from(&d.image_landmarks_projected[i * kLandmarkFloats])));
-  }
-  std::printf("landmarks vs projected: mean %.2f px in the image (%.1f%% of the eye-corner distance)\n",
-              err / double(n * 68), 100.0 * err / 68.0 / std::max(1e-9, iod));
-  std::vector<size_t> hist(k + 1, 0), active(k, 0);
-  for (size_t i = 0; i < n; ++i) {
-    size_t c = 0;
-    for (size_t t = 0; t < k; ++t) {
-      if (d.weights[i * k + t] > 0) {
-        ++c;
-        ++active[t];
-      }
-    }
-    ++hist[c];
-  }
-  std::printf("active targets per sample:");
-  for (size_t c = 0; c <= k; ++c) {
-    if (hist[c]) std::printf("  %zu: %.1f%%", c, 100.0 * double(hist[c]) / double(n));
-  }
-  std::printf("\n");
-  const char* axis[3] = {"yaw", "pitch", "roll"};
-  for (size_t a = 0; a < 3; ++a) {
-    double lo = 1e9, hi = -1e9;
-    double mean = 0, sq = 0;
-    for (size_t i = 0; i < n; ++i) {
-      const double v = d.pose[i * 3 + a];
-      lo = std::min(lo, v);
-      hi = std::max(hi, v);
-      mean += v;
-      sq += v * v;
-    }
-    mean /= double(n);
-    std::printf("%-5s  min %6.1f  max %6.1f  mean %6.2f  sd %5.2f\n", axis[a], lo, hi, mean,
-                std::sqrt(std::max(0.0, sq / double(n) - mean * mean)));
-  }
-  std::printf("activation rate per blendshape:\n");
-  for (size_t t = 0; t < k; ++t) {
-    std::printf("  %-20s %5.1f%%%s", d.blendshape_names[t].c_str(), 100.0 * double(active[t]) / double(n),
-                t % 3 == 2 || t + 1 == k ? "\n" : "");
-  }
-}
+void run_info(const std::string& file) { std::fputs(datagen::dataset_report(read_dataset(file), file).c_str(), stdout); }
 
 struct ShowArgs {
-  std::string file, out, character = "data/characters/ict.glb";
+  std::string file, out, character = kDefaultCharacter;
   std::vector<size_t> indices{0};
 };
 
@@ -224,40 +163,17 @@ void run_show(const ShowArgs& a) {
 }
 
 struct PosesArgs {
-  std::string input, out, character = "data/characters/ict.glb";
+  std::string input, out, character = kDefaultCharacter;
   double focal = 0;
 };
 
 void run_poses(const PosesArgs& a) {
   check_writable(a.out);
   const Character c = load_character(a.character);
-  FrameSource frames(a.input);
-  const face::FaceDetector detector;
-  const face::LandmarkPredictor predictor;
-  const face::Model68 model = face::detector_landmarks(c, detector, predictor);
-  const long total = frames.frame_count();
-  Progress progress("poses", total > 0 ? static_cast<size_t>(total) : 0);
-  std::string csv = "yaw,pitch,roll\n";
-  size_t seen = 0, found = 0;
-  while (auto img = frames.next()) {
-    ++seen;
-    progress.advance();
-    const auto box = detector.detect(*img, img->width > 800 ? 0.5 : 1.0);
-    if (!box) continue;
-    const face::Points68 pts = predictor.predict(*img, *box);
-    // Unknown camera: a focal length of one image width (~53 deg) suits webcams.
-    const double f = a.focal > 0 ? a.focal : img->width;
-    const auto pose = face::estimate_pose(pts, model, {f, 0.5 * img->width - 0.5, 0.5 * img->height - 0.5});
-    if (!pose || std::abs(pose->yaw_deg) > 90 || std::abs(pose->pitch_deg) > 90 || std::abs(pose->roll_deg) > 90) continue;
-    char line[96];
-    std::snprintf(line, sizeof line, "%.2f,%.2f,%.2f\n", pose->yaw_deg, pose->pitch_deg, pose->roll_deg);
-    csv += line;
-    ++found;
-  }
-  if (found == 0) throw Error(a.input + ": no face found in any of " + std::to_string(seen) + " frames");
-  progress.finish();
-  write_file_atomic(a.out, csv);
-  spdlog::info("wrote {}: {} poses from {} frames ({} without a face)", a.out, found, seen, seen - found);
+  const datagen::PoseEstimates e = datagen::estimate_poses(a.input, c, a.focal);
+  write_file_atomic(a.out, datagen::pose_bank_csv(e.poses));
+  spdlog::info("wrote {}: {} poses from {} frames ({} without a face)", a.out, e.poses.size(), e.frames,
+               e.frames - e.poses.size());
 }
 
 }  // namespace
@@ -266,7 +182,7 @@ struct DataCommands::Args {
   DatagenArgs datagen;
   std::string merge_out;
   std::vector<std::string> merge_in;
-  std::string info_file;
+  std::string info_file, rehash_file;
   ShowArgs show;
   PosesArgs poses;
 };
@@ -303,11 +219,20 @@ DataCommands::DataCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
     if (!merge->parsed()) run_datagen(a.datagen);
   });
 
-  auto* ds = app.add_subcommand("dataset", "Inspect a dataset");
+  auto* ds = app.add_subcommand("dataset", "Inspect a dataset, or accept an edit of one");
   ds->require_subcommand(1);
   auto* info = ds->add_subcommand("info", "Counts, activation rates, pose ranges, detector statistics");
   info->add_option("file", a.info_file, "Dataset .h5")->required();
   info->callback([&a] { run_info(a.info_file); });
+  auto* rehash = ds->add_subcommand(
+      "rehash", "Accept a dataset edited in place (h5py): rewrite it as fxr writes it, with a new seal (checksum); "
+                "only fxr's fields are kept");
+  rehash->add_option("file", a.rehash_file, "Dataset .h5")->required();
+  rehash->callback([&a] {
+    // Seal::Ignore: the user vouches for the edit; libhdf5 reads it as it is.
+    write_dataset(read_dataset(a.rehash_file, Seal::Ignore), a.rehash_file);
+    spdlog::info("wrote {}", a.rehash_file);
+  });
   auto* show = ds->add_subcommand("show", "Picture of samples: render, landmarks, aligned view");
   show->add_option("file", a.show.file, "Dataset .h5")->required();
   show->add_option("--index", a.show.indices, "Sample indices (several allowed)")->capture_default_str();

@@ -5,13 +5,11 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <functional>
 #include <thread>
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/gltf_io.hpp"
-#include "core/progress.hpp"
 #include "core/resources.hpp"
 #include "core/video.hpp"
 #include "face/detector.hpp"
@@ -19,6 +17,7 @@
 #include "retarget/evaluate.hpp"
 #include "retarget/outputs.hpp"
 #include "retarget/preview.hpp"
+#include "retarget/passes.hpp"
 #include "retarget/vmc.hpp"
 #include "train/trainer.hpp"
 
@@ -77,6 +76,8 @@ struct PipelineArgs {
     o.focal = focal;
     return o;
   }
+
+  retarget::SequenceInput sequence() const { return {input, fps}; }
 };
 
 struct RetargetArgs : PipelineArgs {
@@ -91,9 +92,7 @@ struct EvaluateArgs : PipelineArgs {
 };
 
 // A video's own rate, else --fps, else 30.
-double frame_rate(const FrameSource& frames, const PipelineArgs& a) {
-  return frames.fps() > 0 ? frames.fps() : (a.fps > 0 ? a.fps : 30.0);
-}
+double frame_rate(const FrameSource& frames, const PipelineArgs& a) { return retarget::sequence_fps(frames, a.sequence()); }
 
 // The --character files, or the one the run was trained on (its record in
 // model.json), so a run works from any folder.
@@ -115,71 +114,37 @@ std::vector<Character> load_characters(const std::vector<std::string>& paths, co
   return cs;
 }
 
-// One pass of the pipeline over every frame of the input; `each` sees every
-// frame and its result (preview, scoring).
-// `check` may refuse the track before the progress line says it is done.
-template <class Each>
-Track pipeline_pass(const PipelineArgs& a, const retarget::RetargetOptions& o, const train::Model& model,
-                    const Character& character, const face::LandmarkPredictor& predictor, const std::string& what,
-                    Each&& each,
-                    const std::function<void(const Track&)>& check = {}) {
-  FrameSource frames(a.input);
-  Track t;
-  t.names = model.blendshape_names();
-  t.fps = frame_rate(frames, a);
-  retarget::Retargeter pipeline(model, character, o, t.fps, predictor);
-  const long total = frames.frame_count();
-  Progress progress(what, total > 0 ? static_cast<size_t>(total) : 0);
-  const auto t0 = std::chrono::steady_clock::now();
-  while (auto img = frames.next()) {
-    t.frames.push_back(pipeline.process(*img));
-    each(*img, t.frames.back(), t.frames.size() - 1);
-    progress.advance();
+// The pipeline over the input; with --calibrate, a first pass measures the
+// actor's neutral on its rest frames.
+Track run_pipeline(const PipelineArgs& a, const train::Model& model, const Character& character,
+                   const face::LandmarkPredictor& predictor, const std::string& what, const retarget::FrameFn& each) {
+  retarget::RetargetOptions o = a.options();
+  if (a.no_pose_calibration && !a.calibrate) throw Error("--no-pose-calibration: only with --calibrate");
+  const retarget::SequenceInput in = a.sequence();
+  if (a.calibrate) {
+    const retarget::ActorCalibration cal =
+        retarget::calibrate_on_sequence(in, model, character, o, predictor, !a.no_pose_calibration);
+    spdlog::info("calibration: the actor's neutral from {} rest frames; mean landmark shift {:.2f} px of the {} frame",
+                 cal.rest_frames, cal.mean_shift, model.alignment().size);
+    if (cal.straight_ahead) {
+      spdlog::info("calibration: straight ahead at yaw {:.1f}, pitch {:.1f}, roll {:.1f} deg (camera-relative)",
+                   cal.straight_ahead->yaw_deg, cal.straight_ahead->pitch_deg, cal.straight_ahead->roll_deg);
+    }
+    if (cal.gaze_zero) {
+      spdlog::info("calibration: gaze zero (iris offset, corner distances) left {:.3f},{:.3f}, right {:.3f},{:.3f}",
+                   (*cal.gaze_zero)[0].horizontal, (*cal.gaze_zero)[0].vertical, (*cal.gaze_zero)[1].horizontal,
+                   (*cal.gaze_zero)[1].vertical);
+    }
+    cal.apply_to(o);
   }
-  if (t.frames.empty()) throw Error(a.input + ": no frames");
+  const auto t0 = std::chrono::steady_clock::now();
+  Track t = retarget::track_sequence(in, model, character, o, predictor, what, each);
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   size_t found = 0;
   for (const auto& f : t.frames) found += f.found ? 1 : 0;
-  if (found == 0) throw Error(a.input + ": no face found in any of " + std::to_string(t.frames.size()) + " frames");
-  if (check) check(t);
-  progress.finish();
-  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   spdlog::info("{}: {} frames ({} with a face) in {:.1f} s, {:.0f} frames/s", a.input, t.frames.size(), found, s,
                static_cast<double>(t.frames.size()) / s);
   return t;
-}
-
-// The pipeline over the input; with --calibrate, a first pass measures the
-// actor's neutral on its rest frames.
-template <class Each>
-Track run_pipeline(const PipelineArgs& a, const train::Model& model, const Character& character,
-                   const face::LandmarkPredictor& predictor, const std::string& what, Each&& each) {
-  retarget::RetargetOptions o = a.options();
-  if (a.no_pose_calibration && !a.calibrate) throw Error("--no-pose-calibration: only with --calibrate");
-  if (a.calibrate) {
-    std::optional<retarget::ActorCalibration> cal;
-    pipeline_pass(
-        a, o, model, character, predictor, "calibrate", [](const Image&, const FrameResult&, size_t) {},
-        [&](const Track& t) {
-          cal = retarget::calibrate_actor(t, character, model.alignment(), predictor, !a.no_pose_calibration);
-          if (!cal) {
-            throw Error(a.input + ": --calibrate needs 10 rest frames (lips closed, brows and mouth at their " +
-                        "median); this input has " + std::to_string(retarget::summarise(t).rest_frames));
-          }
-        });
-    spdlog::info("calibration: the actor's neutral from {} rest frames; mean landmark shift {:.2f} px of the {} frame",
-                 cal->rest_frames, cal->mean_shift, model.alignment().size);
-    if (cal->straight_ahead) {
-      spdlog::info("calibration: straight ahead at yaw {:.1f}, pitch {:.1f}, roll {:.1f} deg (camera-relative)",
-                   cal->straight_ahead->yaw_deg, cal->straight_ahead->pitch_deg, cal->straight_ahead->roll_deg);
-    }
-    if (cal->gaze_zero) {
-      spdlog::info("calibration: gaze zero (iris offset, corner distances) left {:.3f},{:.3f}, right {:.3f},{:.3f}",
-                   (*cal->gaze_zero)[0].horizontal, (*cal->gaze_zero)[0].vertical, (*cal->gaze_zero)[1].horizontal,
-                   (*cal->gaze_zero)[1].vertical);
-    }
-    cal->apply_to(o);
-  }
-  return pipeline_pass(a, o, model, character, predictor, what, std::forward<Each>(each));
 }
 
 // The photos to read one by one: an image or a folder of images, unless --fps
@@ -191,54 +156,19 @@ std::vector<fs::path> photo_files(const RetargetArgs& a) {
   return files;
 }
 
-// Every image alone: the detector on each, nothing tracked, smoothed or
-// learnt across images; an unreadable image is a row without a face.
+// retarget::track_photos over the input's images, with its log lines;
 // `each` sees every readable image and its faces (the preview sheet).
 Track photo_pass(const RetargetArgs& a, const std::vector<fs::path>& files, const train::Model& model,
-                 const Character& character, const face::LandmarkPredictor& predictor,
-                 const std::function<void(const Image&, const std::vector<FrameResult>&, const std::string&)>& each) {
+                 const Character& character, const face::LandmarkPredictor& predictor, const retarget::PhotoFn& each) {
   const fs::path root = fs::is_directory(a.input) ? fs::path(a.input) : fs::path(a.input).parent_path();
-  retarget::RetargetOptions o = a.options();
-  o.photos = true;
-  Track t;
-  t.names = model.blendshape_names();
-  t.all_faces = a.all_faces;
-  retarget::Retargeter pipeline(model, character, o, t.fps, predictor);
-  Progress progress("photos", files.size());
   const auto t0 = std::chrono::steady_clock::now();
-  size_t faces = 0, unreadable = 0, with_face = 0;
-  for (const fs::path& f : files) {
-    const std::string name = f.lexically_relative(root).generic_string();
-    std::vector<FrameResult> found;
-    std::optional<Image> img;
-    try {
-      img = read_image(f);
-    } catch (const Error& e) {
-      spdlog::warn("{}; its row has face_found 0", e.what());
-      ++unreadable;
-    }
-    if (img) {
-      found = pipeline.process_photo(*img, a.all_faces);
-      if (each) each(*img, found, name);
-    }
-    if (found.empty()) {
-      t.frames.emplace_back();
-      t.photos.push_back({name, -1});
-    }
-    for (size_t k = 0; k < found.size(); ++k) {
-      t.frames.push_back(std::move(found[k]));
-      t.photos.push_back({name, a.all_faces ? static_cast<int>(k) : -1});
-    }
-    faces += found.size();
-    with_face += found.empty() ? 0 : 1;
-    progress.advance();
-  }
-  if (faces == 0) throw Error(a.input + ": no face found in any of " + std::to_string(files.size()) + " images");
-  progress.finish();
+  retarget::PhotoPass p =
+      retarget::track_photos(files, root, a.input, model, character, a.options(), predictor, a.all_faces, each);
+  for (const std::string& line : p.unreadable) spdlog::warn("{}", line);
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  spdlog::info("{}: {} images ({} with a face, {} faces, {} unreadable) in {:.1f} s", a.input, files.size(), with_face,
-               faces, unreadable, s);
-  return t;
+  spdlog::info("{}: {} images ({} with a face, {} faces, {} unreadable) in {:.1f} s", a.input, files.size(),
+               p.with_face, p.faces, p.unreadable.size(), s);
+  return std::move(p.track);
 }
 
 void log_summary(const retarget::TrackSummary& s) {

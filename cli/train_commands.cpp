@@ -295,7 +295,7 @@ TrainCommands::TrainCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
   ab->callback([&a, dom] {
     AblateArgs x = a.ablate;
     // Every row needs the reprojection metric, so ablate keeps a fixed default.
-    if (x.character.empty()) x.character = "data/characters/ict.glb";
+    if (x.character.empty()) x.character = kDefaultCharacter;
     train::TrainConfig cfg = x.config_with_overrides();
     if (!fs::exists(x.character)) throw Error(x.character + ": no such character (needed for the reprojection metric)");
     if (dom->parsed()) {

@@ -1,6 +1,7 @@
 #include "core/character.hpp"
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 
@@ -64,16 +65,31 @@ void Character::validate() const {
   }
 }
 
-std::vector<size_t> target_indices(const Character& c, const std::vector<std::string>& names) {
+std::vector<size_t> target_indices(const Character& c, const std::vector<std::string>& names,
+                                   const std::string& whose) {
   std::vector<size_t> out;
   out.reserve(names.size());
   for (const auto& n : names) {
     const auto k = c.find_target(n);
     if (!k) {
-      throw Error("the model's blendshape '" + n + "' is not in the character (" + c.identity +
-                  "): model and character must share one blendshape set");
+      throw Error("the " + whose + "'s blendshape '" + n + "' is not in the character (" + c.identity + "): " +
+                  whose + " and character must share one blendshape set");
     }
     out.push_back(*k);
+  }
+  return out;
+}
+
+std::optional<size_t> index_of(const std::vector<std::string>& names, const std::string& name) {
+  const auto it = std::find(names.begin(), names.end(), name);
+  if (it == names.end()) return std::nullopt;
+  return static_cast<size_t>(it - names.begin());
+}
+
+Weights sparse_weights(const float* w, size_t n, const std::vector<size_t>& target) {
+  Weights out;
+  for (size_t k = 0; k < n; ++k) {
+    if (w[k] > 0) out.emplace_back(target.empty() ? k : target[k], w[k]);
   }
   return out;
 }

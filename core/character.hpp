@@ -78,9 +78,19 @@ struct Character {
 // Blendshape weights by target index; absent targets are 0.
 using Weights = std::vector<std::pair<size_t, float>>;
 
-// The character's target index of each of a model's blendshape names, in
-// order. Throws fxr::Error naming the first name the character lacks.
-std::vector<size_t> target_indices(const Character& c, const std::vector<std::string>& names);
+// The character's target index of each of a model's (or dataset's: `whose`)
+// blendshape names, in order. Throws fxr::Error naming the first name the
+// character lacks.
+std::vector<size_t> target_indices(const Character& c, const std::vector<std::string>& names,
+                                   const std::string& whose = "model");
+
+// Where `name` is in `names` (a model's blendshapes), or nullopt.
+std::optional<size_t> index_of(const std::vector<std::string>& names, const std::string& name);
+
+// A dense vector of n weights as Weights: entry k drives target k, or
+// target[k] when given a map from target_indices. Entries <= 0 are left out
+// (they move nothing).
+Weights sparse_weights(const float* w, size_t n, const std::vector<size_t>& target = {});
 
 // Parses "jawOpen=0.8,mouthSmileLeft=0.5" against the character's targets.
 // Unknown names and weights outside [0,1] are errors naming the entry.

@@ -1,14 +1,17 @@
 #include "core/dataset.hpp"
 
 #include <cerrno>
+#include <cstdio>
 #include <cstring>
 #include <functional>
+#include <memory>
 #include <utility>
 
 #include <hdf5.h>
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "core/hash.hpp"
 
 namespace fxr {
 namespace {
@@ -142,8 +145,71 @@ T read_number_attr(hid_t obj, const char* name, hid_t type, const std::string& p
   return v;
 }
 
+// fxr's HDF5 files start with a user block (HDF5 reads past it; h5py and
+// h5dump see the file as usual) holding the FNV-1a hash and size of the bytes
+// after it: the seal. read_dataset checks it before libhdf5 parses a byte, so a
+// truncated or bit-flipped file is one line, not whatever libhdf5 1.10's
+// parser does with it (tests/fuzz/known: it can read past its buffers).
+constexpr size_t kUserBlock = 512;  // HDF5's smallest
+constexpr std::string_view kSealMagic = "fxr-hdf5-seal fnv1a64 ";
+
+using File = std::unique_ptr<FILE, int (*)(FILE*)>;
+
+File open_file(const fs::path& path, const char* mode, const std::string& what) {
+  File f(std::fopen(path.c_str(), mode), std::fclose);
+  if (!f) throw Error(what + ": " + std::strerror(errno));
+  return f;
+}
+
+// The hash and count of f's bytes from the end of the user block on.
+std::pair<uint64_t, uint64_t> hash_after_block(FILE* f, const std::string& what) {
+  if (std::fseek(f, static_cast<long>(kUserBlock), SEEK_SET) != 0) throw Error(what + ": " + std::strerror(errno));
+  uint64_t h = fnv1a(""), n = 0;
+  std::string buf(1 << 20, '\0');
+  while (const size_t got = std::fread(buf.data(), 1, buf.size(), f)) {
+    h = fnv1a(std::string_view(buf.data(), got), h);
+    n += got;
+  }
+  if (std::ferror(f)) throw Error(what + ": " + std::strerror(errno));
+  return {h, n};
+}
+
+std::string seal_text(uint64_t hash, uint64_t size) {
+  std::string s = std::string(kSealMagic) + hex(hash) + " bytes " + std::to_string(size) + "\n";
+  s.resize(kUserBlock, '\0');
+  return s;
+}
+
+// Writes the seal into tmp's user block (HDF5 left it zero).
+void seal(const fs::path& tmp, const std::string& path) {
+  const std::string what = "cannot write " + path;
+  File f = open_file(tmp, "r+b", what);
+  const auto [hash, size] = hash_after_block(f.get(), what);
+  const std::string text = seal_text(hash, size);
+  if (std::fseek(f.get(), 0, SEEK_SET) != 0 || std::fwrite(text.data(), 1, text.size(), f.get()) != text.size() ||
+      std::fflush(f.get()) != 0) {
+    throw Error(what + ": " + std::strerror(errno));
+  }
+  if (std::fclose(f.release()) != 0) throw Error(what + ": " + std::strerror(errno));
+}
+
+// Throws unless the file is unsealed (made before fxr sealed its files, or
+// by another program) or its bytes are the ones its seal describes.
+void check_seal(const fs::path& file, const std::string& path) {
+  File f = open_file(file, "rb", path + ": cannot read");
+  std::string head(kUserBlock, '\0');
+  head.resize(std::fread(head.data(), 1, head.size(), f.get()));
+  if (!head.starts_with(kSealMagic)) return;
+  const auto [hash, size] = hash_after_block(f.get(), path + ": cannot read");
+  if (head != seal_text(hash, size)) {
+    throw Error(path + ": its bytes differ from the checksum in its fxr seal (truncated, corrupt, or edited in "
+                "place, e.g. by h5py: `fxr dataset rehash " + path + "` accepts an edit)");
+  }
+}
+
 // Creates `path` atomically (a temporary sibling, renamed when `body` has
-// written everything), without object timestamps: same data, same bytes.
+// written everything and the seal is on), without object timestamps: same
+// data, same bytes.
 void write_h5_atomic(const fs::path& path, const std::function<void(hid_t, const std::string&)>& body) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);  // errors become one fxr::Error line
   const fs::path tmp = temp_path_for(path);
@@ -152,10 +218,12 @@ void write_h5_atomic(const fs::path& path, const std::function<void(hid_t, const
   try {
     Id fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose, p + ": cannot create");
     check(H5Pset_obj_track_times(fcpl, false), p);
+    check(H5Pset_userblock(fcpl, kUserBlock), p);
     Id file(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, fcpl, H5P_DEFAULT), H5Fclose, "cannot write " + p);
     body(file, p);
     check(H5Fflush(file, H5F_SCOPE_GLOBAL), "cannot write " + p);
     check(H5Fclose(file.release()), "cannot write " + p);
+    seal(tmp, p);
   } catch (const Error& e) {
     const int err = errno;
     std::error_code ec;
@@ -228,10 +296,11 @@ void write_predictions(const fs::path& path, const std::vector<std::string>& nam
   });
 }
 
-Dataset read_dataset(const fs::path& path) {
+Dataset read_dataset(const fs::path& path, Seal seal_check) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
   const std::string p = path.string();
   if (!fs::is_regular_file(path)) throw Error(p + ": no such file");
+  if (seal_check == Seal::Check) check_seal(path, p);
   if (H5Fis_hdf5(path.c_str()) <= 0) throw Error(p + ": not an HDF5 file");
   Id file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose, p + ": cannot open (corrupt HDF5?)");
   Dataset d;

@@ -101,13 +101,20 @@ inline size_t per_sample(const std::vector<size_t>& shape) {
 }
 
 // Atomic (temp + rename); the same Dataset always gives the same bytes.
+// Ensures: the file is sealed: its first 512 bytes (an HDF5 user block)
+// hold the FNV-1a hash and size of the rest.
 void write_dataset(const Dataset& d, const std::filesystem::path& path);
-// Throws fxr::Error naming the file when it is not an fxr dataset.
-Dataset read_dataset(const std::filesystem::path& path);
+// Whether read_dataset checks a sealed file's bytes before libhdf5 reads them
+// (Ignore: only for `fxr dataset rehash`, which accepts an edit in place).
+enum class Seal { Check, Ignore };
+// Throws fxr::Error naming the file when it is not an fxr dataset, or when
+// its seal does not match its bytes (truncated, corrupt or edited in place).
+// Unsealed files (older fxr, other writers) are read as they are.
+Dataset read_dataset(const std::filesystem::path& path, Seal seal = Seal::Check);
 
 // Predicted weights for samples of a dataset (`fxr predict`): /weights [N,K]
 // predicted, /truth [N,K] the dataset's, /index uint32 [N] sample indices;
-// attributes blendshape_names, model, data. Atomic.
+// attributes blendshape_names, model, data. Atomic and sealed.
 void write_predictions(const std::filesystem::path& path, const std::vector<std::string>& names,
                        const std::vector<float>& predicted, const std::vector<float>& truth,
                        const std::vector<uint32_t>& index, const std::string& model, const std::string& data);

@@ -8,6 +8,8 @@
 
 namespace fxr {
 
+// Ensures: chaining hashes a concatenation, fnv1a(b, fnv1a(a)) == fnv1a(a + b);
+// the same bytes give the same value on every platform.
 inline uint64_t fnv1a(std::string_view s, uint64_t h = 0xcbf29ce484222325ULL) {
   for (unsigned char c : s) {
     h ^= c;
@@ -16,6 +18,7 @@ inline uint64_t fnv1a(std::string_view s, uint64_t h = 0xcbf29ce484222325ULL) {
   return h;
 }
 
+// Ensures: exactly 16 lowercase hex digits, zero-padded.
 inline std::string hex(uint64_t v) {
   char buf[17];
   std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(v));

@@ -24,9 +24,14 @@ struct IdentitySpec {
 };
 
 // Parses "neutral", "N" (0-99), "random:SEED" or a path to a .json file.
+// Throws fxr::Error for a mode outside 0-99, a seed that is not a non-negative
+// integer, or anything else; a .json path is not opened here.
 IdentitySpec parse_identity(const std::string& text, double sigma = 1.0);
 
-// The coefficients a spec stands for (empty for neutral).
+// The coefficients a spec stands for (empty for neutral, else exactly 100;
+// random ones are fixed by seed and sigma). Throws fxr::Error when the file is
+// unreadable, lacks `identity_coefficients` or has fewer than 100 (extra ones
+// are dropped).
 std::vector<double> identity_coefficients(const IdentitySpec& spec);
 
 // ICT expression name -> fxr/ARKit name: "eyeBlink_L" -> "eyeBlinkLeft".
@@ -34,6 +39,7 @@ std::string arkit_name(const std::string& ict_name);
 
 // Reads the ICT model; throws fxr::Error naming the missing or corrupt file.
 // `with_modes` also keeps the 100 identity modes (datagen draws new faces).
+// Ensures: the result has passed Character::validate().
 Character import_ict(const std::filesystem::path& source, const IdentitySpec& identity,
                      bool with_modes = false);
 

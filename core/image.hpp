@@ -16,33 +16,42 @@ struct Image {
   std::vector<uint8_t> rgb;  // row-major, 3 bytes a pixel
   Image() = default;
   Image(int w, int h, uint8_t fill = 0) : width(w), height(h), rgb(size_t(w) * size_t(h) * 3, fill) {}
+  // Requires: 0 <= x < width, 0 <= y < height (unchecked).
   uint8_t* at(int x, int y) { return rgb.data() + (size_t(y) * size_t(width) + size_t(x)) * 3; }
   const uint8_t* at(int x, int y) const { return rgb.data() + (size_t(y) * size_t(width) + size_t(x)) * 3; }
 };
 
-// PNG, written atomically; the extension must be .png.
+// PNG, written atomically; the extension must be .png. Throws fxr::Error for
+// another extension, a missing or unwritable folder, or a failed encoding.
 void write_png(const Image& img, const std::filesystem::path& path);
 std::string encode_png(const Image& img);
 // PNG/JPEG/BMP as RGB; with `alpha`, also the alpha channel (255 when none).
+// Throws fxr::Error naming the path when it is missing, unreadable or not an
+// 8-bit image (with `alpha` a 16-bit file is refused; without, OpenCV reduces
+// it to 8 bits). Ensures: *alpha holds width * height bytes, row-major.
 Image read_image(const std::filesystem::path& path, std::vector<uint8_t>* alpha = nullptr);
 
-// Dots at points (green when visible, red when not), radius in pixels.
+// Dots at points (green when visible, red when not), radius in pixels. Points
+// past the end of `visible` count as visible; dots off the image are clipped.
 void draw_points(Image& img, std::span<const Eigen::Vector2f> points,
                  std::span<const uint8_t> visible, int radius = 2);
 // Dots of one colour (RGB).
 void draw_points(Image& img, std::span<const Eigen::Vector2f> points, std::array<uint8_t, 3> rgb, int radius = 2);
 
 // Resampled to w x h (area filter when shrinking, bilinear otherwise).
+// Requires: img non-empty, w and h > 0. Ensures: a plain copy when the size is unchanged.
 Image resized(const Image& img, int w, int h);
 
 // Tiles in a grid with a caption under each; every cell has the size of the
-// largest tile.
+// largest tile (a smaller tile sits at its cell's top left). Requires: columns
+// >= 1; captions may be fewer than tiles. Throws fxr::Error when tiles is empty.
 Image contact_sheet(const std::vector<Image>& tiles, const std::vector<std::string>& captions,
                     int columns, const std::string& title);
 
 
 // A line chart (loss curves): one polyline per curve, a legend, axes with
-// ticks; log-scale y when asked (every y must then be > 0).
+// ticks; log-scale y when asked (every y must then be > 0, else fxr::Error).
+// Requires: each curve's x and y of one length.
 struct Curve {
   std::string label;
   std::vector<double> x, y;

@@ -1,5 +1,7 @@
 #include "core/parallel.hpp"
 
+#include "core/error.hpp"
+
 namespace fxr {
 
 WorkerPool::WorkerPool(unsigned threads) {
@@ -61,6 +63,8 @@ void WorkerPool::parallel_for(size_t n, const std::function<void(size_t, unsigne
   if (n == 0) return;
   {
     std::lock_guard lock(mutex_);
+    // One job at a time: a second caller, or fn itself, would overwrite it.
+    FXR_CHECK(job_ == nullptr);
     job_ = &fn;
     job_size_ = n;
     next_ = 0;

@@ -10,10 +10,13 @@ namespace fxr {
 
 class Progress {
  public:
+  // `already_done` (a resumed run's share) counts towards the bar but not the
+  // rate. Output goes to stderr.
   Progress(std::string what, size_t total, size_t already_done = 0);
   ~Progress();
   void advance(size_t n = 1);
   // Prints the final line; only on success (the destructor stays quiet).
+  // Ensures: a second call prints nothing.
   void finish();
 
  private:

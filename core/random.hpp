@@ -11,6 +11,8 @@
 
 namespace fxr {
 
+// Not thread-safe (every draw advances the state): one Rng per thread or per
+// item, e.g. Rng(seed, i) inside parallel_for.
 class Rng {
  public:
   // `stream` separates independent sequences under one seed (e.g. sample i).
@@ -45,7 +47,9 @@ class Rng {
   double normal(double mean, double sigma) { return mean + sigma * normal(); }
 
   // Fisher-Yates from the back, one uniform() a step: the one shuffle fxr
-  // draws (splits, epochs, the Reasonable Array's greedy orders).
+  // draws (splits, epochs, the Reasonable Array's greedy orders). Ensures: the
+  // permutation depends only on the Rng's state and v.size() (v.size() - 1 draws;
+  // none when empty).
   template <class T>
   void shuffle(std::vector<T>& v) {
     for (size_t i = v.size(); i > 1; --i) std::swap(v[i - 1], v[static_cast<size_t>(uniform() * static_cast<double>(i))]);

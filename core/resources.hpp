@@ -6,6 +6,10 @@
 
 namespace fxr {
 
+// Where `fxr character import` writes, and every command that takes
+// --character looks, unless told otherwise (relative to the current folder).
+inline constexpr const char* kDefaultCharacter = "data/characters/ict.glb";
+
 // `p` itself when it exists (or is absolute); otherwise, for a relative path,
 // the first of <prefix>/share/fxr/p beside the running binary (installed),
 // then the source tree the binary was built from. Returns `p` unchanged when

@@ -26,6 +26,12 @@ YamlMap YamlMap::parse(const std::string& text, const std::string& name) {
 
 bool YamlMap::has(const std::string& key) const { return node_ && node_[key]; }
 
+void YamlMap::get_path(const std::string& key, std::filesystem::path& out, const std::filesystem::path& base_dir) {
+  std::string s;
+  get(key, s);
+  if (!s.empty()) out = base_dir / s;
+}
+
 YamlMap YamlMap::map(const std::string& key) {
   if (!has(key)) return YamlMap(YAML::Node(), where_ + "." + key);
   used_.insert(key);
@@ -55,6 +61,24 @@ void YamlMap::finish() const {
       throw Error(where_ + ": unknown key '" + key + "' (line " + std::to_string(kv.first.Mark().line + 1) + ")");
     }
   }
+}
+
+YamlSections::YamlSections(YamlMap root) { sections_.emplace("", std::move(root)); }
+
+YamlMap& YamlSections::section(const std::string& path) {
+  if (const auto it = sections_.find(path); it != sections_.end()) return it->second;
+  auto [parent, name] = leaf(path);
+  return sections_.emplace(path, parent.map(name)).first->second;
+}
+
+std::pair<YamlMap&, std::string> YamlSections::leaf(const std::string& key) {
+  const auto dot = key.rfind('.');
+  if (dot == std::string::npos) return {root(), key};
+  return {section(key.substr(0, dot)), key.substr(dot + 1)};
+}
+
+void YamlSections::finish() const {
+  for (const auto& [path, m] : sections_) m.finish();
 }
 
 }  // namespace fxr

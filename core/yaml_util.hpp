@@ -4,6 +4,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <filesystem>
+#include <map>
 #include <set>
 #include <string>
 #include <vector>
@@ -33,6 +34,21 @@ class YamlMap {
                   "): wrong type or value");
     }
   }
+  // A path relative to base_dir (unchanged when absent or empty).
+  void get_path(const std::string& key, std::filesystem::path& out, const std::filesystem::path& base_dir);
+  // An enum by name: parse(text) returns the value or throws fxr::Error,
+  // which is reported under this key.
+  template <typename T, typename Parse>
+  void get_enum(const std::string& key, T& out, Parse&& parse) {
+    std::string s;
+    get(key, s);
+    if (s.empty()) return;
+    try {
+      out = parse(s);
+    } catch (const Error& e) {
+      throw Error(where_ + "." + key + ": " + e.what());
+    }
+  }
   YamlMap map(const std::string& key);
   // A sequence of mappings (e.g. a list of lights); empty when absent.
   std::vector<YamlMap> list(const std::string& key);
@@ -44,6 +60,22 @@ class YamlMap {
   YAML::Node node_;
   std::string where_;
   std::set<std::string> used_;
+};
+
+// A document whose settings are named by dotted paths ("pose.yaw.sigma"),
+// the way a config's one list of settings names them: each section opens
+// once, and finish() rejects unknown keys at every level.
+class YamlSections {
+ public:
+  explicit YamlSections(YamlMap root);
+  YamlMap& root() { return sections_.at(""); }
+  // The mapping holding key's last part (its sections opened), and that part.
+  std::pair<YamlMap&, std::string> leaf(const std::string& key);
+  void finish() const;
+
+ private:
+  YamlMap& section(const std::string& path);
+  std::map<std::string, YamlMap> sections_;  // by path; "" is the root
 };
 
 }  // namespace fxr

@@ -1,5 +1,7 @@
 #include "datagen/config.hpp"
 
+#include <type_traits>
+
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/yaml_util.hpp"
@@ -7,13 +9,14 @@
 namespace fxr::datagen {
 namespace {
 
-void read_axis(YamlMap& m, const std::string& key, AxisSpec& a) {
-  YamlMap s = m.map(key);
-  s.get("mean", a.mean);
-  s.get("sigma", a.sigma);
-  s.get("limit", a.limit);
-  s.finish();
-  if (a.sigma < 0 || a.limit < 0 || a.limit > 90) throw Error(s.where() + ": need sigma >= 0 and 0 <= limit <= 90");
+// Reads one setting of any type the list holds (enums by name; paths
+// relative to base_dir).
+template <typename T>
+void read_setting(YamlMap& m, const std::string& key, T& out, const std::filesystem::path& base_dir) {
+  if constexpr (std::is_same_v<T, std::filesystem::path>) m.get_path(key, out, base_dir);
+  else if constexpr (std::is_same_v<T, PointSource>) m.get_enum(key, out, parse_point_source);
+  else if constexpr (std::is_same_v<T, PoseSource>) m.get_enum(key, out, parse_pose_source);
+  else m.get(key, out);
 }
 
 }  // namespace
@@ -27,10 +30,16 @@ DatagenConfig default_datagen_config() {
 
 std::string point_source_name(PointSource s) { return s == PointSource::Detector ? "detector" : "projected"; }
 
-PointSource parse_point_source(const std::string& text, const std::string& what) {
+PointSource parse_point_source(const std::string& text) {
   if (text == "detector") return PointSource::Detector;
   if (text == "projected") return PointSource::Projected;
-  throw Error("datagen: " + what + " must be detector or projected, not '" + text + "'");
+  throw Error("must be detector or projected, not '" + text + "'");
+}
+
+PoseSource parse_pose_source(const std::string& text) {
+  if (text == "parametric") return PoseSource::Parametric;
+  if (text == "bank") return PoseSource::Bank;
+  throw Error("must be parametric or bank, not '" + text + "'");
 }
 
 void validate(const DatagenConfig& c) {
@@ -51,8 +60,10 @@ void validate(const DatagenConfig& c) {
   if (total <= 0 && e.neutral_fraction < 1) throw Error("datagen: expression.count_weights are all zero");
   if (e.neutral_fraction < 0 || e.neutral_fraction > 1) throw Error("datagen: expression.neutral_fraction must be in [0,1]");
   if (e.min_value <= 0 || e.min_value > 1) throw Error("datagen: expression.min_value must be in (0,1]");
-  if (c.pose.source != "parametric" && c.pose.source != "bank") {
-    throw Error("datagen: pose.source must be parametric or bank, not '" + c.pose.source + "'");
+  for (const auto& [name, a] : {std::pair{"yaw", c.pose.yaw}, {"pitch", c.pose.pitch}, {"roll", c.pose.roll}}) {
+    if (a.sigma < 0 || a.limit < 0 || a.limit > 90) {
+      throw Error(std::string("datagen: pose.") + name + ": need sigma >= 0 and 0 <= limit <= 90");
+    }
   }
   if (c.identity.sigma < 0 || c.identity.every < 1 || c.identity.generic_scale < 0 || c.identity.generic_offset < 0) {
     throw Error("datagen: identity: sigma, generic_scale, generic_offset >= 0 and every >= 1");
@@ -70,47 +81,12 @@ DatagenConfig parse_datagen_config(const std::string& text, const std::string& n
   DatagenConfig c = default_datagen_config();
   c.source_text = text;
   c.base_dir = base_dir;
-  YamlMap root = YamlMap::parse(text, std::filesystem::path(name).filename().string());
-  root.get("count", c.count);
-  root.get("seed", c.seed);
-  root.get("image_size", c.image_size);
-  std::string landmarks = point_source_name(c.landmarks), face_box = point_source_name(c.face_box);
-  root.get("landmarks", landmarks);
-  root.get("face_box", face_box);
-  c.landmarks = parse_point_source(landmarks, "landmarks");
-  c.face_box = parse_point_source(face_box, "face_box");
-  root.get("max_attempts", c.max_attempts);
-  root.get("detect_face_px", c.detect_face_px);
-  YamlMap al = root.map("alignment");
-  al.get("size", c.align_size);
-  al.get("margin", c.align_margin);
-  al.get("all_points", c.align_all_points);
-  al.finish();
-  YamlMap pose = root.map("pose");
-  pose.get("source", c.pose.source);
-  read_axis(pose, "yaw", c.pose.yaw);
-  read_axis(pose, "pitch", c.pose.pitch);
-  read_axis(pose, "roll", c.pose.roll);
-  std::string bank;
-  pose.get("bank", bank);
-  if (!bank.empty()) c.pose.bank = base_dir / bank;
-  pose.get("bank_jitter_deg", c.pose.bank_jitter_deg);
-  pose.finish();
-  YamlMap ex = root.map("expression");
-  ex.get("max_active", c.expression.max_active);
-  ex.get("neutral_fraction", c.expression.neutral_fraction);
-  ex.get("count_weights", c.expression.count_weights);
-  ex.get("min_value", c.expression.min_value);
-  std::string reasonable;
-  ex.get("reasonable", reasonable);
-  if (!reasonable.empty()) c.expression.reasonable = base_dir / reasonable;
-  ex.finish();
-  YamlMap id = root.map("identity");
-  id.get("sigma", c.identity.sigma);
-  id.get("every", c.identity.every);
-  id.get("generic_scale", c.identity.generic_scale);
-  id.get("generic_offset", c.identity.generic_offset);
-  id.finish();
+  YamlSections doc(YamlMap::parse(text, std::filesystem::path(name).filename().string()));
+  for_each_setting(c, [&](const std::string& key, auto& member, const char*) {
+    auto [m, leaf] = doc.leaf(key);
+    read_setting(m, leaf, member, base_dir);
+  });
+  YamlMap& root = doc.root();
   c.render.width = c.render.height = c.image_size;
   if (root.has("render")) {
     YamlMap r = root.map("render");
@@ -120,7 +96,7 @@ DatagenConfig parse_datagen_config(const std::string& text, const std::string& n
       throw Error(root.where() + ".render.image: set the size with image_size, not here");
     }
   }
-  root.finish();
+  doc.finish();
   try {
     validate(c);
   } catch (const Error& e) {

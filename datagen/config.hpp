@@ -1,6 +1,8 @@
 #pragma once
 // The datagen configuration (configs/datagen.yaml documents every key; the
 // struct defaults are the built-in defaults). Recorded verbatim in the dataset.
+// One list of settings (for_each_setting) drives parsing and the numeric
+// settings a dataset records, so a new key is added in one place.
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -13,15 +15,20 @@ namespace fxr::datagen {
 // or the mesh's own projected points.
 enum class PointSource { Detector, Projected };
 std::string point_source_name(PointSource s);  // "detector" | "projected"
-// Throws fxr::Error naming `what` unless text is detector or projected.
-PointSource parse_point_source(const std::string& text, const std::string& what);
+// Throws fxr::Error unless text is detector or projected.
+PointSource parse_point_source(const std::string& text);
+
+// Where head poses come from: truncated normals per axis, or a bank of
+// measured poses (a CSV) with jitter.
+enum class PoseSource { Parametric, Bank };
+PoseSource parse_pose_source(const std::string& text);  // parametric | bank
 
 struct AxisSpec {
   double mean = 0, sigma = 0, limit = 0;  // truncated normal in [mean-limit, mean+limit]
 };
 
 struct PoseSpec {
-  std::string source = "parametric";  // parametric | bank
+  PoseSource source = PoseSource::Parametric;
   AxisSpec yaw{0, 18, 45}, pitch{0, 10, 30}, roll{0, 6, 20};
   std::filesystem::path bank;         // CSV yaw,pitch,roll (degrees)
   double bank_jitter_deg = 2;         // Gaussian jitter around a bank pose
@@ -60,6 +67,45 @@ struct DatagenConfig {
   std::string source_text;             // the YAML as given ("" for defaults)
   std::filesystem::path base_dir;      // relative paths in the YAML are relative to this
 };
+
+// Calls f(key, member, record) for every setting the YAML holds (its render
+// section is render's own list), in file order; `key` is the YAML path,
+// `record` the name of the numeric setting the dataset records (nullptr for
+// those it does not: the config's text is recorded whole).
+template <typename C, typename F>
+void for_each_setting(C& c, F&& f) {
+  f("count", c.count, nullptr);
+  f("seed", c.seed, nullptr);
+  f("image_size", c.image_size, nullptr);
+  f("landmarks", c.landmarks, nullptr);
+  f("face_box", c.face_box, nullptr);
+  f("max_attempts", c.max_attempts, "max_attempts");
+  f("detect_face_px", c.detect_face_px, "detect_face_px");
+  f("alignment.size", c.align_size, nullptr);
+  f("alignment.margin", c.align_margin, nullptr);
+  f("alignment.all_points", c.align_all_points, "align_all_points");
+  f("pose.source", c.pose.source, nullptr);
+  f("pose.yaw.mean", c.pose.yaw.mean, nullptr);
+  f("pose.yaw.sigma", c.pose.yaw.sigma, "pose_yaw_sigma");
+  f("pose.yaw.limit", c.pose.yaw.limit, "pose_yaw_limit");
+  f("pose.pitch.mean", c.pose.pitch.mean, nullptr);
+  f("pose.pitch.sigma", c.pose.pitch.sigma, "pose_pitch_sigma");
+  f("pose.pitch.limit", c.pose.pitch.limit, "pose_pitch_limit");
+  f("pose.roll.mean", c.pose.roll.mean, nullptr);
+  f("pose.roll.sigma", c.pose.roll.sigma, "pose_roll_sigma");
+  f("pose.roll.limit", c.pose.roll.limit, "pose_roll_limit");
+  f("pose.bank", c.pose.bank, nullptr);
+  f("pose.bank_jitter_deg", c.pose.bank_jitter_deg, nullptr);
+  f("expression.max_active", c.expression.max_active, "max_active");
+  f("expression.neutral_fraction", c.expression.neutral_fraction, "neutral_fraction");
+  f("expression.count_weights", c.expression.count_weights, nullptr);
+  f("expression.min_value", c.expression.min_value, "min_value");
+  f("expression.reasonable", c.expression.reasonable, nullptr);
+  f("identity.sigma", c.identity.sigma, "identity_sigma");
+  f("identity.every", c.identity.every, "identity_every");
+  f("identity.generic_scale", c.identity.generic_scale, "generic_scale");
+  f("identity.generic_offset", c.identity.generic_offset, "generic_offset");
+}
 
 DatagenConfig default_datagen_config();
 // Unknown keys and bad values are errors naming the file and key.

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cstring>
 #include <map>
+#include <type_traits>
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
@@ -325,27 +326,17 @@ struct Generator::Impl {
       d.template_points.push_back(p.x());
       d.template_points.push_back(p.y());
     }
-    const auto& e = cfg.expression;
-    d.settings = {{"identity_sigma", cfg.identity.sigma},
-                  {"identity_every", cfg.identity.every},
-                  {"generic_scale", cfg.identity.generic_scale},
-                  {"generic_offset", cfg.identity.generic_offset},
-                  {"max_active", e.max_active},
-                  {"neutral_fraction", e.neutral_fraction},
-                  {"min_value", e.min_value},
-                  {"forbidden_pairs", static_cast<double>(reasonable.forbidden_pairs())},
-                  {"requires_rules", static_cast<double>(reasonable.requires_rules().size())},
-                  {"pose_yaw_sigma", cfg.pose.yaw.sigma},
-                  {"pose_yaw_limit", cfg.pose.yaw.limit},
-                  {"pose_pitch_sigma", cfg.pose.pitch.sigma},
-                  {"pose_pitch_limit", cfg.pose.pitch.limit},
-                  {"pose_roll_sigma", cfg.pose.roll.sigma},
-                  {"pose_roll_limit", cfg.pose.roll.limit},
-                  {"pose_bank_size", static_cast<double>(poses.bank_size())},
-                  {"randomize_render", cfg.render.randomize.enabled ? 1.0 : 0.0},
-                  {"align_all_points", cfg.align_all_points ? 1.0 : 0.0},
-                  {"max_attempts", cfg.max_attempts},
-                  {"detect_face_px", cfg.detect_face_px}};
+    d.settings.clear();
+    for_each_setting(cfg, [&](const std::string&, const auto& value, const char* record) {
+      if constexpr (std::is_arithmetic_v<std::decay_t<decltype(value)>>) {
+        if (record) d.settings[record] = static_cast<double>(value);
+      }
+    });
+    // What the character's rules, the pose bank and the render settings came to.
+    d.settings["forbidden_pairs"] = static_cast<double>(reasonable.forbidden_pairs());
+    d.settings["requires_rules"] = static_cast<double>(reasonable.requires_rules().size());
+    d.settings["pose_bank_size"] = static_cast<double>(poses.bank_size());
+    d.settings["randomize_render"] = cfg.render.randomize.enabled ? 1.0 : 0.0;
   }
 };
 

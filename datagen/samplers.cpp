@@ -1,11 +1,10 @@
 #include "datagen/samplers.hpp"
 
 #include <algorithm>
-#include <charconv>
-#include <sstream>
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "datagen/pose_bank.hpp"
 
 namespace fxr::datagen {
 namespace {
@@ -23,38 +22,8 @@ double clamp_axis(double v, const AxisSpec& a) { return std::clamp(v, a.mean - a
 
 }  // namespace
 
-std::vector<render::Pose> read_pose_bank(const std::filesystem::path& csv) {
-  std::istringstream in(read_file(csv));
-  std::vector<render::Pose> out;
-  std::string line;
-  for (int n = 1; std::getline(in, line); ++n) {
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    if (line.empty() || line[0] == '#') continue;
-    double v[3];
-    const char* p = line.data();
-    const char* end = p + line.size();
-    bool ok = true;
-    for (int i = 0; i < 3 && ok; ++i) {
-      while (p < end && *p == ' ') ++p;
-      const auto [q, ec] = std::from_chars(p, end, v[i]);
-      ok = ec == std::errc() && std::abs(v[i]) <= 90;
-      p = q;
-      while (p < end && *p == ' ') ++p;
-      if (i < 2) ok = ok && p < end && *p++ == ',';
-    }
-    ok = ok && p == end;  // three numbers, nothing after them
-    if (!ok) {
-      if (n == 1 && out.empty()) continue;  // a header
-      throw Error(csv.string() + ":" + std::to_string(n) + ": expected yaw,pitch,roll in degrees");
-    }
-    out.push_back({v[0], v[1], v[2]});
-  }
-  if (out.empty()) throw Error(csv.string() + ": no poses");
-  return out;
-}
-
 PoseSampler::PoseSampler(const PoseSpec& spec) : spec_(spec) {
-  if (spec.source == "bank") {
+  if (spec.source == PoseSource::Bank) {
     if (spec.bank.empty()) throw Error("datagen: pose.source is bank but pose.bank is not set");
     bank_ = read_pose_bank(spec.bank);
   }

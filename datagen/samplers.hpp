@@ -13,7 +13,7 @@ namespace fxr::datagen {
 
 class PoseSampler {
  public:
-  // Loads the bank when spec.source == "bank"; throws on a bad CSV.
+  // Loads the bank when spec.source is Bank; throws on a bad CSV.
   explicit PoseSampler(const PoseSpec& spec);
   render::Pose sample(Rng& rng) const;
   size_t bank_size() const { return bank_.size(); }
@@ -22,9 +22,6 @@ class PoseSampler {
   PoseSpec spec_;
   std::vector<render::Pose> bank_;
 };
-
-// Reads yaw,pitch,roll rows (degrees; a header line is allowed).
-std::vector<render::Pose> read_pose_bank(const std::filesystem::path& csv);
 
 class ExpressionSampler {
  public:

@@ -27,9 +27,9 @@ class FaceDetector {
   FaceDetector(FaceDetector&&) noexcept;
   // The most confident face, or nullopt, in `img` pixels. `scale` resizes the
   // image first: < 1 saves time on large faces (the detector's window is 80
-  // px), 2 finds faces under ~80 px.
+  // px), 2 finds faces under ~80 px. Requires: scale > 0.
   std::optional<FaceBox> detect(const Image& img, double scale = 1.0) const;
-  // Every face found, most confident first.
+  // Every face found, most confident first (equal scores in dlib's order).
   std::vector<FaceBox> detect_all(const Image& img, double scale = 1.0) const;
 
  private:
@@ -40,8 +40,12 @@ class FaceDetector {
 // Thread-safe after construction (prediction is const).
 class LandmarkPredictor {
  public:
+  // Throws fxr::Error when `model` is missing, not a dlib shape predictor
+  // (version 1), or predicts other than 68 points.
   explicit LandmarkPredictor(const std::filesystem::path& model = kDefaultPredictor);
   ~LandmarkPredictor();
+  // `box` in `img` pixels -> 68 points in `img` pixels, with their fractions
+  // (dlib's own predictor rounds them); points may fall outside the image.
   Points68 predict(const Image& img, const FaceBox& box) const;
 
  private:

@@ -24,8 +24,11 @@ Eigen::Isometry3d pose_transform(const Pose& pose, const Eigen::Vector3d& centre
 
 class Camera {
  public:
+  // Requires: fov_y_deg in (0, 180). Square pixels; the principal point is the
+  // image centre ((w-1)/2, (h-1)/2).
   Camera(int width, int height, double fov_y_deg, const Eigen::Isometry3d& world_from_camera);
-  // A camera at `eye` looking at `target`, world +Y up in the image.
+  // A camera at `eye` looking at `target`, world +Y up in the image. Requires:
+  // eye != target and the view not along world Y (the image's right is undefined).
   static Camera looking_at(int width, int height, double fov_y_deg, const Eigen::Vector3d& eye,
                            const Eigen::Vector3d& target);
 
@@ -41,6 +44,7 @@ class Camera {
   Camera in_frame(const Eigen::Isometry3d& world_from_frame) const;
 
   // Pixel coordinates of a point and its depth along the optical axis.
+  // project requires depth(p) > 0 (behind the camera the pixel is meaningless).
   Eigen::Vector2d project(const Eigen::Vector3d& p) const;
   double depth(const Eigen::Vector3d& p) const;
   Eigen::Vector3d origin() const { return world_from_camera_.translation(); }

@@ -1,6 +1,7 @@
 #include "render/face_renderer.hpp"
 
 #include <cmath>
+#include <nlohmann/json.hpp>
 #include <numbers>
 
 #include "core/error.hpp"
@@ -330,6 +331,26 @@ Frame FaceRenderer::render(const Weights& weights, const Pose& pose, uint64_t se
   });
   f.landmarks = std::move(state.landmarks);
   return f;
+}
+
+std::string landmarks_json(const Frame& f, const Character& c, const Weights& w, const Pose& pose, uint64_t seed,
+                           const std::string& image_name) {
+  nlohmann::json j;
+  j["image"] = image_name;
+  j["width"] = f.image.width;
+  j["height"] = f.image.height;
+  j["pose"] = {pose.yaw_deg, pose.pitch_deg, pose.roll_deg};
+  j["seed"] = seed;
+  nlohmann::json weights = nlohmann::json::object();
+  for (const auto& [k, v] : w) weights[c.targets[k].name] = v;
+  j["weights"] = weights;
+  j["convention"] = "pixels; the centre of pixel (i, j) is at (i, j)";
+  for (size_t i = 0; i < kNumLandmarks; ++i) {
+    j["landmarks"].push_back({f.landmarks.points[i].x(), f.landmarks.points[i].y()});
+    j["visible"].push_back(f.landmarks.visible[i] != 0);
+    j["vertex"].push_back(f.landmarks.vertex[i]);
+  }
+  return j.dump(2) + "\n";
 }
 
 }  // namespace fxr::render

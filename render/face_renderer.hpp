@@ -40,32 +40,45 @@ struct SceneState {
   Landmarks landmarks;
 };
 
+// Not thread-safe (every call poses the shared mesh): one per thread.
 class FaceRenderer {
  public:
+  // Requires: `character` outlives the renderer (it is kept by reference).
+  // `config` is copied as given (load_render_config validates it). Throws
+  // fxr::Error when Embree fails.
   FaceRenderer(const Character& character, const RenderConfig& config);
 
-  // The seed only matters when config.randomize.enabled.
+  // The seed only matters when config.randomize.enabled. Requires: weight
+  // indices < character.targets.size() (else std::out_of_range). Ensures: a
+  // config.width x config.height image that depends only on (weights, pose, seed)
+  // and the face set, not on earlier frames.
   Frame render(const Weights& weights, const Pose& pose, uint64_t seed = 0);
 
   // Poses the mesh for a frame without drawing it; albedo() then holds the
   // frame's per-vertex colours (skin tone included).
   SceneState prepare(const Weights& weights, const Pose& pose, uint64_t seed = 0);
   const std::vector<Vec3>& albedo() const { return albedo_; }
-  // Vertices of triangles that are not drawn (ICT's transparent eye helpers).
+  // Vertices of triangles that are not drawn (ICT's transparent eye helpers):
+  // one flag per vertex.
   std::vector<uint8_t> hidden_vertices() const;
   const RenderConfig& config() const { return config_; }
 
-  // Only the landmarks (no image): deform, refit, project. Much cheaper.
+  // Only the landmarks (no image): deform, refit, project. Much cheaper. The
+  // same landmarks render() gives for (weights, pose).
   Landmarks project_landmarks(const Weights& weights, const Pose& pose);
 
   // Renders another person of the same topology from now on (a neutral mesh
   // from Character::identity_face); eyeballs, head pivot and framing follow it.
+  // Requires: neutral.size() == character().vertex_count() (else InternalError).
   void set_face(std::vector<Vec3> neutral);
 
   // Steps of render(), public for tests and tools.
   void pose_mesh(const Weights& weights, bool with_normals = true);  // deform + eyes + normals + refit
   const std::vector<Vec3>& positions() const { return positions_; }  // model frame
+  // At the supersampled size (config.width x config.supersample, ...).
   Camera camera(const Pose& pose) const;              // camera in the model frame
+  // Requires: pose_mesh() done and `model_camera` from camera(); points come
+  // back in output pixels (the supersampling divided out).
   Landmarks landmarks(const Camera& model_camera) const;
   const RayTracer& tracer() const { return tracer_; }
   const Character& character() const { return character_; }
@@ -100,5 +113,12 @@ class FaceRenderer {
   Vec3 albedo_skin_;  // skin colour albedo_ was computed for
   std::vector<float> radiance_;
 };
+
+// What `fxr render --landmarks` writes beside a frame: the 68 projected
+// points (pixels, the centre of pixel (i, j) at (i, j)), their visibility and
+// vertex ids, with the image's name and size, pose, seed and weights.
+// Requires: `w`'s indices are c's targets. Ensures: the text ends in a newline.
+std::string landmarks_json(const Frame& f, const Character& c, const Weights& w, const Pose& pose, uint64_t seed,
+                           const std::string& image_name);
 
 }  // namespace fxr::render

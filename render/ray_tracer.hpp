@@ -44,23 +44,27 @@ class RayTracer {
   // drawn later does not depend on what was drawn first: set_positions only
   // refits it, and which of two triangles a ray along their shared edge hits
   // follows the topology). `threads` sizes Embree's own pool (0: all cores).
+  // Requires: every index < positions.size(). Throws fxr::Error when Embree fails.
   RayTracer(std::vector<Triangle> triangles, std::span<const Vec3> positions, unsigned threads);
   ~RayTracer();
   RayTracer(const RayTracer&) = delete;
   RayTracer& operator=(const RayTracer&) = delete;
 
   // Copies positions (as many as the constructor's) into Embree's vertex
-  // buffer and refits the BVH.
+  // buffer and refits the BVH. Requires: no intersect/occluded/render running
+  // meanwhile (those are const and may run on many threads together).
   void set_positions(std::span<const Vec3> positions);
 
-  // First hit beyond t_near along a unit direction.
+  // First hit beyond t_near along a unit direction; Hit::t is its distance.
   std::optional<Hit> intersect(const Eigen::Vector3f& origin, const Eigen::Vector3f& dir,
                                float t_near = 0.0f) const;
   // True when something lies between origin and origin + t_max * dir.
   bool occluded(const Eigen::Vector3f& origin, const Eigen::Vector3f& dir, float t_max) const;
 
   // Linear RGB radiance, row-major, 3 floats a pixel. Camera and lights must be
-  // in the mesh's coordinates.
+  // in the mesh's coordinates. Requires: surface spans one entry per vertex;
+  // `pool` not in use elsewhere. Ensures: radiance resized to camera width x
+  // height x 3, unclamped (encode_srgb clamps); each pixel independent of scheduling.
   void render(const Camera& camera, const Lighting& lighting, const Surface& surface,
               WorkerPool& pool, std::vector<float>& radiance) const;
 
@@ -72,7 +76,8 @@ class RayTracer {
   std::vector<Triangle> triangles_;
 };
 
-// Linear [0,1] -> 8-bit sRGB, one value or a whole buffer.
+// Linear [0,1] -> 8-bit sRGB, one value or a whole buffer: <= 0 and NaN give 0,
+// >= 1 gives 255. Requires: `out` holds linear.size() bytes.
 uint8_t encode_srgb(float linear);
 void encode_srgb(std::span<const float> linear, uint8_t* out);
 

@@ -51,6 +51,7 @@ void read_render_config(YamlMap& root, RenderConfig& c) {
 
   YamlMap light = root.map("lighting");
   light.get("ambient", c.ambient);
+  if (!(c.ambient >= 0)) throw Error(light.where() + ".ambient: must be >= 0");
   get_vec3(light, "background", c.background);
   if (light.has("lights")) {
     c.lights.clear();
@@ -82,12 +83,23 @@ void read_render_config(YamlMap& root, RenderConfig& c) {
   rnd.get("skin_tone", c.randomize.skin_tone);
   rnd.get("background", c.randomize.background);
   rnd.finish();
+  // Jitter past these would turn lights around or make them negative.
+  if (!(c.randomize.light_azimuth_deg >= 0 && c.randomize.light_azimuth_deg <= 180) ||
+      !(c.randomize.light_elevation_deg >= 0 && c.randomize.light_elevation_deg <= 90)) {
+    throw Error(rnd.where() + ": light_azimuth_deg must be in [0, 180] and light_elevation_deg in [0, 90]");
+  }
+  if (!(c.randomize.intensity >= 0 && c.randomize.intensity <= 1)) {
+    throw Error(rnd.where() + ".intensity: must be in [0, 1] (a relative jitter)");
+  }
 
   YamlMap gaze = root.map("gaze");
   gaze.get("max_horizontal_deg", c.gaze.max_horizontal_deg);
   gaze.get("max_up_deg", c.gaze.max_up_deg);
   gaze.get("max_down_deg", c.gaze.max_down_deg);
   gaze.finish();
+  for (const double a : {c.gaze.max_horizontal_deg, c.gaze.max_up_deg, c.gaze.max_down_deg}) {
+    if (!(a >= 0 && a <= 60)) throw Error(gaze.where() + ": the maximum gaze angles must be in [0, 60] degrees");
+  }
 }
 
 RenderConfig load_render_config(const std::filesystem::path& file) {

@@ -61,6 +61,12 @@ struct RenderConfig {
 
 // Reads a YAML file over the defaults; unknown keys are errors.
 RenderConfig load_render_config(const std::filesystem::path& file);
+// Reads `root`'s keys over `cfg` (absent keys keep its values) and rejects
+// unknown keys in its sub-maps; root.finish() is the caller's (the map may hold
+// more). Throws fxr::Error, naming where, for width/height outside [16, 8192],
+// supersample outside 1-4, a backend not embree|blender, blender samples outside
+// 1-4096, fov_y_deg outside (1, 120), distance <= 0.2, an intensity < 0, or a
+// colour/vector not of 3 numbers. Ambient, randomize and gaze are not checked.
 void read_render_config(YamlMap& root, RenderConfig& cfg);
 
 }  // namespace fxr::render

@@ -12,7 +12,9 @@ struct SheetOptions {
   uint64_t seed = 0;
 };
 
-// The renderer's configured size is the tile size.
+// The renderer's configured size is the tile size. Tile i is rendered with
+// seed options.seed + i. Requires: options.columns >= 1. Leaves the renderer
+// posed for the last tile.
 Image render_sheet(FaceRenderer& renderer, const SheetOptions& options);
 
 }  // namespace fxr::render

@@ -80,7 +80,7 @@ std::optional<face::Points68> actor_neutral(const Track& t, const face::Alignmen
   for (size_t i = 0; i < t.frames.size(); ++i) {
     if (rest[i]) frames.push_back(face::align(t.frames[i].landmarks, tmpl));
   }
-  if (frames.size() < min_frames) return std::nullopt;
+  if (frames.empty() || frames.size() < min_frames) return std::nullopt;
   face::Points68 out{};
   std::vector<float> v(frames.size());
   for (size_t j = 0; j < kNumLandmarks; ++j) {

@@ -276,14 +276,9 @@ struct SimilarityScorer::Impl {
     // Least squares reads what the network read (calibrated, when it was).
     float flat[2 * kNumLandmarks];
     face::write_points(r.network_input, flat);
-    Weights predicted, fitted;
-    for (size_t k = 0; k < target.size(); ++k) {
-      if (r.weights[k] > 0) predicted.emplace_back(target[k], r.weights[k]);
-    }
+    const Weights predicted = sparse_weights(r.weights.data(), target.size(), target);
     const std::vector<float> ls = least_squares.solve(flat);
-    for (size_t k = 0; k < ls.size(); ++k) {
-      if (ls[k] > 0) fitted.emplace_back(k, ls[k]);
-    }
+    const Weights fitted = sparse_weights(ls.data(), ls.size());
     std::array<face::Points68, 3> got;
     const Weights* methods[3] = {&predicted, nullptr, &fitted};
     for (int m = 0; m < 3; ++m) {

@@ -16,7 +16,8 @@ namespace fxr::retarget {
 enum Side { kLeft = 0, kRight = 1 };
 
 // Eyelid openness: mean lid distance (two vertical pairs) over the corner
-// distance of one eye (the "eye aspect ratio"; ~0.3 open, ~0.1 shut).
+// distance of one eye (the "eye aspect ratio"; ~0.3 open, ~0.1 shut); 0 when
+// the corners coincide.
 double eye_openness(const face::Points68& p, Side side);
 
 // Online 2-means over one eye's openness: an 'open' and a 'closed' centre,
@@ -48,7 +49,8 @@ class BlinkCalibrator {
   BlinkCalibrator() : BlinkCalibrator(Options{}) {}
   explicit BlinkCalibrator(const Options& o) : o_(o) {}
   // Updates the centres with this frame, then returns its blink weight in [0,1]:
-  // 0 at the open centre, 1 at the closed one, the low edge cut off.
+  // 0 at the open centre, 1 at the closed one, the low edge cut off. Stateful:
+  // one calibrator per eye and track, fed frames in order.
   double update(double openness);
   // A face alone (a photo): the same mapping with the priors as centres.
   static double from_priors(double openness, const Options& o);
@@ -65,7 +67,8 @@ class BlinkCalibrator {
 // distances in radius) darkest against the ring around it, over the eye's
 // inside only (its landmark polygon pulled 15% in, clear of lashes and liner),
 // to a fraction of a pixel by a parabola through the scores. nullopt when the eye
-// is too small or shut to search. (Timm & Barth's means of gradients, used
+// is too small or shut to search (corners under 6 px apart, openness under 0.08)
+// or no disc is darker than its ring. (Timm & Barth's means of gradients, used
 // before, locked onto the lash line: `scripts/bench.sh eyes`.)
 std::optional<face::Vec2> locate_iris(const Image& img, const face::Points68& p, Side side);
 
@@ -117,7 +120,9 @@ class GazeCalibrator {
   GazeCalibrator() : GazeCalibrator(Options{}) {}
   explicit GazeCalibrator(const Options& o);
   // `blink` in [0,1] suppresses gaze while the eye closes (the lid, not the
-  // iris, moves the measured centre then): none at 0, all from 0.5 on.
+  // iris, moves the measured centre then): none at 0, all from 0.5 on. Learns
+  // the median only with calibrate and blink < 0.3. Ensures: every weight in
+  // [0,1], at most one of in/out and one of up/down non-zero.
   GazeWeights update(const GazeOffset& g, double blink);
   // The weights `g` reads as now, with the eye open, learning nothing.
   GazeWeights peek(const GazeOffset& g) const;
@@ -154,6 +159,7 @@ class EyeModule {
     double keep = 0;        // 1 open ... 0 from blink 0.5 on (or no iris)
   };
   EyeModule(Side side, const Options& o);
+  // Stateful unless o.photo: one module per eye and track, fed frames in order.
   Reading read(const Image& img, const face::Points68& p, const render::Pose& pose);
 
  private:
@@ -168,7 +174,7 @@ class EyeModule {
 // foreshortened) and how open it is, then given back to each eye, faded by its
 // own keep. Halves one iris' noise and cancels what the eyes read in opposite
 // directions; vergence is lost. Leaves the readings alone when neither eye
-// has an iris.
+// has an iris. Requires: both readings from `p`'s frame. Only `gaze` changes.
 void conjugate_gaze(std::array<EyeModule::Reading, 2>& eyes, const face::Points68& p);
 
 }  // namespace fxr::retarget

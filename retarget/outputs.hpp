@@ -16,6 +16,8 @@ struct PhotoRow {
   int face = -1;     // 0 = most confident; -1: no face (or only one face a photo is read)
 };
 
+// Requires (of every writer below): a found frame's weights in `names` order,
+// one per name; `photos` empty or one per frame. Frame i's time is i / fps.
 struct Track {
   std::vector<std::string> names;  // the model's blendshapes, in its order
   double fps = 30;
@@ -37,10 +39,13 @@ const std::vector<std::string>& arkit_names();
 const std::vector<std::string>& arkit_pascal_names();
 // One frame in ARKit terms: shapes the model has by name, split Left/Right
 // pairs merged into ARKit's single shape by their mean, the rest 0.
+// Requires: weights.size() == names.size(). Ensures: 52 values in arkit_names() order.
 std::vector<float> to_arkit(const std::vector<std::string>& names, const std::vector<float>& weights);
 // The Live Link Face CSV layout: Timecode (HH:MM:SS:FF.mmm),BlendShapeCount,
 // the 52 shapes in PascalCase, HeadYaw,HeadPitch,HeadRoll (radians), and the
 // six eye angles (0). A frame without a face has count 0 and empty fields.
+// The head angles are `pose` (not camera_pose); frames are numbered within each
+// second at round(fps).
 std::string track_arkit_csv(const Track& t);
 
 // [{"frame", "time_s", "face_found", "weights": {name: w}, "pose": [y,p,r],
@@ -52,7 +57,8 @@ std::string track_json(const Track& t);
 
 // The character (identity modes left out) with the track as a glTF animation:
 // morph weights (all of the character's targets) and the head's rotation
-// about its pivot, one key per frame with a face.
+// about its pivot, one key per frame with a face. Targets of `c` the track
+// lacks (matched by name) stay at 0.
 std::string track_glb(const Track& t, const Character& c);
 
 }  // namespace fxr::retarget

@@ -105,12 +105,6 @@ EyeModule eye_module(const RetargetOptions& o, Side side, bool photo) {
 
 }  // namespace
 
-std::optional<size_t> index_of(const std::vector<std::string>& names, const std::string& name) {
-  const auto it = std::find(names.begin(), names.end(), name);
-  if (it == names.end()) return std::nullopt;
-  return static_cast<size_t>(it - names.begin());
-}
-
 Ema::Ema(double alpha) : alpha_(static_cast<float>(alpha)) {
   if (!(alpha > 0 && alpha <= 1)) throw Error("--ema: alpha must be in (0, 1]");
 }

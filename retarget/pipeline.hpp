@@ -104,9 +104,6 @@ class Retargeter {
   std::unique_ptr<Impl> impl_;
 };
 
-// Where `name` is in `names` (the model's blendshapes), or nullopt.
-std::optional<size_t> index_of(const std::vector<std::string>& names, const std::string& name);
-
 // The inner-lip gap (mean of the three vertical pairs 61-67, 62-66, 63-65)
 // over the outer eye-corner distance: how open the mouth is, from landmarks.
 double lip_gap(const face::Points68& p);

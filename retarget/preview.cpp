@@ -63,9 +63,7 @@ Image Preview::compose(const Image& frame, const FrameResult& r) {
     Weights w;
     render::Pose pose;
     if (r.found) {
-      for (size_t k = 0; k < a.target.size(); ++k) {
-        if (r.weights[k] > 0) w.emplace_back(a.target[k], r.weights[k]);
-      }
+      w = sparse_weights(r.weights.data(), a.target.size(), a.target);
       pose = r.pose;
     }
     const render::Frame f = a.renderer->render(w, pose);

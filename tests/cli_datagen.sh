@@ -92,6 +92,19 @@ expect_error "corrupt part file on --resume" "corrupt part file" "$o" "$fxr" dat
 rm -rf "$o.parts"
 printf 'not hdf5' > "$work/junk.h5"
 expect_error "dataset info on a non-dataset" "not an HDF5 file" "" "$fxr" dataset info "$work/junk.h5"
+# The seal: a dataset edited in place by h5py is refused until rehashed, then
+# read with the edit.
+cp "$work/ref.h5" "$work/edited.h5"
+/usr/bin/python3 -c 'import h5py, sys; f = h5py.File(sys.argv[1], "r+"); f["weights"][0, 0] = 0.5; f.close()' \
+  "$work/edited.h5" || fail "h5py edit"
+expect_error "dataset edited in place" "differ from the checksum in its fxr seal" "" "$fxr" dataset info "$work/edited.h5"
+"$fxr" dataset rehash "$work/edited.h5" 2>/dev/null || fail "dataset rehash"
+"$fxr" dataset info "$work/edited.h5" >/dev/null || fail "rehashed dataset refused"
+/usr/bin/python3 -c 'import h5py, sys; assert h5py.File(sys.argv[1], "r")["weights"][0, 0] == 0.5' "$work/edited.h5" \
+  || fail "rehash lost the edit"
+cp "$work/ref.h5" "$work/same.h5" && "$fxr" dataset rehash "$work/same.h5" 2>/dev/null && cmp -s "$work/ref.h5" "$work/same.h5" \
+  || fail "rehash of an unedited dataset changed its bytes"
+echo "ok: an edited dataset is refused until fxr dataset rehash"
 echo "datagen cli ok"
 
 # fxr poses estimate: renders at known poses come back within a few degrees, and

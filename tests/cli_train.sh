@@ -147,6 +147,10 @@ expect_error "missing dataset file" "no such file" "$o" "$fxr" train --data "$wo
 expect_error "resume as another variant" "holds a 'full' run, not 'conv'" "" "$fxr" train --data "$work/d.h5" --config "$work/train.yaml" --variant conv --out "$work/full" --resume --character "$character"
 expect_error "run exists" "already holds a run" "" "$fxr" train --data "$work/d.h5" --config "$work/train.yaml" --out "$work/full" --character "$character"
 cp -r "$work/full" "$work/mixed" && cp "$work/ablation/conv/best.pt" "$work/mixed/best.pt"
+expect_error "checkpoint replaced" "not the checkpoint model.json records" "$work/p.h5" "$fxr" predict --model "$work/mixed" --data "$work/d.h5" -o "$work/p.h5"
+# A run of an fxr that recorded no checkpoint hashes: torch's own checks.
+/usr/bin/python3 -c 'import json, sys; m = json.load(open(sys.argv[1])); del m["checkpoints"]; json.dump(m, open(sys.argv[1], "w"))' \
+  "$work/mixed/model.json" || fail "model.json edit"
 expect_error "checkpoint of another variant" "a checkpoint of another variant?" "$work/p.h5" "$fxr" predict --model "$work/mixed" --data "$work/d.h5" -o "$work/p.h5"
 printf 'not a checkpoint' > "$work/mixed/best.pt"
 expect_error "corrupt checkpoint" "not a torch checkpoint" "$work/p.h5" "$fxr" predict --model "$work/mixed" --data "$work/d.h5" -o "$work/p.h5"

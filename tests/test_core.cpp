@@ -139,6 +139,10 @@ TEST(WorkerPool, EveryItemRunsOnceOnAWorkerAndTheFirstErrorStopsTheRest) {
   EXPECT_LT(started.load(), 100000u) << "items after the error are not handed out";
   pool.parallel_for(5, [&](size_t i) { runs[i] = 7; });  // the pool works after an error
   EXPECT_EQ(runs[4], 7);
+  // Not re-entrant: a call from inside a job is a bug, reported as one.
+  EXPECT_THROW(pool.parallel_for(4, [&](size_t) { pool.parallel_for(2, [](size_t) {}); }), InternalError);
+  pool.parallel_for(5, [&](size_t i) { runs[i] = 8; });
+  EXPECT_EQ(runs[4], 8);
 }
 
 TEST(AtomicFile, WritesAndReplacesWithoutLeftovers) {

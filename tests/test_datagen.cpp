@@ -10,6 +10,7 @@
 #include "core/error.hpp"
 #include "core/image.hpp"
 #include "datagen/config.hpp"
+#include "datagen/dataset_stats.hpp"
 #include "datagen/generator.hpp"
 #include "datagen/reasonable.hpp"
 #include "datagen/samplers.hpp"
@@ -128,7 +129,7 @@ TEST(Samplers, PosesStayInsideTheirLimitsOver100kDraws) {
   EXPECT_NEAR(sum / 1e5, 0.0, 0.3);
   EXPECT_NEAR(std::sqrt(sq / 1e5), 17.3, 0.5) << "sigma 18 truncated at 45";
   // A bank: draws stay near its poses and inside the limits.
-  spec.source = "bank";
+  spec.source = PoseSource::Bank;
   spec.bank = write_tmp("bank.csv", "yaw,pitch,roll\n10,5,0\n-44,0,3\n");
   const PoseSampler b(spec);
   EXPECT_EQ(b.bank_size(), 2u);
@@ -164,6 +165,109 @@ TEST(Config, DefaultsFileMatchesBuiltInsAndBadKeysAreNamed) {
   EXPECT_NE(error_of([&] { load_datagen_config(zero); }).find("max_active must be >= 1"), std::string::npos);
 }
 
+TEST(Config, EveryNestedKeyReachesItsMemberAndEnumsAreNamed) {
+  const auto f = write_tmp("d4.yaml",
+                           "landmarks: projected\npose:\n  source: bank\n  bank: poses.csv\n"
+                           "  pitch: {mean: 2, sigma: 3, limit: 20}\nalignment: {all_points: true, size: 96}\n"
+                           "identity: {every: 7}\nexpression: {reasonable: r.yaml}\n");
+  const DatagenConfig c = load_datagen_config(f);
+  EXPECT_EQ(c.landmarks, PointSource::Projected);
+  EXPECT_EQ(c.face_box, PointSource::Detector) << "unset keys keep their defaults";
+  EXPECT_EQ(c.pose.source, PoseSource::Bank);
+  EXPECT_EQ(c.pose.bank, f.parent_path() / "poses.csv") << "paths are relative to the file";
+  EXPECT_EQ(c.expression.reasonable, f.parent_path() / "r.yaml");
+  EXPECT_EQ(c.pose.pitch.mean, 2);
+  EXPECT_EQ(c.pose.pitch.sigma, 3);
+  EXPECT_EQ(c.pose.pitch.limit, 20);
+  EXPECT_EQ(c.pose.yaw.sigma, default_datagen_config().pose.yaw.sigma);
+  EXPECT_TRUE(c.align_all_points);
+  EXPECT_EQ(c.align_size, 96);
+  EXPECT_EQ(c.identity.every, 7);
+  const auto bad_enum = write_tmp("d5.yaml", "pose: {source: bnk}\n");
+  EXPECT_EQ(error_of([&] { load_datagen_config(bad_enum); }), "d5.yaml.pose.source: must be parametric or bank, not 'bnk'");
+  const auto bad_axis = write_tmp("d6.yaml", "pose: {roll: {limit: 100}}\n");
+  EXPECT_EQ(error_of([&] { load_datagen_config(bad_axis); }),
+            bad_axis.string() + ": datagen: pose.roll: need sigma >= 0 and 0 <= limit <= 90");
+}
+
+TEST(DatasetStats, CountsMissesActiveTargetsPosesAndDetectorError) {
+  Dataset d;
+  d.resize(2, 3);
+  d.blendshape_names = {"a", "b", "c"};
+  d.total_count = 2;
+  d.attempts = {1, 3};  // two misses
+  d.weights = {0.5f, 0, 0.2f, 0, 0, 0};
+  d.pose = {10, -4, 0, -20, 2, 6};
+  for (size_t i = 0; i < 2; ++i) {
+    for (size_t j = 0; j < kNumLandmarks; ++j) {
+      const float x = j == 45 ? 150.0f : 100.0f;  // outer eye corners 50 px apart
+      d.image_landmarks_projected[i * kLandmarkFloats + 2 * j] = x;
+      d.image_landmarks_projected[i * kLandmarkFloats + 2 * j + 1] = 80;
+      d.image_landmarks[i * kLandmarkFloats + 2 * j] = x + 3;  // every detector point 5 px off
+      d.image_landmarks[i * kLandmarkFloats + 2 * j + 1] = 84;
+    }
+  }
+  const DatasetStats st = dataset_stats(d);
+  EXPECT_EQ(st.draws, 4u);
+  EXPECT_NEAR(st.landmark_error_px, 5.0, 1e-6);
+  EXPECT_NEAR(st.landmark_error_iod, 0.1, 1e-6);
+  EXPECT_EQ(st.active_hist, (std::vector<size_t>{1, 0, 1, 0}));
+  EXPECT_EQ(st.active, (std::vector<size_t>{1, 0, 1}));
+  EXPECT_DOUBLE_EQ(st.pose[0].min, -20);
+  EXPECT_DOUBLE_EQ(st.pose[0].max, 10);
+  EXPECT_DOUBLE_EQ(st.pose[0].mean, -5);
+  EXPECT_DOUBLE_EQ(st.pose[0].sd, 15);
+  EXPECT_DOUBLE_EQ(st.pose[2].sd, 3);
+  const std::string report = dataset_report(d, "x.h5");
+  EXPECT_EQ(report.rfind("x.h5: 2 samples (samples 0-1 of 2), 3 blendshapes\n", 0), 0u) << report;
+  EXPECT_NE(report.find("detector: 2 misses in 4 draws (50.00%)"), std::string::npos) << report;
+  EXPECT_NE(report.find("mean 5.00 px in the image (10.0% of the eye-corner distance)"), std::string::npos) << report;
+  EXPECT_NE(report.find("active targets per sample:  0: 50.0%  2: 50.0%\n"), std::string::npos) << report;
+  Dataset empty;
+  EXPECT_EQ(dataset_report(empty, "e.h5").find("detector:"), std::string::npos) << "no samples: the record only";
+  EXPECT_THROW(dataset_stats(empty), Error);
+}
+
+TEST(Dataset, TheSealRefusesChangedBytesBeforeLibhdf5ReadsThem) {
+  Dataset d;
+  d.resize(3, 2);
+  d.blendshape_names = {"jawOpen", "mouthSmileLeft"};
+  d.weights = {0.25f, 0, 0, 0.75f, 0.123456f, 0};
+  d.template_points.assign(kLandmarkFloats, 64.0f);
+  d.settings = {{"identity_every", 50}};
+  const fs::path file = test::tmp_dir() / "sealed.h5", again = test::tmp_dir() / "sealed2.h5";
+  write_dataset(d, file);
+  write_dataset(d, again);
+  const std::string bytes = read_file(file);
+  EXPECT_EQ(bytes, read_file(again)) << "same dataset, same bytes";
+  EXPECT_EQ(bytes.rfind("fxr-hdf5-seal fnv1a64 ", 0), 0u);
+  const Dataset back = read_dataset(file);
+  EXPECT_EQ(back.weights, d.weights);
+  EXPECT_EQ(back.blendshape_names, d.blendshape_names);
+  EXPECT_EQ(back.settings, d.settings);
+
+  const std::string refused = ": its bytes differ from the checksum in its fxr seal";
+  // An edit in place (as h5py would make it): one weight's bytes changed.
+  const float old_weight = 0.123456f, new_weight = 0.5f;
+  const std::string from(reinterpret_cast<const char*>(&old_weight), 4), to(reinterpret_cast<const char*>(&new_weight), 4);
+  const size_t at = bytes.find(from);
+  ASSERT_NE(at, std::string::npos);
+  std::string edited = bytes;
+  edited.replace(at, 4, to);
+  write_file_atomic(file, edited);
+  EXPECT_NE(error_of([&] { read_dataset(file); }).find(file.string() + refused), std::string::npos);
+  EXPECT_EQ(read_dataset(file, Seal::Ignore).weights[4], 0.5f) << "fxr dataset rehash reads it as it is";
+  write_file_atomic(file, bytes.substr(0, bytes.size() - 100));
+  EXPECT_NE(error_of([&] { read_dataset(file); }).find(refused), std::string::npos) << "truncated";
+  // A sealed file whose bytes became the ones that make libhdf5 1.10 read
+  // past its buffers (tests/fuzz/known): refused before libhdf5 opens it.
+  std::string seal = "fxr-hdf5-seal fnv1a64 0123456789abcdef bytes 100\n";
+  seal.resize(512, '\0');
+  write_file_atomic(file, seal + read_file(kConfigs.parent_path() /
+                                           "tests/fuzz/known/dataset/crash-5b864634d9b62b37385a20218b4d81de5de0e384"));
+  EXPECT_NE(error_of([&] { read_dataset(file); }).find(refused), std::string::npos);
+}
+
 // Small, fast runs: projected landmarks (no detector) unless stated.
 DatagenConfig small_config(int count, const std::string& landmarks = "projected") {
   DatagenConfig c = default_datagen_config();
@@ -172,7 +276,7 @@ DatagenConfig small_config(int count, const std::string& landmarks = "projected"
   c.image_size = 128;
   c.render.width = c.render.height = 128;
   c.identity.every = 10;
-  c.landmarks = c.face_box = parse_point_source(landmarks, "landmarks");
+  c.landmarks = c.face_box = parse_point_source(landmarks);
   c.expression.reasonable = kConfigs / "reasonable.yaml";
   c.source_text = "# test config " + landmarks;
   return c;

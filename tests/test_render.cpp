@@ -5,13 +5,31 @@
 #include <cmath>
 #include <numbers>
 
+#include "core/atomic_file.hpp"
 #include "core/image.hpp"
 #include "render/face_renderer.hpp"
 #include "render/ray_tracer.hpp"
+#include "render/render_config.hpp"
 #include "test_util.hpp"
 
 namespace fxr::render {
 namespace {
+
+TEST(RenderConfig, JitterAmbientAndGazeOutOfRangeAreNamed) {
+  auto error_for = [](const std::string& yaml) {
+    const auto file = test::tmp_dir() / "render_bad.yaml";
+    write_file_atomic(file, yaml);
+    return test::error_of([&] { load_render_config(file); });
+  };
+  EXPECT_EQ(error_for("randomize: {intensity: 1.5}\n"),
+            "render_bad.yaml.randomize.intensity: must be in [0, 1] (a relative jitter)");
+  EXPECT_EQ(error_for("randomize: {light_azimuth_deg: -5}\n"),
+            "render_bad.yaml.randomize: light_azimuth_deg must be in [0, 180] and light_elevation_deg in [0, 90]");
+  EXPECT_EQ(error_for("lighting: {ambient: -0.1}\n"), "render_bad.yaml.lighting.ambient: must be >= 0");
+  EXPECT_EQ(error_for("gaze: {max_up_deg: .nan}\n"),
+            "render_bad.yaml.gaze: the maximum gaze angles must be in [0, 60] degrees");
+  EXPECT_EQ(error_for("randomize: {intensity: 1}\n"), "no error");
+}
 
 constexpr double kPi = std::numbers::pi;
 

@@ -1,6 +1,7 @@
 // The landmarks-to-weights networks, the trainer and the metrics (train/).
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <filesystem>
 #include <functional>
 #include <map>
@@ -466,6 +467,22 @@ TEST(Trainer, ResumedRunEqualsAnUninterruptedOneAndCheckpointsPredictIdentically
   o.resume = false;
   train(fast_config("conv", 1), o);
   fs::copy_file(c / "best.pt", a / "best.pt", fs::copy_options::overwrite_existing);
+  EXPECT_EQ(error_of([&] { Model bad(a); }), (a / "best.pt").string() +
+            ": not the checkpoint model.json records (corrupt, or replaced since training; restore it or train again)");
+  // The recorded hash keeps torch's parser from bytes that make it allocate
+  // gigabytes (tests/fuzz/known): refused at once.
+  fs::copy_file(kConfigs.parent_path() / "tests/fuzz/known/checkpoint/timeout-d0a4efd85e68f9ede838070e412da2bb1fc8806b",
+                a / "best.pt", fs::copy_options::overwrite_existing);
+  const auto t0 = std::chrono::steady_clock::now();
+  EXPECT_NE(error_of([&] { Model bad(a); }).find("not the checkpoint model.json records"), std::string::npos);
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 5.0);
+  // A run that records no hashes (an older fxr's): torch's own checks.
+  fs::copy_file(c / "best.pt", a / "best.pt", fs::copy_options::overwrite_existing);
+  nlohmann::json unrecorded = nlohmann::json::parse(read_file(a / "model.json"));
+  ASSERT_TRUE(unrecorded.contains("checkpoints"));
+  EXPECT_EQ(unrecorded["checkpoints"].size(), 2u) << "best.pt and last.pt";
+  unrecorded.erase("checkpoints");
+  write_file_atomic(a / "model.json", unrecorded.dump());
   EXPECT_NE(error_of([&] { Model bad(a); }).find("a checkpoint of another variant?"), std::string::npos);
   // model.json entries out of range are one line naming the file, before
   // any network is built.
@@ -487,6 +504,8 @@ TEST(Trainer, ResumedRunEqualsAnUninterruptedOneAndCheckpointsPredictIdentically
   EXPECT_EQ(with([](auto& m) { m["format"] = "2"; }),
             edited.string() + ": a run of an older fxr (run format 0, this fxr reads 2); train it again");
   EXPECT_EQ(with([](auto& m) { m = nlohmann::json::array(); }), file + ": not a run's model.json (not an object)");
+  EXPECT_EQ(with([](auto& m) { m["checkpoints"] = {{"best.pt", 7}}; }),
+            file + ": 'checkpoints' must map checkpoint names to hashes");
   EXPECT_EQ(with([](auto&) {}), "no error");
 }
 

@@ -11,17 +11,6 @@
 #include "render/face_renderer.hpp"
 
 namespace fxr::train {
-namespace {
-
-Weights sparse(const float* w, size_t k) {
-  Weights out;
-  for (size_t t = 0; t < k; ++t) {
-    if (w[t] > 1e-5f) out.emplace_back(t, w[t]);
-  }
-  return out;
-}
-
-}  // namespace
 
 face::AlignmentTemplate dataset_template(const Dataset& d) {
   face::AlignmentTemplate t;
@@ -92,13 +81,7 @@ void add_reprojection(Metrics& e, const Dataset& d, const std::vector<size_t>& s
                       const std::vector<float>& pred, const Character& character,
                       const std::vector<std::vector<int>>& regions, unsigned threads) {
   const size_t k = d.targets;
-  if (character.targets.size() != k) throw Error("evaluate: the character's blendshapes differ from the dataset's");
-  for (size_t t = 0; t < k; ++t) {
-    if (character.targets[t].name != d.blendshape_names[t]) {
-      throw Error("evaluate: the character's blendshape " + std::to_string(t) + " is '" + character.targets[t].name +
-                  "', the dataset's '" + d.blendshape_names[t] + "' (another character?)");
-    }
-  }
+  const std::vector<size_t> target = target_indices(character, d.blendshape_names, "dataset");
   // The camera comes from the recorded config; seed, identity and size from
   // the file's own attributes (they hold even for datasets made in code).
   datagen::DatagenConfig cfg = datagen::parse_datagen_config(d.config, "the dataset's config", d.config_dir);
@@ -135,7 +118,7 @@ void add_reprojection(Metrics& e, const Dataset& d, const std::vector<size_t>& s
       }
       const render::Pose pose{d.pose[3 * i], d.pose[3 * i + 1], d.pose[3 * i + 2]};
       auto aligned = [&](const float* w) {
-        return face::align(renderer.project_landmarks(sparse(w, k), pose).points, tmpl);
+        return face::align(renderer.project_landmarks(sparse_weights(w, k, target), pose).points, tmpl);
       };
       const face::Points68 a = aligned(&pred[s * k]), b = aligned(&d.weights[i * k]);
       double sum = 0;
@@ -167,6 +150,7 @@ constexpr double kSparsity = 5.0;
 }
 
 LeastSquaresBaseline::LeastSquaresBaseline(const Character& character) : k_(character.targets.size()) {
+  for (const auto& t : character.targets) names_.push_back(t.name);
   const size_t n = kNumLandmarks - kFirstInner;
   std::vector<int> slot(character.neutral.size(), -1);
   for (size_t j = 0; j < n; ++j) {
@@ -258,7 +242,9 @@ std::vector<float> LeastSquaresBaseline::solve(const float* aligned) const {
 
 std::vector<float> LeastSquaresBaseline::solve_all(const Dataset& d, const std::vector<float>& landmarks,
                                                    const std::vector<size_t>& samples) const {
-  if (d.targets != k_) throw Error("least squares: the character's blendshapes differ from the dataset's");
+  if (d.blendshape_names != names_) {
+    throw Error("least squares: the dataset's blendshapes are not the character's (in name and order)");
+  }
   std::vector<float> out(samples.size() * k_);
   WorkerPool pool;
   pool.parallel_for(samples.size(), [&](size_t s) {

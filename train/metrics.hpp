@@ -33,18 +33,26 @@ struct Metrics {
 // A target counts as learned when its R2 on the test split is above this.
 inline constexpr double kLearnedR2 = 0.5;
 
-// The mean of each target's weight over the samples (K values).
+// The mean of each target's weight over the samples (K values; zeros when
+// there are none).
 std::vector<double> mean_weights(const Dataset& d, const std::vector<size_t>& samples);
 
-// The alignment a dataset was made with (its template and fit points).
+// The alignment a dataset was made with (its template and fit points: all 68
+// when its align_all_points setting is on, else face::rigid_landmarks()).
 face::AlignmentTemplate dataset_template(const Dataset& d);
 
 // Weight errors of `pred` (samples.size() x K) against the dataset's weights.
+// Throws fxr::Error when pred has another size. The median R2 skips NaN targets
+// (0 when all are).
 Metrics weight_errors(const Dataset& d, const std::vector<size_t>& samples, const std::vector<float>& pred);
 
 // Adds the reprojection error to `e`. `character` must be the one the
 // dataset was made with (its identity modes rebuild each sample's face).
-// `regions` are point lists for the per-region figures.
+// `regions` are point lists for the per-region figures. Requires: pred of
+// samples.size() x K, region points in [0, 68). Throws fxr::Error when the
+// character lacks one of the dataset's blendshapes (matched by name), has no
+// identity modes for a dataset of random identities, or the recorded config
+// does not parse. Ensures: the figures do not depend on `threads`.
 void add_reprojection(Metrics& e, const Dataset& d, const std::vector<size_t>& samples,
                       const std::vector<float>& pred, const Character& character,
                       const std::vector<std::vector<int>>& regions, unsigned threads = 0);
@@ -60,13 +68,17 @@ void add_reprojection(Metrics& e, const Dataset& d, const std::vector<size_t>& s
 class LeastSquaresBaseline {
  public:
   explicit LeastSquaresBaseline(const Character& character);
-  // aligned: 68*2 floats -> K weights.
+  // aligned: 68*2 floats -> K weights, each in [0, 1], in the character's target
+  // order. Thread-safe (const, no shared state).
   std::vector<float> solve(const float* aligned) const;
+  // `landmarks`: 136 floats per dataset sample, indexed by `samples` -> samples.size()
+  // x K. Throws fxr::Error unless d's blendshapes are the character's, in order.
   std::vector<float> solve_all(const Dataset& d, const std::vector<float>& landmarks,
                                const std::vector<size_t>& samples) const;
 
  private:
   size_t k_;
+  std::vector<std::string> names_;        // the character's targets
   std::vector<Eigen::Vector3d> points_;  // landmarks 17..67 of the neutral
   std::vector<Eigen::Vector3d> deltas_;  // [k * points + j]
 };

@@ -31,28 +31,35 @@ namespace fxr::train {
 class LandmarkNetImpl : public torch::nn::Module {
  public:
   // The input statistics start as the frame's centre and half size (landmarks
-  // to about [-1,1]); set_input_statistics replaces them.
+  // to about [-1,1]); set_input_statistics replaces them. Parameters start at 0:
+  // call initialise. Throws fxr::Error when sizes.kernel is even.
   LandmarkNetImpl(Variant variant, const RegionMap& regions, const NetworkSizes& sizes, Output output, int align_size);
 
   // landmarks [N,68,2] in the align_size frame -> weights [N,K]: in (0,1)
   // (sigmoid), or in [0,1] when not training (linear; raw while training).
+  // With sizes.symmetric the logits are the mean of the face's and its mirror
+  // image's. Throws fxr::Error unless landmarks is [N,68,2].
   torch::Tensor forward(const torch::Tensor& landmarks);
   // [N,K] before the output function.
   torch::Tensor logits(const torch::Tensor& landmarks);
-  // [N,R,H]: each region's hidden vector (conv and full).
+  // [N,R,H]: each region's hidden vector. Requires: variant conv or full, and
+  // `normalised` from normalise().
   torch::Tensor region_features(const torch::Tensor& normalised) const;
   // (landmarks - mean) * scale: what every variant sees first.
   torch::Tensor normalise(const torch::Tensor& landmarks) const;
 
-  // mean and std: 136 floats each (point-major, x then y); std > 0.
+  // mean and std: 136 floats each (point-major, x then y); std > 0. Throws
+  // fxr::Error for another count, a std not > 0 or a non-finite mean.
   void set_input_statistics(const std::vector<float>& mean, const std::vector<float>& std);
   // Xavier-uniform weights (fan sizes of the unpadded pieces), zero biases,
   // drawn from fxr::Rng(seed): no dependence on torch's global generator.
+  // Zeroes every parameter first, so set_output_bias must come after it.
   void initialise(uint64_t seed);
   // The last layer's biases at each target's training mean (`mean`, K
   // values in [0,1]; its logit for the sigmoid output, clamped to
   // [1e-3, 1-1e-3]): the network starts at the mean-weights predictor, and a
-  // rarely active target need not fight its way up from 0.5.
+  // rarely active target need not fight its way up from 0.5. The linear output
+  // takes the clamped mean itself. Throws fxr::Error unless mean.size() == K.
   void set_output_bias(const std::vector<float>& mean);
   // Learnable values, padding excluded.
   int64_t parameter_count() const;
@@ -104,11 +111,15 @@ class FusedAdam {
   struct Options {
     double lr = 1e-3, beta1 = 0.9, beta2 = 0.999, eps = 1e-8, weight_decay = 0, decoupled = 0;
   };
+  // Throws fxr::Error unless every parameter is a contiguous float tensor.
   FusedAdam(std::vector<torch::Tensor> params, const Options& o);
   void set_lr(double lr) { o_.lr = lr; }
-  // Needs every gradient (after backward); leaves them zero.
+  // Needs every gradient (after backward); leaves them zero. Throws fxr::Error
+  // for a missing one (the parameters before it are already stepped).
   void step();
   void save(torch::serialize::OutputArchive& a) const;
+  // Requires: the parameters in save()'s order. Throws fxr::Error when a saved
+  // moment's shape differs.
   void load(torch::serialize::InputArchive& a);
 
  private:
@@ -119,23 +130,26 @@ class FusedAdam {
 
 // iBUG-68 index of each point's mirror image (jaw 0 <-> 16, eye corners
 // 36 <-> 45, ...), and each blendshape's mirror partner by name ("...Left"
-// <-> "...Right"; itself when it has none, e.g. jawOpen).
+// <-> "...Right"; itself when it has none, e.g. jawOpen). Ensures: both are
+// involutions (given distinct names).
 const std::array<int, 68>& mirror_points();
 std::vector<int64_t> mirror_targets(const std::vector<std::string>& names);
 
 // The training loss (paper): w_all * MSE(all weights) + w_active * MSE(the
 // weights whose truth is > 0; 0 when none is). Returns {loss, all, active}.
+// Requires: pred and truth of one shape.
 std::array<torch::Tensor, 3> loss_terms(const torch::Tensor& pred, const torch::Tensor& truth, double w_all,
                                         double w_active);
 // The same loss for one rank's part of a batch split across ranks: sums over
 // the part divided by the whole batch's count of weights (`entries`) and of
 // active weights (`active`, taken as 1 when 0), so that the parts' losses and
-// gradients add up to the whole batch's.
+// gradients add up to the whole batch's. Requires: entries > 0.
 std::array<torch::Tensor, 3> loss_terms_part(const torch::Tensor& pred, const torch::Tensor& truth, double w_all,
                                              double w_active, double entries, double active);
 
 // Predictions of `net` (in eval mode) for n contiguous landmark sets (n x
 // kLandmarkFloats floats, read in place), in batches of 1024: n x k weights.
+// Requires: k is the network's output count. Leaves `net` in eval mode.
 std::vector<float> run_net(LandmarkNet& net, const float* landmarks, size_t n, size_t k);
 
 }  // namespace fxr::train

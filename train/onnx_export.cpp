@@ -447,6 +447,7 @@ OnnxModel::~OnnxModel() = default;
 OnnxModel::OnnxModel(OnnxModel&&) noexcept = default;
 
 std::vector<float> OnnxModel::predict(const float* aligned, size_t n, size_t batch) const {
+  if (batch == 0) throw Error("onnx: a batch of at least one sample");
   const size_t k = impl_->names.size();
   std::vector<float> out(n * k);
   for (size_t b = 0; b < n; b += batch) {

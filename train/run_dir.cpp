@@ -67,7 +67,9 @@ std::string archive_bytes(torch::serialize::OutputArchive& a) {
   return s.str();
 }
 
-void load_archive(torch::serialize::InputArchive& a, const fs::path& file) { load_archive_bytes(a, read_file(file), file); }
+void load_archive(torch::serialize::InputArchive& a, const fs::path& file, const CheckpointHashes& hashes) {
+  load_archive_bytes(a, read_checkpoint(file, hashes), file);
+}
 
 // Loads parameters into `net`, naming the file when they do not fit.
 void load_net(LandmarkNet& net, torch::serialize::InputArchive& a, const fs::path& file, const std::string& variant) {
@@ -148,7 +150,7 @@ RunStart open_run(const RunFiles& files, const TrainOptions& opts, const std::st
                 std::to_string(parts));
   }
   if (meta.value("config_key", "") != key) throw Error(opts.out.string() + " was trained with another config");
-  if (fs::exists(files.last())) s.state = read_file(files.last());
+  if (fs::exists(files.last())) s.state = read_checkpoint(files.last(), checkpoint_hashes_from(meta, files.model()));
   return s;
 }
 
@@ -182,7 +184,7 @@ Model::Model(const fs::path& run) : impl_(std::make_unique<Impl>()) {
   impl_->net = LandmarkNet(m.variant, m.regions, m.sizes, m.output, m.alignment.size);
   if (!fs::exists(files.best())) throw Error(run.string() + ": no best.pt yet (training has not finished an epoch)");
   torch::serialize::InputArchive a;
-  load_archive(a, files.best());
+  load_archive(a, files.best(), m.checkpoints);
   load_net(impl_->net, a, files.best(), variant_name(m.variant));
   impl_->net->eval();
 }

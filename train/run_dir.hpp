@@ -30,9 +30,10 @@ nlohmann::json evaluation_json(const Metrics& e, const std::vector<std::string>&
                                const std::vector<std::string>& region_names);
 
 // Checkpoints. The loaders throw fxr::Error naming `file` when the bytes are
-// not a torch archive or do not fit the network.
+// not the ones `hashes` records (read_checkpoint), not a torch archive, or do
+// not fit the network.
 std::string archive_bytes(torch::serialize::OutputArchive& a);
-void load_archive(torch::serialize::InputArchive& a, const std::filesystem::path& file);
+void load_archive(torch::serialize::InputArchive& a, const std::filesystem::path& file, const CheckpointHashes& hashes);
 void load_net(LandmarkNet& net, torch::serialize::InputArchive& a, const std::filesystem::path& file,
               const std::string& variant);
 // Model and optimizer state, as last.pt holds it.

@@ -4,6 +4,7 @@
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "core/hash.hpp"
 #include "core/landmarks.hpp"
 #include "train/train_config.hpp"
 
@@ -63,6 +64,31 @@ int64_t integer_entry(const json& meta, const char* key) {
   return meta.is_object() && meta.contains(key) && meta[key].is_number_integer() ? meta[key].get<int64_t>() : 0;
 }
 
+CheckpointHashes checkpoint_hashes_from(const json& meta, const fs::path& file) {
+  if (!meta.is_object() || !meta.contains("checkpoints")) return {};
+  const json& c = meta["checkpoints"];
+  const std::string bad = file.string() + ": 'checkpoints' must map checkpoint names to hashes";
+  if (!c.is_object()) throw Error(bad);
+  CheckpointHashes out;
+  for (const auto& [name, hash] : c.items()) {
+    if (!hash.is_string()) throw Error(bad);
+    out[name] = hash.get<std::string>();
+  }
+  return out;
+}
+
+std::string checkpoint_hash(const std::string& bytes) { return hex(fnv1a(bytes)); }
+
+std::string read_checkpoint(const fs::path& file, const CheckpointHashes& hashes) {
+  std::string bytes = read_file(file);
+  const auto it = hashes.find(file.filename().string());
+  if (it != hashes.end() && it->second != checkpoint_hash(bytes)) {
+    throw Error(file.string() + ": not the checkpoint model.json records (corrupt, or replaced since training; "
+                "restore it or train again)");
+  }
+  return bytes;
+}
+
 RunMeta read_run_meta(const RunFiles& files) {
   const fs::path& run = files.dir;
   if (!fs::is_directory(run)) throw Error(run.string() + ": no such run directory (made by fxr train)");
@@ -95,6 +121,7 @@ RunMeta read_run_meta(const RunFiles& files) {
   } catch (const Error& e) {
     throw Error(file + ": " + e.what());
   }
+  m.checkpoints = checkpoint_hashes_from(meta, files.model());
   m.regions = parse_region_map(regions_yaml, file + " regions", m.names);  // its errors name it
   if (fs::exists(files.split())) {
     const json s = read_json(files.split());

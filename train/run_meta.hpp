@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -57,6 +58,20 @@ NetworkSizes sizes_from(const nlohmann::json& j);  // checked (sizes_problem)
 nlohmann::json template_json(const face::AlignmentTemplate& t);
 face::AlignmentTemplate template_from(const nlohmann::json& j);  // checked: finite points, fit indices in range
 
+// model.json's record of its checkpoints' bytes (file name -> FNV-1a hex,
+// written as an epoch commits), so that a corrupt or replaced checkpoint is
+// refused before libtorch's parser sees it (tests/fuzz/known: that parser can
+// allocate gigabytes for a few corrupt bytes). Empty for runs of an fxr that
+// recorded none: their checkpoints are read unchecked.
+using CheckpointHashes = std::map<std::string, std::string>;
+// Throws fxr::Error naming the file unless `checkpoints` is absent or an
+// object of strings.
+CheckpointHashes checkpoint_hashes_from(const nlohmann::json& meta, const std::filesystem::path& file);
+std::string checkpoint_hash(const std::string& bytes);
+// The checkpoint's bytes. Throws fxr::Error naming the file when `hashes`
+// records another hash for it.
+std::string read_checkpoint(const std::filesystem::path& file, const CheckpointHashes& hashes);
+
 // What Model needs of a run before its checkpoint.
 struct RunMeta {
   Variant variant{};
@@ -68,6 +83,7 @@ struct RunMeta {
   std::string data_hash, character;
   std::filesystem::path character_file;
   Split split;  // empty when the run has no split.json
+  CheckpointHashes checkpoints;
 };
 // Throws fxr::Error naming the run or the file: no run there, a run of another
 // format, a model.json whose entries are missing, mistyped or out of range, a

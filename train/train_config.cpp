@@ -1,7 +1,6 @@
 #include "train/train_config.hpp"
 
 #include <cmath>
-#include <map>
 #include <numbers>
 #include <sstream>
 #include <type_traits>
@@ -19,26 +18,13 @@ namespace fs = std::filesystem;
 // relative to base_dir).
 template <typename T>
 void read_setting(YamlMap& m, const std::string& key, T& out, const fs::path& base_dir) {
-  if constexpr (std::is_same_v<T, fs::path>) {
-    std::string s;
-    m.get(key, s);
-    if (!s.empty()) out = base_dir / s;
-  } else if constexpr (std::is_enum_v<T>) {
-    std::string s;
-    m.get(key, s);
-    if (s.empty()) return;
-    try {
-      if constexpr (std::is_same_v<T, Variant>) out = parse_variant(s);
-      if constexpr (std::is_same_v<T, Output>) out = parse_output(s);
-      if constexpr (std::is_same_v<T, LandmarkSource>) out = parse_landmark_source(s);
-      if constexpr (std::is_same_v<T, InputNorm>) out = parse_input_norm(s);
-      if constexpr (std::is_same_v<T, LrSchedule>) out = parse_lr_schedule(s);
-    } catch (const Error& e) {
-      throw Error(m.where() + "." + key + ": " + e.what());
-    }
-  } else {
-    m.get(key, out);
-  }
+  if constexpr (std::is_same_v<T, fs::path>) m.get_path(key, out, base_dir);
+  else if constexpr (std::is_same_v<T, Variant>) m.get_enum(key, out, parse_variant);
+  else if constexpr (std::is_same_v<T, Output>) m.get_enum(key, out, parse_output);
+  else if constexpr (std::is_same_v<T, LandmarkSource>) m.get_enum(key, out, parse_landmark_source);
+  else if constexpr (std::is_same_v<T, InputNorm>) m.get_enum(key, out, parse_input_norm);
+  else if constexpr (std::is_same_v<T, LrSchedule>) m.get_enum(key, out, parse_lr_schedule);
+  else m.get(key, out);
 }
 
 template <typename T>
@@ -95,18 +81,12 @@ TrainConfig default_train_config() { return TrainConfig{}; }
 
 TrainConfig parse_train_config(const std::string& text, const std::string& name, const fs::path& base_dir) {
   TrainConfig c;
-  YamlMap root = YamlMap::parse(text, name);
-  std::map<std::string, YamlMap> sections;
+  YamlSections doc(YamlMap::parse(text, name));
   for_each_setting(c, [&](const std::string& key, auto& member, bool) {
-    const auto dot = key.find('.');
-    if (dot == std::string::npos) return read_setting(root, key, member, base_dir);
-    const std::string section = key.substr(0, dot);
-    auto it = sections.find(section);
-    if (it == sections.end()) it = sections.emplace(section, root.map(section)).first;
-    read_setting(it->second, key.substr(dot + 1), member, base_dir);
+    auto [m, leaf] = doc.leaf(key);
+    read_setting(m, leaf, member, base_dir);
   });
-  for (const auto& [section, m] : sections) m.finish();
-  root.finish();
+  doc.finish();
   c.source_text = text;
   try {
     validate(c);

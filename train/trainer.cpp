@@ -270,6 +270,7 @@ class Training {
       report_.best_epoch = meta_.at("best_epoch");
       best_val_ = meta_.at("best_val_loss");
       report_.train_seconds = meta_.at("train_seconds");
+      checkpoints_ = checkpoint_hashes_from(meta_, files_.model());
     }
     // Every rank starts from rank 0's state, resumed or new.
     if (group_) {
@@ -315,6 +316,7 @@ class Training {
     // Recorded only when a step has several parts, so other runs keep their
     // bytes.
     if (parts_ > 1) meta_["parts"] = parts_;
+    if (!checkpoints_.empty()) meta_["checkpoints"] = checkpoints_;
     write_json(files_.model(), meta_);
   }
 
@@ -446,9 +448,13 @@ class Training {
       report_.best_epoch = e.epoch;
       torch::serialize::OutputArchive a;
       net_->save(a);
-      write_file_atomic(files_.staged(files_.best(), done), archive_bytes(a));
+      const std::string bytes = archive_bytes(a);
+      checkpoints_[files_.best().filename().string()] = checkpoint_hash(bytes);
+      write_file_atomic(files_.staged(files_.best(), done), bytes);
     }
-    write_file_atomic(files_.staged(files_.last(), done), state_bytes(net_, *adam_));
+    const std::string state = state_bytes(net_, *adam_);
+    checkpoints_[files_.last().filename().string()] = checkpoint_hash(state);
+    write_file_atomic(files_.staged(files_.last(), done), state);
     write_file_atomic(files_.log(), log_csv(report_.log));
     write_curves(files_.curves(), report_.log, opts_.out.filename().string() + " (" + variant_ + ")", loss_label(cfg_));
     write_meta();
@@ -461,7 +467,7 @@ class Training {
   void write_test_metrics() {
     {
       torch::serialize::InputArchive a;
-      load_archive(a, files_.best());
+      load_archive(a, files_.best(), checkpoints_);
       load_net(net_, a, files_.best(), variant_);
     }
     const std::vector<float> test_x = setup_.inputs->evaluation(split_.test, kTestStream);
@@ -497,6 +503,7 @@ class Training {
   const std::string key_;
 
   json meta_;
+  CheckpointHashes checkpoints_;  // model.json's record of last.pt and best.pt
   LandmarkNet net_{nullptr};
   std::unique_ptr<FusedAdam> adam_;
   std::vector<float> in_mean_, in_std_;

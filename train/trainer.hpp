@@ -71,10 +71,13 @@ TrainReport train(const TrainConfig& cfg, const TrainOptions& opts);
 struct Split {
   std::vector<size_t> train, val, test;
 };
+// Whole identity blocks, fixed by cfg.seed, val_fraction and test_fraction: val
+// and test at least one block each, every list ascending, together every sample
+// once. Throws fxr::Error when too few blocks are left for a train part.
 Split make_split(const Dataset& d, const TrainConfig& cfg);
 
 // libtorch's intra-op threads for Model::predict (benchmarks compare runtimes
-// on one thread each).
+// on one thread each). Process-wide: training in the same process sets its own.
 void set_torch_threads(int threads);
 
 // A parameter or buffer of a trained network as plain floats (row-major).
@@ -87,10 +90,14 @@ struct NamedArray {
 // A trained model loaded from a run directory (best.pt).
 class Model {
  public:
+  // Throws fxr::Error when model.json is missing or malformed, or best.pt is
+  // missing, unreadable, not the bytes model.json records, or does not fit the
+  // network model.json describes.
   explicit Model(const std::filesystem::path& run);
   ~Model();
   Model(Model&&) noexcept;
-  // aligned: n x 68 x 2 floats in the template frame -> n x K weights.
+  // aligned: n x 68 x 2 floats in the template frame -> n x K weights. Throws
+  // fxr::Error naming the sample when a coordinate is not finite.
   std::vector<float> predict(const float* aligned, size_t n) const;
   const std::vector<std::string>& blendshape_names() const;
   // The frame its inputs must be aligned into (retargeting, ONNX metadata).
@@ -106,6 +113,7 @@ class Model {
   const std::filesystem::path& character_file() const;
   // Every parameter and buffer by name (what the ONNX writer exports).
   std::vector<NamedArray> arrays() const;
+  // Empty when the run has no split.json.
   const Split& split() const;
 
  private:

@@ -1,5 +1,5 @@
 // A pose bank (datagen's pose.bank CSV, as `fxr poses` writes it).
-#include "datagen/samplers.hpp"
+#include "datagen/pose_bank.hpp"
 #include "tests/fuzz/fuzz_input.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {

@@ -62,7 +62,10 @@ case "$cmd" in
     mkdir -p $fz/corpus/$t $fz/findings/$t
     start=$(date +%s)
     # -timeout: an input slower than 10 s is a hang; -rss_limit_mb: runaway memory.
-    (cd $fz/findings/$t && "$root/$b/tests/fuzz/fuzz_$t" -max_total_time=$((minutes * 60)) -timeout=10 \
+    # The tests' leak suppressions: what libtorch and libhdf5 lose on their own
+    # error paths is theirs (tests/fuzz/known/README.md).
+    (cd $fz/findings/$t && LSAN_OPTIONS=suppressions=$root/tests/sanitizers/lsan.supp:print_suppressions=0 \
+      "$root/$b/tests/fuzz/fuzz_$t" -max_total_time=$((minutes * 60)) -timeout=10 \
       -rss_limit_mb=4096 -print_final_stats=1 ${FUZZ_ARGS:-} \
       "$root/$fz/corpus/$t" "$root/$fz/seeds/$t" $( [ -d "$root/tests/fuzz/corpus/$t" ] && echo "$root/tests/fuzz/corpus/$t" ))
     echo "fuzz.sh: $t ran $(( ($(date +%s) - start) / 60 )) min"

@@ -500,7 +500,12 @@ TEST(Trainer, ResumedRunEqualsAnUninterruptedOneAndCheckpointsPredictIdentically
   EXPECT_EQ(with([](auto& m) { m["network"]["hidden"] = 100000; }),
             file + ": network sizes (conv1, conv2, hidden, head_hidden, mlp_hidden) must be in [1, 4096]");
   EXPECT_EQ(with([](auto& m) { m["alignment"]["fit_indices"] = {0, 99}; }),
-            file + ": alignment fit_indices must be in [0, 67]");
+            file + ": alignment fit_indices must be a whole number in [0, 67]");
+  // nlohmann would cast these to int (undefined behaviour; fuzz run_model_json).
+  EXPECT_EQ(with([](auto& m) { m["alignment"]["size"] = 7.7e62; }),
+            file + ": alignment size must be a whole number in [16, 4096]");
+  EXPECT_EQ(with([](auto& m) { m["network"]["hidden"] = 64.5; }),
+            file + ": network hidden must be a whole number in [-2147483648, 2147483647]");
   EXPECT_EQ(with([](auto& m) { m["format"] = "2"; }),
             edited.string() + ": a run of an older fxr (run format 0, this fxr reads 2); train it again");
   EXPECT_EQ(with([](auto& m) { m = nlohmann::json::array(); }), file + ": not a run's model.json (not an object)");

@@ -1,6 +1,7 @@
 #include "train/conventions.hpp"
 
 #include <Eigen/Dense>
+#include <climits>
 #include <cmath>
 #include <nlohmann/json.hpp>
 
@@ -10,6 +11,7 @@
 #include "core/hash.hpp"
 #include "face/align.hpp"
 #include "train/metrics.hpp"
+#include "train/run_meta.hpp"
 
 namespace fxr::train {
 namespace {
@@ -273,19 +275,29 @@ Conventions Conventions::load(const fs::path& file) {
   }
   Conventions c;
   try {
-    if (j.at("format").get<int>() != kFormat) throw Error(file.string() + ": conventions format is not " + std::to_string(kFormat));
+    auto whole = [&](const json& v, const char* what) {
+      try {
+        return whole_number(v, what, 0, INT_MAX);
+      } catch (const Error& e) {
+        throw Error(file.string() + ": not a conventions file (" + e.what() + ")");
+      }
+    };
+    if (whole(j.at("format"), "format") != kFormat) {
+      throw Error(file.string() + ": conventions format is not " + std::to_string(kFormat));
+    }
     c.character_hash_ = j.at("character_hash");
     c.template_hash_ = j.at("template_hash");
     c.data_ = j.at("fitted_on_character");
-    c.options_.pose_degree = j.at("pose_degree");
-    c.options_.shape_modes = j.at("shape_modes");
+    c.options_.pose_degree = whole(j.at("pose_degree"), "pose_degree");
+    c.options_.shape_modes = whole(j.at("shape_modes"), "shape_modes");
     c.feature_names_ = j.at("features").get<std::vector<std::string>>();
     c.shape_mean_ = j.at("shape_mean").get<std::vector<float>>();
     c.shape_basis_ = j.at("shape_basis").get<std::vector<float>>();
     c.coefficients_ = j.at("coefficients").get<std::vector<float>>();
     c.noise_factor_ = j.at("noise_factor").get<std::vector<float>>();
     const json& r = j.at("report");
-    c.report_ = {r.at("samples"), r.at("held_out"), r.at("before_px"), r.at("after_px"),
+    c.report_ = {static_cast<size_t>(whole(r.at("samples"), "report samples")),
+                 static_cast<size_t>(whole(r.at("held_out"), "report held_out")), r.at("before_px"), r.at("after_px"),
                  r.at("held_out_before_px"), r.at("held_out_after_px"), r.at("noise_px")};
   } catch (const json::exception& e) {
     throw Error(file.string() + ": not a conventions file (" + std::string(e.what()) + ")");

@@ -22,7 +22,12 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(EpochLog, epoch, loss, loss_all, loss_active,
                                    seconds)
 
 json log_json(const std::vector<EpochLog>& log) { return log; }
-std::vector<EpochLog> log_from(const json& a) { return a.get<std::vector<EpochLog>>(); }
+std::vector<EpochLog> log_from(const json& a) {
+  for (const json& e : a) {
+    if (e.is_object() && e.contains("epoch")) whole_number(e["epoch"], "model.json: log epoch", 1, 1 << 30);
+  }
+  return a.get<std::vector<EpochLog>>();
+}
 
 std::string log_csv(const std::vector<EpochLog>& log) {
   std::string s = "epoch,loss,loss_all,loss_active,val_loss,val_mse,lr,samples_per_s,seconds\n";
@@ -144,7 +149,8 @@ RunStart open_run(const RunFiles& files, const TrainOptions& opts, const std::st
     throw Error(opts.out.string() + " holds a '" + meta.value("variant", "?") + "' run, not '" + variant + "'");
   }
   if (meta.value("data_hash", "") != data_hash) throw Error(opts.out.string() + " was trained on another dataset");
-  if (const int was = meta.value("parts", 1); was != parts) {
+  if (const int was = meta.contains("parts") ? whole_number(meta["parts"], files.model().string() + ": parts", 1, 1 << 20) : 1;
+      was != parts) {
     throw Error(opts.out.string() + " was trained with steps of " + std::to_string(was) +
                 " part(s) (ranks x accumulate); resume it with " + std::to_string(was) + ", not " +
                 std::to_string(parts));

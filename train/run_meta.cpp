@@ -1,5 +1,6 @@
 #include "train/run_meta.hpp"
 
+#include <climits>
 #include <cmath>
 
 #include "core/atomic_file.hpp"
@@ -28,7 +29,18 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(NetworkSizes, conv1, conv2, kernel, hidden, h
 
 json sizes_json(const NetworkSizes& s) { return s; }
 
+int whole_number(const json& v, const std::string& what, int64_t lo, int64_t hi) {
+  const bool whole = v.is_number_integer() && (v.is_number_unsigned() ? v.get<uint64_t>() <= uint64_t(INT64_MAX) : true);
+  if (!whole || v.get<int64_t>() < lo || v.get<int64_t>() > hi) {
+    throw Error(what + " must be a whole number in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+  }
+  return static_cast<int>(v.get<int64_t>());
+}
+
 NetworkSizes sizes_from(const json& j) {
+  for (const char* key : {"conv1", "conv2", "kernel", "hidden", "head_hidden", "mlp_hidden", "context"}) {
+    whole_number(j.at(key), std::string("network ") + key, INT_MIN, INT_MAX);  // then sizes_problem's bounds
+  }
   const auto s = j.get<NetworkSizes>();
   if (const std::string problem = sizes_problem(s); !problem.empty()) throw Error("network " + problem);
   return s;
@@ -42,8 +54,7 @@ json template_json(const face::AlignmentTemplate& t) {
 
 face::AlignmentTemplate template_from(const json& j) {
   face::AlignmentTemplate t;
-  t.size = j.at("size");
-  if (t.size < 16 || t.size > 4096) throw Error("alignment size must be in [16, 4096]");
+  t.size = whole_number(j.at("size"), "alignment size", 16, 4096);
   if (j.at("points").size() != t.points.size()) throw Error("alignment needs 68 points");
   for (size_t i = 0; i < t.points.size(); ++i) {
     const json& p = j.at("points").at(i);
@@ -51,12 +62,10 @@ face::AlignmentTemplate template_from(const json& j) {
     t.points[i] = face::Vec2(p.at(0).get<float>(), p.at(1).get<float>());
     if (!t.points[i].allFinite()) throw Error("alignment points must be finite");
   }
-  t.fit_indices = j.at("fit_indices").get<std::vector<int>>();
   // A similarity needs two points; an index names one of the 68.
-  if (t.fit_indices.size() < 2) throw Error("alignment fit_indices needs at least 2 landmarks");
-  for (const int i : t.fit_indices) {
-    if (i < 0 || i >= static_cast<int>(kNumLandmarks)) throw Error("alignment fit_indices must be in [0, 67]");
-  }
+  const json& fit = j.at("fit_indices");
+  if (!fit.is_array() || fit.size() < 2) throw Error("alignment fit_indices needs at least 2 landmarks");
+  for (const json& i : fit) t.fit_indices.push_back(whole_number(i, "alignment fit_indices", 0, kNumLandmarks - 1));
   return t;
 }
 
@@ -125,9 +134,18 @@ RunMeta read_run_meta(const RunFiles& files) {
   m.regions = parse_region_map(regions_yaml, file + " regions", m.names);  // its errors name it
   if (fs::exists(files.split())) {
     const json s = read_json(files.split());
+    auto indices = [&](const char* part) {
+      const json& a = s.at(part);
+      if (!a.is_array()) throw Error(std::string(part) + " is not a list");
+      std::vector<size_t> out;
+      for (const json& i : a) out.push_back(static_cast<size_t>(whole_number(i, "a sample index", 0, INT_MAX)));
+      return out;
+    };
     try {
-      m.split = {s.at("train"), s.at("val"), s.at("test")};
+      m.split = {indices("train"), indices("val"), indices("test")};
     } catch (const json::exception& e) {
+      throw Error(files.split().string() + ": not a run's split (" + e.what() + ")");
+    } catch (const Error& e) {
       throw Error(files.split().string() + ": not a run's split (" + e.what() + ")");
     }
   }

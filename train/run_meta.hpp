@@ -50,6 +50,13 @@ struct RunFiles {
 // the file is not an object (an older fxr's run, or an edited one).
 int64_t integer_entry(const nlohmann::json& meta, const char* key);
 
+// A JSON number as an int in [lo, hi], or fxr::Error "`what` must be a whole
+// number in [lo, hi]". nlohmann's get<int> casts any number: it cuts a
+// fraction, and a double past int's range is undefined behaviour (fuzz
+// run_model_json found one), so every int fxr reads from a user's JSON comes
+// through here.
+int whole_number(const nlohmann::json& v, const std::string& what, int64_t lo, int64_t hi);
+
 // model.json and its parts. read_json: one line naming a file that is not JSON.
 nlohmann::json read_json(const std::filesystem::path& file);
 void write_json(const std::filesystem::path& file, const nlohmann::json& j);  // atomically

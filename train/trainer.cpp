@@ -267,7 +267,7 @@ class Training {
     report_.parameters = net_->parameter_count();
     if (exists) {
       report_.log = log_from(meta_.at("log"));
-      report_.best_epoch = meta_.at("best_epoch");
+      report_.best_epoch = whole_number(meta_.at("best_epoch"), files_.model().string() + ": best_epoch", 0, 1 << 30);
       best_val_ = meta_.at("best_val_loss");
       report_.train_seconds = meta_.at("train_seconds");
       checkpoints_ = checkpoint_hashes_from(meta_, files_.model());

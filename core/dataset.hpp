@@ -15,6 +15,8 @@
 // Attributes: blendshape_names, landmark_source, face_box_source, character,
 // config (the YAML used), config_dir, seed, format_version, image_size, align_size,
 // first_sample, total_count, and numeric settings (identity_sigma, ...).
+// The first 512 bytes (an HDF5 user block, skipped by h5py and libhdf5) are
+// fxr's seal: "fxr-hdf5-seal fnv1a64 <hash> bytes <n>" of the bytes after it.
 #include <Eigen/Core>
 #include <cstdint>
 #include <filesystem>

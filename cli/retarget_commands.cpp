@@ -140,9 +140,8 @@ Track run_pipeline(const PipelineArgs& a, const train::Model& model, const Chara
   const auto t0 = std::chrono::steady_clock::now();
   Track t = retarget::track_sequence(in, model, character, o, predictor, what, each);
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  size_t found = 0;
-  for (const auto& f : t.frames) found += f.found ? 1 : 0;
-  spdlog::info("{}: {} frames ({} with a face) in {:.1f} s, {:.0f} frames/s", a.input, t.frames.size(), found, s,
+  spdlog::info("{}: {} frames ({} with a face) in {:.1f} s, {:.0f} frames/s", a.input, t.frames.size(),
+               retarget::frames_with_face(t), s,
                static_cast<double>(t.frames.size()) / s);
   return t;
 }

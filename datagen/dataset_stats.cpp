@@ -11,14 +11,21 @@
 namespace fxr::datagen {
 namespace {
 
-// printf onto a string (the report keeps fixed formats).
+// printf onto a string (the report keeps fixed formats), whatever its length:
+// blendshape names and paths come from the user's files.
 [[gnu::format(printf, 2, 3)]] void appendf(std::string& s, const char* format, ...) {
-  char buf[512];
-  va_list args;
+  va_list args, again;
   va_start(args, format);
-  const int n = std::vsnprintf(buf, sizeof buf, format, args);
+  va_copy(again, args);
+  const int n = std::vsnprintf(nullptr, 0, format, args);
   va_end(args);
-  if (n > 0) s.append(buf, std::min(static_cast<size_t>(n), sizeof buf - 1));
+  if (n > 0) {
+    const size_t at = s.size();
+    s.resize(at + static_cast<size_t>(n) + 1);  // vsnprintf writes the terminating 0 too
+    std::vsnprintf(s.data() + at, static_cast<size_t>(n) + 1, format, again);
+    s.resize(at + static_cast<size_t>(n));
+  }
+  va_end(again);
 }
 
 }  // namespace

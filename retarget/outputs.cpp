@@ -32,6 +32,10 @@ std::string csv_field(const std::string& v) {
   return q + "\"";
 }
 
+size_t frames_with_face(const Track& t) {
+  return static_cast<size_t>(std::count_if(t.frames.begin(), t.frames.end(), [](const FrameResult& f) { return f.found; }));
+}
+
 std::string track_csv(const Track& t) {
   const bool photos = !t.photos.empty(), faces = t.all_faces;
   std::string s = photos ? (faces ? "file,face,box_left,box_top,box_right,box_bottom" : "file") : "frame,time_s";

@@ -26,6 +26,9 @@ struct Track {
   bool all_faces = false;        // photos: every face a row (face and box columns)
 };
 
+// How many of the track's frames found a face.
+size_t frames_with_face(const Track& t);
+
 // frame,time_s,<names>,yaw,pitch,roll,face_found; the fields of a frame
 // without a face are empty and face_found is 0. A photo track starts its rows
 // with file (and with every face read: face,box_left,box_top,box_right,box_bottom)

@@ -28,9 +28,9 @@ Track track_sequence(const SequenceInput& in, const train::Model& model, const C
     progress.advance();
   }
   if (t.frames.empty()) throw Error(in.path + ": no frames");
-  size_t found = 0;
-  for (const auto& f : t.frames) found += f.found ? 1 : 0;
-  if (found == 0) throw Error(in.path + ": no face found in any of " + std::to_string(t.frames.size()) + " frames");
+  if (frames_with_face(t) == 0) {
+    throw Error(in.path + ": no face found in any of " + std::to_string(t.frames.size()) + " frames");
+  }
   if (check) check(t);
   progress.finish();
   return t;

@@ -193,7 +193,7 @@ TEST(Config, EveryNestedKeyReachesItsMemberAndEnumsAreNamed) {
 TEST(DatasetStats, CountsMissesActiveTargetsPosesAndDetectorError) {
   Dataset d;
   d.resize(2, 3);
-  d.blendshape_names = {"a", "b", "c"};
+  d.blendshape_names = {"a", "b", std::string(600, 'c')};  // a name longer than any line buffer
   d.total_count = 2;
   d.attempts = {1, 3};  // two misses
   d.weights = {0.5f, 0, 0.2f, 0, 0, 0};
@@ -223,6 +223,7 @@ TEST(DatasetStats, CountsMissesActiveTargetsPosesAndDetectorError) {
   EXPECT_NE(report.find("detector: 2 misses in 4 draws (50.00%)"), std::string::npos) << report;
   EXPECT_NE(report.find("mean 5.00 px in the image (10.0% of the eye-corner distance)"), std::string::npos) << report;
   EXPECT_NE(report.find("active targets per sample:  0: 50.0%  2: 50.0%\n"), std::string::npos) << report;
+  EXPECT_NE(report.find("  " + std::string(600, 'c') + "  50.0%\n"), std::string::npos) << "names are never cut";
   Dataset empty;
   EXPECT_EQ(dataset_report(empty, "e.h5").find("detector:"), std::string::npos) << "no samples: the record only";
   EXPECT_THROW(dataset_stats(empty), Error);

@@ -364,6 +364,10 @@ TEST(Outputs, CsvHasOneRowPerFrameAndMarksFramesWithoutAFace) {
   EXPECT_EQ(rows[2][2], "0.0200");
   EXPECT_EQ(rows[0][2 + t.names.size()], "30.00");
   EXPECT_EQ(rows[2].back(), "1");
+  size_t marked = 0;
+  for (const auto& r : rows) marked += r.back() == "1" ? 1 : 0;
+  EXPECT_EQ(frames_with_face(t), marked);
+  EXPECT_LT(frames_with_face(t), t.frames.size()) << "frame 1 has no face";
 }
 
 TEST(Outputs, PhotoCsvNamesEachFileAndWithEveryFaceItsIndexAndBox) {

@@ -30,9 +30,10 @@ using retarget::Track;
 
 // What retarget and evaluate share: the model, the input and the pipeline.
 struct PipelineArgs {
-  std::string model, input, reasonable = "configs/reasonable.yaml", blink = "modules", gaze = "modules";
+  std::string model, input, reasonable = "configs/reasonable.yaml", blink = "modules", gaze = "modules",
+              refine = "map";
   std::vector<std::string> inputs, characters;  // input: the one being processed
-  double ema = 0.5, fps = 0, focal = 0;
+  double ema = 0.5, fps = 0, focal = 0, refine_strength = retarget::RefineOptions{}.strength;
   bool no_post = false, calibrate = false, no_pose_calibration = false;
 
   void add(CLI::App* c) {
@@ -54,6 +55,16 @@ struct PipelineArgs {
     c->add_option("--gaze", gaze, "modules (iris position) | network")
         ->capture_default_str()
         ->check(CLI::IsMember({"modules", "network"}));
+    c->add_option("--refine", refine,
+                  "map: the network's weights refined by a fit of the character's landmark model to each frame, "
+                  "pulled towards them, against the actor's neutral learnt from the quiet frames (expressions at "
+                  "the actor's size) | none: the plain network. Photos are read by the network alone")
+        ->capture_default_str()
+        ->check(CLI::IsMember({"map", "none"}));
+    c->add_option("--refine-strength", refine_strength,
+                  "With --refine map: the pull towards the network (px^2 per unit weight^2; larger stays nearer it)")
+        ->capture_default_str()
+        ->check(CLI::PositiveNumber);
     c->add_option("--fps", fps, "Frame rate of an image folder (videos carry their own; default 30)")
         ->check(CLI::PositiveNumber);
     c->add_option("--focal", focal, "Camera focal length in pixels (default: the image width)")
@@ -74,6 +85,10 @@ struct PipelineArgs {
     o.blink = blink == "network" ? retarget::EyeSource::Network : retarget::EyeSource::Modules;
     o.gaze = gaze == "network" ? retarget::EyeSource::Network : retarget::EyeSource::Modules;
     o.focal = focal;
+    if (refine == "map") {
+      o.refine = retarget::RefineOptions{};
+      o.refine->strength = refine_strength;
+    }
     return o;
   }
 
@@ -143,6 +158,11 @@ Track run_pipeline(const PipelineArgs& a, const train::Model& model, const Chara
   spdlog::info("{}: {} frames ({} with a face) in {:.1f} s, {:.0f} frames/s", a.input, t.frames.size(),
                retarget::frames_with_face(t), s,
                static_cast<double>(t.frames.size()) / s);
+  if (o.refine) {
+    const auto quiet = std::count_if(t.frames.begin(), t.frames.end(), [](const FrameResult& f) { return f.quiet; });
+    spdlog::info("refine: the actor's neutral from {} quiet frames{}", quiet,
+                 quiet < 25 ? " (few: until 25, the refinement stays near the network)" : "");
+  }
   return t;
 }
 
@@ -161,8 +181,12 @@ Track photo_pass(const RetargetArgs& a, const std::vector<fs::path>& files, cons
                  const Character& character, const face::LandmarkPredictor& predictor, const retarget::PhotoFn& each) {
   const fs::path root = fs::is_directory(a.input) ? fs::path(a.input) : fs::path(a.input).parent_path();
   const auto t0 = std::chrono::steady_clock::now();
-  retarget::PhotoPass p =
-      retarget::track_photos(files, root, a.input, model, character, a.options(), predictor, a.all_faces, each);
+  // The refinement learns a face's neutral from a sequence's quiet frames;
+  // a photo has none (refine.hpp).
+  retarget::RetargetOptions o = a.options();
+  if (o.refine) spdlog::info("photos: read by the network alone (--refine map needs a sequence's rest frames)");
+  o.refine.reset();
+  retarget::PhotoPass p = retarget::track_photos(files, root, a.input, model, character, o, predictor, a.all_faces, each);
   for (const std::string& line : p.unreadable) spdlog::warn("{}", line);
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   spdlog::info("{}: {} images ({} with a face, {} faces, {} unreadable) in {:.1f} s", a.input, files.size(),

@@ -1,6 +1,6 @@
 # retarget: the video pipeline, blink and gaze modules, outputs, preview,
 # evaluation. No torch here: the network runs behind train::Model.
-add_library(fxr_retarget calibration.cpp evaluate.cpp eyes.cpp outputs.cpp pipeline.cpp preview.cpp passes.cpp
+add_library(fxr_retarget calibration.cpp evaluate.cpp eyes.cpp outputs.cpp pipeline.cpp preview.cpp passes.cpp refine.cpp
             vmc.cpp)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIBLO REQUIRED IMPORTED_TARGET liblo)  # OSC for the VMC protocol (retarget/vmc)

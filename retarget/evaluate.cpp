@@ -80,6 +80,25 @@ double percentile(std::vector<double> v, double q) {
   return v[lo] + (pos - static_cast<double>(lo)) * (v[hi] - v[lo]);
 }
 
+// The least-squares slope of w on x times x's 1st-99th percentile range.
+double amplitude(const std::vector<double>& w, const std::vector<double>& x) {
+  if (w.size() != x.size() || x.size() < 3) return std::nan("");
+  double mx = 0, mw = 0;
+  for (size_t i = 0; i < x.size(); ++i) {
+    mx += x[i];
+    mw += w[i];
+  }
+  mx /= static_cast<double>(x.size());
+  mw /= static_cast<double>(x.size());
+  double sxw = 0, sxx = 0;
+  for (size_t i = 0; i < x.size(); ++i) {
+    sxw += (x[i] - mx) * (w[i] - mw);
+    sxx += (x[i] - mx) * (x[i] - mx);
+  }
+  if (!(sxx > 0)) return std::nan("");
+  return sxw / sxx * (percentile(x, 0.99) - percentile(x, 0.01));
+}
+
 // The mean weight of the named targets in a frame; NaN when one is missing.
 struct TargetMean {
   std::vector<size_t> index;
@@ -182,6 +201,16 @@ TrackSummary summarise(const Track& t) {
   s.brow_std = std_dev(g.brow_w);
   s.wide_frames = g.wide_smile.size();
   s.smile_p95_wide = percentile(g.wide_smile, 0.95);
+  s.jaw_amplitude = amplitude(g.jaw_w, g.gap);
+  s.smile_amplitude = amplitude(g.smile_w, g.width);
+  s.brow_amplitude = amplitude(g.brow_w, g.brow_h);
+  for (size_t k = 0; k < t.names.size(); ++k) {
+    std::vector<double> v;
+    for (const FrameResult& f : t.frames) {
+      if (f.found) v.push_back(static_cast<double>(f.weights[k]));
+    }
+    s.target_std.emplace_back(t.names[k], std_dev(v));
+  }
   std::vector<double> mean_w(t.names.size(), 0.0);
   for (size_t i = 0; i < t.frames.size(); ++i) {
     if (!rest[i]) continue;
@@ -381,6 +410,23 @@ std::string similarity_markdown(const std::string& video, const VideoEvaluation&
   return md;
 }
 
+// Shapes whose movement the amplitude table lists per side.
+constexpr const char* kWatchedShapes[] = {"mouthSmile", "mouthUpperUp", "mouthLowerDown", "mouthPress",
+                                          "browInnerUp", "browOuterUp", "eyeSquint", "cheekSquint"};
+
+// "L / R" stds of NAME + Left and NAME + Right ("-" for a missing side).
+std::string side_stds(const TrackSummary& s, const std::string& name) {
+  std::string out;
+  for (const char* side : {"Left", "Right"}) {
+    std::string v = "-";
+    for (const auto& [n, sd] : s.target_std) {
+      if (n == name + side) v = fixed(sd, 3);
+    }
+    out += (out.empty() ? "" : " / ") + v;
+  }
+  return out;
+}
+
 nlohmann::json number(double v) { return std::isnan(v) ? nlohmann::json() : nlohmann::json(v); }
 
 }  // namespace
@@ -405,6 +451,21 @@ std::string evaluation_markdown(const std::vector<std::string>& videos, const st
                 fixed(s.blink_lid_r, 3), " | ", fixed(s.smile_std, 3), " | ", fixed(s.brow_std, 3), " | ",
                 fixed(s.smile_p95_wide, 3), " (", std::to_string(s.wide_frames), ") | ", fixed(s.rest_top5, 3), " (",
                 std::to_string(s.rest_frames), ") | ", fixed(s.mean_change, 4), " |\n"});
+  }
+  md += "\nAmplitude: how far a weight moves while its signal moves through its 1st-99th percentile range (the "
+        "least-squares slope of the weight on the signal times that range; the charts' scaling), and the std over "
+        "frames of the shapes a face moves when it talks and smiles (left / right).\n\n"
+        "| video | jaw amp | smile amp | brow amp |";
+  for (const char* n : kWatchedShapes) append(md, {" ", n, " |"});
+  md += "\n|---|---:|---:|---:|";
+  for (size_t i = 0; i < std::size(kWatchedShapes); ++i) md += "---:|";
+  md += "\n";
+  for (size_t v = 0; v < videos.size(); ++v) {
+    const TrackSummary& s = tracks[v];
+    append(md, {"| ", videos[v], " | ", fixed(s.jaw_amplitude, 3), " | ", fixed(s.smile_amplitude, 3), " | ",
+                fixed(s.brow_amplitude, 3), " |"});
+    for (const char* n : kWatchedShapes) append(md, {" ", side_stds(s, n), " |"});
+    md += "\n";
   }
   md += "\nLargest weights on average at rest:\n\n";
   for (size_t v = 0; v < videos.size(); ++v) {
@@ -432,6 +493,8 @@ std::string evaluation_json(const std::vector<std::string>& videos, const std::v
     }
     nlohmann::json top = nlohmann::json::object();
     for (const auto& [name, w] : s.rest_top) top[name] = w;
+    nlohmann::json stds = nlohmann::json::object();
+    for (const auto& [name, sd] : s.target_std) stds[name] = sd;
     out.push_back({{"video", videos[v]},
                    {"frames_scored", e.frames},
                    {"render_misses", e.render_misses},
@@ -449,6 +512,10 @@ std::string evaluation_json(const std::vector<std::string>& videos, const std::v
                      {"brow_std", s.brow_std},
                      {"wide_frames", s.wide_frames},
                      {"smile_p95_wide", number(s.smile_p95_wide)},
+                     {"jaw_amplitude", number(s.jaw_amplitude)},
+                     {"smile_amplitude", number(s.smile_amplitude)},
+                     {"brow_amplitude", number(s.brow_amplitude)},
+                     {"target_std", stds},
                      {"mean_change", s.mean_change},
                      {"rest_frames", s.rest_frames},
                      {"rest_top5", s.rest_top5},

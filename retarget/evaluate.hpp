@@ -37,6 +37,13 @@ struct TrackSummary {
   // whose mouth is >= 8% wider than at rest (NaN without such frames).
   double smile_std = 0, brow_std = 0, smile_p95_wide = 0;
   size_t wide_frames = 0;
+  // Amplitude against the signal: the least-squares slope of the weight on
+  // its signal times the signal's 1st-99th percentile range, i.e. how far the
+  // weight moves while the face moves through its range (the chart's
+  // scaling; under-acting is a small number). NaN as r.
+  double jaw_amplitude = 0, smile_amplitude = 0, brow_amplitude = 0;
+  // The std over the frames with a face of every target's weight (model order).
+  std::vector<std::pair<std::string, double>> target_std;
   // Mean |w_t - w_t-1| over targets and consecutive frames with a face.
   double mean_change = 0;
   // Rest frames: lips closed, brows and mouth width at the video's median.

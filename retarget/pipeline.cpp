@@ -138,6 +138,7 @@ struct Retargeter::Impl {
   const face::LandmarkPredictor& predictor;
   face::Model68 model68;
   datagen::ReasonableArray reasonable;
+  std::optional<Refiner> refiner;
   Ema ema, pose_ema;
   std::array<EyeModule, 2> eyes, photo_eyes;  // [kLeft], [kRight]
   std::array<std::optional<size_t>, 2> blink_index;
@@ -161,6 +162,7 @@ struct Retargeter::Impl {
         photo_eyes{eye_module(opt, kLeft, true), eye_module(opt, kRight, true)} {
     const auto& names = m.blendshape_names();
     target_indices(c, names);  // throws unless the character has every one
+    if (opt.refine) refiner.emplace(c, names, refine_conventions(m.conventions_file(), "the model"), *opt.refine);
     for (size_t s = 0; s < 2; ++s) {
       blink_index[s] = index_of(names, kEyeBlinkNames[s]);
       for (size_t l = 0; l < 4; ++l) look_index[s][l] = index_of(names, kEyeLookNames[s][l]);
@@ -228,9 +230,10 @@ struct Retargeter::Impl {
     float aligned[2 * kNumLandmarks];
     face::write_points(r.network_input, aligned);
     r.weights = model.predict(aligned, 1);
-    // The camera-relative pose first: the gaze module removes its parallax.
-    // A photo's camera is unknown (a crop, a collage): the pose is the face's
-    // own, about the line of sight through its centre, wherever it sits.
+    // The camera-relative pose first: the refinement's conventions and the
+    // gaze module's parallax depend on it. A photo's camera is unknown (a
+    // crop, a collage): the pose is the face's own, about the line of sight
+    // through its centre, wherever it sits.
     const double f = o.focal > 0 ? o.focal : img.width;
     Vec2 centre(0.5f * static_cast<float>(img.width) - 0.5f, 0.5f * static_cast<float>(img.height) - 0.5f);
     if (photo) {
@@ -238,6 +241,10 @@ struct Retargeter::Impl {
       for (const Vec2& q : r.landmarks) centre += q / static_cast<float>(kNumLandmarks);
     }
     const auto pose = face::estimate_pose(r.landmarks, model68, {f, centre.x(), centre.y()});
+    // A photo has no rest frames to learn its face's neutral from, and read
+    // alone the fit takes identity for expression (refine.hpp): the network's
+    // reading stands.
+    if (refiner && !photo) r.quiet = refiner->refine(aligned, pose.value_or(render::Pose{}), r.weights, true);
 
     std::array<EyeModule::Reading, 2> read;
     for (size_t s = 0; s < 2; ++s) read[s] = (photo ? photo_eyes : eyes)[s].read(img, r.landmarks, pose.value_or(render::Pose{}));

@@ -17,6 +17,7 @@
 #include "face/align.hpp"
 #include "render/camera.hpp"
 #include "retarget/eyes.hpp"
+#include "retarget/refine.hpp"
 
 namespace fxr::train {
 class Model;
@@ -50,6 +51,10 @@ struct RetargetOptions {
   EyeSource blink = EyeSource::Modules, gaze = EyeSource::Modules;
   BlinkCalibrator::Options blink_options;
   GazeCalibrator::Options gaze_options;
+  // The MAP refinement of the network's weights on the character's landmark
+  // model (refine.hpp), for sequences (photos are read by the network
+  // alone); nullopt: the plain network (--refine none).
+  std::optional<RefineOptions> refine;
   bool conjugate_gaze = true;  // one gaze for both eyes (eyes.hpp's conjugate_gaze)
   double detect_scale = 0;  // full-frame detector scale; 0: 1, or 0.5 above 800 px wide
   int verify_every = 30;    // frames between detector checks that the tracked face is there
@@ -78,6 +83,7 @@ struct FrameResult {
   render::Pose pose;           // degrees, the renderer's convention (relative to the straight ahead, if set)
   render::Pose camera_pose;    // the same relative to the camera (what the image shows)
   bool posed = false;          // the head pose was estimated (else both are 0)
+  bool quiet = false;          // the refinement learnt the actor's neutral from this frame
   face::Points68 landmarks{};  // image pixels
   face::Points68 network_input{};  // aligned (and calibrated) landmarks, template frame
   std::array<double, 2> openness{}, blink{};  // [kLeft], [kRight]

@@ -70,11 +70,11 @@ done
 echo "ok: train --resume after a full disk: same checkpoints and figures"
 
 # retarget: the outputs are all or nothing.
-full_write "retarget" 64 "$mnt/r.csv" "$fxr" retarget --model "$work/ref_run" --character "$character" \
+full_write "retarget" 64 "$mnt/r.csv" "$fxr" retarget --model "$work/ref_run" --character "$character" --refine none \
   --input "$video" -o "$mnt/r.csv" --preview "$mnt/r.mp4"
 [ -e "$mnt/r.mp4" ] && fail "retarget left its preview"
 full_write "retarget preview" 64 "$mnt/r.mp4" "$fxr" retarget --model "$work/ref_run" --character "$character" \
-  --input "$video" -o "$work/r.csv" --preview "$mnt/r.mp4"
+  --refine none --input "$video" -o "$work/r.csv" --preview "$mnt/r.mp4"
 
 # Concurrency: a second datagen into an output in use, or a second --resume, is refused.
 umount "$mnt"

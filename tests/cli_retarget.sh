@@ -32,6 +32,24 @@ run=("$fxr" retarget --model "$work/run" --character "$character" --reasonable "
 "${run[@]}" -o "$work/a.csv" --json "$work/a.json" --glb "$work/a.glb" --preview "$work/p.mp4" \
   2>"$work/a.log" || { cat "$work/a.log"; fail "retarget"; }
 grep "frames/s\|r(jawOpen" "$work/a.log"
+# The refinement (the default, --refine map) against the plain network: the
+# smile reads larger on the frames whose mouth is wide, the jaw still follows
+# the lips, and the resting face stays quiet.
+"${run[@]}" -o "$work/plain.csv" --refine none 2>"$work/plain.log" || { cat "$work/plain.log"; fail "retarget --refine none"; }
+/usr/bin/python3 - "$work/a.log" "$work/plain.log" <<'PY' || fail "refined against plain"
+import re, sys
+def figures(path):
+    t = open(path).read()
+    return (float(re.search(r"smile p95 on \d+ wide-mouth frames ([0-9.]+)", t).group(1)),
+            float(re.search(r"r\(jawOpen, inner-lip gap\) = ([0-9.-]+)", t).group(1)),
+            float(re.search(r"mean of the five largest weights ([0-9.]+)", t).group(1)))
+(p95, jaw, rest), (p95_plain, jaw_plain, rest_plain) = figures(sys.argv[1]), figures(sys.argv[2])
+print("refined / plain: smile p95 wide %.3f / %.3f, r jaw %.3f / %.3f, rest top-5 %.3f / %.3f"
+      % (p95, p95_plain, jaw, jaw_plain, rest, rest_plain))
+assert p95 > 1.2 * p95_plain, (p95, p95_plain)
+assert jaw > 0.8, jaw
+assert rest < 0.15, rest
+PY
 "${run[@]}" -o "$work/raw.csv" --ema 1 2>/dev/null || fail "retarget --ema 1"
 "${run[@]}" -o "$work/arkit.csv" --arkit 2>/dev/null || fail "retarget --arkit"
 for f in a.csv a.json a.glb p.mp4 p.png raw.csv arkit.csv; do [ -s "$work/$f" ] || fail "no $f"; done
@@ -244,4 +262,15 @@ expect_error "corrupt model.json" "model.json" "$out" \
   "$fxr" retarget --model "$work/broken" --character "$character" --reasonable "$configs/reasonable.yaml" \
   --input "$video" -o "$out"
 expect_error "bad ema" "ema" "$out" "${run[@]}" -o "$out" --ema 0
+# A run trained without the detector's conventions cannot be refined: said,
+# with the flag that turns it off; never a silent fall-back.
+cp -r "$work/run" "$work/noconv"
+/usr/bin/python3 -c "
+import json, sys; m = json.load(open(sys.argv[1])); m['conventions'] = None; json.dump(m, open(sys.argv[1], 'w'))" \
+  "$work/noconv/model.json"
+expect_error "no conventions to refine with" "--refine none" "$out" \
+  "$fxr" retarget --model "$work/noconv" --character "$character" --reasonable "$configs/reasonable.yaml" \
+  --input "$video" -o "$out"
+"$fxr" retarget --model "$work/noconv" --character "$character" --reasonable "$configs/reasonable.yaml" \
+  --input "$work/frames/f00.png" -o "$work/noconv.csv" --refine none 2>/dev/null || fail "--refine none without conventions"
 echo "cli_retarget: ok"

@@ -19,6 +19,7 @@
 #include "train/network.hpp"
 #include "train/run_meta.hpp"
 #include "train/trainer.hpp"
+#include "retarget/refine.hpp"
 
 namespace fxr::train {
 namespace {
@@ -781,21 +782,27 @@ TEST(Metrics, ReprojectionIsZeroForTheTruthAndGrowsWithTheError) {
   EXPECT_NEAR(e1.mse_all, e0.mse_all / 4, 1e-9);  // half the error, a quarter of the square
 }
 
+// The ICT character's exactly projected landmarks at `w` and `pose`, aligned
+// on its template: 136 floats.
+std::vector<float> ict_landmarks(const Weights& w, const render::Pose& pose) {
+  const Character& c = test::ict();
+  render::RenderConfig rc;
+  rc.threads = 1;
+  render::FaceRenderer r(c, rc);
+  std::vector<float> flat(136);
+  face::write_points(face::align(r.project_landmarks(w, pose).points, face::make_template(c)), flat.data());
+  return flat;
+}
+
 // Landmarks of the character itself, frontal and turned, are solved back: the
 // camera fit absorbs the pose.
 TEST(Metrics, LeastSquaresRecoversWeightsAtAnyPose) {
   const Character& c = test::ict();
-  const face::AlignmentTemplate t = face::make_template(c);
   const LeastSquaresBaseline ls(c);
-  render::RenderConfig rc;
-  rc.threads = 1;
-  render::FaceRenderer r(c, rc);
   const size_t jaw = *c.find_target("jawOpen"), smile = *c.find_target("mouthSmileLeft"),
                brow = *c.find_target("browInnerUpRight");
   for (const render::Pose pose : {render::Pose{}, render::Pose{25, -8, 5}}) {
-    std::vector<float> flat(136);
-    face::write_points(face::align(r.project_landmarks({{jaw, 0.5f}, {smile, 0.7f}, {brow, 0.4f}}, pose).points, t),
-                       flat.data());
+    const std::vector<float> flat = ict_landmarks({{jaw, 0.5f}, {smile, 0.7f}, {brow, 0.4f}}, pose);
     const std::vector<float> w = ls.solve(flat.data());
     // Turned, the orthographic camera's perspective error (~1-2 px) costs accuracy.
     const float slack = pose.yaw_deg == 0 ? 1.0f : 2.5f;
@@ -810,6 +817,123 @@ TEST(Metrics, LeastSquaresRecoversWeightsAtAnyPose) {
     }
     EXPECT_LT(others, 0.15f) << "yaw " << pose.yaw_deg;
   }
+}
+
+// The MAP fit (FitPrior): started from a shrunk reading it recovers the
+// landmarks' size; a strong pull keeps the prior; a target the landmarks do
+// not see (eyeLookIn moves no fitted point much) keeps the prior's value.
+TEST(Metrics, PriorFitRestoresSizeAndKeepsWhatLandmarksDoNotSee) {
+  const Character& c = test::ict();
+  const LeastSquaresBaseline ls(c);
+  const size_t jaw = *c.find_target("jawOpen"), smile = *c.find_target("mouthSmileLeft"),
+               look = *c.find_target("eyeLookInLeft");
+  const std::vector<float> flat = ict_landmarks({{jaw, 0.6f}, {smile, 0.8f}}, render::Pose{});
+  std::vector<float> shrunk(ls.targets(), 0.0f);
+  shrunk[jaw] = 0.2f;
+  shrunk[smile] = 0.25f;
+  shrunk[look] = 0.4f;
+  FitPrior weak;
+  weak.weights = shrunk.data();
+  weak.strength = 1;
+  weak.sparsity = 0;
+  const std::vector<float> w = ls.solve(flat.data(), weak);
+  // Most of the way from the shrunk reading to the truth (near-collinear
+  // targets share a little of it).
+  EXPECT_LT(std::abs(w[jaw] - 0.6f), 0.3f * (0.6f - 0.2f)) << w[jaw];
+  EXPECT_LT(std::abs(w[smile] - 0.8f), 0.3f * (0.8f - 0.25f)) << w[smile];
+  EXPECT_GT(w[look], 0.2f);  // barely seen: stays near the prior, not the L1's 0
+  FitPrior strong = weak;
+  strong.strength = 1e7;
+  const std::vector<float> kept = ls.solve(flat.data(), strong);
+  for (size_t k = 0; k < kept.size(); ++k) EXPECT_NEAR(kept[k], shrunk[k], 1e-3) << c.targets[k].name;
+  // Between the two, the jaw lands between the prior and the landmarks' size.
+  FitPrior mid = weak;
+  mid.strength = 300;
+  const std::vector<float> between = ls.solve(flat.data(), mid);
+  EXPECT_GT(between[jaw], 0.25f);
+  EXPECT_LT(between[jaw], w[jaw]);
+  // project() at the true weights lands on the landmarks (inner points).
+  std::vector<float> truth(ls.targets(), 0.0f);
+  truth[jaw] = 0.6f;
+  truth[smile] = 0.8f;
+  const std::vector<float> back = ls.project(flat.data(), truth.data());
+  double err = 0;
+  for (size_t i = 34; i < 136; ++i) err = std::max(err, static_cast<double>(std::abs(back[i] - flat[i])));
+  EXPECT_LT(err, 1.0);  // px of the 128 frame: the orthographic camera's error
+}
+
+// retarget's refinement on an "actor" whose face differs from the
+// character's at rest (mouth 3 px wider, outer upper lip 2 px higher: identity)
+// seen through known detector conventions, read by a "network" at 40% of the
+// truth. After the quiet frames it reads the resting face quietly (a photo,
+// read alone, takes the identity for expression), and a smile at most of its
+// size.
+TEST(Refine, LearnsTheActorsNeutralAndRestoresTheSize) {
+  const Character& c = test::ict();
+  const Dataset calib = known_conventions("refine_calib", 600, 5);
+  const Conventions conv = Conventions::fit(calib, {});
+  const face::AlignmentTemplate t = dataset_template(calib);
+  std::vector<std::string> names;
+  for (const auto& target : c.targets) names.push_back(target.name);
+  render::RenderConfig rc;
+  rc.threads = 1;
+  render::FaceRenderer r(c, rc);
+  const size_t jaw = *c.find_target("jawOpen"), smile = *c.find_target("mouthSmileRight");
+  // The actor's frame as the detector sees it: the character's projected
+  // points with the actor's identity, mapped into the detector's conventions.
+  auto frame = [&](float jaw_w, float smile_w) {
+    Weights w;
+    if (jaw_w > 0) w.push_back({jaw, jaw_w});
+    if (smile_w > 0) w.push_back({smile, smile_w});
+    face::Points68 p = face::align(r.project_landmarks(w, render::Pose{}).points, t);
+    p[48].x() -= 1.5f;
+    p[54].x() += 1.5f;
+    for (size_t j : {49u, 50u, 51u, 52u, 53u}) p[j].y() -= 2.0f;  // a fuller upper lip; the inner lips closed
+    float flat[136], out[136];
+    face::write_points(p, flat);
+    const float pose[3] = {0, 0, 0};
+    conv.map(flat, pose, out);
+    return std::vector<float>(out, out + 136);
+  };
+  auto network = [&](float jaw_w, float smile_w) {
+    std::vector<float> w(names.size(), 0.0f);
+    w[jaw] = 0.4f * jaw_w;
+    w[smile] = 0.4f * smile_w;
+    return w;
+  };
+  auto top5 = [](std::vector<float> w) {
+    std::sort(w.begin(), w.end(), std::greater<>());
+    return (w[0] + w[1] + w[2] + w[3] + w[4]) / 5;
+  };
+  retarget::Refiner video(c, names, conv, {}), photo(c, names, conv, {});
+  const std::vector<float> rest = frame(0, 0);
+  std::vector<float> alone = network(0, 0);
+  photo.refine(rest.data(), {}, alone, false);
+  for (int i = 0; i < 60; ++i) {
+    std::vector<float> w = network(0, 0);
+    video.refine(rest.data(), {}, w, true);
+  }
+  EXPECT_EQ(video.quiet_frames(), 60u);
+  std::vector<float> quiet = network(0, 0);
+  video.refine(rest.data(), {}, quiet, true);
+  std::printf("refine: rest top-5 %.3f after 60 quiet frames, %.3f read alone\n", static_cast<double>(top5(quiet)),
+              static_cast<double>(top5(alone)));
+  EXPECT_LT(top5(quiet), 0.02f);
+  EXPECT_GT(top5(alone), 2 * top5(quiet) + 0.01f);
+  // A smile: most of its size back. An open jaw: jawOpen held at the
+  // network's reading (the network sees the whole jaw contour).
+  const std::vector<float> smiling = frame(0, 0.8f);
+  std::vector<float> w = network(0, 0.8f);
+  video.refine(smiling.data(), {}, w, true);
+  std::vector<float> open = network(0.6f, 0);
+  video.refine(frame(0.6f, 0).data(), {}, open, true);
+  std::printf("refine: smile %.3f (truth 0.8, network 0.32); jaw %.3f (network 0.24)\n", static_cast<double>(w[smile]),
+              static_cast<double>(open[jaw]));
+  EXPECT_GT(w[smile], 0.32f + 0.5f * 0.48f);
+  EXPECT_NEAR(open[jaw], 0.24f, 1e-4f);
+  EXPECT_EQ(video.quiet_frames(), 61u);  // the expressions are no quiet frames
+  EXPECT_NE(error_of([&] { retarget::Refiner(c, names, conv, {0.0, 5, 0.15, 0.3, 0.03, 25}); }).find("--refine-strength"),
+            std::string::npos);
 }
 
 TEST(Trainer, BadInputGetsOneClearLine) {

@@ -141,7 +141,9 @@ void add_reprojection(Metrics& e, const Dataset& d, const std::vector<size_t>& s
 }
 
 namespace {
-constexpr int kFirstInner = 17;  // the jaw contour 0-16 is not fitted
+constexpr size_t kFirstInner = 17;  // the jaw contour 0-16 is not fitted
+// but for the chin with `chin`: it alone tells a dropped jaw from parted lips.
+constexpr int kFirstChin = 6, kLastChin = 10;
 // L1 penalty on the weights (px^2 of the 128 frame, half-squared residual).
 // Without it the many near-collinear targets explain the camera model's
 // ~1 px perspective error with large weights of targets that barely move a
@@ -149,12 +151,16 @@ constexpr int kFirstInner = 17;  // the jaw contour 0-16 is not fitted
 constexpr double kSparsity = 5.0;
 }
 
-LeastSquaresBaseline::LeastSquaresBaseline(const Character& character) : k_(character.targets.size()) {
+LeastSquaresBaseline::LeastSquaresBaseline(const Character& character, bool chin) : k_(character.targets.size()) {
   for (const auto& t : character.targets) names_.push_back(t.name);
-  const size_t n = kNumLandmarks - kFirstInner;
+  if (chin) {
+    for (int i = kFirstChin; i <= kLastChin; ++i) ids_.push_back(static_cast<size_t>(i));
+  }
+  for (size_t i = kFirstInner; i < kNumLandmarks; ++i) ids_.push_back(i);
+  const size_t n = ids_.size();
   std::vector<int> slot(character.neutral.size(), -1);
   for (size_t j = 0; j < n; ++j) {
-    const uint32_t v = character.landmarks[kFirstInner + j];
+    const uint32_t v = character.landmarks[ids_[j]];
     points_.push_back(character.neutral[v].cast<double>());
     slot[v] = static_cast<int>(j);
   }
@@ -166,78 +172,133 @@ LeastSquaresBaseline::LeastSquaresBaseline(const Character& character) : k_(char
       if (j >= 0) deltas_[c * n + static_cast<size_t>(j)] = t.deltas[i].cast<double>();
     }
   }
+  second_moments_.assign(k_ * k_, Eigen::Matrix3d::Zero());
+  for (size_t a = 0; a < k_; ++a) {
+    for (size_t b = a; b < k_; ++b) {
+      Eigen::Matrix3d m = Eigen::Matrix3d::Zero();
+      for (size_t j = 0; j < n; ++j) m += deltas_[a * n + j] * deltas_[b * n + j].transpose();
+      second_moments_[a * k_ + b] = m;
+      second_moments_[b * k_ + a] = m.transpose();
+    }
+  }
 }
 
+namespace {
+// A scaled orthographic camera: image = m * X + t.
+struct OrthoCamera {
+  Eigen::Matrix<double, 2, 3> m;
+  Eigen::Vector2d t;
+};
+
+// Affine least squares of q on the 3D points y, then the nearest scaled
+// rotation (rows orthonormal, one scale).
+OrthoCamera fit_camera(const std::vector<Eigen::Vector2d>& q, const std::vector<Eigen::Vector3d>& y) {
+  const auto n = static_cast<double>(y.size());
+  Eigen::Vector3d y_mean = Eigen::Vector3d::Zero();
+  Eigen::Vector2d q_mean = Eigen::Vector2d::Zero();
+  for (size_t j = 0; j < y.size(); ++j) {
+    y_mean += y[j] / n;
+    q_mean += q[j] / n;
+  }
+  Eigen::Matrix3d yy = Eigen::Matrix3d::Zero();
+  Eigen::Matrix<double, 2, 3> qy = Eigen::Matrix<double, 2, 3>::Zero();
+  for (size_t j = 0; j < y.size(); ++j) {
+    const Eigen::Vector3d a = y[j] - y_mean;
+    yy += a * a.transpose();
+    qy += (q[j] - q_mean) * a.transpose();
+  }
+  const Eigen::Matrix<double, 2, 3> affine = qy * yy.inverse();
+  // Nearest scaled rotation in closed form: with A = M M^T (2x2),
+  // sqrt(A) = (A + sqrt(det A) I) / (s1 + s2) and s1 + s2 = sqrt(tr A + 2 sqrt(det A)),
+  // s1, s2 the singular values of M; the rows of sqrt(A)^-1 M are orthonormal.
+  const Eigen::Matrix2d gram2 = affine * affine.transpose();
+  const double root_det = std::sqrt(std::max(0.0, gram2.determinant()));
+  const double sigma_sum = std::sqrt(gram2.trace() + 2 * root_det);
+  const Eigen::Matrix2d root = (gram2 + root_det * Eigen::Matrix2d::Identity()) / sigma_sum;
+  OrthoCamera c;
+  c.m = 0.5 * sigma_sum * (root.inverse() * affine);
+  c.t = q_mean - c.m * y_mean;
+  return c;
+}
+}  // namespace
+
 std::vector<float> LeastSquaresBaseline::solve(const float* aligned) const {
+  FitPrior none;
+  none.rounds = 8;
+  return solve(aligned, none);
+}
+
+std::vector<float> LeastSquaresBaseline::solve(const float* aligned, const FitPrior& prior) const {
   const size_t n = points_.size();
   std::vector<Eigen::Vector2d> q(n);
-  Eigen::Vector2d q_mean = Eigen::Vector2d::Zero();
-  for (size_t j = 0; j < n; ++j) {
-    q[j] = {aligned[2 * (kFirstInner + j)], aligned[2 * (kFirstInner + j) + 1]};
-    q_mean += q[j] / static_cast<double>(n);
-  }
+  for (size_t j = 0; j < n; ++j) q[j] = {aligned[2 * ids_[j]], aligned[2 * ids_[j] + 1]};
+  const bool pulled = prior.weights != nullptr;
+  const double sparsity = prior.sparsity >= 0 ? prior.sparsity : kSparsity;
+  std::vector<double> strength(k_, pulled ? prior.strength : 0.0);
+  if (pulled && prior.strengths) strength.assign(prior.strengths, prior.strengths + k_);
   std::vector<double> w(k_, 0.0), gram(k_ * k_), g(k_);
-  std::vector<Eigen::Vector2d> basis(k_ * n);
+  if (pulled) {
+    for (size_t c = 0; c < k_; ++c) w[c] = std::clamp(static_cast<double>(prior.weights[c]), 0.0, 1.0);
+  }
   std::vector<Eigen::Vector3d> y(n);
-  for (int round = 0; round < 8; ++round) {
-    // Camera: affine least squares of q on the current 3D points, then the
-    // nearest scaled rotation (rows orthonormal, one scale).
-    Eigen::Vector3d y_mean = Eigen::Vector3d::Zero();
+  for (int round = 0; round < prior.rounds; ++round) {
     for (size_t j = 0; j < n; ++j) {
       y[j] = points_[j];
       for (size_t c = 0; c < k_; ++c) y[j] += w[c] * deltas_[c * n + j];
-      y_mean += y[j] / static_cast<double>(n);
     }
-    Eigen::Matrix3d yy = Eigen::Matrix3d::Zero();
-    Eigen::Matrix<double, 2, 3> qy = Eigen::Matrix<double, 2, 3>::Zero();
-    for (size_t j = 0; j < n; ++j) {
-      const Eigen::Vector3d a = y[j] - y_mean;
-      yy += a * a.transpose();
-      qy += (q[j] - q_mean) * a.transpose();
-    }
-    const Eigen::Matrix<double, 2, 3> affine = qy * yy.inverse();
-    // Nearest scaled rotation in closed form: with A = M M^T (2x2),
-    // sqrt(A) = (A + sqrt(det A) I) / (s1 + s2) and s1 + s2 = sqrt(tr A + 2 sqrt(det A)),
-    // s1, s2 the singular values of M; the rows of sqrt(A)^-1 M are orthonormal.
-    const Eigen::Matrix2d gram2 = affine * affine.transpose();
-    const double root_det = std::sqrt(std::max(0.0, gram2.determinant()));
-    const double sigma_sum = std::sqrt(gram2.trace() + 2 * root_det);
-    const Eigen::Matrix2d root = (gram2 + root_det * Eigen::Matrix2d::Identity()) / sigma_sum;
-    const Eigen::Matrix<double, 2, 3> cam = 0.5 * sigma_sum * (root.inverse() * affine);
-    const Eigen::Vector2d t = q_mean - cam * y_mean;
-    // Weights: minimise 1/2 sum_j |q_j - t - cam (X_j + sum_c w_c D_cj)|^2
-    // + kSparsity sum_c w_c over w in [0,1]; g is the gradient.
-    for (size_t c = 0; c < k_; ++c)
-      for (size_t j = 0; j < n; ++j) basis[c * n + j] = cam * deltas_[c * n + j];
+    const OrthoCamera cam = fit_camera(q, y);
+    // Weights: minimise 1/2 sum_j |q_j - t - C (X_j + sum_c w_c D_cj)|^2
+    // + sparsity sum_c w_c (+ strength/2 |w - prior|^2) over w in [0,1]; g is
+    // the gradient. The gram is (C^T C) against each pair's second moments.
+    const Eigen::Matrix3d ctc = cam.m.transpose() * cam.m;
+    std::vector<Eigen::Vector3d> back(n);  // C^T (q_j - t - C X_j)
+    for (size_t j = 0; j < n; ++j) back[j] = cam.m.transpose() * (q[j] - cam.t - cam.m * points_[j]);
     for (size_t a = 0; a < k_; ++a) {
       double rhs = 0;
-      for (size_t j = 0; j < n; ++j) rhs += basis[a * n + j].dot(q[j] - t - cam * points_[j]);
-      for (size_t b = a; b < k_; ++b) {
-        double sum = 0;
-        for (size_t j = 0; j < n; ++j) sum += basis[a * n + j].dot(basis[b * n + j]);
-        gram[a * k_ + b] = gram[b * k_ + a] = sum;
-      }
+      for (size_t j = 0; j < n; ++j) rhs += deltas_[a * n + j].dot(back[j]);
+      for (size_t b = a; b < k_; ++b) gram[a * k_ + b] = gram[b * k_ + a] = ctc.cwiseProduct(second_moments_[a * k_ + b]).sum();
       g[a] = -rhs;
     }
     for (size_t a = 0; a < k_; ++a) {
-      g[a] += kSparsity;
+      g[a] += sparsity;
+      if (pulled) g[a] += strength[a] * (w[a] - static_cast<double>(prior.weights[a]));
       for (size_t b = 0; b < k_; ++b) g[a] += gram[a * k_ + b] * w[b];
     }
     for (int sweep = 0; sweep < 100; ++sweep) {
       double change = 0;
       for (size_t c = 0; c < k_; ++c) {
-        const double gcc = gram[c * k_ + c];
+        const double gcc = gram[c * k_ + c] + strength[c];
         if (gcc <= 1e-12) continue;  // a target that moves no fitted landmark
         const double next = std::clamp(w[c] - g[c] / gcc, 0.0, 1.0), delta = next - w[c];
         if (delta == 0) continue;
         w[c] = next;
         for (size_t a = 0; a < k_; ++a) g[a] += gram[a * k_ + c] * delta;
+        g[c] += strength[c] * delta;
         change = std::max(change, std::abs(delta));
       }
       if (change < 1e-6) break;
     }
   }
   return {w.begin(), w.end()};
+}
+
+std::vector<float> LeastSquaresBaseline::project(const float* aligned, const float* w) const {
+  const size_t n = points_.size();
+  std::vector<Eigen::Vector2d> q(n);
+  std::vector<Eigen::Vector3d> y(n);
+  for (size_t j = 0; j < n; ++j) {
+    q[j] = {aligned[2 * ids_[j]], aligned[2 * ids_[j] + 1]};
+    y[j] = points_[j];
+    for (size_t c = 0; c < k_; ++c) y[j] += static_cast<double>(w[c]) * deltas_[c * n + j];
+  }
+  const OrthoCamera cam = fit_camera(q, y);
+  std::vector<float> out(aligned, aligned + kLandmarkFloats);
+  for (size_t j = 0; j < n; ++j) {
+    const Eigen::Vector2d p = cam.m * y[j] + cam.t;
+    out[2 * ids_[j]] = static_cast<float>(p.x());
+    out[2 * ids_[j] + 1] = static_cast<float>(p.y());
+  }
+  return out;
 }
 
 std::vector<float> LeastSquaresBaseline::solve_all(const Dataset& d, const std::vector<float>& landmarks,

@@ -65,12 +65,34 @@ void add_reprojection(Metrics& e, const Dataset& d, const std::vector<size_t>& s
 // rotation) and the weights (exact coordinate descent, weights in [0,1]).
 // The jaw contour (0-16) is left out: on a turned head it is a silhouette,
 // not fixed vertices. Identity is unknown to it, as to the network.
+//
+// With a prior (retarget's MAP refinement) it minimises, from the prior's
+// weights, 1/2 |residual|^2 + strength/2 |w - prior|^2 + the L1 term: the
+// fit that gives a network's reading the size the landmarks show, while a
+// target the landmarks do not see stays where the network put it.
+struct FitPrior {
+  const float* weights = nullptr;  // K, the character's target order: the start and the pull's centre
+  double strength = 0;             // px^2 of the 128 frame per unit weight^2, > 0
+  const double* strengths = nullptr;  // K: per target instead of `strength` (a huge one holds a target)
+  double sparsity = -1;            // L1 weight (px^2 per unit weight); < 0: the baseline's
+  int rounds = 3;                  // camera / weight alternations
+};
+
 class LeastSquaresBaseline {
  public:
-  explicit LeastSquaresBaseline(const Character& character);
+  // `chin`: the chin's contour points (6-10) are fitted too: they tell how
+  // far the jaw dropped, which the lips alone do not (jawOpen with
+  // mouthClose parts them as little as a smaller jawOpen).
+  explicit LeastSquaresBaseline(const Character& character, bool chin = false);
   // aligned: 68*2 floats -> K weights, each in [0, 1], in the character's target
   // order. Thread-safe (const, no shared state).
   std::vector<float> solve(const float* aligned) const;
+  std::vector<float> solve(const float* aligned, const FitPrior& prior) const;
+  // The model's inner landmarks (17-67) at weights `w` (K, character order),
+  // seen by the camera fitted to `aligned`: 68*2 floats, the points not
+  // fitted copied from `aligned`.
+  std::vector<float> project(const float* aligned, const float* w) const;
+  size_t targets() const { return k_; }
   // `landmarks`: 136 floats per dataset sample, indexed by `samples` -> samples.size()
   // x K. Throws fxr::Error unless d's blendshapes are the character's, in order.
   std::vector<float> solve_all(const Dataset& d, const std::vector<float>& landmarks,
@@ -79,8 +101,12 @@ class LeastSquaresBaseline {
  private:
   size_t k_;
   std::vector<std::string> names_;        // the character's targets
-  std::vector<Eigen::Vector3d> points_;  // landmarks 17..67 of the neutral
+  std::vector<Eigen::Vector3d> points_;  // the fitted landmarks of the neutral (ids_)
   std::vector<Eigen::Vector3d> deltas_;  // [k * points + j]
+  std::vector<size_t> ids_;              // the landmark of each point
+  // sum_j D_aj D_bj^T, [a * k + b]: the weight gram under any camera C is
+  // sum of (C^T C) .* these, independent of the point count.
+  std::vector<Eigen::Matrix3d> second_moments_;
 };
 
 }  // namespace fxr::train

@@ -206,6 +206,7 @@ std::vector<float> Model::predict(const float* aligned, size_t n) const {
 const std::vector<std::string>& Model::blendshape_names() const { return impl_->meta.names; }
 const face::AlignmentTemplate& Model::alignment() const { return impl_->meta.alignment; }
 const Split& Model::split() const { return impl_->meta.split; }
+const fs::path& Model::conventions_file() const { return impl_->meta.conventions_file; }
 Variant Model::variant() const { return impl_->meta.variant; }
 Output Model::output() const { return impl_->meta.output; }
 const RegionMap& Model::regions() const { return impl_->meta.regions; }

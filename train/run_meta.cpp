@@ -125,6 +125,9 @@ RunMeta read_run_meta(const RunFiles& files) {
     if (meta.contains("character_file") && meta["character_file"].is_string()) {
       m.character_file = meta["character_file"].get<std::string>();
     }
+    if (meta.contains("conventions") && meta["conventions"].is_string()) {
+      m.conventions_file = files.dir / meta["conventions"].get<std::string>();
+    }
   } catch (const json::exception& e) {
     throw Error(file + ": " + e.what());
   } catch (const Error& e) {

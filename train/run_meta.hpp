@@ -89,6 +89,9 @@ struct RunMeta {
   NetworkSizes sizes;
   std::string data_hash, character;
   std::filesystem::path character_file;
+  // The detector's conventions the run was trained in (mapped landmarks;
+  // empty otherwise): its conventions.json, as model.json records it.
+  std::filesystem::path conventions_file;
   Split split;  // empty when the run has no split.json
   CheckpointHashes checkpoints;
 };

@@ -111,6 +111,8 @@ class Model {
   // dataset) and the file the run found it in (empty when none was found).
   const std::string& character_record() const;
   const std::filesystem::path& character_file() const;
+  // Its conventions.json when trained on mapped landmarks, else empty.
+  const std::filesystem::path& conventions_file() const;
   // Every parameter and buffer by name (what the ONNX writer exports).
   std::vector<NamedArray> arrays() const;
   // Empty when the run has no split.json.

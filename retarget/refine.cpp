@@ -1,0 +1,107 @@
+#include "retarget/refine.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <functional>
+
+#include "core/error.hpp"
+#include "core/landmarks.hpp"
+#include "face/align.hpp"
+#include "retarget/pipeline.hpp"
+
+namespace fxr::retarget {
+namespace {
+constexpr double kHeld = 1e9;  // a pull that keeps the network's weight
+}
+
+Refiner::Refiner(const Character& character, const std::vector<std::string>& names, train::Conventions conventions,
+                 const RefineOptions& options)
+    : fit_(character, true), target_(target_indices(character, names)), conventions_(std::move(conventions)), o_(options) {
+  if (!(o_.strength > 0 && std::isfinite(o_.strength))) throw Error("--refine-strength: a number > 0");
+  if (!(o_.sparsity >= 0 && std::isfinite(o_.sparsity))) throw Error("refine sparsity: a number >= 0");
+  for (const auto& n : names) eye_target_.push_back(n.starts_with("eyeBlink") || n.starts_with("eyeLook") ? 1 : 0);
+  // Held at the network's reading: the eyes' targets (blink, look, squint,
+  // wide: the lids' few points are what the fit reads least reliably on real
+  // faces, a squint taken for identity; the eye modules replace blink and
+  // gaze anyway) and jawOpen (the network reads it from the whole jaw
+  // contour, r 0.93-0.95 with the lip gap on the three videos; the fit sees
+  // the chin only and, freed, traded the jaw for the lips: franck's r 0.89).
+  // The fit then gives the lips' own shapes the rest of the lips' motion.
+  strengths_.assign(fit_.targets(), o_.strength);
+  for (size_t k = 0; k < character.targets.size(); ++k) {
+    const std::string& n = character.targets[k].name;
+    if (n.starts_with("eye") || n == "jawOpen") strengths_[k] = kHeld;
+  }
+  reset();
+}
+
+void Refiner::reset() {
+  neutral_sum_.assign(kLandmarkFloats, 0.0);
+  quiet_ = 0;
+}
+
+bool Refiner::refine(const float* aligned, const render::Pose& pose, std::vector<float>& weights, bool learn) {
+  // Back from the detector's conventions to the mesh's: p with map(p) = q,
+  // by fixed-point steps (the offset is a function of the pose and, with
+  // shape modes, varies slowly with the points).
+  const float angles[3] = {static_cast<float>(pose.yaw_deg), static_cast<float>(pose.pitch_deg),
+                           static_cast<float>(pose.roll_deg)};
+  float mesh[kLandmarkFloats], mapped[kLandmarkFloats];
+  std::copy_n(aligned, kLandmarkFloats, mesh);
+  for (int step = 0; step < 2; ++step) {
+    conventions_.map(mesh, angles, mapped);
+    for (size_t i = 0; i < kLandmarkFloats; ++i) mesh[i] = aligned[i] - (mapped[i] - mesh[i]);
+  }
+  // The actor's neutral: a quiet frame's landmarks against the character's
+  // neutral under the same camera are identity (and the detector's habits on
+  // this face), not expression.
+  const std::vector<float> zeros(fit_.targets(), 0.0f);
+  double share = 0;  // of the refinement kept: 0 with no actor neutral yet
+  bool quiet = false;
+  if (learn) {
+    std::vector<float> top;
+    for (size_t m = 0; m < weights.size(); ++m) {
+      if (!eye_target_[m]) top.push_back(weights[m]);
+    }
+    const size_t n = std::min<size_t>(5, top.size());
+    std::partial_sort(top.begin(), top.begin() + static_cast<std::ptrdiff_t>(n), top.end(), std::greater<>());
+    double top5 = 0;
+    for (size_t i = 0; i < n; ++i) top5 += static_cast<double>(top[i]) / static_cast<double>(std::max<size_t>(1, n));
+    const double largest = n > 0 ? static_cast<double>(top[0]) : 0.0;
+    const double gap = lip_gap(face::points_from(aligned));
+    quiet = top5 < o_.quiet_top5 && largest < o_.quiet_max && gap < o_.quiet_lip_gap;
+    if (quiet) {
+      const std::vector<float> base = fit_.project(mesh, zeros.data());
+      for (size_t i = 0; i < kLandmarkFloats; ++i) neutral_sum_[i] += static_cast<double>(mesh[i] - base[i]);
+      quiet_ += 1;
+    }
+    share = quiet_ / (quiet_ + o_.prior_frames);
+    for (size_t i = 0; i < kLandmarkFloats; ++i) {
+      mesh[i] -= static_cast<float>(neutral_sum_[i] / (quiet_ + o_.prior_frames));
+    }
+  } else {
+    share = 1;
+  }
+  std::vector<float> start(fit_.targets(), 0.0f);
+  for (size_t m = 0; m < target_.size(); ++m) start[target_[m]] = weights[m];
+  train::FitPrior prior;
+  prior.weights = start.data();
+  prior.strength = o_.strength;
+  prior.strengths = strengths_.data();
+  prior.sparsity = o_.sparsity;
+  const std::vector<float> w = fit_.solve(mesh, prior);
+  for (size_t m = 0; m < target_.size(); ++m) {
+    weights[m] += static_cast<float>(share) * (w[target_[m]] - weights[m]);
+  }
+  return quiet;
+}
+
+train::Conventions refine_conventions(const std::filesystem::path& conventions_file, const std::string& run) {
+  if (conventions_file.empty()) {
+    throw Error(run + ": --refine map needs the run's conventions.json (train with --landmarks mapped), or pass "
+                      "--refine none");
+  }
+  return train::Conventions::load(conventions_file);
+}
+
+}  // namespace fxr::retarget

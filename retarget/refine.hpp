@@ -1,0 +1,76 @@
+#pragma once
+// Model-based refinement (fxr's addition to the paper's pipeline): the
+// network reads an expression's kind well but, trained with MSE under
+// landmark noise, at a fraction of its size. Per frame, the character's own
+// linear landmark model (train::LeastSquaresBaseline: its landmark vertices
+// and each target's displacement of them, a scaled orthographic camera) is
+// fitted to the frame's aligned landmarks, moved back from the detector's
+// conventions into the mesh's (the run's conventions.json), starting from
+// and pulled towards the network's weights: a MAP fit whose prior is the
+// network. Targets the landmarks see get the size they show; targets they do
+// not see (gaze, squints) stay where the network put them; the pull keeps a
+// face at rest near the network's quiet reading.
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "core/character.hpp"
+#include "render/camera.hpp"
+#include "train/conventions.hpp"
+#include "train/metrics.hpp"
+
+namespace fxr::retarget {
+
+struct RefineOptions {
+  // The pull towards the network (px^2 of the 128 frame per unit weight^2):
+  // larger keeps the network's reading, smaller trusts the landmarks.
+  double strength = 30;
+  // L1 on the weights (px^2 per unit weight): what keeps many near-collinear
+  // targets from sharing a residual.
+  double sparsity = 12;
+  // The actor's neutral (video): quiet frames (lips closed: lip_gap below
+  // `quiet_lip_gap`; the network's five largest weights below `quiet_top5`
+  // on average and none above `quiet_max`) teach the fit where this face's
+  // landmarks sit at rest, so identity is not read as expression. Until
+  // `prior_frames` quiet frames are seen, the estimate is shrunk towards the
+  // character's neutral and the refinement towards the network by the same
+  // share.
+  double quiet_top5 = 0.15, quiet_max = 0.3, quiet_lip_gap = 0.03;
+  double prior_frames = 25;
+};
+
+class Refiner {
+ public:
+  // `names`: the model's targets (all the character's; target_indices throws
+  // otherwise). Throws fxr::Error when the options are out of range.
+  Refiner(const Character& character, const std::vector<std::string>& names, train::Conventions conventions,
+          const RefineOptions& options);
+  // aligned: the network's input (136 floats, the model's template frame, the
+  // detector's conventions); pose: the camera-relative head pose; weights:
+  // the network's (model order), refined in place, each in [0, 1]. `learn`
+  // (a video's frames, in order): a quiet frame updates the actor's neutral;
+  // without it (photos) the face is read alone against the character's
+  // neutral, with the network's pull only. Returns whether the frame was
+  // taken as quiet (it taught the neutral).
+  bool refine(const float* aligned, const render::Pose& pose, std::vector<float>& weights, bool learn);
+  // Forget the actor (a new input).
+  void reset();
+  size_t quiet_frames() const { return static_cast<size_t>(quiet_); }
+
+ private:
+  train::LeastSquaresBaseline fit_;
+  std::vector<size_t> target_;  // model index -> character index
+  std::vector<uint8_t> eye_target_;  // per model target: an eye module's (not in the quiet test)
+  std::vector<double> strengths_;    // per character target: the pull (held: the eyes' own targets)
+  train::Conventions conventions_;
+  RefineOptions o_;
+  std::vector<double> neutral_sum_;  // 136: sum over quiet frames of the landmarks minus the neutral model's
+  double quiet_ = 0;
+};
+
+// The run's conventions for refinement: `run/conventions.json` as model.json
+// records it. Throws fxr::Error naming the run and the flag that turns
+// refinement off when the run has none (trained without mapped landmarks).
+train::Conventions refine_conventions(const std::filesystem::path& conventions_file, const std::string& run);
+
+}  // namespace fxr::retarget

@@ -48,7 +48,7 @@ print("refined / plain: smile p95 wide %.3f / %.3f, r jaw %.3f / %.3f, rest top-
       % (p95, p95_plain, jaw, jaw_plain, rest, rest_plain))
 assert p95 > 1.2 * p95_plain, (p95, p95_plain)
 assert jaw > 0.8, jaw
-assert rest < 0.15, rest
+assert rest < rest_plain + 0.02, (rest, rest_plain)  # not noisier at rest than the network
 PY
 "${run[@]}" -o "$work/raw.csv" --ema 1 2>/dev/null || fail "retarget --ema 1"
 "${run[@]}" -o "$work/arkit.csv" --arkit 2>/dev/null || fail "retarget --arkit"

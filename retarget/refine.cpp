@@ -27,10 +27,11 @@ Refiner::Refiner(const Character& character, const std::vector<std::string>& nam
   // contour, r 0.93-0.95 with the lip gap on the three videos; the fit sees
   // the chin only and, freed, traded the jaw for the lips: franck's r 0.89).
   // The fit then gives the lips' own shapes the rest of the lips' motion.
-  strengths_.assign(fit_.targets(), o_.strength);
-  for (size_t k = 0; k < character.targets.size(); ++k) {
+  // The character's targets the model lacks stay held at 0.
+  strengths_.assign(fit_.targets(), kHeld);
+  for (const size_t k : target_) {
     const std::string& n = character.targets[k].name;
-    if (n.starts_with("eye") || n == "jawOpen") strengths_[k] = kHeld;
+    if (!n.starts_with("eye") && n != "jawOpen") strengths_[k] = o_.strength;
   }
   reset();
 }

@@ -60,8 +60,6 @@ double mouth_width(const face::Points68& p) {
   return eyes > 0 ? static_cast<double>((p[54] - p[48]).norm()) / eyes : 0;
 }
 
-bool eye_module_target(const std::string& n) { return n.starts_with("eyeBlink") || n.starts_with("eyeLook"); }
-
 double std_dev(const std::vector<double>& v) {
   if (v.size() < 2) return 0;
   double m = 0, s = 0;
@@ -248,6 +246,8 @@ std::vector<uint8_t> rest_mask(const Track& t) {
   }
   return rest;
 }
+
+bool eye_module_target(const std::string& n) { return n.starts_with("eyeBlink") || n.starts_with("eyeLook"); }
 
 double top5(const std::vector<std::string>& names, const std::vector<float>& w) {
   std::vector<float> v;

@@ -64,6 +64,9 @@ Image track_chart(const Track& t, const std::string& title);
 // Per frame: at rest (face found, lips closed, brows and mouth width within
 // 4% of the video's medians).
 std::vector<uint8_t> rest_mask(const Track& t);
+// The eye modules' targets (eyeBlink*, eyeLook*): the network does not drive
+// them when the modules are on.
+bool eye_module_target(const std::string& name);
 // Mean of the five largest weights among the targets the network drives.
 double top5(const std::vector<std::string>& names, const std::vector<float>& w);
 

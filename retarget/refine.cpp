@@ -2,11 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
-#include <functional>
 
 #include "core/error.hpp"
 #include "core/landmarks.hpp"
 #include "face/align.hpp"
+#include "retarget/evaluate.hpp"
 #include "retarget/pipeline.hpp"
 
 namespace fxr::retarget {
@@ -16,10 +16,13 @@ constexpr double kHeld = 1e9;  // a pull that keeps the network's weight
 
 Refiner::Refiner(const Character& character, const std::vector<std::string>& names, train::Conventions conventions,
                  const RefineOptions& options)
-    : fit_(character, true), target_(target_indices(character, names)), conventions_(std::move(conventions)), o_(options) {
+    : fit_(character, true),
+      target_(target_indices(character, names)),
+      names_(names),
+      conventions_(std::move(conventions)),
+      o_(options) {
   if (!(o_.strength > 0 && std::isfinite(o_.strength))) throw Error("--refine-strength: a number > 0");
   if (!(o_.sparsity >= 0 && std::isfinite(o_.sparsity))) throw Error("refine sparsity: a number >= 0");
-  for (const auto& n : names) eye_target_.push_back(n.starts_with("eyeBlink") || n.starts_with("eyeLook") ? 1 : 0);
   // Held at the network's reading: the eyes' targets (blink, look, squint,
   // wide: the lids' few points are what the fit reads least reliably on real
   // faces, a squint taken for identity; the eye modules replace blink and
@@ -33,12 +36,6 @@ Refiner::Refiner(const Character& character, const std::vector<std::string>& nam
     const std::string& n = character.targets[k].name;
     if (!n.starts_with("eye") && n != "jawOpen") strengths_[k] = o_.strength;
   }
-  reset();
-}
-
-void Refiner::reset() {
-  neutral_sum_.assign(kLandmarkFloats, 0.0);
-  quiet_ = 0;
 }
 
 bool Refiner::refine(const float* aligned, const render::Pose& pose, std::vector<float>& weights, bool learn) {
@@ -56,23 +53,18 @@ bool Refiner::refine(const float* aligned, const render::Pose& pose, std::vector
   // The actor's neutral: a quiet frame's landmarks against the character's
   // neutral under the same camera are identity (and the detector's habits on
   // this face), not expression.
-  const std::vector<float> zeros(fit_.targets(), 0.0f);
   double share = 0;  // of the refinement kept: 0 with no actor neutral yet
   bool quiet = false;
   if (learn) {
-    std::vector<float> top;
+    double largest = 0;
     for (size_t m = 0; m < weights.size(); ++m) {
-      if (!eye_target_[m]) top.push_back(weights[m]);
+      if (!eye_module_target(names_[m])) largest = std::max(largest, static_cast<double>(weights[m]));
     }
-    const size_t n = std::min<size_t>(5, top.size());
-    std::partial_sort(top.begin(), top.begin() + static_cast<std::ptrdiff_t>(n), top.end(), std::greater<>());
-    double top5 = 0;
-    for (size_t i = 0; i < n; ++i) top5 += static_cast<double>(top[i]) / static_cast<double>(std::max<size_t>(1, n));
-    const double largest = n > 0 ? static_cast<double>(top[0]) : 0.0;
     const double gap = lip_gap(face::points_from(aligned));
-    quiet = top5 < o_.quiet_top5 && largest < o_.quiet_max && gap < o_.quiet_lip_gap;
+    quiet = top5(names_, weights) < o_.quiet_top5 && largest < o_.quiet_max && gap < o_.quiet_lip_gap;
     if (quiet) {
-      const std::vector<float> base = fit_.project(mesh, zeros.data());
+      const std::vector<float> neutral(fit_.targets(), 0.0f);
+      const std::vector<float> base = fit_.project(mesh, neutral.data());
       for (size_t i = 0; i < kLandmarkFloats; ++i) neutral_sum_[i] += static_cast<double>(mesh[i] - base[i]);
       quiet_ += 1;
     }

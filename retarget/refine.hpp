@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "core/character.hpp"
+#include "core/landmarks.hpp"
 #include "render/camera.hpp"
 #include "train/conventions.hpp"
 #include "train/metrics.hpp"
@@ -53,18 +54,17 @@ class Refiner {
   // neutral, with the network's pull only. Returns whether the frame was
   // taken as quiet (it taught the neutral).
   bool refine(const float* aligned, const render::Pose& pose, std::vector<float>& weights, bool learn);
-  // Forget the actor (a new input).
-  void reset();
   size_t quiet_frames() const { return static_cast<size_t>(quiet_); }
 
  private:
   train::LeastSquaresBaseline fit_;
   std::vector<size_t> target_;  // model index -> character index
-  std::vector<uint8_t> eye_target_;  // per model target: an eye module's (not in the quiet test)
+  std::vector<std::string> names_;   // the model's targets
   std::vector<double> strengths_;    // per character target: the pull (held: the eyes' own targets)
   train::Conventions conventions_;
   RefineOptions o_;
-  std::vector<double> neutral_sum_;  // 136: sum over quiet frames of the landmarks minus the neutral model's
+  // Sum over the quiet frames of their landmarks minus the neutral model's (136).
+  std::vector<double> neutral_sum_ = std::vector<double>(kLandmarkFloats, 0.0);
   double quiet_ = 0;
 };
 

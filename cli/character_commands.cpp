@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cstdio>
 
+#include "cli/flags.hpp"
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/gltf_io.hpp"
@@ -88,7 +89,7 @@ CharacterCommands::CharacterCommands(CLI::App& app) : args_(std::make_unique<Arg
       ->capture_default_str();
   imp->add_option("--identity-sigma", a.import.sigma, "Standard deviation for random identities")
       ->capture_default_str()
-      ->check(CLI::Range(0.0, 5.0));
+      ->check(number(0, 5));
   imp->add_flag("--no-identity-modes", a.import.no_modes,
                 "Leave out ICT's 100 identity modes (datagen needs them to draw new faces; ~30 MB)");
   imp->callback([&] { run_import(a.import); });

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <memory>
 
+#include "cli/flags.hpp"
 #include "core/atomic_file.hpp"
 #include "core/dataset.hpp"
 #include "core/error.hpp"
@@ -195,18 +196,17 @@ DataCommands::DataCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
   dg->add_option("--config", a.datagen.config, "Datagen config YAML (see configs/datagen.yaml; default: built-in)");
   dg->add_option("--character", a.datagen.character, "Character .glb (fxr character import; relative to the current folder)")
       ->capture_default_str();
-  dg->add_option("--count", a.datagen.count, "Samples (overrides the config)")->check(CLI::PositiveNumber);
+  dg->add_option("--count", a.datagen.count, "Samples (overrides the config)")->check(whole_number(1));
   dg->add_option("-o,--out", a.datagen.out, "Output .h5 (written atomically)")->capture_default_str();
   dg->add_option("--seed", a.datagen.seed, "Seed (overrides the config); sample i depends only on (seed, i)")
-      ->check(CLI::Validator([](std::string& v) { return v.starts_with("-") ? std::string("must be >= 0") : std::string(); },
-                             "SEED"));
+      ->check(whole_number(0));
   dg->add_option("--shard", a.datagen.shard, "Generate only shard K of M (K/M); join with `fxr datagen merge`");
   dg->add_flag("--resume", a.datagen.resume, "Continue an interrupted run from its .parts folder");
   dg->add_option("--landmarks", a.datagen.landmarks,
                  "detector (dlib on the render, the default) | projected (mesh landmarks, no render) | both\n"
                  "(= detector; the projected set is always stored beside)");
   dg->add_option("--save-images", a.datagen.save_images, "Also write every render as PNG into this folder");
-  dg->add_option("--threads", a.datagen.threads, "Worker threads (default: all cores)");
+  dg->add_option("--threads", a.datagen.threads, "Worker threads (default: all cores)")->check(whole_number(0, 1024));
   auto* merge = dg->add_subcommand("merge", "Join shard files into the dataset one run would write");
   merge->add_option("-o,--out", a.merge_out, "Output .h5")->required();
   merge->add_option("shards", a.merge_in, "Shard .h5 files (any order)")->required();
@@ -235,7 +235,7 @@ DataCommands::DataCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
   });
   auto* show = ds->add_subcommand("show", "Picture of samples: render, landmarks, aligned view");
   show->add_option("file", a.show.file, "Dataset .h5")->required();
-  show->add_option("--index", a.show.indices, "Sample indices (several allowed)")->capture_default_str();
+  show->add_option("--index", a.show.indices, "Sample indices (several allowed)")->capture_default_str()->check(whole_number(0));
   show->add_option("-o,--output", a.show.out, "Output .png")->required();
   show->add_option("--character", a.show.character, "The character the dataset was made with")->capture_default_str();
   show->callback([&a] { run_show(a.show); });
@@ -246,7 +246,7 @@ DataCommands::DataCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
   est->add_option("--input", a.poses.input, "Video file, image, or folder of images")->required();
   est->add_option("-o,--output", a.poses.out, "Output CSV (yaw,pitch,roll in degrees)")->required();
   est->add_option("--character", a.poses.character, "Character whose 3D landmarks PnP fits")->capture_default_str();
-  est->add_option("--focal", a.poses.focal, "Focal length in pixels (default: the image width)");
+  est->add_option("--focal", a.poses.focal, "Focal length in pixels (default: the image width)")->check(positive_number());
   est->callback([&a] { run_poses(a.poses); });
 }
 

@@ -5,6 +5,7 @@
 
 #include <CLI/CLI.hpp>
 #include <cstdio>
+#include <string>
 
 #include "cli/character_commands.hpp"
 #include "cli/data_commands.hpp"
@@ -33,8 +34,14 @@ int main(int argc, char** argv) {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     if (e.get_exit_code() == 0) return app.exit(e);  // --help
-    std::fprintf(stderr, "fxr: error: %s (see --help)\n", e.what());
-    return e.get_exit_code();
+    // Exit 1 like every other user error; the help to read is the command's.
+    std::string command = "fxr";
+    for (const CLI::App* c = &app; !c->get_subcommands().empty();) {
+      c = c->get_subcommands().front();
+      command += " " + c->get_name();
+    }
+    std::fprintf(stderr, "fxr: error: %s (see %s --help)\n", e.what(), command.c_str());
+    return 1;
   } catch (const fxr::Error& e) {
     std::fprintf(stderr, "fxr: error: %s\n", e.what());
     return 1;

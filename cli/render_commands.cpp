@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 
+#include "cli/flags.hpp"
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/gltf_io.hpp"
@@ -111,20 +112,22 @@ RenderCommands::RenderCommands(CLI::App& app) : args_(std::make_unique<Args>()) 
                      "yaw>0 turns the face to the image's right, pitch>0 chin up, roll>0\n"
                      "counter-clockwise in the image")
       ->capture_default_str();
-  render->add_option("--size", a.size, "Image width and height in pixels (default: config, 512; sheet tiles 192)");
+  render->add_option("--size", a.size, "Image width and height in pixels (default: config, 512; sheet tiles 192)")
+      ->check(whole_number(16, 8192));
   render->add_option("-o,--output", a.out, "Output .png")->required();
   render->add_option("--landmarks", a.landmarks,
                      "Also write the 68 projected landmarks (pixels, visibility, vertex ids) as JSON");
   render->add_option("--seed", a.seed, "Seed for light, skin tone and background randomisation")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(whole_number(0));
   render->add_flag("--randomize", a.randomize, "Randomise light, skin tone and background from --seed");
   render->add_option("--config", a.config, "Render config YAML (see configs/render.yaml)");
-  render->add_option("--threads", a.threads, "Render threads (default: config, 0 = all cores)");
+  render->add_option("--threads", a.threads, "Render threads (default: config, 0 = all cores)")->check(whole_number(0, 1024));
   render->add_option("--backend", a.backend, "embree (built-in ray tracer) | blender (headless Blender, Cycles)")
       ->check(CLI::IsMember({"embree", "blender"}));
   render->add_flag("--sheet", a.sheet,
                    "Render a contact sheet: every blendshape at weight 1, then neutral head poses");
-  render->add_option("--columns", a.columns, "Contact sheet columns")->capture_default_str()->check(CLI::Range(1, 64));
+  render->add_option("--columns", a.columns, "Contact sheet columns")->capture_default_str()->check(whole_number(1, 64));
   render->add_flag("--draw-landmarks", a.draw_landmarks,
                    "Draw the landmarks on the image (green visible, red hidden)");
   render->callback([&] { run_render(a); });

@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <numeric>
 
+#include "cli/flags.hpp"
 #include "core/atomic_file.hpp"
 #include "core/dataset.hpp"
 #include "core/error.hpp"
@@ -31,14 +32,14 @@ struct CommonArgs {
   void add(CLI::App* c) {
     c->add_option("--data", data, "Dataset .h5 (fxr datagen)")->required();
     c->add_option("--config", config, "Training config YAML (see configs/train.yaml; default: built-in)");
-    c->add_option("--epochs", epochs, "Epochs (overrides the config)")->check(CLI::PositiveNumber);
+    c->add_option("--epochs", epochs, "Epochs (overrides the config)")->check(whole_number(1));
     c->add_option("--landmarks", landmarks,
                   "dataset (its /landmarks) | projected (/landmarks_projected) | mapped (projected, in the detector's "
                   "conventions: needs --conventions or the config's conventions key)");
     c->add_option("--conventions", conventions, "Detector conventions for --landmarks mapped (fxr conventions fit)");
     c->add_option("--noise", noise, "Training landmark noise, fraction of the eye-corner distance")
-        ->check(CLI::Range(0.0, 0.5));
-    c->add_option("--seed", seed, "Seed for init, split, shuffle and noise")->check(CLI::NonNegativeNumber);
+        ->check(number(0, 0.5));
+    c->add_option("--seed", seed, "Seed for init, split, shuffle and noise")->check(whole_number(0));
     c->add_option("--character", character,
                   "Character the dataset was made with (reprojection metric; recorded in the run). Default: the "
                   "dataset's own, found by name and hash beside the dataset, in its characters/ folder or in "
@@ -200,7 +201,14 @@ void run_conventions_fit(const ConventionsArgs& a) {
     std::printf("  held out (%zu samples of unseen identity blocks): %.3f px before, %.3f px after\n", r.held_out,
                 r.held_out_before_px, r.held_out_after_px);
   }
-  std::printf("  residual noise model: full 136x136 covariance, %.3f px RMS per point\n", r.noise_px);
+  if (a.options.expression_free_noise) {
+    std::printf("  residual noise model: full 136x136 covariance of the residual less its part linear in the true weights "
+                "(%.3f px RMS per point, removed: the detector's under-response to the renders' expression), %.3f px RMS "
+                "per point\n",
+                r.expression_px, r.noise_px);
+  } else {
+    std::printf("  residual noise model: full 136x136 covariance, %.3f px RMS per point\n", r.noise_px);
+  }
   c.save(a.out);
   spdlog::info("wrote {}", a.out);
 }
@@ -231,7 +239,7 @@ TrainCommands::TrainCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
   tr->add_option("--timeout", a.train.timeout_s,
                  "With --distributed: seconds to wait for the other ranks (to join, or at each step) before giving up")
       ->capture_default_str()
-      ->check(CLI::Range(1, 86400));
+      ->check(whole_number(1, 86400));
   tr->callback([&a] { run_train(a.train); });
 
   auto* pr = app.add_subcommand("predict", "Predict blendshape weights for a dataset with a trained model");
@@ -245,13 +253,15 @@ TrainCommands::TrainCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
   pr->add_flag("--postprocess", a.predict.postprocess,
                "Zero the smaller weight of each active pair the Reasonable Array forbids");
   pr->add_option("--reasonable", a.predict.reasonable, "Reasonable Array for --postprocess (" + resource_search_text() + ")")->capture_default_str();
-  pr->add_option("--batch", a.predict.batch, "Batch size for an .onnx model")->capture_default_str()->check(CLI::Range(1, 1 << 20));
+  pr->add_option("--batch", a.predict.batch, "Batch size for an .onnx model")->capture_default_str()->check(whole_number(1, 1 << 20));
   pr->callback([&a] { run_predict(a.predict); });
 
   auto* ex = app.add_subcommand("export-onnx", "Export a trained model to ONNX (checked, shape-inferred)");
   ex->add_option("--model", a.export_onnx.model, "Run directory made by fxr train")->required();
   ex->add_option("-o,--out", a.export_onnx.out, "Output .onnx (written atomically)")->required();
-  ex->add_option("--opset", a.export_onnx.opset, "ONNX opset (the graph needs >= 11)")->capture_default_str();
+  ex->add_option("--opset", a.export_onnx.opset, "ONNX opset (the graph needs >= 11; libonnx knows <= 17)")
+      ->capture_default_str()
+      ->check(whole_number(11, 17));
   ex->add_flag("--with-postprocess", a.export_onnx.postprocess,
                "Append the Reasonable-Array zeroing (smaller weight of each forbidden active pair)");
   ex->add_option("--reasonable", a.export_onnx.reasonable, "Reasonable Array for --with-postprocess (" + resource_search_text() + ")")
@@ -265,14 +275,17 @@ TrainCommands::TrainCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
   fit->add_option("-o,--out", a.conventions.out, "Output conventions .json (written atomically)")->required();
   fit->add_option("--pose-degree", a.conventions.options.pose_degree, "Degree of the offset's polynomial in head pose")
       ->capture_default_str()
-      ->check(CLI::Range(0, 4));
+      ->check(whole_number(0, 4));
   fit->add_option("--shape-modes", a.conventions.options.shape_modes,
                   "Principal components of the projected shape the offset is also linear in (0: pose only)")
       ->capture_default_str()
-      ->check(CLI::Range(0, static_cast<int>(kLandmarkFloats)));
+      ->check(whole_number(0, static_cast<int64_t>(kLandmarkFloats)));
   fit->add_option("--holdout", a.conventions.options.holdout, "Fraction of identity blocks held out for the report")
       ->capture_default_str()
-      ->check(CLI::Range(0.0, 0.9));
+      ->check(number(0, 0.9));
+  fit->add_flag("--expression-free-noise", a.conventions.options.expression_free_noise,
+                "The training noise's covariance of the residual less its part linear in the true weights (the "
+                "detector's under-response to the renders' expression), not of the whole residual");
   fit->callback([&a] { run_conventions_fit(a.conventions); });
 
   auto* ab = app.add_subcommand("ablate", "Grouping ablation: none, conv, full + least-squares baseline");
@@ -285,7 +298,7 @@ TrainCommands::TrainCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
       ->capture_default_str();
   ab->add_option("--parallel", a.ablate.parallel, "Runs trained at once (one core each)")
       ->capture_default_str()
-      ->check(CLI::Range(1, 16));
+      ->check(whole_number(1, 16));
   auto* dom = ab->add_subcommand("domain", "Domain study: full trained on data differing in one factor, tested on unseen identities");
   dom->fallthrough();  // the ablate flags (--data, --out, ...) may follow `domain`
   dom->add_option("--unseen", a.ablate.unseen, "Test dataset of unseen identities (datagen with another --seed)")->required();

@@ -1,5 +1,5 @@
 # fxr train configuration: every key, with its built-in default (fxr's
-# measured recipe; README, "Training"). `fxr train --config configs/train.yaml`;
+# measured recipe; docs/method.md, "Trainer and fxr's recipe"). `fxr train --config configs/train.yaml`;
 # unknown keys are errors. Relative paths are relative to this file. The
 # paper's recipe (section 4.2) is configs/train_paper.yaml.
 
@@ -30,7 +30,7 @@ landmarks: dataset       # dataset: the file's /landmarks (detector by default);
                          # (needs conventions:), with fresh detector-like noise every epoch
 # conventions: conventions.json   # fxr conventions fit (landmarks: mapped)
 conventions_noise: 0.5   # mapped: scale of the conventions' residual noise (1: as fitted; 0.5 read
-                         # real footage best: README, "Landmark sources")
+                         # real footage best: docs/training.md, "Landmark sources")
 input: standardise       # standardise: minus the training split's mean, over its std, per
                          # coordinate (stored in the model and its ONNX graph); scaled: the
                          # 128 frame to [-1,1], as before (the paper does not say)

@@ -1,6 +1,6 @@
 # The paper's training recipe (section 4.2) and networks, for comparison:
 # `fxr train --config configs/train_paper.yaml`. fxr's measured recipe is
-# configs/train.yaml (the built-in default); README, "Training", compares them.
+# configs/train.yaml (the built-in default); docs/training.md compares them.
 
 variant: full
 epochs: 30

@@ -84,10 +84,14 @@ FileLock::FileLock(const std::filesystem::path& file, const std::string& who) {
 
 FileLock::~FileLock() { ::close(fd_); }
 
+void require_file(const std::filesystem::path& path, const std::string& what) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) throw Error(path.string() + ": a folder, not a " + what);
+  if (!std::filesystem::is_regular_file(path, ec)) throw Error(path.string() + ": no such " + what);
+}
+
 std::string read_file(const std::filesystem::path& path) {
-  if (!std::filesystem::is_regular_file(path)) {
-    throw Error(path.string() + ": no such file");
-  }
+  require_file(path);
   std::ifstream in(path, std::ios::binary);
   if (!in) throw Error(path.string() + ": cannot open for reading");
   std::ostringstream ss;

@@ -37,6 +37,10 @@ class FileLock {
   int fd_ = -1;
 };
 
+// Throws fxr::Error "<path>: no such <what>" when nothing is there, or
+// "<path>: a folder, not a <what>" when a folder is: the mistake named.
+void require_file(const std::filesystem::path& path, const std::string& what = "file");
+
 // Reads a whole file; throws fxr::Error naming the path if it cannot.
 std::string read_file(const std::filesystem::path& path);
 

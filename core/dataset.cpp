@@ -299,7 +299,7 @@ void write_predictions(const fs::path& path, const std::vector<std::string>& nam
 Dataset read_dataset(const fs::path& path, Seal seal_check) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
   const std::string p = path.string();
-  if (!fs::is_regular_file(path)) throw Error(p + ": no such file");
+  require_file(path);
   if (seal_check == Seal::Check) check_seal(path, p);
   if (H5Fis_hdf5(path.c_str()) <= 0) throw Error(p + ": not an HDF5 file");
   Id file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose, p + ": cannot open (corrupt HDF5?)");

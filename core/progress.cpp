@@ -41,7 +41,11 @@ void Progress::print(bool final) {
   const double eta = rate > 0 ? double(total_ - std::min(total_, done_)) / rate : 0;
   const int eta_s = static_cast<int>(eta + 0.5);
   char line[256];
-  if (tty_) {
+  if (total_ == 0) {  // an open-ended count (a live input): how many, how fast, for how long
+    const int e = static_cast<int>(elapsed);
+    std::snprintf(line, sizeof line, tty_ ? "\r%s: %zu, %.1f/s, %d:%02d%s" : "%s: %zu, %.1f/s, %d:%02d%s", what_.c_str(),
+                  done_, rate, e / 60, e % 60, final || !tty_ ? "\n" : "");
+  } else if (tty_) {
     constexpr int kWidth = 30;
     const int filled = total_ ? static_cast<int>(kWidth * double(done_) / double(total_)) : kWidth;
     std::string bar(size_t(std::clamp(filled, 0, kWidth)), '=');

@@ -2,8 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <condition_variable>
+#include <mutex>
+#include <opencv2/core/utils/logger.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
+#include <thread>
 #include <vector>
 
 #include "core/atomic_file.hpp"
@@ -18,12 +22,68 @@ bool is_image(const std::filesystem::path& p) {
   return ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".bmp";
 }
 
+Image to_rgb(const cv::Mat& bgr) {
+  Image img(bgr.cols, bgr.rows);
+  cv::Mat rgb(img.height, img.width, CV_8UC3, img.rgb.data());
+  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+  return img;
+}
+
 }  // namespace
+
+bool is_live_input(const std::string& input) {
+  return input.starts_with("camera:") || input.find("://") != std::string::npos;
+}
 
 struct FrameSource::Impl {
   cv::VideoCapture video;
   std::vector<std::filesystem::path> files;
   size_t next_file = 0;
+  std::chrono::steady_clock::time_point arrival;
+  size_t index = 0, returned = 0;
+  // Live: the reader thread keeps one slot, the newest frame.
+  bool live = false;
+  const std::atomic<bool>* stop = nullptr;
+  std::thread reader;
+  std::mutex m;
+  std::condition_variable wake;
+  cv::Mat slot;
+  std::chrono::steady_clock::time_point slot_arrival;
+  bool full = false, ended = false, quit = false;
+  size_t dropped = 0, read = 0, slot_index = 0;
+
+  void read_live() {
+    cv::Mat bgr;
+    while (video.read(bgr) && !bgr.empty()) {
+      const auto t = std::chrono::steady_clock::now();
+      std::lock_guard<std::mutex> lock(m);
+      if (quit) break;
+      if (full) ++dropped;
+      cv::swap(slot, bgr);
+      slot_arrival = t;
+      slot_index = read++;
+      full = true;
+      wake.notify_one();
+    }
+    std::lock_guard<std::mutex> lock(m);
+    ended = true;
+    wake.notify_one();
+  }
+
+  std::optional<Image> next_live() {
+    cv::Mat bgr;
+    {
+      std::unique_lock<std::mutex> lock(m);
+      // Wakes every 50 ms to see `stop` (a signal handler cannot notify).
+      while (!full && !ended && !(stop && stop->load())) wake.wait_for(lock, std::chrono::milliseconds(50));
+      if (!full || (stop && stop->load())) return std::nullopt;
+      cv::swap(bgr, slot);
+      arrival = slot_arrival;
+      index = slot_index;
+      full = false;
+    }
+    return to_rgb(bgr);
+  }
 };
 
 std::vector<std::filesystem::path> image_files(const std::filesystem::path& input) {
@@ -42,29 +102,69 @@ std::vector<std::filesystem::path> image_files(const std::filesystem::path& inpu
   return files;
 }
 
-FrameSource::FrameSource(const std::filesystem::path& input) : impl_(std::make_unique<Impl>()) {
+FrameSource::FrameSource(const std::filesystem::path& input, const std::atomic<bool>* stop)
+    : impl_(std::make_unique<Impl>()) {
+  const std::string s = input.string();
+  if (is_live_input(s)) {
+    impl_->live = true;
+    impl_->stop = stop;
+    if (s.starts_with("camera:")) {
+      const std::string n = s.substr(7);
+      if (n.empty() || n.size() > 3 || !std::all_of(n.begin(), n.end(), [](unsigned char c) { return std::isdigit(c); })) {
+        throw Error(s + ": a camera is camera:N, N the V4L2 device number (/dev/videoN)");
+      }
+      // OpenCV warns on stderr as well when there is no such camera: the error says it once.
+      const auto level = cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);
+      const bool opened = impl_->video.open(std::stoi(n), cv::CAP_V4L2);
+      cv::utils::logging::setLogLevel(level);
+      if (!opened) throw Error(s + ": cannot open /dev/video" + n);
+    } else {
+      // A stream that stops sending ends after 3 s (UDP has no end of stream).
+      const std::vector<int> params{cv::CAP_PROP_OPEN_TIMEOUT_MSEC, 10000, cv::CAP_PROP_READ_TIMEOUT_MSEC, 3000};
+      if (!impl_->video.open(s, cv::CAP_FFMPEG, params)) throw Error(s + ": cannot open the stream (nothing sent within 10 s?)");
+    }
+    impl_->reader = std::thread([this] { impl_->read_live(); });
+    return;
+  }
   impl_->files = image_files(input);
-  if (impl_->files.empty() && !impl_->video.open(input.string(), cv::CAP_FFMPEG)) {
-    throw Error(input.string() + ": not a readable video or image");
+  if (impl_->files.empty() && !impl_->video.open(s, cv::CAP_FFMPEG)) {
+    throw Error(s + ": not a readable video or image");
   }
 }
 
-FrameSource::~FrameSource() = default;
+FrameSource::~FrameSource() {
+  if (!impl_->reader.joinable()) return;
+  {
+    std::lock_guard<std::mutex> lock(impl_->m);
+    impl_->quit = true;
+  }
+  impl_->reader.join();  // at most one frame, or the stream's read timeout
+}
 
 std::optional<Image> FrameSource::next() {
+  if (impl_->live) return impl_->next_live();
+  impl_->arrival = std::chrono::steady_clock::now();
+  impl_->index = impl_->returned++;
   if (!impl_->files.empty()) {
     if (impl_->next_file >= impl_->files.size()) return std::nullopt;
     return read_image(impl_->files[impl_->next_file++]);
   }
   cv::Mat bgr;
   if (!impl_->video.read(bgr) || bgr.empty()) return std::nullopt;
-  Image img(bgr.cols, bgr.rows);
-  cv::Mat rgb(img.height, img.width, CV_8UC3, img.rgb.data());
-  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
-  return img;
+  return to_rgb(bgr);
+}
+
+size_t FrameSource::index() const { return impl_->index; }
+
+bool FrameSource::live() const { return impl_->live; }
+std::chrono::steady_clock::time_point FrameSource::arrival() const { return impl_->arrival; }
+size_t FrameSource::dropped() const {
+  std::lock_guard<std::mutex> lock(impl_->m);
+  return impl_->dropped;
 }
 
 long FrameSource::frame_count() const {
+  if (impl_->live) return -1;
   if (!impl_->files.empty()) return static_cast<long>(impl_->files.size());
   const double n = impl_->video.get(cv::CAP_PROP_FRAME_COUNT);
   return n > 0 ? static_cast<long>(n) : -1;

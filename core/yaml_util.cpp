@@ -1,5 +1,7 @@
 #include "core/yaml_util.hpp"
 
+#include "core/atomic_file.hpp"
+
 namespace fxr {
 
 YamlMap::YamlMap(YAML::Node node, std::string where) : node_(node), where_(std::move(where)) {
@@ -7,7 +9,7 @@ YamlMap::YamlMap(YAML::Node node, std::string where) : node_(node), where_(std::
 }
 
 YamlMap YamlMap::load(const std::filesystem::path& file) {
-  if (!std::filesystem::is_regular_file(file)) throw Error(file.string() + ": no such config file");
+  require_file(file, "config file");
   try {
     return YamlMap(YAML::LoadFile(file.string()), file.filename().string());
   } catch (const YAML::Exception& e) {

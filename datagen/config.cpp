@@ -71,7 +71,7 @@ void validate(const DatagenConfig& c) {
 }
 
 DatagenConfig load_datagen_config(const std::filesystem::path& file) {
-  if (!std::filesystem::is_regular_file(file)) throw Error(file.string() + ": no such config file");
+  require_file(file, "config file");
   return parse_datagen_config(read_file(file), file.string(),
                               std::filesystem::absolute(file).parent_path());
 }

@@ -90,7 +90,7 @@ const char* blender_script() { return kBlenderScript; }
 
 BlenderRenderer::BlenderRenderer(FaceRenderer& geometry, fs::path glb)
     : geometry_(geometry), glb_(std::move(glb)), executable_(find_executable(geometry.config().blender.executable)) {
-  if (!fs::is_regular_file(glb_)) throw Error(glb_.string() + ": no such character file");
+  require_file(glb_, "character file");
 }
 
 BlenderRenderer::~BlenderRenderer() = default;

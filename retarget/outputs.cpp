@@ -20,7 +20,8 @@ void append_number(std::string& s, double v, int decimals = 4) {
   s += buf;
 }
 
-double time_of(const Track& t, size_t i) { return static_cast<double>(i) / t.fps; }
+double time_of(const Track& t, size_t i) { return t.live.empty() ? static_cast<double>(i) / t.fps : t.live[i].time_s; }
+size_t frame_of(const Track& t, size_t i) { return t.live.empty() ? i : t.live[i].frame; }
 
 }  // namespace
 
@@ -54,7 +55,7 @@ std::string track_csv(const Track& t) {
         }
       }
     } else {
-      s += std::to_string(i);
+      s += std::to_string(frame_of(t, i));
       s += ',';
       append_number(s, time_of(t, i), 5);
     }
@@ -125,7 +126,11 @@ std::string track_arkit_csv(const Track& t) {
   const long rate = std::max(1L, std::lround(t.fps));
   for (size_t i = 0; i < t.frames.size(); ++i) {
     const FrameResult& f = t.frames[i];
-    const long frame = static_cast<long>(i) % rate, secs = static_cast<long>(i) / rate;
+    long frame = static_cast<long>(i) % rate, secs = static_cast<long>(i) / rate;
+    if (!t.live.empty()) {  // live frames at their arrival
+      secs = static_cast<long>(std::floor(t.live[i].time_s));
+      frame = std::min(rate - 1, static_cast<long>((t.live[i].time_s - static_cast<double>(secs)) * static_cast<double>(rate)));
+    }
     char tc[96];
     std::snprintf(tc, sizeof tc, "%02ld:%02ld:%02ld:%02ld.000", secs / 3600, (secs / 60) % 60, secs % 60, frame);
     s += tc;
@@ -154,7 +159,8 @@ std::string track_json(const Track& t) {
   nlohmann::json frames = nlohmann::json::array();
   for (size_t i = 0; i < t.frames.size(); ++i) {
     const FrameResult& f = t.frames[i];
-    nlohmann::json j = {{"frame", i}, {"time_s", time_of(t, i)}, {"face_found", f.found}};
+    nlohmann::json j = {{"frame", frame_of(t, i)}, {"time_s", time_of(t, i)}, {"face_found", f.found}};
+    if (!t.live.empty()) j["latency_ms"] = t.live[i].latency_ms;
     if (!t.photos.empty()) {
       j = {{"file", t.photos[i].file}, {"face_found", f.found}};
       if (t.photos[i].face >= 0) j["face"] = t.photos[i].face;

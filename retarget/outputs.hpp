@@ -18,10 +18,20 @@ struct PhotoRow {
 
 // Requires (of every writer below): a found frame's weights in `names` order,
 // one per name; `photos` empty or one per frame. Frame i's time is i / fps.
+// A live frame's stamp: frames are dropped while one is processed, so rows
+// carry their number in the stream and their time.
+struct LiveStamp {
+  size_t frame = 0;        // the frame's number in the stream
+  double time_s = 0;       // its arrival, after the first frame's
+  double latency_ms = 0;   // from its arrival to its result sent (the VMC bundle, with --vmc)
+};
+
 struct Track {
   std::vector<std::string> names;  // the model's blendshapes, in its order
   double fps = 30;
   std::vector<FrameResult> frames;
+  std::vector<LiveStamp> live;   // one per frame for a live input; empty: frame i at i / fps
+  size_t dropped = 0;            // live frames dropped (not processed)
   std::vector<PhotoRow> photos;  // one per frame for independent photos; empty for a sequence
   bool all_faces = false;        // photos: every face a row (face and box columns)
 };

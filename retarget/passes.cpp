@@ -1,5 +1,8 @@
 #include "retarget/passes.hpp"
 
+#include <chrono>
+#include <optional>
+
 #include "core/error.hpp"
 #include "core/image.hpp"
 #include "core/progress.hpp"
@@ -15,18 +18,31 @@ double sequence_fps(const FrameSource& frames, const SequenceInput& in) {
 Track track_sequence(const SequenceInput& in, const train::Model& model, const Character& character,
                      const RetargetOptions& o, const face::LandmarkPredictor& predictor, const std::string& what,
                      const FrameFn& each, const TrackCheck& check) {
-  FrameSource frames(in.path);
   Track t;
   t.names = model.blendshape_names();
-  t.fps = sequence_fps(frames, in);
-  Retargeter pipeline(model, character, o, t.fps, predictor);
+  // A live input is opened once the pipeline is ready, so no frame arrives
+  // (and is dropped) while it loads; its rate is --fps or 30.
+  const bool live = is_live_input(in.path);
+  std::optional<Retargeter> pipeline;
+  if (live) pipeline.emplace(model, character, o, t.fps = in.fps > 0 ? in.fps : 30.0, predictor);
+  FrameSource frames(in.path, in.stop);
+  if (!live) pipeline.emplace(model, character, o, t.fps = sequence_fps(frames, in), predictor);
   const long total = frames.frame_count();
   Progress progress(what, total > 0 ? static_cast<size_t>(total) : 0);
+  std::chrono::steady_clock::time_point first;
   while (auto img = frames.next()) {
-    t.frames.push_back(pipeline.process(*img));
+    t.frames.push_back(pipeline->process(*img));
     each(*img, t.frames.back(), t.frames.size() - 1);
+    if (frames.live()) {
+      const auto arrived = frames.arrival();
+      if (t.live.empty()) first = arrived;
+      using ms = std::chrono::duration<double, std::milli>;
+      t.live.push_back({frames.index(), ms(arrived - first).count() / 1000.0,
+                        ms(std::chrono::steady_clock::now() - arrived).count()});
+    }
     progress.advance();
   }
+  t.dropped = frames.dropped();
   if (t.frames.empty()) throw Error(in.path + ": no frames");
   if (frames_with_face(t) == 0) {
     throw Error(in.path + ": no face found in any of " + std::to_string(t.frames.size()) + " frames");

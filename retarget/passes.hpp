@@ -2,6 +2,7 @@
 // Whole passes of the pipeline: over a sequence (a video, or a folder of
 // frames) as retarget and evaluate run it, --calibrate's first pass that
 // measures the actor before it, and over photos, each one alone.
+#include <atomic>
 #include <filesystem>
 #include <functional>
 #include <string>
@@ -14,8 +15,9 @@
 namespace fxr::retarget {
 
 struct SequenceInput {
-  std::string path;  // a video, or a folder of images read in name order
+  std::string path;  // a video, a folder of images read in name order, or a live input (core/video.hpp)
   double fps = 0;    // the rate of a folder (a video carries its own); 0: 30
+  const std::atomic<bool>* stop = nullptr;  // set: a live input ends at its next frame (SIGINT)
 };
 
 // A video's own rate, else the input's fps, else 30.
@@ -28,6 +30,8 @@ using TrackCheck = std::function<void(const Track&)>;
 // progress line labelled `what`.
 // Ensures: one FrameResult per frame in order, `each` called with each as it
 // is made; `check` (if given) sees the track before the progress line ends.
+// Live: the frames processed, each with its stamp (the latency ends when
+// `each` returns), newer frames replacing those not yet started (t.dropped).
 // Throws fxr::Error naming the input when it has no frames, or no face in any.
 Track track_sequence(const SequenceInput& in, const train::Model& model, const Character& character,
                      const RetargetOptions& o, const face::LandmarkPredictor& predictor, const std::string& what,

@@ -277,10 +277,10 @@ struct Retargeter::Impl {
     return r;
   }
 
-  // Relative to the actor's straight ahead, in their head's frame.
-  render::Pose relative(const render::Pose& camera) const {
-    if (!o.straight_ahead) return camera;
-    return face::pose_from_rotation(render::pose_rotation(*o.straight_ahead).transpose() * render::pose_rotation(camera));
+  // Relative to a straight ahead, in the head's frame.
+  static render::Pose relative(const std::optional<render::Pose>& ahead, const render::Pose& camera) {
+    if (!ahead) return camera;
+    return face::pose_from_rotation(render::pose_rotation(*ahead).transpose() * render::pose_rotation(camera));
   }
 
   FrameResult process(const Image& img) {
@@ -305,7 +305,7 @@ struct Retargeter::Impl {
                     static_cast<float>(r.camera_pose.roll_deg)};
       pose_ema.apply(p);
       r.camera_pose = {p[0], p[1], p[2]};
-      r.pose = relative(r.camera_pose);
+      r.pose = relative(o.straight_ahead, r.camera_pose);
     }
     return r;
   }
@@ -317,6 +317,7 @@ struct Retargeter::Impl {
     for (const auto& b : boxes) {
       out.push_back(analyse(img, b, true));
       out.back().detected = true;
+      if (out.back().posed) out.back().pose = relative(o.photo_straight_ahead, out.back().camera_pose);
     }
     return out;
   }

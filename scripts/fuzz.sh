@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Fuzzing fxr's loaders with libFuzzer (see the README, "Fuzzing").
+# Fuzzing fxr's loaders with libFuzzer (see docs/reliability.md, "Fuzzing").
 #   scripts/fuzz.sh build                 configure and build build-fuzz (clang, ASan, UBSan, libFuzzer)
 #   scripts/fuzz.sh seeds                 seed corpora from the test data into build-fuzz/fuzz/seeds/
 #   scripts/fuzz.sh run TARGET MINUTES    fuzz TARGET; its corpus grows in build-fuzz/fuzz/corpus/TARGET,

@@ -5,7 +5,7 @@
 # detector calibration set, ~30 s, from which the detector's conventions are
 # fitted), train the `full` network on the projected landmarks mapped into
 # the detector's conventions (~2.5 min; the source that reads real footage
-# best: README, "Landmark sources") and retarget the sample video with a
+# best: docs/training.md, "Landmark sources") and retarget the sample video with a
 # preview (~1 min). Interrupted? Run it again: datagen and training resume.
 #   ICT source: $FXR_ICT (default ../shared/assets/ict-facekit.tar.xz, or pass a
 #   clone of the ICT-FaceKit repository).

@@ -76,6 +76,9 @@ expect_error "output not png" "must be a .png" "" -- "$fxr" render --character "
 expect_error "unknown config key" "unknown key 'fov_y_dge'" "$p" -- "$fxr" render --character "$character" --config "$work/badkey.yaml" -o "$p"
 expect_error "invalid config yaml" "not valid YAML" "$p" -- "$fxr" render --character "$character" --config "$work/badyaml.yaml" -o "$p"
 expect_error "missing config" "no such config file" "$p" -- "$fxr" render --character "$character" --config "$work/none.yaml" -o "$p"
+expect_error "config is a folder" "empty-dir: a folder, not a config file" "$p" -- "$fxr" render --character "$character" --config "$work/empty-dir" -o "$p"
+expect_error "character is a folder" "empty-dir: a folder, not a file" "$p" -- "$fxr" render --character "$work/empty-dir" -o "$p"
+expect_error "dataset is a folder" "empty-dir: a folder, not a file" "" -- "$fxr" train --data "$work/empty-dir" --out "$work/run-from-folder"
 
 expect_error "unknown flag" "fxr: error:" "$p" -- "$fxr" render --character "$character" -o "$p" --bogus
 expect_error "bad flag value" "--size" "$p" -- "$fxr" render --character "$character" -o "$p" --size big

@@ -87,6 +87,19 @@ assert np.abs(a - b).max() < 0.15 and np.abs(a - b).mean() < 0.02, np.abs(a - b)
 assert abs(float(t[0]["yaw"]) - float(t[1]["yaw"])) < 2, [r["yaw"] for r in t]
 PY
 echo "photos: a file column, an unreadable image as a row without a face, the same row alone and in a folder, two faces"
+# The photos' straight ahead: portraits look at the camera, and drive the
+# avatar facing forward; --no-pose-calibration keeps the camera's pose.
+"$fxr" retarget --model "$model" --input "$work/photos" -o "$work/photos_camera.csv" --no-pose-calibration 2>/dev/null ||
+  fail "retarget photos --no-pose-calibration"
+/usr/bin/python3 - "$work/photos.csv" "$work/photos_camera.csv" <<'PY' || fail "photo pose"
+import csv, sys
+import numpy as np
+ahead, camera = ([float(r["pitch"]) for r in csv.DictReader(open(f)) if r["face_found"] == "1"] for f in sys.argv[1:])
+print("photos: median pitch %.1f against the portraits' straight ahead, %.1f against the camera" %
+      (np.median(ahead), np.median(camera)))
+assert len(ahead) == 6 and abs(np.median(ahead)) <= 5, ahead
+assert np.median(camera) < -10 and all(c < a for a, c in zip(ahead, camera)), (ahead, camera)
+PY
 out=$work/bad.csv
 expect_error "photos with a video preview" "a .png contact sheet" "$out" \
   "$fxr" retarget --model "$model" --input "$work/photos" -o "$out" --preview "$work/bad.mp4"

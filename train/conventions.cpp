@@ -187,8 +187,22 @@ Conventions Conventions::fit(const Dataset& d, const ConventionsOptions& o) {
   c.report_.after_px = mean_distance(after);
   c.coefficients_ = floats(w);
   // Noise: a Gaussian with the residuals' full covariance (points move
-  // together: a lip contour read too low is read too low as a whole).
-  const Eigen::MatrixXd cov = after.transpose() * after / static_cast<double>(std::max<Eigen::Index>(1, n - nf));
+  // together: a lip contour read too low is read too low as a whole), less
+  // the part linear in the true weights: the detector's under-response to
+  // the renders' expression, which real faces do not share.
+  Eigen::MatrixXd noise = after;
+  Eigen::Index dof = std::max<Eigen::Index>(1, n - nf);
+  if (o.expression_free_noise) {
+    const auto k = static_cast<Eigen::Index>(d.targets);
+    Eigen::MatrixXd wts(n, k);
+    for (Eigen::Index i = 0; i < n; ++i)
+      for (Eigen::Index t = 0; t < k; ++t) wts(i, t) = d.weights[static_cast<size_t>(i * k + t)];
+    wts = wts.rowwise() - wts.colwise().mean();
+    noise = after - wts * solve(wts, after);
+    dof = std::max<Eigen::Index>(1, dof - k);
+    c.report_.expression_px = std::sqrt((after - noise).squaredNorm() / static_cast<double>(n) / 68.0);
+  }
+  const Eigen::MatrixXd cov = noise.transpose() * noise / static_cast<double>(dof);
   Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(cov);
   const Eigen::MatrixXd factor =
       es.eigenvectors() * es.eigenvalues().cwiseMax(0.0).cwiseSqrt().asDiagonal();
@@ -262,7 +276,9 @@ void Conventions::save(const fs::path& file) const {
                     {"after_px", report_.after_px},
                     {"held_out_before_px", report_.held_out_before_px},
                     {"held_out_after_px", report_.held_out_after_px},
-                    {"noise_px", report_.noise_px}}}};
+                    {"noise_px", report_.noise_px},
+                    {"expression_px", report_.expression_px},
+                    {"expression_free_noise", options_.expression_free_noise}}}};
   write_file_atomic(file, j.dump() + "\n");
 }
 
@@ -298,7 +314,8 @@ Conventions Conventions::load(const fs::path& file) {
     const json& r = j.at("report");
     c.report_ = {static_cast<size_t>(whole(r.at("samples"), "report samples")),
                  static_cast<size_t>(whole(r.at("held_out"), "report held_out")), r.at("before_px"), r.at("after_px"),
-                 r.at("held_out_before_px"), r.at("held_out_after_px"), r.at("noise_px")};
+                 r.at("held_out_before_px"), r.at("held_out_after_px"), r.at("noise_px"), r.value("expression_px", 0.0)};
+    c.options_.expression_free_noise = r.value("expression_free_noise", false);
   } catch (const json::exception& e) {
     throw Error(file.string() + ": not a conventions file (" + std::string(e.what()) + ")");
   }

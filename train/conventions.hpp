@@ -30,9 +30,17 @@ struct ConventionsOptions {
   // And linear in this many principal components of the projected shape (0:
   // pose only). The detector's under-response to expression on renders is
   // learned along with it, so this trades fidelity to the renders against
-  // the mesh's full expression (README, "Landmark sources").
+  // the mesh's full expression (docs/training.md, "Landmark sources").
   int shape_modes = 0;
   double holdout = 0.2;  // identity blocks held out to report the residual honestly
+  // The noise's covariance: of the whole residual (false), or of what is left
+  // of it once the true weights explain what they can (true). dlib on our
+  // renders barely follows the expression, so the whole residual holds some
+  // of it (0.94 of 3.13 px RMS on data/calibration.h5). Measured
+  // (docs/training.md): true raises the test split (47-48 learned targets,
+  // median R2 0.83-0.84 against 46 / 0.78) but not the real footage's
+  // amplitude, within the spread of training seeds; hence off.
+  bool expression_free_noise = false;
 };
 
 struct ConventionsReport {
@@ -42,6 +50,7 @@ struct ConventionsReport {
   // and on the held-out identity blocks.
   double before_px = 0, after_px = 0, held_out_before_px = 0, held_out_after_px = 0;
   double noise_px = 0;  // RMS length of a noise draw per point
+  double expression_px = 0;  // RMS per point of the residual's part the true weights explain
 };
 
 class Conventions {

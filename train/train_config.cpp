@@ -97,7 +97,7 @@ TrainConfig parse_train_config(const std::string& text, const std::string& name,
 }
 
 TrainConfig load_train_config(const fs::path& file) {
-  if (!fs::is_regular_file(file)) throw Error(file.string() + ": no such config file");
+  require_file(file, "config file");
   return parse_train_config(read_file(file), file.filename().string(), fs::absolute(file).parent_path());
 }
 

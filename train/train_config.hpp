@@ -31,7 +31,7 @@ enum class LrSchedule { Step, Cosine };
 LrSchedule parse_lr_schedule(const std::string& name);
 std::string lr_schedule_name(LrSchedule s);
 
-// The defaults are fxr's measured recipe (README, "Training"); the paper's
+// The defaults are fxr's measured recipe (docs/method.md); the paper's
 // is configs/train_paper.yaml.
 struct TrainConfig {
   Variant variant = Variant::Full;
@@ -50,7 +50,7 @@ struct TrainConfig {
   double noise_iod = 0;  // landmark noise sigma, fraction of the outer eye-corner distance
   LandmarkSource landmarks = LandmarkSource::Dataset;
   std::filesystem::path conventions;  // landmarks: mapped (fxr conventions fit)
-  double conventions_noise = 0.5;     // scale of the conventions' residual noise (README: real footage)
+  double conventions_noise = 0.5;     // scale of the conventions' residual noise (docs/training.md: real footage)
   InputNorm input = InputNorm::Standardise;
   Output output = Output::Linear;
   bool output_bias_mean = true;       // last biases at the targets' training mean

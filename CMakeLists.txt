@@ -73,6 +73,7 @@ if(FXR_FUZZ)
   return()
 endif()
 add_subdirectory(retarget)
+add_subdirectory(view)
 add_subdirectory(cli)
 if(FXR_BUILD_BENCH)
   add_subdirectory(bench)
@@ -82,6 +83,8 @@ endif()
 # core/resources (P/share/fxr), from any folder.
 install(DIRECTORY configs/ DESTINATION share/fxr/configs)
 install(FILES scripts/reference_train.py DESTINATION share/fxr/scripts)
+install(FILES view/page/index.html DESTINATION share/fxr/view/page)
+install(FILES data/viewer/viewer.js DESTINATION share/fxr/data/viewer OPTIONAL)  # scripts/fetch_viewer.sh
 
 if(FXR_BUILD_TESTS)
   enable_testing()

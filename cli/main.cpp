@@ -18,7 +18,8 @@ int main(int argc, char** argv) {
   CLI::App app{"fxr: facial-expression retargeting from a single character.\n"
                "Import a rigged character, render it (Embree or headless Blender), generate a\n"
                "synthetic dataset, train a landmarks-to-blendshapes network, export it to ONNX,\n"
-               "and drive the character from video (retarget, evaluate)."};
+               "and drive the character from a video, a camera, a stream or photos (retarget,\n"
+               "evaluate, view)."};
   app.require_subcommand(1);
   // Log lines go to stderr; stdout carries only data (`character info --names`).
   spdlog::set_default_logger(spdlog::stderr_color_mt("fxr"));

@@ -23,6 +23,7 @@
 #include "retarget/passes.hpp"
 #include "retarget/vmc.hpp"
 #include "train/trainer.hpp"
+#include "view/view.hpp"
 
 namespace fxr::cli {
 namespace {
@@ -60,7 +61,7 @@ struct PipelineArgs {
         ->required();
     c->add_option("--character", characters,
                   "Character .glb (repeat for several avatars side by side); the first gives the head-pose "
-                  "model and the .glb output (default: the character the run was trained with, recorded in its "
+                  "model (and retarget's .glb) (default: the character the run was trained with, recorded in its "
                   "model.json)");
     c->add_option("--ema", ema, "Smoothing factor per frame at 30 fps (1 = none); other rates keep its time constant")
         ->capture_default_str()
@@ -433,16 +434,56 @@ void run_evaluate(EvaluateArgs a) {
   }
 }
 
+struct ViewArgs {
+  std::string model, input, csv, glb, video, out;
+  std::vector<std::string> characters;
+};
+
+// The page from a retarget it runs (anim.csv and anim.glb in the folder,
+// with the defaults of fxr retarget), or from one already run.
+void run_view(const ViewArgs& v) {
+  const bool run = !v.model.empty() || !v.input.empty(), given = !v.csv.empty() || !v.glb.empty();
+  if (run == given || (run && (v.model.empty() || v.input.empty())) || (given && (v.csv.empty() || v.glb.empty()))) {
+    throw Error("view: give --model and --input (it retargets), or --csv and --glb of a retarget (with --video)");
+  }
+  if (run && !v.video.empty()) throw Error("--video: with --csv and --glb (with --input, the input is the video)");
+  const fs::path out = v.out;
+  std::string csv = v.csv, glb = v.glb;
+  fs::path video = v.video;
+  if (run) {
+    if (is_live_input(v.input)) throw Error("view: " + v.input + " is a live input; view shows a recorded video");
+    if (!image_files(v.input).empty()) throw Error("view: " + v.input + " is photos; view shows a video");
+    std::error_code ec;
+    fs::create_directories(out, ec);
+    if (ec) throw Error(out.string() + ": cannot make the folder (" + ec.message() + ")");
+    RetargetArgs a;
+    a.model = v.model;
+    a.inputs = {v.input};
+    a.characters = v.characters;
+    a.out = csv = (out / "anim.csv").string();
+    a.glb = glb = (out / "anim.glb").string();
+    run_retarget(a);
+    video = v.input;
+  } else if (!video.empty()) {
+    require_file(video, "video file");
+  }
+  view::write_view(out, {read_file(csv), csv, read_file(glb), video, fs::path(run ? v.input : csv).filename().string()});
+  spdlog::info("wrote {} (open it in a browser; offline)", (out / "index.html").string());
+}
+
 }  // namespace
 
 struct RetargetCommands::Args {
   RetargetArgs retarget;
   EvaluateArgs evaluate;
+  ViewArgs view;
 };
 
 RetargetCommands::RetargetCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
   Args& a = *args_;
-  auto* rt = app.add_subcommand("retarget", "Drive the character from a video: per-frame blendshape weights and head pose");
+  auto* rt = app.add_subcommand("retarget",
+                                "Drive the character from a video, a camera, a stream or photos: per-frame blendshape "
+                                "weights and head pose");
   a.retarget.add(rt);
   rt->add_option("-o,--out", a.retarget.out,
                  "Output CSV: frame,time_s,<blendshapes>,yaw,pitch,roll,face_found (photos: file first, in place of "
@@ -483,6 +524,18 @@ RetargetCommands::RetargetCommands(CLI::App& app) : args_(std::make_unique<Args>
       ->capture_default_str()
       ->check(whole_number(0));
   ev->callback([&a] { run_evaluate(a.evaluate); });
+
+  auto* vw = app.add_subcommand("view",
+                                "A page that plays the video beside the animated character (three.js), the weight "
+                                "curves below with a cursor and the most active shapes; opens offline");
+  vw->add_option("--model", a.view.model, "Run directory: retarget --input with fxr retarget's defaults first");
+  vw->add_option("--input", a.view.input, "The video (with --model)");
+  vw->add_option("--character", a.view.characters, "Character .glb (with --model; default: the run's)");
+  vw->add_option("--csv", a.view.csv, "A retarget's CSV (fxr retarget -o), instead of --model");
+  vw->add_option("--glb", a.view.glb, "That retarget's .glb (fxr retarget --glb)");
+  vw->add_option("--video", a.view.video, "That retarget's video, shown beside the character (optional)");
+  vw->add_option("-o,--out", a.view.out, "Output folder: index.html, viewer.js, data.js, the video")->required();
+  vw->callback([&a] { run_view(a.view); });
 }
 
 RetargetCommands::~RetargetCommands() = default;

@@ -10,8 +10,9 @@ packages=(
   googletest libgtest-dev libgmock-dev
   # OpenMP OpenBLAS: the pthread flavour fights libtorch's threads (design brief).
   libopenblas0-openmp
-  # Live input (issue 25): the tests stream a video over UDP with ffmpeg.
-  ffmpeg
+  # Live input (issue 25): the tests stream a video over UDP with ffmpeg;
+  # fxr view's page is checked in headless Chromium.
+  ffmpeg chromium
   # Training (issue 4): libtorch, and Debian's PyTorch for the speed reference.
   libtorch-dev python3-torch
   # ONNX export (issue 5): libonnx protobuf classes and checker (Node 20 + npm, on the

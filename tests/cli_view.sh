@@ -1,0 +1,89 @@
+#!/usr/bin/env bash
+# fxr view on the model cli_retarget.sh trained: the page for a short clip of
+# cap12, opened offline from file:// in headless Chromium (SwiftShader WebGL).
+# Checked: no error on the page or its console, the morph weights and the
+# head rotation three.js shows at frame N equal the CSV's row N (to 1e-4),
+# a screenshot shows the character (and a different face at another frame),
+# and the page from an existing retarget's CSV and glb is the same page.
+# The load time is measured by scripts/bench.sh view, not here.
+# Usage: cli_view.sh FXR CHARACTER RUN VIDEO WORKDIR SCRIPTS_DIR
+set -u
+fxr=$1 model=$3 video=$4 work=$5 scripts=$6
+source "$(dirname "$0")/cli_lib.sh"
+[ -f "$model/model.json" ] || fail "$model: no run (cli_retarget trains it)"
+command -v chromium >/dev/null || fail "no chromium (scripts/setup.sh installs it)"
+command -v node >/dev/null || fail "no node"
+rm -rf "$work" && mkdir -p "$work"
+ffmpeg -loglevel error -i "$video" -frames:v 60 -an -c:v libx264 -pix_fmt yuv420p "$work/clip.mp4" || fail "could not cut the clip"
+
+"$fxr" view --model "$model" --input "$work/clip.mp4" -o "$work/view" 2>"$work/view.log" ||
+  { cat "$work/view.log"; fail "fxr view --model"; }
+for f in index.html viewer.js data.js clip.mp4 anim.csv anim.glb; do [ -s "$work/view/$f" ] || fail "view: no $f"; done
+
+# page FRAME OUT_PREFIX: the page at FRAME through the DevTools protocol
+# (scripts/page_check.js): its state, console errors, a screenshot.
+page() {
+  node "$scripts/page_check.js" "file://$work/view/index.html?frame=$1" "$2.png" 120 >"$2.json" ||
+    fail "the page at frame $1: $(cat "$2.json")"
+}
+page 10 "$work/f10"
+page 40 "$work/f40"
+/usr/bin/python3 - "$work" <<'PY' || fail "the page at frames 10 and 40"
+import csv, json, math, sys
+import cv2
+import numpy as np
+w = sys.argv[1]
+rows = list(csv.DictReader(open(f"{w}/view/anim.csv")))
+shots = {}
+for n in (10, 40):
+    got = json.load(open(f"{w}/f{n}.json"))
+    s = got["state"]
+    assert got["errors"] == [] and s.get("errors") == [], (got["errors"], s.get("errors"))
+    assert s["frame"] == n and s["row"] == n, (s["frame"], s["row"])
+    r = rows[n]
+    assert r["face_found"] == "1", r
+    diff = max(abs(s["weights"][k] - float(r[k])) for k in s["weights"] if k in r)
+    assert len([k for k in s["weights"] if k in r]) == 53 and diff <= 1e-4, diff
+    # The head rotation: R = Ry(yaw) Rx(-pitch) Rz(roll), the CSV's degrees.
+    yaw, pitch, roll = (math.radians(float(r[k])) for k in ("yaw", "pitch", "roll"))
+    def rot(axis, a):
+        c, si = math.cos(a), math.sin(a)
+        return {"x": np.array([[1, 0, 0], [0, c, -si], [0, si, c]]), "y": np.array([[c, 0, si], [0, 1, 0], [-si, 0, c]]),
+                "z": np.array([[c, -si, 0], [si, c, 0], [0, 0, 1]])}[axis]
+    R = rot("y", yaw) @ rot("x", -pitch) @ rot("z", roll)
+    qw = math.sqrt(max(0.0, 1 + np.trace(R))) / 2
+    q = np.array([(R[2, 1] - R[1, 2]) / (4 * qw), (R[0, 2] - R[2, 0]) / (4 * qw), (R[1, 0] - R[0, 1]) / (4 * qw), qw])
+    head = np.array(s["head"])
+    assert min(np.abs(head - q).max(), np.abs(head + q).max()) < 1e-3, (head, q)
+    # The screenshot: the character fills part of its canvas (background 2b2e33).
+    img = cv2.imread(f"{w}/f{n}.png")[:, :, ::-1].astype(int)
+    x, y, cw, ch = (int(round(v)) for v in s["canvas"])
+    region = img[y:y + ch, x:x + cw]
+    figure = (np.abs(region - np.array([0x2b, 0x2e, 0x33])).sum(axis=2) > 40).mean()
+    assert 0.05 < figure < 0.8, figure
+    shots[n] = region
+    print("frame %d: %d weights equal the CSV (max diff %.1e), head rotation matches, character on %.0f%% of its view, "
+          "page ready in %.0f ms" % (n, len(s["weights"]), diff, 100 * figure, got["wall_ms"]))
+changed = (np.abs(shots[10] - shots[40]).sum(axis=2) > 40).mean()
+jaw = [float(rows[n]["jawOpen"]) for n in (10, 40)]
+assert changed > 0.002, (changed, jaw)
+print("frames 10 and 40 (jawOpen %.2f, %.2f): %.1f%% of the character's pixels differ" % (*jaw, 100 * changed))
+PY
+
+# From an existing retarget: the same data.
+"$fxr" view --csv "$work/view/anim.csv" --glb "$work/view/anim.glb" --video "$work/clip.mp4" -o "$work/view2" 2>/dev/null ||
+  fail "fxr view --csv --glb"
+cmp -s <(sed 's/"title":"[^"]*"//' "$work/view/data.js") <(sed 's/"title":"[^"]*"//' "$work/view2/data.js") ||
+  fail "view from --csv/--glb differs from view --model"
+cmp -s "$work/view/index.html" "$work/view2/index.html" || fail "index.html differs"
+
+out=$work/bad
+expect_error "view without input" "give --model and --input" "$out" "$fxr" view -o "$out"
+expect_error "view with both" "give --model and --input" "$out" \
+  "$fxr" view --model "$model" --input "$work/clip.mp4" --csv "$work/view/anim.csv" --glb "$work/view/anim.glb" -o "$out"
+printf 'file,jawOpen\na.jpg,0.5\n' > "$work/photos.csv"
+expect_error "view of a photo CSV" "not a CSV of a sequence" "$out" \
+  "$fxr" view --csv "$work/photos.csv" --glb "$work/view/anim.glb" -o "$out"
+expect_error "view of photos" "is photos" "$out" "$fxr" view --model "$model" --input "$(dirname "$video")/photos" -o "$out"
+expect_error "view of a live input" "is a live input" "$out" "$fxr" view --model "$model" --input camera:0 -o "$out"
+echo "fxr view: ok"

@@ -171,7 +171,8 @@ long FrameSource::frame_count() const {
 }
 
 double FrameSource::fps() const {
-  if (!impl_->files.empty()) return 0;
+  // Live: the capture belongs to the reader thread.
+  if (impl_->live || !impl_->files.empty()) return 0;
   const double f = impl_->video.get(cv::CAP_PROP_FPS);
   return f > 0 && std::isfinite(f) ? f : 0;
 }

@@ -35,7 +35,7 @@ class FrameSource {
   // thread, so a slow frame never delays the ones after it).
   std::optional<Image> next();
   long frame_count() const;      // best guess, -1 unknown (and live)
-  double fps() const;            // the video's frame rate; 0 for images (and live inputs that do not say)
+  double fps() const;            // the video's frame rate; 0 for images and live inputs (their frames are dropped)
   bool live() const;
   // When the last frame next() returned was read off its source.
   std::chrono::steady_clock::time_point arrival() const;

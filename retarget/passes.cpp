@@ -24,9 +24,15 @@ Track track_sequence(const SequenceInput& in, const train::Model& model, const C
   // (and is dropped) while it loads; its rate is --fps or 30.
   const bool live = is_live_input(in.path);
   std::optional<Retargeter> pipeline;
-  if (live) pipeline.emplace(model, character, o, t.fps = in.fps > 0 ? in.fps : 30.0, predictor);
+  if (live) {
+    t.fps = in.fps > 0 ? in.fps : 30.0;
+    pipeline.emplace(model, character, o, t.fps, predictor);
+  }
   FrameSource frames(in.path, in.stop);
-  if (!live) pipeline.emplace(model, character, o, t.fps = sequence_fps(frames, in), predictor);
+  if (!live) {
+    t.fps = sequence_fps(frames, in);
+    pipeline.emplace(model, character, o, t.fps, predictor);
+  }
   const long total = frames.frame_count();
   Progress progress(what, total > 0 ? static_cast<size_t>(total) : 0);
   std::chrono::steady_clock::time_point first;

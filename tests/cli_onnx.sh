@@ -88,7 +88,7 @@ expect_error "no checkpoint" "no such run directory" "$o" "$fxr" export-onnx --m
 cp -r "$work/full" "$work/odd" && sed -i 's/"variant": "full"/"variant": "grand"/' "$work/odd/model.json"
 expect_error "unknown variant" "unknown network variant 'grand'" "$o" "$fxr" export-onnx --model "$work/odd" -o "$o"
 expect_error "unwritable output" "$work/no/dir" "" "$fxr" export-onnx --model "$work/full" -o "$work/no/dir/x.onnx"
-expect_error "opset too old" "opset 9 is too old, the graph needs >= 11" "$o" "$fxr" export-onnx --model "$work/full" -o "$o" --opset 9
+expect_error "opset too old" "--opset: a whole number in [11, 17], got 9" "$o" "$fxr" export-onnx --model "$work/full" -o "$o" --opset 9
 printf 'not onnx' > "$work/junk.onnx"
 expect_error "corrupt .onnx" "not an ONNX model" "$work/p.h5" "$fxr" predict --model "$work/junk.onnx" --data "$work/test.h5" -o "$work/p.h5"
 "$fxr" export-onnx --model "$work/full" -o "$work/opset11.onnx" --opset 11 2>/dev/null || fail "opset 11"

@@ -43,18 +43,18 @@ void Progress::print(bool final) {
   char line[256];
   if (total_ == 0) {  // an open-ended count (a live input): how many, how fast, for how long
     const int e = static_cast<int>(elapsed);
-    std::snprintf(line, sizeof line, tty_ ? "\r%s: %zu, %.1f/s, %d:%02d%s" : "%s: %zu, %.1f/s, %d:%02d%s", what_.c_str(),
-                  done_, rate, e / 60, e % 60, final || !tty_ ? "\n" : "");
+    std::snprintf(line, sizeof line, "%s%s: %zu, %.1f/s, %d:%02d%s", tty_ ? "\r" : "", what_.c_str(), done_, rate, e / 60,
+                  e % 60, final || !tty_ ? "\n" : "");
   } else if (tty_) {
     constexpr int kWidth = 30;
-    const int filled = total_ ? static_cast<int>(kWidth * double(done_) / double(total_)) : kWidth;
+    const int filled = static_cast<int>(kWidth * double(done_) / double(total_));
     std::string bar(size_t(std::clamp(filled, 0, kWidth)), '=');
     bar.resize(kWidth, ' ');
     std::snprintf(line, sizeof line, "\r%s [%s] %zu/%zu  %.1f/s  ETA %d:%02d%s", what_.c_str(), bar.c_str(), done_,
                   total_, rate, eta_s / 60, eta_s % 60, final ? "\n" : "");
   } else {
     std::snprintf(line, sizeof line, "%s: %zu/%zu (%.0f%%), %.1f/s, %s %d:%02d\n", what_.c_str(), done_, total_,
-                  total_ ? 100.0 * double(done_) / double(total_) : 100.0, rate, final ? "took" : "ETA",
+                  100.0 * double(done_) / double(total_), rate, final ? "took" : "ETA",
                   final ? static_cast<int>(elapsed) / 60 : eta_s / 60,
                   final ? static_cast<int>(elapsed) % 60 : eta_s % 60);
   }

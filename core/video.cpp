@@ -70,13 +70,15 @@ struct FrameSource::Impl {
     wake.notify_one();
   }
 
+  bool stopped() const { return stop && stop->load(); }
+
   std::optional<Image> next_live() {
     cv::Mat bgr;
     {
       std::unique_lock<std::mutex> lock(m);
       // Wakes every 50 ms to see `stop` (a signal handler cannot notify).
-      while (!full && !ended && !(stop && stop->load())) wake.wait_for(lock, std::chrono::milliseconds(50));
-      if (!full || (stop && stop->load())) return std::nullopt;
+      while (!full && !ended && !stopped()) wake.wait_for(lock, std::chrono::milliseconds(50));
+      if (!full || stopped()) return std::nullopt;
       cv::swap(bgr, slot);
       arrival = slot_arrival;
       index = slot_index;

@@ -103,7 +103,8 @@ print("%d %.0f %.0f %.0f" % (d["wall_ms"], m["script"], m["decoded"], m["rendere
       taskset -c 0 build/cli/fxr retarget --model "$model" --input "udp://127.0.0.1:$port?fifo_size=100000&overrun_nonfatal=1" \
         -o "$tmp/live.csv" --vmc 127.0.0.1:39999 2>"$tmp/live$r.log" &
       reader=$!
-      sleep 3  # the model and detector load before the stream opens
+      # The stream opens once the model and detector have loaded: send when its port is bound.
+      for _ in $(seq 600); do grep -q "$(printf ':%04X ' "$port")" /proc/net/udp && break; sleep 0.1; done
       taskset -c 1 ffmpeg -loglevel error -re -i "$tmp/clip.mp4" -an -c:v mpeg2video -q:v 3 -g 12 -f mpegts \
         "udp://127.0.0.1:$port?pkt_size=1316"
       wait $reader

@@ -20,6 +20,15 @@ ffmpeg -loglevel error -i "$video" -frames:v $frames -an -vf scale=640:480 -c:v 
 "$fxr" retarget --model "$model" --input "$work/clip.mp4" -o "$work/file.csv" 2>/dev/null || fail "retarget the clip"
 
 port() { echo $((20000 + ($$ + $1) % 20000)); }
+# listening PORT: until a UDP socket is bound to PORT (fxr opens the stream
+# once its model and detector have loaded; what a UDP sender sends before is
+# lost), 60 s at most.
+listening() {
+  local hex
+  hex=$(printf ':%04X ' "$1")
+  for _ in $(seq 600); do grep -q "$hex" /proc/net/udp && return 0; sleep 0.1; done
+  return 1
+}
 stream() {  # stream PORT [ffmpeg input options]: the clip at its rate, one frame a keyframe every 12
   ffmpeg -loglevel error -re "${@:2}" -i "$work/clip.mp4" -an -c:v mpeg2video -q:v 3 -g 12 -f mpegts \
     "udp://127.0.0.1:$1?pkt_size=1316"
@@ -34,7 +43,7 @@ udp=$(port 1)
 "$fxr" retarget --model "$model" --input "udp://127.0.0.1:$udp?fifo_size=100000&overrun_nonfatal=1" -o "$work/live.csv" \
   --json "$work/live.json" --vmc "127.0.0.1:$(cat "$port_file")" 2>"$work/live.log" &
 reader=$!
-sleep 2  # the model and the detector load; the stream opens after them (a UDP sender does not wait)
+listening "$udp" || { kill $reader $receiver; fail "fxr never opened udp port $udp: $(cat "$work/live.log")"; }
 stream "$udp" || fail "ffmpeg could not stream"
 wait $reader || { cat "$work/live.log"; kill $receiver; fail "retarget of the stream"; }
 wait $receiver || fail "OSC receiver"
@@ -88,7 +97,7 @@ udp=$(port 2)
 "$fxr" retarget --model "$model" --input "udp://127.0.0.1:$udp" -o "$work/stopped.csv" --json "$work/stopped.json" \
   2>"$work/stopped.log" &
 reader=$!
-sleep 2
+listening "$udp" || { kill $reader; fail "fxr never opened udp port $udp: $(cat "$work/stopped.log")"; }
 stream "$udp" &
 sender=$!
 sleep 2  # ~50 frames in

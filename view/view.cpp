@@ -95,7 +95,17 @@ void write_view(const fs::path& out, const ViewInput& in) {
   if (ec) throw Error(out.string() + ": cannot make the folder (" + ec.message() + ")");
   write_file_atomic(out / "viewer.js", read_file(bundle));
   write_file_atomic(out / "data.js", data);
-  if (!in.video.empty()) write_file_atomic(out / in.video.filename(), read_file(in.video));
+  if (!in.video.empty()) {  // copied, not read into memory: a video may be large
+    require_file(in.video, "video file");
+    const fs::path tmp = temp_path_for(out / in.video.filename());
+    fs::copy_file(in.video, tmp, fs::copy_options::overwrite_existing, ec);
+    if (ec) {
+      const std::string why = ec.message();
+      fs::remove(tmp, ec);
+      throw Error("cannot write " + (out / in.video.filename()).string() + ": " + why);
+    }
+    commit_temp(tmp, out / in.video.filename());
+  }
   write_file_atomic(out / "index.html", read_file(page));
 }
 

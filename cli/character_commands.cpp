@@ -9,24 +9,84 @@
 #include "cli/flags.hpp"
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "core/gltf_import.hpp"
 #include "core/gltf_io.hpp"
 #include "core/ict_import.hpp"
+#include "core/image.hpp"
 #include "core/resources.hpp"
+#include "face/detector.hpp"
+#include "rig/landmarks.hpp"
 
 namespace fxr::cli {
 namespace {
 
 struct ImportArgs {
-  std::string ict, out = kDefaultCharacter, identity = "neutral";
+  std::string ict, gltf, out = kDefaultCharacter, identity = "neutral", names, landmarks, preview;
+  std::vector<std::string> meshes;
   double sigma = 1.0;
   bool no_modes = false;
 };
 
+// Landmark overrides, the preview, and what the placement found, for a
+// character whose landmarks fxr placed (or that the user corrects).
+void finish_landmarks(Character& c, const std::string& overrides, const std::string& preview,
+                      const rig::Placement* placed) {
+  if (placed) {
+    float worst = 0;
+    size_t at = 0;
+    for (size_t i = 0; i < kNumLandmarks; ++i) {
+      if (placed->points[i].spread_mm > worst) worst = placed->points[i].spread_mm, at = i;
+    }
+    spdlog::info("landmarks: dlib found the face in {} of {} renders; outer eye corners {:.0f} mm apart; "
+                 "largest spread across views {:.1f} mm (point {}){}",
+                 placed->faces, placed->views, placed->eye_corners_mm, worst, at,
+                 placed->eyes_from_lids ? "; eyeballs placed behind the lids (no eye meshes)" : "");
+  }
+  if (!overrides.empty()) {
+    const int n = rig::apply_landmark_overrides(c, overrides);
+    c.validate();
+    spdlog::info("{}: {} points set", overrides, n);
+  }
+  if (!preview.empty()) {
+    const face::LandmarkPredictor predictor;
+    write_png(rig::landmark_preview(c, predictor, 384, 0), preview);
+    spdlog::info("wrote {} (green: the character's landmarks, red: hidden, blue: dlib on the render)", preview);
+  }
+}
+
 void run_import(const ImportArgs& a) {
   check_writable(a.out);
-  const auto spec = parse_identity(a.identity, a.sigma);
+  if (a.ict.empty() == a.gltf.empty()) throw Error("character import: give --ict DIR|ARCHIVE or --gltf FILE (one)");
+  if (!a.preview.empty()) check_writable(a.preview);
   const auto t0 = std::chrono::steady_clock::now();
-  const Character c = import_ict(a.ict, spec, !a.no_modes);
+  Character c;
+  if (!a.gltf.empty()) {
+    require_file(a.gltf, "--gltf");
+    GltfImportOptions o;
+    o.meshes = a.meshes;
+    if (!a.names.empty()) {
+      require_file(a.names, "--names");
+      o.names = load_name_map(a.names);
+    }
+    GltfImportReport report;
+    c = import_gltf(a.gltf, o, report);
+    for (const auto& p : report.parts) spdlog::info("part {}", p);
+    for (const auto& n : report.notes) spdlog::info("{}", n);
+    std::string driven, ignored, missing;
+    for (const auto& [from, to] : report.driven) driven += (driven.empty() ? "" : ", ") + (from == to ? to : from + "->" + to);
+    for (const auto& n : report.ignored) ignored += (ignored.empty() ? "" : ", ") + n;
+    for (const auto& n : report.missing) missing += (missing.empty() ? "" : ", ") + n;
+    spdlog::info("{} targets fxr drives: {}", report.driven.size(), driven);
+    if (!report.ignored.empty()) spdlog::info("{} targets left out (no fxr name; map them with --names): {}", report.ignored.size(), ignored);
+    if (!report.missing.empty()) spdlog::info("{} ARKit shapes the character lacks: {}", report.missing.size(), missing);
+    const face::LandmarkPredictor predictor;
+    const rig::Placement placed = rig::place_landmarks(c, predictor, 0);
+    finish_landmarks(c, a.landmarks, a.preview, &placed);
+  } else {
+    if (!a.meshes.empty() || !a.names.empty()) throw Error("--mesh and --names are for --gltf");
+    c = import_ict(a.ict, parse_identity(a.identity, a.sigma), !a.no_modes);
+    finish_landmarks(c, a.landmarks, a.preview, nullptr);
+  }
   save_character(c, a.out);
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   spdlog::info("wrote {}: {} vertices, {} triangles, {} blendshapes, {} identity modes, identity {} ({:.1f} s)",
@@ -67,20 +127,52 @@ void run_info(const InfoArgs& a) {
   std::printf("\n");
 }
 
+struct LandmarksArgs {
+  std::string character, out, landmarks, preview;
+  bool place = false;
+};
+
+void run_landmarks(const LandmarksArgs& a) {
+  if (a.out.empty() && !a.landmarks.empty()) throw Error("--landmarks changes the character: give -o OUT.glb");
+  if (a.out.empty() && a.place) throw Error("--place changes the character: give -o OUT.glb");
+  if (!a.out.empty()) check_writable(a.out);
+  if (!a.preview.empty()) check_writable(a.preview);
+  Character c = load_character(a.character);
+  std::optional<rig::Placement> placed;
+  if (a.place) placed = rig::place_landmarks(c, face::LandmarkPredictor(), 0);
+  finish_landmarks(c, a.landmarks, a.preview, placed ? &*placed : nullptr);
+  if (a.out.empty()) {
+    for (size_t i = 0; i < kNumLandmarks; ++i) std::printf("%zu %u\n", i, c.landmarks[i]);
+    return;
+  }
+  save_character(c, a.out);
+  spdlog::info("wrote {}", a.out);
+}
+
 }  // namespace
 
 struct CharacterCommands::Args {
   ImportArgs import;
   InfoArgs info;
+  LandmarksArgs landmarks;
 };
 
 CharacterCommands::CharacterCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
   Args& a = *args_;
   auto* character = app.add_subcommand("character", "Character files (import, info)");
   character->require_subcommand(1);
-  auto* imp = character->add_subcommand("import", "Import ICT-FaceKit into an fxr character (.glb)");
-  imp->add_option("--ict", a.import.ict, "ICT-FaceKit clone directory (or its FaceXModel/) or the .tar.xz archive")
-      ->required();
+  auto* imp = character->add_subcommand(
+      "import", "Import ICT-FaceKit, or any glTF/GLB/VRM head with morph targets, into an fxr character (.glb)");
+  imp->add_option("--ict", a.import.ict, "ICT-FaceKit clone directory (or its FaceXModel/) or the .tar.xz archive");
+  imp->add_option("--gltf", a.import.gltf,
+                  "A glTF (.glb, .gltf, .vrm) head whose morph targets follow ARKit's names (or ICT's _L/_R, or "
+                  "--names): its meshes become parts, the 68 landmarks are found by dlib on renders of it");
+  imp->add_option("--mesh", a.import.meshes, "With --gltf: a node or mesh to keep (repeat; default: every mesh)");
+  imp->add_option("--names", a.import.names,
+                  "With --gltf: YAML map from the file's target names to fxr (ARKit) names; null leaves one out");
+  imp->add_option("--landmarks", a.import.landmarks,
+                  "JSON overriding points by vertex id: {\"landmarks\": {\"30\": 1234}, \"jaw_right_substitutes\": {...}}");
+  imp->add_option("--preview", a.import.preview, "PNG of three views with the landmarks drawn (and dlib's)");
   imp->add_option("-o,--output", a.import.out, "Output glTF binary")->capture_default_str();
   imp->add_option("--identity", a.import.identity,
                   "Face to build: 'neutral' (generic mean face), N (identity mode N at\n"
@@ -98,6 +190,13 @@ CharacterCommands::CharacterCommands(CLI::App& app) : args_(std::make_unique<Arg
   info->add_flag("--names", a.info.names, "Print only the blendshape names, one a line, in file order");
   info->add_option("--max-delta", a.info.max_delta, "Print only the largest displacement (m) of this blendshape");
   info->callback([&] { run_info(a.info); });
+  auto* lm = character->add_subcommand("landmarks", "A character's 68 landmark vertices: print, draw, re-place or override them");
+  lm->add_option("character", a.landmarks.character, "Character .glb")->required();
+  lm->add_option("-o,--output", a.landmarks.out, "Write the character with the changed landmarks here");
+  lm->add_flag("--place", a.landmarks.place, "Find them again with dlib on renders (as --gltf import does)");
+  lm->add_option("--landmarks", a.landmarks.landmarks, "JSON overriding points by vertex id (see import --landmarks)");
+  lm->add_option("--preview", a.landmarks.preview, "PNG of three views with the landmarks drawn (and dlib's)");
+  lm->callback([&] { run_landmarks(a.landmarks); });
 
 }
 

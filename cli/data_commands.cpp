@@ -74,7 +74,7 @@ void run_datagen(const DatagenArgs& a) {
   o.threads = a.threads;
   spdlog::info("datagen: {} samples{} -> {} (landmarks {}, face box {}, identity sigma {})", cfg.count,
                o.shards > 1 ? " (shard " + a.shard + ")" : "", a.out, datagen::point_source_name(cfg.landmarks),
-               datagen::point_source_name(cfg.face_box), cfg.identity.sigma);
+               datagen::point_source_name(cfg.face_box), c.identity_modes.empty() ? 0.0 : cfg.identity.sigma);
   const datagen::RunReport r = gen.run(o);
   spdlog::info("wrote {}: {} samples ({} resumed) in {:.1f} s, {:.0f} samples/s; detector misses replaced: {}",
                a.out, r.samples, r.resumed, r.seconds, r.generated / std::max(1e-9, r.seconds), r.failed_attempts);

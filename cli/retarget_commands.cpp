@@ -60,9 +60,9 @@ struct PipelineArgs {
                   "frames arrive (those that come while one is processed are dropped), until it ends or Ctrl-C")
         ->required();
     c->add_option("--character", characters,
-                  "Character .glb (repeat for several avatars side by side); the first gives the head-pose "
-                  "model (and retarget's .glb) (default: the character the run was trained with, recorded in its "
-                  "model.json)");
+                  "Avatar .glb to drive (repeat for several side by side; any topology: the model's shapes pass "
+                  "by name, ones it lacks are dropped with a warning); the first is retarget's --glb. Faces are "
+                  "read with the run's own character (default: that one, recorded in its model.json)");
     c->add_option("--ema", ema, "Smoothing factor per frame at 30 fps (1 = none); other rates keep its time constant")
         ->capture_default_str()
         ->check(number(0.01, 1));
@@ -132,24 +132,43 @@ struct EvaluateArgs : PipelineArgs {
 // A video's own rate, else --fps, else 30.
 double frame_rate(const FrameSource& frames, const PipelineArgs& a) { return retarget::sequence_fps(frames, a.sequence()); }
 
-// The --character files, or the one the run was trained on (its record in
-// model.json), so a run works from any folder.
-std::vector<Character> load_characters(const std::vector<std::string>& paths, const train::Model& model,
-                                       const std::string& run) {
-  std::vector<Character> cs;
-  for (const auto& p : paths) cs.push_back(load_character(p));
-  if (!cs.empty()) return cs;
+// The characters of a run: the one the pipeline reads faces with (the run's
+// own, recorded in model.json: its landmarks give the head-pose model and the
+// refinement's fit) and the avatars it drives (--character, by name, any
+// topology; default the run's own).
+struct Cast {
+  Character own;
+  std::vector<Character> avatars;
+};
+
+Cast load_characters(const std::vector<std::string>& paths, const train::Model& model, const std::string& run) {
+  Cast cast;
+  for (const auto& p : paths) {
+    cast.avatars.push_back(load_character(p));
+    const DriveMap m = drive_map(cast.avatars.back(), model.blendshape_names());
+    if (!m.dropped.empty()) {
+      std::string names;
+      for (const auto& n : m.dropped) names += (names.empty() ? "" : ", ") + n;
+      spdlog::warn("{} lacks {} of the model's {} shapes; they are dropped: {}", p, m.dropped.size(),
+                   model.blendshape_names().size(), names);
+    }
+  }
   const fs::path& file = model.character_file();
-  if (file.empty()) throw Error(run + ": the run records no character file (trained without one); pass --character");
-  if (!fs::exists(file)) {
+  if (!file.empty() && fs::exists(file)) {
+    if (character_record(file) != model.character_record()) {
+      spdlog::warn("{} changed since {} was trained ({}); its blendshapes are checked", file.string(), run,
+                   model.character_record());
+    }
+    cast.own = load_character(file);
+  } else if (!cast.avatars.empty() && drive_map(cast.avatars[0], model.blendshape_names()).dropped.empty()) {
+    cast.own = cast.avatars[0];  // the run's file moved: a character with all its shapes reads the faces
+  } else if (file.empty()) {
+    throw Error(run + ": the run records no character file (trained without one); pass --character");
+  } else {
     throw Error(file.string() + " (the character " + run + " was trained with): no such file; pass --character");
   }
-  if (character_record(file) != model.character_record()) {
-    spdlog::warn("{} changed since {} was trained ({}); its blendshapes are checked", file.string(), run,
-                 model.character_record());
-  }
-  cs.push_back(load_character(file));
-  return cs;
+  if (cast.avatars.empty()) cast.avatars.push_back(cast.own);
+  return cast;
 }
 
 // The pipeline over the input; with --calibrate, a first pass measures the
@@ -269,7 +288,7 @@ void run_retarget(RetargetArgs a) {
   if (a.realtime && a.vmc.empty()) throw Error("--realtime: paces the --vmc stream; give --vmc HOST:PORT");
   train::set_torch_threads(1);  // one frame at a time: threads only cost
   const train::Model model(a.model);
-  const std::vector<Character> characters = load_characters(a.characters, model, a.model);
+  const Cast cast = load_characters(a.characters, model, a.model);
   if (photos) {
     const face::LandmarkPredictor predictor;
     // --preview: the first 24 faces beside each character, one sheet.
@@ -278,10 +297,10 @@ void run_retarget(RetargetArgs a) {
     std::vector<std::string> captions;
     if (!a.preview.empty()) {
       std::vector<const Character*> cs;
-      for (const auto& c : characters) cs.push_back(&c);
+      for (const auto& c : cast.avatars) cs.push_back(&c);
       sheet = std::make_unique<retarget::Preview>(cs, model.blendshape_names(), 256, a.threads);
     }
-    const Track t = photo_pass(a, photo_list, model, characters[0], predictor,
+    const Track t = photo_pass(a, photo_list, model, cast.own, predictor,
                                [&](const Image& img, const std::vector<FrameResult>& faces, const std::string& name) {
                                  for (size_t k = 0; sheet && k < faces.size() && tiles.size() < 24; ++k) {
                                    tiles.push_back(sheet->compose(img, faces[k]));
@@ -316,7 +335,7 @@ void run_retarget(RetargetArgs a) {
     if (!first) throw Error(a.input + ": no frames");
     const int h = std::clamp(2 * (first->height / 2), 128, 720);
     std::vector<const Character*> cs;
-    for (const auto& c : characters) cs.push_back(&c);
+    for (const auto& c : cast.avatars) cs.push_back(&c);
     preview = std::make_unique<retarget::Preview>(cs, model.blendshape_names(), h, a.threads);
     video = std::make_unique<VideoWriter>(a.preview, frame_rate(probe, a));
     strip_every = std::max(1L, probe.frame_count() / 6);
@@ -326,7 +345,7 @@ void run_retarget(RetargetArgs a) {
     interrupted().store(false);
     std::signal(SIGINT, on_interrupt);
   }
-  const Track t = run_pipeline(a, model, characters[0], predictor, live ? "retarget (live; Ctrl-C ends it)" : "retarget", [&](const Image& img, const FrameResult& r, size_t i) {
+  const Track t = run_pipeline(a, model, cast.own, predictor, live ? "retarget (live; Ctrl-C ends it)" : "retarget", [&](const Image& img, const FrameResult& r, size_t i) {
     if (vmc) {
       // --realtime: frame i leaves at its time in the file, not as soon as it is computed.
       if (i == 0) stream_start = std::chrono::steady_clock::now();
@@ -361,7 +380,7 @@ void run_retarget(RetargetArgs a) {
     spdlog::info("wrote {}", a.json);
   }
   if (!a.glb.empty()) {
-    write_file_atomic(a.glb, retarget::track_glb(t, characters[0]));
+    write_file_atomic(a.glb, retarget::track_glb(t, cast.avatars[0]));
     spdlog::info("wrote {} ({} keys at {:.2f} fps)", a.glb, t.frames.size(), t.fps);
   }
   if (video) {
@@ -397,7 +416,7 @@ void run_evaluate(EvaluateArgs a) {
   }
   train::set_torch_threads(1);
   const train::Model model(a.model);
-  const std::vector<Character> characters = load_characters(a.characters, model, a.model);
+  const Cast cast = load_characters(a.characters, model, a.model);
   const face::LandmarkPredictor predictor;  // one for the passes and the scorer (~0.7 s to load)
   std::vector<std::string> names;
   std::vector<retarget::VideoEvaluation> evals;
@@ -405,9 +424,9 @@ void run_evaluate(EvaluateArgs a) {
   std::vector<Image> chart_images;
   for (const std::string& input : a.inputs) {
     a.input = input;
-    retarget::SimilarityScorer scorer(model, characters[0], predictor);
+    retarget::SimilarityScorer scorer(model, cast.own, predictor);
     size_t with_face = 0;
-    const Track t = run_pipeline(a, model, characters[0], predictor, "evaluate", [&](const Image&, const FrameResult& r, size_t i) {
+    const Track t = run_pipeline(a, model, cast.own, predictor, "evaluate", [&](const Image&, const FrameResult& r, size_t i) {
       if (a.every > 0 && r.found && with_face++ % static_cast<size_t>(a.every) == 0) scorer.add(r, i);
     });
     retarget::VideoEvaluation e = scorer.result(retarget::rest_mask(t));

@@ -1,6 +1,8 @@
 # Landmark regions, groups and the region (or group) each blendshape is read
 # from: the structure of the `conv` and `full` networks (paper, section 3.4).
-# Written for ICT-FaceKit's 53 ARKit-style targets over the iBUG 68 points.
+# Written for ICT-FaceKit's 53 ARKit-style targets over the iBUG 68 points;
+# ARKit's single browInnerUp / cheekPuff and tongueOut serve other characters
+# (a name the character lacks is skipped; one it has that is not here is an error).
 # Left/right are the SUBJECT's (the character's), as in the target names: the
 # subject's left eye is iBUG 42-47, on the image's right.
 # The order of regions and groups is the order of the network's tensors.
@@ -27,10 +29,12 @@ targets:
   browDownRight: eyebrow_right
   browInnerUpLeft: eyebrow_left
   browInnerUpRight: eyebrow_right
+  browInnerUp: eyebrow_left      # ARKit's one inner raise (ICT splits it): a symmetric shape, one brow reads it
   browOuterUpLeft: eyebrow_left
   browOuterUpRight: eyebrow_right
   cheekPuffLeft: mouth           # ICT's puff mostly moves the mouth corners
   cheekPuffRight: mouth
+  cheekPuff: mouth               # ARKit's one puff (ICT splits it)
   cheekSquintLeft: eye_left      # the raised cheek shows only as the lower lid rising
   cheekSquintRight: eye_right
   eyeBlinkLeft: eye_left
@@ -76,3 +80,4 @@ targets:
   mouthUpperUpRight: mouth
   noseSneerLeft: nose_area       # wrinkles the nose and lifts the nostrils
   noseSneerRight: nose_area
+  tongueOut: mouth               # ARKit (ICT has none)

@@ -1,6 +1,7 @@
 # core: errors, config reading, the character model and its file formats.
 add_library(fxr_core
-  appearance.cpp atomic_file.cpp character.cpp dataset.cpp gltf_io.cpp ict_import.cpp image.cpp
+  appearance.cpp atomic_file.cpp character.cpp dataset.cpp gltf_import.cpp gltf_io.cpp gltf_read.cpp ict_import.cpp
+  image.cpp
   parallel.cpp progress.cpp resources.cpp video.cpp yaml_util.cpp)
 target_include_directories(fxr_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(fxr_core

@@ -34,7 +34,8 @@ bool inside_polygon(const Vec2& p, const std::vector<Vec2>& poly) {
 }
 
 Material part_material(const std::string& part) {
-  if (part == "face" || part == "head_neck") return Material::Skin;
+  if (part == "face" || part == "head_neck" || part.starts_with("skin")) return Material::Skin;
+  if (part == "brows") return Material::Brow;  // an imported head's brow cards or mesh
   if (part == "mouth_socket" || part.starts_with("eye_socket")) return Material::MouthInterior;
   if (part == "gums_tongue") return Material::Gums;
   if (part == "teeth") return Material::Teeth;
@@ -98,7 +99,7 @@ Appearance compute_appearance(const Character& c) {
   // the landmark line (the landmarks follow the upper half of the brow).
   constexpr float kBrowInner = 0.0052f, kBrowOuter = 0.0028f, kBrowDrop = 0.0018f;
   const VertexRange* face = c.find_part("face");
-  for (uint32_t v = face->first; v < face->first + face->count; ++v) {
+  for (uint32_t v = face ? face->first : 0; face && v < face->first + face->count; ++v) {
     const Vec2 p = c.neutral[v].head<2>();
     if (c.neutral[v].z() > lip_z_min && normals[v].z() > -0.2f) {
       float d = 1e9f;
@@ -147,17 +148,28 @@ Appearance compute_appearance(const Character& c) {
   for (int s = 0; s < 2; ++s) {
     const VertexRange* sclera = c.find_part(sclera_parts[s]);
     const VertexRange* iris = c.find_part(iris_parts[s]);
-    if (!sclera || !iris) continue;
+    if (!sclera) continue;
     const Vec3 centre = c.eyes[static_cast<size_t>(s)].centre;
     Vec3 apex = centre;
     for (uint32_t v = sclera->first; v < sclera->first + sclera->count; ++v) {
       if ((c.neutral[v] - centre).norm() > (apex - centre).norm()) apex = c.neutral[v];
     }
-    const Vec3 axis = (apex - centre).normalized();
+    // A plain sphere (an imported eyeball without an iris mesh) may have no
+    // cornea bulge to find the front by: it looks along +Z.
+    const bool bulge = iris || (apex - centre).norm() > 1.03f * c.eyes[static_cast<size_t>(s)].radius;
+    const Vec3 axis = bulge ? Vec3((apex - centre).normalized()) : Vec3(0, 0, 1);
     auto angle_deg = [&](uint32_t v) {
       const Vec3 d = (c.neutral[v] - centre).normalized();
       return std::acos(std::clamp(d.dot(axis), -1.0f, 1.0f)) * 57.29578f;
     };
+    if (!iris) {
+      // One eyeball mesh: its front cap is painted as the iris and pupil.
+      for (uint32_t v = sclera->first; v < sclera->first + sclera->count; ++v) {
+        const float ang = angle_deg(v);
+        if (ang < kLimbusDeg - 8) a.material[v] = ang < kPupilDeg - 3 ? Material::Pupil : Material::Iris;
+      }
+      continue;
+    }
     for (uint32_t v = sclera->first; v < sclera->first + sclera->count; ++v) {
       if (angle_deg(v) < kLimbusDeg) a.material[v] = Material::Hidden;  // cornea: clear
     }

@@ -80,6 +80,45 @@ std::vector<size_t> target_indices(const Character& c, const std::vector<std::st
   return out;
 }
 
+DriveMap drive_map(const Character& c, const std::vector<std::string>& names) {
+  DriveMap m;
+  m.from.resize(c.targets.size());
+  std::vector<bool> used(names.size(), false);
+  auto take = [&](size_t k, const std::string& name, float factor) {
+    const auto i = index_of(names, name);
+    if (!i) return false;
+    m.from[k].emplace_back(*i, factor);
+    used[*i] = true;
+    return true;
+  };
+  for (size_t k = 0; k < c.targets.size(); ++k) {
+    const std::string& n = c.targets[k].name;
+    if (take(k, n, 1.0f)) continue;
+    if (n == "browInnerUp" || n == "cheekPuff") {
+      if (index_of(names, n + "Left") && index_of(names, n + "Right")) {
+        take(k, n + "Left", 0.5f);
+        take(k, n + "Right", 0.5f);
+      }
+    } else if (n == "browInnerUpLeft" || n == "browInnerUpRight" || n == "cheekPuffLeft" || n == "cheekPuffRight") {
+      take(k, n.substr(0, n.size() - (n.ends_with("Left") ? 4 : 5)), 1.0f);
+    }
+  }
+  for (size_t i = 0; i < names.size(); ++i) {
+    if (!used[i]) m.dropped.push_back(names[i]);
+  }
+  return m;
+}
+
+Weights drive(const DriveMap& m, const float* weights) {
+  Weights out;
+  for (size_t k = 0; k < m.from.size(); ++k) {
+    float w = 0;
+    for (const auto& [i, f] : m.from[k]) w += f * weights[i];
+    if (w > 0) out.emplace_back(k, w);
+  }
+  return out;
+}
+
 std::optional<size_t> index_of(const std::vector<std::string>& names, const std::string& name) {
   const auto it = std::find(names.begin(), names.end(), name);
   if (it == names.end()) return std::nullopt;

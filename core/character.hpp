@@ -84,6 +84,20 @@ using Weights = std::vector<std::pair<size_t, float>>;
 std::vector<size_t> target_indices(const Character& c, const std::vector<std::string>& names,
                                    const std::string& whose = "model");
 
+// How a model's weights (in `names` order) drive a character that may not be
+// the one it was trained on, by name: per character target, the model
+// weights that move it and their factors. A target of the same name takes
+// the weight; ARKit's single browInnerUp / cheekPuff takes the mean of a
+// model's Left and Right, and a character's Left and Right both take a
+// model's single one. The model's names nothing takes are in `dropped`.
+struct DriveMap {
+  std::vector<std::vector<std::pair<size_t, float>>> from;  // per character target
+  std::vector<std::string> dropped;
+};
+DriveMap drive_map(const Character& c, const std::vector<std::string>& names);
+// The character's weights for a model's (names.size() floats); 0s left out.
+Weights drive(const DriveMap& m, const float* weights);
+
 // Where `name` is in `names` (a model's blendshapes), or nullopt.
 std::optional<size_t> index_of(const std::vector<std::string>& names, const std::string& name);
 

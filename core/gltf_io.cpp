@@ -11,6 +11,7 @@
 #include "core/appearance.hpp"
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "core/gltf_read.hpp"
 #include "core/hash.hpp"
 
 namespace fxr {
@@ -66,91 +67,9 @@ Value int_array(const Range& r) {
   return Value(std::move(a));
 }
 
-// ---- reading -------------------------------------------------------------
-
-[[noreturn]] void fail(const std::string& file, const std::string& what) {
-  throw Error(file + ": " + what);
-}
-
-// More than any face mesh has, and small enough that byte counts cannot overflow.
-constexpr size_t kMaxCount = size_t{1} << 24;
-
-const unsigned char* view_data(const tinygltf::Model& m, int view_index, size_t offset,
-                               size_t bytes, const std::string& file) {
-  if (view_index < 0 || static_cast<size_t>(view_index) >= m.bufferViews.size()) {
-    fail(file, "accessor refers to a missing buffer view");
-  }
-  const auto& view = m.bufferViews[static_cast<size_t>(view_index)];
-  if (view.buffer < 0 || static_cast<size_t>(view.buffer) >= m.buffers.size()) {
-    fail(file, "buffer view refers to a missing buffer");
-  }
-  const auto& buf = m.buffers[static_cast<size_t>(view.buffer)].data;
-  // Each term is checked against the buffer first, so the sums cannot wrap.
-  if (view.byteOffset > buf.size() || offset > buf.size() || bytes > buf.size() ||
-      view.byteOffset + offset + bytes > buf.size() || offset + bytes > view.byteLength) {
-    fail(file, "buffer view out of range (truncated file?)");
-  }
-  return buf.data() + view.byteOffset + offset;
-}
-
-// Unsigned integer indices from a buffer view; every one must be below `limit`.
-std::vector<uint32_t> read_indices(const tinygltf::Model& m, int view, size_t offset,
-                                   int component_type, size_t count, const std::string& file,
-                                   size_t limit) {
-  const int size = tinygltf::GetComponentSizeInBytes(static_cast<uint32_t>(component_type));
-  if (size <= 0) fail(file, "index accessor of unsupported component type");
-  if (count > kMaxCount) fail(file, "index accessor of more than 2^24 entries (corrupt?)");
-  const unsigned char* p = view_data(m, view, offset, count * static_cast<size_t>(size), file);
-  std::vector<uint32_t> out(count);
-  for (size_t i = 0; i < count; ++i) {
-    switch (component_type) {
-      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: out[i] = p[i]; break;
-      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: {
-        uint16_t x;
-        std::memcpy(&x, p + 2 * i, 2);
-        out[i] = x;
-        break;
-      }
-      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: std::memcpy(&out[i], p + 4 * i, 4); break;
-      default: fail(file, "index accessor of unsupported component type");
-    }
-    if (out[i] >= limit) fail(file, "index out of range");
-  }
-  return out;
-}
-
-// Reads a float VEC3 accessor, dense or sparse (bufferView absent = zeros).
-std::vector<Vec3> read_vec3(const tinygltf::Model& m, int accessor_index, const std::string& file) {
-  if (accessor_index < 0 || static_cast<size_t>(accessor_index) >= m.accessors.size()) {
-    fail(file, "missing accessor");
-  }
-  const auto& acc = m.accessors[static_cast<size_t>(accessor_index)];
-  if (acc.componentType != TINYGLTF_COMPONENT_TYPE_FLOAT || acc.type != TINYGLTF_TYPE_VEC3) {
-    fail(file, "expected a float VEC3 accessor");
-  }
-  if (acc.count > kMaxCount) fail(file, "accessor of more than 2^24 vectors (corrupt?)");
-  std::vector<Vec3> out(acc.count, Vec3::Zero());
-  if (acc.bufferView >= 0) {
-    if (static_cast<size_t>(acc.bufferView) >= m.bufferViews.size()) fail(file, "accessor refers to a missing buffer view");
-    const auto& view = m.bufferViews[static_cast<size_t>(acc.bufferView)];
-    if (view.byteStride > 1024) fail(file, "buffer view stride out of range");
-    const size_t stride = view.byteStride ? view.byteStride : sizeof(Vec3);
-    const unsigned char* p = view_data(m, acc.bufferView, acc.byteOffset,
-                                       acc.count ? (acc.count - 1) * stride + sizeof(Vec3) : 0, file);
-    for (size_t i = 0; i < acc.count; ++i) std::memcpy(out[i].data(), p + i * stride, sizeof(Vec3));
-  }
-  if (acc.sparse.isSparse) {
-    const std::vector<uint32_t> ids =
-        read_indices(m, acc.sparse.indices.bufferView, static_cast<size_t>(acc.sparse.indices.byteOffset),
-                     acc.sparse.indices.componentType, static_cast<size_t>(acc.sparse.count), file,
-                     acc.count);
-    const unsigned char* vals = view_data(m, acc.sparse.values.bufferView,
-                                          static_cast<size_t>(acc.sparse.values.byteOffset),
-                                          ids.size() * sizeof(Vec3), file);
-    for (size_t i = 0; i < ids.size(); ++i) std::memcpy(out[ids[i]].data(), vals + i * sizeof(Vec3), sizeof(Vec3));
-  }
-  return out;
-}
+using gltf::fail;
+using gltf::read_indices;
+using gltf::read_vec3;
 
 const Value& member(const Value& obj, const char* key, const std::string& file) {
   if (!obj.IsObject() || !obj.Has(key)) fail(file, std::string("extras.fxr lacks '") + key + "'");
@@ -380,23 +299,7 @@ void save_character(const Character& c, const std::filesystem::path& path) {
 
 Character load_character(const std::filesystem::path& path) {
   const std::string file = path.string();
-  const std::string bytes = read_file(path);
-  tinygltf::Model m;
-  tinygltf::TinyGLTF loader;
-  std::string err, warn;
-  const bool ok = bytes.size() >= 4 && bytes.compare(0, 4, "glTF") == 0
-                      ? loader.LoadBinaryFromMemory(&m, &err, &warn,
-                                                    reinterpret_cast<const unsigned char*>(bytes.data()),
-                                                    static_cast<unsigned>(bytes.size()))
-                      : loader.LoadASCIIFromString(&m, &err, &warn, bytes.data(),
-                                                   static_cast<unsigned>(bytes.size()),
-                                                   path.parent_path().string());
-  if (!ok) {
-    std::string msg = err.empty() ? "not a glTF file" : err;
-    while (!msg.empty() && (msg.back() == '\n' || msg.back() == ' ')) msg.pop_back();
-    for (auto& ch : msg) if (ch == '\n') ch = ';';
-    fail(file, "not a valid glTF file (" + msg + ")");
-  }
+  const tinygltf::Model m = gltf::read_gltf_model(path);
   if (m.meshes.size() != 1) fail(file, "expected exactly one mesh, found " + std::to_string(m.meshes.size()));
   const auto& mesh = m.meshes[0];
   if (mesh.primitives.empty()) fail(file, "mesh has no primitives");

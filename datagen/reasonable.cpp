@@ -5,6 +5,7 @@
 #include <numeric>
 
 #include "core/error.hpp"
+#include "core/gltf_import.hpp"
 #include "core/random.hpp"
 #include "core/resources.hpp"
 #include "core/yaml_util.hpp"
@@ -39,10 +40,15 @@ ReasonableArray ReasonableArray::load(const std::filesystem::path& file, const s
   YamlMap root = YamlMap::load(resource_path(file));
   ReasonableArray r(names.size());
   const std::string where = file.filename().string();
+  // A rule naming an ARKit shape the character lacks does not apply to it
+  // (another character's blendshape set); any other unknown name is an error.
+  constexpr size_t kAbsent = static_cast<size_t>(-1);
   auto index = [&](const std::string& name, const std::string& ctx) {
     const auto it = std::find(names.begin(), names.end(), name);
-    if (it == names.end()) throw Error(where + ": " + ctx + ": '" + name + "' is not a blendshape of the character");
-    return static_cast<size_t>(it - names.begin());
+    if (it != names.end()) return static_cast<size_t>(it - names.begin());
+    const auto& known = known_target_names();
+    if (std::find(known.begin(), known.end(), name) != known.end()) return kAbsent;
+    throw Error(where + ": " + ctx + ": '" + name + "' is not a blendshape of the character");
   };
   std::vector<std::vector<std::string>> pairs, groups;
   root.get("exclusive_pairs", pairs);
@@ -51,14 +57,16 @@ ReasonableArray ReasonableArray::load(const std::filesystem::path& file, const s
     const std::string ctx = "exclusive_pairs[" + std::to_string(i) + "]";
     if (pairs[i].size() != 2) throw Error(where + ": " + ctx + ": a pair needs exactly two names");
     const size_t a = index(pairs[i][0], ctx), b = index(pairs[i][1], ctx);
-    if (a == b) throw Error(where + ": " + ctx + ": a target cannot exclude itself");
-    r.forbid(a, b);
+    if (pairs[i][0] == pairs[i][1]) throw Error(where + ": " + ctx + ": a target cannot exclude itself");
+    if (a != kAbsent && b != kAbsent) r.forbid(a, b);
   }
   for (size_t i = 0; i < groups.size(); ++i) {
     const std::string ctx = "exclusive_groups[" + std::to_string(i) + "]";
     if (groups[i].size() < 2) throw Error(where + ": " + ctx + ": a group needs two or more names");
     std::vector<size_t> ids;
-    for (const auto& n : groups[i]) ids.push_back(index(n, ctx));
+    for (const auto& n : groups[i]) {
+      if (const size_t k = index(n, ctx); k != kAbsent) ids.push_back(k);
+    }
     for (size_t x = 0; x < ids.size(); ++x)
       for (size_t y = x + 1; y < ids.size(); ++y) r.forbid(ids[x], ids[y]);
   }
@@ -66,6 +74,7 @@ ReasonableArray ReasonableArray::load(const std::filesystem::path& file, const s
   root.get("requires", req);
   for (const auto& [dep, need] : req) {
     const size_t a = index(dep, "requires"), b = index(need, "requires");
+    if (a == kAbsent || b == kAbsent) continue;
     if (!r.allowed(a, b)) {
       throw Error(where + ": requires: " + dep + " needs " + need + " but the pair is excluded");
     }

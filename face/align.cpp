@@ -56,8 +56,27 @@ AlignmentTemplate make_template(const Character& c, int size, double margin, boo
   for (size_t i = 0; i < kNumLandmarks; ++i) {
     const Vec3& p = c.neutral[c.landmarks[i]];
     raw[i] = Vec2(p.x(), -p.y());  // frontal view, image y down
-    box.extend(raw[i].cast<double>());
   }
+  // A head whose landmarks fxr placed on a mesh that is not mirror-exact
+  // (another topology): the template is made symmetric about its mean x, so
+  // the symmetric network can mirror it. ICT's landmarks are symmetric to
+  // well under 0.1 mm and stay as they are.
+  const auto& mirror = mirror_points();
+  double cx = 0, asymmetry = 0;
+  for (const auto& q : raw) cx += double(q.x()) / double(kNumLandmarks);
+  for (size_t i = 0; i < kNumLandmarks; ++i) {
+    const Vec2& m = raw[size_t(mirror[i])];
+    asymmetry = std::max({asymmetry, std::abs(double(raw[i].x() + m.x()) - 2 * cx), double(std::abs(raw[i].y() - m.y()))});
+  }
+  if (asymmetry > 1e-4) {
+    Points68 sym{};
+    for (size_t i = 0; i < kNumLandmarks; ++i) {
+      const Vec2& m = raw[size_t(mirror[i])];
+      sym[i] = Vec2(static_cast<float>(cx + 0.5 * (double(raw[i].x()) - double(m.x()))), 0.5f * (raw[i].y() + m.y()));
+    }
+    raw = sym;
+  }
+  for (const auto& q : raw) box.extend(q.cast<double>());
   const double inner = size * (1 - 2 * margin);
   const double scale = inner / std::max(box.sizes().x(), box.sizes().y());
   const Eigen::Vector2d centre = box.center();

@@ -194,14 +194,15 @@ std::string track_json(const Track& t) {
 std::string track_glb(const Track& t, const Character& c) {
   Character out = c;
   out.identity_modes.clear();  // 30 MB nobody animating the face needs
-  std::vector<std::optional<size_t>> from(c.targets.size());
-  for (size_t k = 0; k < c.targets.size(); ++k) from[k] = index_of(t.names, c.targets[k].name);
+  const DriveMap map = drive_map(c, t.names);
   CharacterAnimation a;
   for (size_t i = 0; i < t.frames.size(); ++i) {
     const FrameResult& f = t.frames[i];
     if (!f.found) continue;
     a.times.push_back(static_cast<float>(time_of(t, i)));
-    for (size_t k = 0; k < c.targets.size(); ++k) a.weights.push_back(from[k] ? f.weights[*from[k]] : 0.0f);
+    const size_t at = a.weights.size();
+    a.weights.resize(at + c.targets.size(), 0.0f);
+    for (const auto& [k, w] : drive(map, f.weights.data())) a.weights[at + k] = w;
     const Eigen::Quaternionf q(render::pose_rotation(f.pose).cast<float>());
     Eigen::Vector4f v(q.x(), q.y(), q.z(), q.w());
     // q and -q are one rotation: keep neighbours on one side, or interpolation spins the long way.

@@ -11,7 +11,7 @@ namespace fxr::retarget {
 struct Preview::Impl {
   struct Avatar {
     std::unique_ptr<render::FaceRenderer> renderer;
-    std::vector<size_t> target;  // model blendshape k -> character target
+    DriveMap drive;  // the model's weights -> this character's, by name
   };
   std::vector<Avatar> avatars;
   int height;
@@ -26,7 +26,7 @@ Preview::Preview(const std::vector<const Character*>& characters, const std::vec
   cfg.threads = threads;
   for (const Character* c : characters) {
     Impl::Avatar a;
-    a.target = target_indices(*c, names);
+    a.drive = drive_map(*c, names);
     a.renderer = std::make_unique<render::FaceRenderer>(*c, cfg);
     impl_->avatars.push_back(std::move(a));
   }
@@ -63,7 +63,7 @@ Image Preview::compose(const Image& frame, const FrameResult& r) {
     Weights w;
     render::Pose pose;
     if (r.found) {
-      w = sparse_weights(r.weights.data(), a.target.size(), a.target);
+      w = drive(a.drive, r.weights.data());
       pose = r.pose;
     }
     const render::Frame f = a.renderer->render(w, pose);

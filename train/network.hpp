@@ -128,11 +128,9 @@ class FusedAdam {
   int64_t step_ = 0;
 };
 
-// iBUG-68 index of each point's mirror image (jaw 0 <-> 16, eye corners
-// 36 <-> 45, ...), and each blendshape's mirror partner by name ("...Left"
-// <-> "...Right"; itself when it has none, e.g. jawOpen). Ensures: both are
-// involutions (given distinct names).
-const std::array<int, 68>& mirror_points();
+// Each blendshape's mirror partner by name ("...Left" <-> "...Right"; itself
+// when it has none, e.g. jawOpen; the points' are fxr::mirror_points()).
+// Ensures: an involution (given distinct names).
 std::vector<int64_t> mirror_targets(const std::vector<std::string>& names);
 
 // The training loss (paper): w_all * MSE(all weights) + w_active * MSE(the

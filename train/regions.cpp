@@ -8,6 +8,7 @@
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "core/gltf_import.hpp"
 
 namespace fxr::train {
 namespace {
@@ -80,6 +81,9 @@ RegionMap region_map_of(const YAML::Node& root, const std::string& name, const s
     const auto t = kv.first.as<std::string>();
     const auto src = kv.second.as<std::string>();
     if (std::find(names.begin(), names.end(), t) == names.end()) {
+      // An ARKit shape this character lacks: the map also serves characters that have it.
+      const auto& known = known_target_names();
+      if (std::find(known.begin(), known.end(), t) != known.end()) continue;
       throw Error(at(name + ": targets." + t + ": not a blendshape of the data (another blendshape set?)", kv.first));
     }
     const auto it = source_index.find(src);
@@ -89,7 +93,8 @@ RegionMap region_map_of(const YAML::Node& root, const std::string& name, const s
   for (const auto& t : names) {
     const auto it = mapped.find(t);
     if (it == mapped.end()) {
-      throw Error(name + ": blendshape '" + t + "' of the data is not mapped in targets (another blendshape set?)");
+      throw Error(name + ": blendshape '" + t + "' of the data is not mapped in targets (another blendshape set? "
+                         "give it a region or group in a copy of the file, the train config's `regions`)");
     }
     m.target_source.push_back(it->second);
     m.target_names.push_back(t);

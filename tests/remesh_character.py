@@ -1,0 +1,84 @@
+# A second character for the tests, made from ICT by headless Blender the way
+# another tool would hand one over: re-meshed (Decimate: other vertex count,
+# order and faces), shape keys carried over from the nearest original vertex
+# of the same material, ICT's helper meshes left out, materials and some
+# shape keys renamed (ICT's _L/_R, a prefix, one unknown), exported as GLB.
+# blender -b --factory-startup --python-exit-code 1 --python remesh_character.py -- IN.glb OUT.glb
+import sys
+
+import bpy
+import numpy
+
+numpy.bool = bool  # Blender 3.4's glTF importer uses np.bool, gone in numpy 1.24
+from mathutils import kdtree
+
+src, dst = sys.argv[sys.argv.index("--") + 1:][:2]
+bpy.ops.wm.read_factory_settings(use_empty=True)
+bpy.ops.import_scene.gltf(filepath=src)
+orig = next(o for o in bpy.context.scene.objects if o.type == "MESH")
+me = orig.data
+
+# Material renames; helpers (drawn transparent) are dropped.
+rename = {"face": "Skin", "head_neck": "Skin", "mouth_socket": "MouthInterior", "eye_socket_left": "EyeSocket",
+          "eye_socket_right": "EyeSocket", "gums_tongue": "Tongue", "teeth": "Teeth", "sclera_left": "Eyeball",
+          "sclera_right": "Eyeball", "iris_left": "Iris", "iris_right": "Iris", "eyelashes_left": "Lashes",
+          "eyelashes_right": "Lashes"}
+keep = [i for i, m in enumerate(me.materials) if m.name.split(".")[0] in rename]
+
+# The original's vertex -> material, and its shape keys' deltas.
+vmat = [-1] * len(me.vertices)
+for p in me.polygons:
+    for v in p.vertices:
+        vmat[v] = p.material_index
+basis = [v.co.copy() for v in me.vertices]
+keys = [(kb.name, [kb.data[i].co - basis[i] for i in range(len(basis))]) for kb in me.shape_keys.key_blocks[1:]]
+trees = {}
+for m in set(vmat):
+    ids = [i for i, x in enumerate(vmat) if x == m]
+    t = kdtree.KDTree(len(ids))
+    for i in ids:
+        t.insert(basis[i], i)
+    t.balance()
+    trees[m] = t
+
+# The copy: no shape keys, helpers removed, decimated.
+new = orig.copy()
+new.data = me.copy()
+bpy.context.scene.collection.objects.link(new)
+new.shape_key_clear()
+bpy.context.view_layer.objects.active = new
+bpy.ops.object.mode_set(mode="EDIT")
+bpy.ops.mesh.select_all(action="DESELECT")
+bpy.ops.object.mode_set(mode="OBJECT")
+for p in new.data.polygons:
+    p.select = p.material_index not in keep
+bpy.ops.object.mode_set(mode="EDIT")
+bpy.ops.mesh.delete(type="FACE")
+bpy.ops.mesh.select_all(action="SELECT")
+bpy.ops.mesh.delete_loose()
+bpy.ops.object.mode_set(mode="OBJECT")
+dec = new.modifiers.new("decimate", "DECIMATE")
+dec.ratio = 0.6
+dec.use_collapse_triangulate = True
+bpy.ops.object.modifier_apply(modifier="decimate")
+
+nmat = [-1] * len(new.data.vertices)
+for p in new.data.polygons:
+    for v in p.vertices:
+        nmat[v] = p.material_index
+new.shape_key_add(name="Basis")
+named = {"mouthSmileLeft": "mouthSmile_L", "mouthSmileRight": "mouthSmile_R", "eyeBlinkLeft": "eyeBlink_L",
+         "eyeBlinkRight": "eyeBlink_R", "jawOpen": "ARKit_jawOpen", "browDownLeft": "Brow_Angry_L"}
+nearest = [trees[nmat[i]].find(v.co)[1] if nmat[i] in trees else 0 for i, v in enumerate(new.data.vertices)]
+for name, deltas in keys:
+    kb = new.shape_key_add(name=named.get(name, name), from_mix=False)
+    for i, v in enumerate(new.data.vertices):
+        kb.data[i].co = v.co + deltas[nearest[i]]
+for m in new.data.materials:
+    m.name = rename.get(m.name.split(".")[0], m.name)  # unused slots are not exported
+
+bpy.data.objects.remove(orig)
+new.name = "Head"
+bpy.ops.export_scene.gltf(filepath=dst, export_format="GLB", export_morph=True, export_morph_normal=False,
+                          export_apply=False, export_yup=True)
+print("remeshed: %d vertices, %d faces, %d shape keys" % (len(new.data.vertices), len(new.data.polygons), len(keys)))

@@ -15,6 +15,7 @@
 #include "core/image.hpp"
 #include "core/resources.hpp"
 #include "face/detector.hpp"
+#include "rig/identity.hpp"
 #include "rig/landmarks.hpp"
 
 namespace fxr::cli {
@@ -82,6 +83,7 @@ void run_import(const ImportArgs& a) {
     const face::LandmarkPredictor predictor;
     const rig::Placement placed = rig::place_landmarks(c, predictor, 0);
     finish_landmarks(c, a.landmarks, a.preview, &placed);
+    if (!a.no_modes) c.identity_modes = rig::geometric_identity_modes(c);
   } else {
     if (!a.meshes.empty() || !a.names.empty()) throw Error("--mesh and --names are for --gltf");
     c = import_ict(a.ict, parse_identity(a.identity, a.sigma), !a.no_modes);
@@ -159,7 +161,7 @@ struct CharacterCommands::Args {
 
 CharacterCommands::CharacterCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
   Args& a = *args_;
-  auto* character = app.add_subcommand("character", "Character files (import, info)");
+  auto* character = app.add_subcommand("character", "Character files (import, info, landmarks)");
   character->require_subcommand(1);
   auto* imp = character->add_subcommand(
       "import", "Import ICT-FaceKit, or any glTF/GLB/VRM head with morph targets, into an fxr character (.glb)");
@@ -183,7 +185,8 @@ CharacterCommands::CharacterCommands(CLI::App& app) : args_(std::make_unique<Arg
       ->capture_default_str()
       ->check(number(0, 5));
   imp->add_flag("--no-identity-modes", a.import.no_modes,
-                "Leave out ICT's 100 identity modes (datagen needs them to draw new faces; ~30 MB)");
+                "Leave out the identity modes datagen draws new faces from: ICT's 100 (~30 MB), or for --gltf "
+                "fxr's 12 geometric ones (face and jaw width, eye spacing, nose, mouth, brows, ...)");
   imp->callback([&] { run_import(a.import); });
   auto* info = character->add_subcommand("info", "Summarise a character file (blendshapes, parts)");
   info->add_option("character", a.info.character, "Character .glb")->capture_default_str();

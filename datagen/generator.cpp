@@ -366,10 +366,10 @@ Generator::Generator(const Character& c, const fs::path& character_file, Datagen
   m.expressions = std::make_unique<ExpressionSampler>(m.cfg.expression, m.reasonable);
   m.tmpl = face::make_template(c, m.cfg.align_size, m.cfg.align_margin, m.cfg.align_all_points);
   if (m.cfg.identity.sigma > 0 && c.identity_modes.empty()) {
-    // Only ICT brings identity modes; any other character's samples are all
-    // its own face, and the dataset's settings say so (identity_sigma 0).
-    spdlog::warn("{}: no identity modes (only an ICT import has them): every sample is the character's own face "
-                 "(identity.sigma 0)", character_file.filename().string());
+    // Imported without identity modes: every sample is the character's own
+    // face, and the dataset's settings say so (identity_sigma 0).
+    spdlog::warn("{}: no identity modes (only an ICT or --gltf import has them): every sample is the character's "
+                 "own face (identity.sigma 0)", character_file.filename().string());
     m.cfg.identity.sigma = 0;
   }
   if (m.cfg.landmarks == PointSource::Detector) m.predictor = std::make_unique<face::LandmarkPredictor>();

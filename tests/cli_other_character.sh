@@ -21,7 +21,7 @@ blender -b --factory-startup --python-exit-code 1 --python "$tests/remesh_charac
 grep -q "^remeshed: " "$work/blender.log" || fail "blender made no character"
 
 # Import: parts and names as reported; the unknown shape key left out.
-"$fxr" character import --gltf "$work/other.glb" -o "$work/plain.glb" 2>"$work/import.log" ||
+"$fxr" character import --gltf "$work/other.glb" -o "$work/plain.glb" --no-identity-modes 2>"$work/import.log" ||
   { cat "$work/import.log"; fail "import --gltf"; }
 for want in "part face <- Head/" "part sclera_left <- Head/head.001/Eyeball" "part iris_right <- " \
     "part eyelashes_left <- " "52 targets fxr drives:" "eyeBlink_L->eyeBlinkLeft" "ARKit_jawOpen->jawOpen" \
@@ -37,6 +37,8 @@ info=$("$fxr" character info "$work/other_c.glb")
 vertices=$(echo "$info" | sed -n 's/.*: \([0-9]*\) vertices.*/\1/p' | head -1)
 [ "$vertices" -gt 10000 ] && [ "$vertices" -lt 20000 ] || fail "re-meshed character has $vertices vertices"
 [ "$("$fxr" character info "$work/other_c.glb" --names | wc -l)" = 53 ] || fail "expected 53 targets"
+echo "$info" | grep -q "^identity modes: 12$" || fail "expected fxr's 12 geometric identity modes"
+"$fxr" character info "$work/plain.glb" | grep -q "^identity modes: 0$" || fail "--no-identity-modes kept modes"
 size=$(python3 -c "import struct,sys; d=open(sys.argv[1],'rb').read(24); print(*struct.unpack('>II', d[16:24]))" "$work/landmarks.png")
 [ "$size" = "1152 384" ] || fail "landmark preview is $size"
 echo "ok: import --gltf: $vertices vertices, 53 targets, landmarks placed"
@@ -89,7 +91,11 @@ echo "ok: ICT's model drives the re-meshed character by name (same reading, glb 
 fast_datagen_config "$work/datagen.yaml"
 "$fxr" datagen --config "$work/datagen.yaml" --character "$work/other_c.glb" --count 600 -o "$work/d.h5" \
   >/dev/null 2>"$work/datagen.log" || { tail -3 "$work/datagen.log"; fail "datagen on the new character"; }
-grep -q "no identity modes (only an ICT import has them)" "$work/datagen.log" || fail "identity: no warning"
+grep -q "no identity modes" "$work/datagen.log" && fail "identity: warned with modes"
+grep -q "identity sigma 1)" "$work/datagen.log" || fail "identity: the new faces are not drawn"
+"$fxr" datagen --config "$work/datagen.yaml" --character "$work/plain.glb" --count 20 -o "$work/plain.h5" \
+  >/dev/null 2>"$work/datagen2.log" || fail "datagen without identity modes"
+grep -q "no identity modes (only an ICT or --gltf import has them)" "$work/datagen2.log" || fail "identity: no warning"
 printf 'regions: %s/regions.yaml\n' "$configs" > "$work/train.yaml"
 "$fxr" train --data "$work/d.h5" --config "$work/train.yaml" --epochs 3 --landmarks projected --out "$work/run" \
   --character "$work/other_c.glb" >/dev/null 2>"$work/train.log" || { tail -3 "$work/train.log"; fail "train"; }

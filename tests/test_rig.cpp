@@ -10,6 +10,7 @@
 #include "core/atomic_file.hpp"
 #include "core/gltf_import.hpp"
 #include "face/detector.hpp"
+#include "rig/identity.hpp"
 #include "rig/landmarks.hpp"
 #include "test_util.hpp"
 
@@ -123,6 +124,115 @@ TEST(GltfImport, AnotherToolsHeadComesBackInFxrsFrame) {
   EXPECT_FALSE(cm2.find_target("mouthClose"));
 }
 
+// Appends a float accessor of `count` elements (`type`, `n` floats each).
+int add_floats(tinygltf::Model& m, const std::vector<float>& v, int type, size_t count) {
+  auto& buf = m.buffers[0].data;
+  while (buf.size() % 4) buf.push_back(0);
+  tinygltf::BufferView view;
+  view.buffer = 0;
+  view.byteOffset = buf.size();
+  view.byteLength = v.size() * 4;
+  const auto* p = reinterpret_cast<const unsigned char*>(v.data());
+  buf.insert(buf.end(), p, p + v.size() * 4);
+  m.bufferViews.push_back(view);
+  tinygltf::Accessor a;
+  a.bufferView = static_cast<int>(m.bufferViews.size()) - 1;
+  a.componentType = TINYGLTF_COMPONENT_TYPE_FLOAT;
+  a.count = count;
+  a.type = type;
+  m.accessors.push_back(a);
+  return static_cast<int>(m.accessors.size()) - 1;
+}
+
+TEST(GltfImport, SkinsPoseAtTheStoredPoseAndVrmPresetsName) {
+  // A skinned head: the mesh node's own transform must not apply (glTF
+  // 3.7.3); each vertex follows its joints: half on a joint 10 cm up, half on
+  // one 10 cm forward, at inverse bind matrices of identity.
+  const fs::path skinned = foreign_ict("skinned.glb", [](tinygltf::Model& m) {
+    m.nodes[0].scale.clear();
+    m.nodes[0].rotation.clear();
+    m.nodes[0].translation = {5, 5, 5};  // ignored: the mesh is skinned
+    tinygltf::Node up, forward;
+    up.name = "up";
+    up.translation = {0, 0.1, 0};
+    forward.name = "forward";
+    forward.translation = {0, 0, 0.1};
+    m.nodes.push_back(up);
+    m.nodes.push_back(forward);
+    m.scenes[0].nodes = {0, 1, 2};
+    tinygltf::Skin skin;
+    skin.joints = {1, 2};
+    m.skins.push_back(skin);
+    m.nodes[0].skin = 0;
+    const size_t n = m.accessors[size_t(m.meshes[0].primitives[0].attributes.at("POSITION"))].count;
+    std::vector<float> joints(4 * n, 0.0f), weights(4 * n, 0.0f);
+    for (size_t v = 0; v < n; ++v) {
+      joints[4 * v + 1] = 1;
+      weights[4 * v] = weights[4 * v + 1] = 0.5f;
+    }
+    const int j = add_floats(m, joints, TINYGLTF_TYPE_VEC4, n), w = add_floats(m, weights, TINYGLTF_TYPE_VEC4, n);
+    for (auto& p : m.meshes[0].primitives) {
+      p.attributes["JOINTS_0"] = j;
+      p.attributes["WEIGHTS_0"] = w;
+    }
+    // VRM 0.x: the preset blink_l names a morph target no name helps with.
+    Value::Array names;
+    const Value& old = m.meshes[0].extras.Get("targetNames");
+    for (size_t k = 0; k < old.ArrayLen(); ++k) {
+      const std::string t = old.Get(static_cast<int>(k)).Get<std::string>();
+      names.emplace_back(t == "EyeBlinkLeft" ? "Fcl_EYE_Close_L" : t);
+    }
+    m.meshes[0].extras = Value(Value::Object{{"targetNames", Value(std::move(names))}});
+    Value::Object bind{{"mesh", Value(0)}, {"index", Value(10)}, {"weight", Value(100)}};
+    Value::Object group{{"presetName", Value(std::string("blink_l"))}, {"binds", Value(Value::Array{Value(bind)})}};
+    Value::Object master{{"blendShapeGroups", Value(Value::Array{Value(group)})}};
+    m.extensions["VRM"] = Value(Value::Object{{"blendShapeMaster", Value(master)}});
+    m.extensionsUsed.push_back("VRM");
+  });
+  GltfImportReport own_report, report;
+  const Character own = import_gltf(test::kCharacterFile, {}, own_report);
+  const Character c = import_gltf(skinned, {}, report);
+  ASSERT_EQ(c.vertex_count(), own.vertex_count());
+  // Every vertex moved by (0, 0.05, 0.05), which the import's centring takes out again.
+  const Vec3 d0 = c.neutral[0] - own.neutral[0];
+  float worst = 0;
+  for (size_t v = 0; v < c.vertex_count(); ++v) worst = std::max(worst, (c.neutral[v] - own.neutral[v] - d0).norm());
+  EXPECT_LT(worst, 1e-5f);
+  EXPECT_NE(std::find(report.notes.begin(), report.notes.end(), "skinned meshes posed at the pose the file stores"),
+            report.notes.end());
+  ASSERT_TRUE(c.find_target("eyeBlinkLeft"));
+  const SparseTarget& blink = c.targets[*c.find_target("eyeBlinkLeft")];
+  EXPECT_EQ(blink.indices, own.targets[*own.find_target("eyeBlinkLeft")].indices);
+  bool named = false;
+  for (const auto& [from, to] : report.driven) named |= from == "Fcl_EYE_Close_L" && to == "eyeBlinkLeft";
+  EXPECT_TRUE(named);
+}
+
+TEST(DriveMap, PassesWeightsByNameAcrossBlendshapeSets) {
+  Character arkit;  // ARKit's single inner brow and puff
+  for (const char* n : {"jawOpen", "browInnerUp", "cheekPuff", "tongueOut"}) arkit.targets.push_back({n, {}, {}});
+  const std::vector<std::string> ict = {"browInnerUpLeft", "browInnerUpRight", "jawOpen", "cheekPuffLeft",
+                                        "cheekPuffRight", "mouthPressLeft"};
+  const DriveMap m = drive_map(arkit, ict);
+  EXPECT_EQ(m.dropped, (std::vector<std::string>{"mouthPressLeft"}));
+  const float w[] = {0.2f, 0.6f, 0.5f, 0.0f, 1.0f, 0.9f};
+  const Weights got = drive(m, w);
+  ASSERT_EQ(got.size(), 3u);  // tongueOut: nothing drives it
+  EXPECT_EQ(got[0].first, 0u);
+  EXPECT_FLOAT_EQ(got[0].second, 0.5f);
+  EXPECT_EQ(got[1].first, 1u);
+  EXPECT_FLOAT_EQ(got[1].second, 0.4f);  // the mean of the two sides
+  EXPECT_FLOAT_EQ(got[2].second, 0.5f);
+  // And back: each side of ICT's takes ARKit's one.
+  Character split;
+  for (const char* n : {"browInnerUpLeft", "browInnerUpRight"}) split.targets.push_back({n, {}, {}});
+  const float one[] = {0.0f, 0.7f};
+  const Weights back = drive(drive_map(split, {"jawOpen", "browInnerUp"}), one);
+  ASSERT_EQ(back.size(), 2u);
+  EXPECT_FLOAT_EQ(back[0].second, 0.7f);
+  EXPECT_FLOAT_EQ(back[1].second, 0.7f);
+}
+
 TEST(GltfImport, WhatItCannotReadIsOneLine) {
   GltfImportReport r;
   const fs::path draco = foreign_ict("draco.glb", [](tinygltf::Model& m) {
@@ -179,6 +289,32 @@ TEST(LandmarkPlacement, FindsIctsPointsWithinTheDetectorsConventions) {
   std::printf("median %.1f mm, worst %.1f mm\n", static_cast<double>(all[34]), static_cast<double>(all.back()));
   EXPECT_LT(all[34], 5.0f);
   EXPECT_NEAR(placed.eye_corners_mm, 1000.0f * (ict.neutral[ict.landmarks[45]] - ict.neutral[ict.landmarks[36]]).norm(), 5.0f);
+}
+
+// The geometric identity modes do what their names say, where they say.
+TEST(GeometricIdentity, EachModeMovesItsFeatureByItsSize) {
+  const Character& c = test::ict();
+  const auto modes = rig::geometric_identity_modes(c);
+  ASSERT_EQ(modes.size(), size_t(rig::kGeometricIdentityModes));
+  auto lm = [&](int i) { return c.landmarks[size_t(i)]; };
+  auto moved = [&](int mode, int point) { return Vec3(1000.0f * modes[size_t(mode)][lm(point)]); };  // mm
+  // Eye spacing: each lid 2 mm out, the nose tip and the mouth still.
+  EXPECT_NEAR(moved(3, 42).x(), 2.0f, 0.01f);
+  EXPECT_NEAR(moved(3, 39).x(), -2.0f, 0.01f);
+  EXPECT_EQ(moved(3, 30).norm(), 0.0f);
+  EXPECT_EQ(moved(3, 51).norm(), 0.0f);
+  // Face width: the outer eye corners 4% further apart; the midline stays.
+  const float corners = (c.neutral[lm(45)] - c.neutral[lm(36)]).x();
+  EXPECT_NEAR(1e-3f * (moved(0, 45).x() - moved(0, 36).x()), 0.04f * corners, 1e-6f);
+  EXPECT_LT(std::abs(moved(0, 27).x()), 0.5f);
+  // Jaw width moves the jaw line, not the eyes; chin length the chin, not the nose.
+  EXPECT_GT(std::abs(moved(2, 6).x()), 1.0f);
+  EXPECT_EQ(moved(2, 36).norm(), 0.0f);
+  EXPECT_NEAR(moved(9, 8).y(), -4.0f, 0.01f);
+  EXPECT_EQ(moved(9, 30).norm(), 0.0f);
+  // The eyeballs follow their lids (datagen refits them on each face).
+  const VertexRange& sclera = *c.find_part("sclera_left");
+  EXPECT_NEAR(1000.0f * modes[3][sclera.first + sclera.count / 2].x(), 2.0f, 1.5f);
 }
 
 }  // namespace

@@ -78,11 +78,19 @@ TEST(Regions, IctMapCoversEveryTargetAndRejectsOtherBlendshapeSets) {
   EXPECT_EQ(m.source_name(m.target_source[26]), "mouth");  // jawOpen
   std::vector<std::string> names;
   for (const auto& t : test::ict().targets) names.push_back(t.name);
+  // A character lacking an ARKit shape (another character's set) uses the
+  // same file; ARKit's single browInnerUp and tongueOut are mapped too.
   std::vector<std::string> fewer(names.begin() + 1, names.end());
-  EXPECT_NE(error_of([&] { load_region_map(kConfigs / "regions.yaml", fewer); }).find("browDownLeft"), std::string::npos);
+  EXPECT_EQ(load_region_map(kConfigs / "regions.yaml", fewer).target_source.size(), 52u);
+  std::vector<std::string> arkit = {"jawOpen", "browInnerUp", "tongueOut"};
+  EXPECT_EQ(load_region_map(kConfigs / "regions.yaml", arkit).source_name(load_region_map(kConfigs / "regions.yaml", arkit).target_source[1]),
+            "eyebrow_left");
   std::vector<std::string> more = names;
-  more.push_back("tongueOut");
-  EXPECT_NE(error_of([&] { load_region_map(kConfigs / "regions.yaml", more); }).find("'tongueOut' of the data is not mapped"),
+  more.push_back("myOwnShape");
+  EXPECT_NE(error_of([&] { load_region_map(kConfigs / "regions.yaml", more); }).find("'myOwnShape' of the data is not mapped"),
+            std::string::npos);
+  EXPECT_NE(error_of([&] { parse_region_map("regions: {a: [1]}\ntargets: {jawOpen: a, jawOpn: a}", "x.yaml", {"jawOpen"}); })
+                .find("targets.jawOpn: not a blendshape of the data"),
             std::string::npos);
   EXPECT_NE(error_of([&] { parse_region_map("regions: {a: [70]}\ntargets: {}", "x.yaml", {}); }).find("not in 0..67"),
             std::string::npos);

@@ -165,7 +165,8 @@ Cast load_characters(const std::vector<std::string>& paths, const train::Model& 
   } else if (file.empty()) {
     throw Error(run + ": the run records no character file (trained without one); pass --character");
   } else {
-    throw Error(file.string() + " (the character " + run + " was trained with): no such file; pass --character");
+    throw Error(file.string() + " (the character " + run + " was trained with): no such file; pass it as the first "
+                "--character" + (cast.avatars.empty() ? "" : " (" + paths[0] + " lacks some of the model's shapes)"));
   }
   if (cast.avatars.empty()) cast.avatars.push_back(cast.own);
   return cast;

@@ -248,9 +248,13 @@ b = open(sys.argv[1], "rb").read()
 assert b.count(b'"jawOpen"') >= 1
 open(sys.argv[2], "wb").write(b.replace(b'"jawOpen"', b'"jawOpeN"'))
 PY
-expect_error "other blendshape set" "blendshape 'jawOpen' is not in the character" "$out" \
-  "$fxr" retarget --model "$work/run" --character "$work/other.glb" --reasonable "$configs/reasonable.yaml" \
-  --input "$video" -o "$out"
+# Driven by name: the avatar goes without the shape it lacks, said once;
+# the faces are still read with the run's own character.
+"$fxr" retarget --model "$work/run" --character "$work/other.glb" --reasonable "$configs/reasonable.yaml" \
+  --input "$work/frames/f00.png" -o "$work/other.csv" 2>"$work/other.log" || fail "an avatar lacking a shape"
+[ "$(grep -c "lacks 1 of the model's 53 shapes; they are dropped: jawOpen" "$work/other.log")" = 1 ] ||
+  { cat "$work/other.log"; fail "other blendshape set: expected one warning naming jawOpen"; }
+echo "ok: other blendshape set -> one warning, jawOpen dropped"
 # A corrupt model: truncated weights, then a garbage model.json.
 cp -r "$work/run" "$work/broken"
 head -c 1000 "$work/run/best.pt" > "$work/broken/best.pt"

@@ -247,7 +247,9 @@ Character import_gltf(const std::filesystem::path& path, const GltfImportOptions
   std::vector<std::string> target_names;
   std::map<std::string, std::string> source_of;  // fxr name -> the file's
   std::set<std::string> ignored;
+  std::set<std::string> file_names;  // every morph target name the file has
   auto target_slot = [&](const std::string& file_name, const std::string& vrm_name) -> int {
+    file_names.insert(file_name);
     std::string name;
     if (const auto it = options.names.find(file_name); it != options.names.end()) {
       name = it->second;
@@ -403,6 +405,9 @@ Character import_gltf(const std::filesystem::path& path, const GltfImportOptions
   }
   for (const auto& w : wanted) {
     if (!matched.contains(w)) fail(file, "--mesh " + w + ": no node or mesh of that name");
+  }
+  for (const auto& [from, to] : options.names) {
+    if (!file_names.contains(from)) fail(file, "--names: '" + from + "' is no morph target of this file (a typo?)");
   }
   if (pieces.empty()) fail(file, "no triangle mesh" + std::string(wanted.empty() ? "" : " among the --mesh ones"));
   if (target_names.empty()) {

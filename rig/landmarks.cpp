@@ -77,7 +77,8 @@ struct Views {
 };
 
 // Renders the neutral face at each pose, runs dlib, casts its points back.
-Views cast_views(const Character& c, const face::LandmarkPredictor& predictor, unsigned threads, bool painted) {
+Views cast_views(const Character& c, const face::LandmarkPredictor& predictor, unsigned threads, bool painted,
+                 const std::vector<double>& pitches) {
   render::RenderConfig cfg;
   cfg.width = cfg.height = kSize;
   cfg.threads = threads;
@@ -95,7 +96,7 @@ Views cast_views(const Character& c, const face::LandmarkPredictor& predictor, u
   face::FaceDetector detector;
   Views out;
   for (const double yaw : {-25.0, -18.0, -10.0, 0.0, 10.0, 18.0, 25.0}) {
-    for (const double pitch : {-8.0, 0.0, 8.0}) {
+    for (const double pitch : pitches) {
       const Pose pose{yaw, pitch, 0};
       const render::Frame f = renderer.render({}, pose);
       ++out.rendered;
@@ -155,10 +156,12 @@ Placement place_landmarks(Character& c, const face::LandmarkPredictor& predictor
   }
   Placement out;
   for (const bool painted : {false, true}) {
-    const Views v = cast_views(c, predictor, threads, painted);
+    // The first pass only has to paint the lips and brows: one row of views.
+    const Views v = cast_views(c, predictor, threads, painted,
+                               painted ? std::vector<double>{-8.0, 0.0, 8.0} : std::vector<double>{0.0});
     out.views = v.rendered;
     out.faces = v.found;
-    if (v.found < 3) {
+    if (v.found < (painted ? 3 : 2)) {
       throw Error("dlib finds the face in " + std::to_string(v.found) + " of " + std::to_string(v.rendered) +
                   " renders of the neutral head (" + std::string(painted ? "painted" : "plain") +
                   "): is it a human face looking along +Z? Place the points with --landmarks FILE.json");

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Benchmarks (figures printed, never asserted). Usage: scripts/bench.sh render|datagen|train|infer|retarget|live|view|footage|eyes|scale
+# Benchmarks (figures printed, never asserted). Usage: scripts/bench.sh render|datagen|train|infer|retarget|live|view|import|footage|eyes|scale
 #   render:  renders/s and Mrays/s at 256x256 and 512x512 on 1 and 2 threads,
 #            median of 300 frames, each a new expression and pose; then the
 #            Blender backend at 256x256 (40 frames, one Blender process) and
@@ -34,6 +34,10 @@
 #   view:    fxr view's page for cap12 (1,337 frames) opened from file:// in
 #            headless Chromium (SwiftShader WebGL; scripts/page_check.js): wall
 #            time from navigation to frame 200 shown, median of ROUNDS (default 5).
+#   import:  `fxr character import --gltf` of a ~50k-vertex head with 51
+#            targets (ICT re-meshed denser by scripts/remesh_character.py in
+#            headless Blender): wall time, median of ROUNDS (default 3), and
+#            its parts (reading the file, the landmark renders).
 #   eyes:    the blink and gaze modules where the truth is known: SAMPLES
 #            (default 400) renders at random eyeLook / eyeBlink weights, yaw up
 #            to 30 deg, read with dlib's landmarks and then with the exact ones
@@ -89,6 +93,21 @@ print("%d %.0f %.0f %.0f" % (d["wall_ms"], m["script"], m["decoded"], m["rendere
         awk '{printf "  round: ready in %d ms (scripts parsed at %d, glb decoded at %d, first frame drawn at %d)\n", $1, $2, $3, $4}'
     done
     sort -n "$tmp/rounds" | awk '{a[NR]=$1} END {printf "page ready (navigation to frame 200 shown): median %d ms\n", a[int((NR+1)/2)]}'
+    ;;
+  import)
+    rounds=${ROUNDS:-3}
+    tmp=$(mktemp -d)
+    trap 'rm -rf "$tmp"' EXIT
+    blender -b --factory-startup --python-exit-code 1 --python scripts/remesh_character.py -- "$character" \
+      "$tmp/head.glb" 2.0 2>&1 | grep '^remeshed:'
+    for r in $(seq 1 "$rounds"); do
+      start=$(date +%s.%N)
+      build/cli/fxr character import --gltf "$tmp/head.glb" -o "$tmp/c.glb" 2>"$tmp/log"
+      end=$(date +%s.%N)
+      echo "$start $end" | awk '{printf "%.2f\n", $2 - $1}' | tee -a "$tmp/rounds" | sed 's/^/  round: import in /; s/$/ s/'
+    done
+    grep -o 'wrote .*' "$tmp/log"
+    sort -n "$tmp/rounds" | awk '{a[NR]=$1} END {printf "import --gltf of the dense head: median %.2f s\n", a[int((NR+1)/2)]}'
     ;;
   live)
     rounds=${ROUNDS:-3}

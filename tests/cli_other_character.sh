@@ -1,22 +1,24 @@
 #!/usr/bin/env bash
 # A character fxr did not make: headless Blender re-meshes the test's ICT
-# character (tests/remesh_character.py: another vertex count, order and
-# faces, helper meshes dropped, materials and some shape keys renamed), and
+# character (scripts/remesh_character.py: another vertex count, order and
+# faces, helper meshes dropped, materials and some shape keys renamed, two
+# dropped), and
 # fxr imports it with --gltf, finds its landmarks on renders, trains on it and
 # drives it. Checked: what the import reports (parts, names, the unknown
 # target, a --names map), landmarks printed and overridden, ICT's model
 # driving it by name (the reading is the same bytes whichever avatar is
 # driven, the glb animates the new character's targets, a missing shape is
 # dropped with one warning), and the chain on it: datagen, train, ONNX,
-# retarget with preview and glb, evaluate; bad input in one line.
-# Usage: cli_other_character.sh FXR CHARACTER RUN VIDEO WORKDIR CONFIGS TESTS
+# retarget with preview and glb, evaluate, its model driving ICT; bad input
+# in one line.
+# Usage: cli_other_character.sh FXR CHARACTER RUN VIDEO WORKDIR CONFIGS SCRIPTS
 set -u
-fxr=$1 character=$2 model=$3 video=$4 work=$5 configs=$6 tests=$7
+fxr=$1 character=$2 model=$3 video=$4 work=$5 configs=$6 scripts=$7
 source "$(dirname "$0")/cli_lib.sh"
 [ -f "$model/model.json" ] || fail "$model: no run (cli_retarget trains it)"
 command -v blender >/dev/null || fail "blender is not installed (scripts/setup.sh installs it)"
 rm -rf "$work" && mkdir -p "$work"
-blender -b --factory-startup --python-exit-code 1 --python "$tests/remesh_character.py" -- "$character" \
+blender -b --factory-startup --python-exit-code 1 --python "$scripts/remesh_character.py" -- "$character" \
   "$work/other.glb" >"$work/blender.log" 2>&1 || { tail -20 "$work/blender.log"; fail "blender re-mesh"; }
 grep -q "^remeshed: " "$work/blender.log" || fail "blender made no character"
 
@@ -24,9 +26,9 @@ grep -q "^remeshed: " "$work/blender.log" || fail "blender made no character"
 "$fxr" character import --gltf "$work/other.glb" -o "$work/plain.glb" --no-identity-modes 2>"$work/import.log" ||
   { cat "$work/import.log"; fail "import --gltf"; }
 for want in "part face <- Head/" "part sclera_left <- Head/head.001/Eyeball" "part iris_right <- " \
-    "part eyelashes_left <- " "52 targets fxr drives:" "eyeBlink_L->eyeBlinkLeft" "ARKit_jawOpen->jawOpen" \
-    "1 targets left out (no fxr name; map them with --names): Brow_Angry_L" \
-    "2 ARKit shapes the character lacks: browDownLeft, tongueOut" "dlib found the face in 21 of 21 renders"; do
+    "part eyelashes_left <- " "50 targets fxr drives:" "eyeBlink_L->eyeBlinkLeft" "ARKit_jawOpen->jawOpen" \
+    "MouthSmileLeft->mouthSmileLeft" "1 targets left out (no fxr name; map them with --names): Brow_Angry_L" \
+    "4 ARKit shapes the character lacks: browDownLeft, mouthDimpleLeft, mouthDimpleRight, tongueOut" "dlib found the face in 21 of 21 renders"; do
   grep -qF "$want" "$work/import.log" || { cat "$work/import.log"; fail "import log lacks '$want'"; }
 done
 printf 'Brow_Angry_L: browDownLeft\n' > "$work/names.yaml"
@@ -36,12 +38,15 @@ grep -qF "Brow_Angry_L->browDownLeft" "$work/import2.log" || fail "the --names m
 info=$("$fxr" character info "$work/other_c.glb")
 vertices=$(echo "$info" | sed -n 's/.*: \([0-9]*\) vertices.*/\1/p' | head -1)
 [ "$vertices" -gt 10000 ] && [ "$vertices" -lt 20000 ] || fail "re-meshed character has $vertices vertices"
-[ "$("$fxr" character info "$work/other_c.glb" --names | wc -l)" = 53 ] || fail "expected 53 targets"
+[ "$("$fxr" character info "$work/other_c.glb" --names | wc -l)" = 51 ] || fail "expected 51 targets"
 echo "$info" | grep -q "^identity modes: 12$" || fail "expected fxr's 12 geometric identity modes"
 "$fxr" character info "$work/plain.glb" | grep -q "^identity modes: 0$" || fail "--no-identity-modes kept modes"
 size=$(python3 -c "import struct,sys; d=open(sys.argv[1],'rb').read(24); print(*struct.unpack('>II', d[16:24]))" "$work/landmarks.png")
 [ "$size" = "1152 384" ] || fail "landmark preview is $size"
-echo "ok: import --gltf: $vertices vertices, 53 targets, landmarks placed"
+printf 'Brow_Angry_L: browDownLeft\nBrow_Sad_L: browInnerUpLeft\n' > "$work/names_bad.yaml"
+expect_error "names map naming no target" "--names: 'Brow_Sad_L' is no morph target of" "$work/bad.glb" \
+  "$fxr" character import --gltf "$work/other.glb" --names "$work/names_bad.yaml" -o "$work/bad.glb"
+echo "ok: import --gltf: $vertices vertices, 51 targets, landmarks placed"
 
 # Landmarks: 68 ids on the mesh, an override by vertex id, bad overrides.
 "$fxr" character landmarks "$work/other_c.glb" > "$work/ids.txt" || fail "character landmarks"
@@ -69,23 +74,24 @@ ffmpeg -loglevel error -i "$video" -frames:v 40 -an -c:v libx264 -pix_fmt yuv420
   -o "$work/other.csv" --glb "$work/other_anim.glb" --preview "$work/other.mp4" 2>"$work/drive.log" ||
   { cat "$work/drive.log"; fail "retarget --character other"; }
 cmp -s "$work/ict.csv" "$work/other.csv" || fail "the reading changed with the avatar"
-grep -q "lacks" "$work/drive.log" && fail "a character with every shape was warned about"
+[ "$(grep -c "lacks 2 of the model's 53 shapes; they are dropped: mouthDimpleLeft, mouthDimpleRight" "$work/drive.log")" = 1 ] ||
+  { cat "$work/drive.log"; fail "expected one warning for the shapes the re-meshed character lacks"; }
 python3 - "$work/other_anim.glb" "$vertices" <<'PY' || fail "the glb does not animate the re-meshed character"
 import json, struct, sys
 d = open(sys.argv[1], 'rb').read()
 n = struct.unpack('<I', d[12:16])[0]
 j = json.loads(d[20:20 + n])
 mesh = j['meshes'][0]
-assert len(mesh['extras']['targetNames']) == 53, len(mesh['extras']['targetNames'])
+assert len(mesh['extras']['targetNames']) == 51, len(mesh['extras']['targetNames'])
 assert j['accessors'][mesh['primitives'][0]['attributes']['POSITION']]['count'] == int(sys.argv[2])
 paths = sorted(c['target']['path'] for c in j['animations'][0]['channels'])
 assert paths == ['rotation', 'weights'], paths
 PY
 "$fxr" retarget --model "$model" --input "$work/clip.mp4" --character "$work/plain.glb" -o "$work/plain.csv" \
   2>"$work/drop.log" || fail "retarget a character lacking a shape"
-[ "$(grep -c "lacks 1 of the model's 53 shapes; they are dropped: browDownLeft" "$work/drop.log")" = 1 ] ||
+[ "$(grep -c "lacks 3 of the model's 53 shapes; they are dropped: browDownLeft, mouthDimpleLeft, mouthDimpleRight" "$work/drop.log")" = 1 ] ||
   { cat "$work/drop.log"; fail "expected one warning for the dropped shape"; }
-echo "ok: ICT's model drives the re-meshed character by name (same reading, glb of its 53 targets)"
+echo "ok: ICT's model drives the re-meshed character by name (same reading, glb of its 51 targets)"
 
 # The chain on the new character.
 fast_datagen_config "$work/datagen.yaml"
@@ -108,4 +114,9 @@ printf 'regions: %s/regions.yaml\n' "$configs" > "$work/train.yaml"
 "$fxr" evaluate --model "$work/run" --input "$work/clip.mp4" --every 0 --refine none -o "$work/eval.md" \
   >/dev/null 2>&1 || fail "evaluate"
 grep -q "r jaw" "$work/eval.md" || fail "evaluate wrote no track figures"
-echo "ok: datagen, train, onnx, retarget, evaluate on the re-meshed character"
+# And its model drives ICT, the other way round.
+"$fxr" retarget --model "$work/run" --input "$work/clip.mp4" --character "$character" -o "$work/to_ict.csv" \
+  --glb "$work/to_ict.glb" --refine none 2>"$work/to_ict.log" || { tail -3 "$work/to_ict.log"; fail "drive ICT"; }
+cmp -s "$work/own.csv" "$work/to_ict.csv" || fail "the reading changed with the avatar (ICT)"
+grep -q "lacks" "$work/to_ict.log" && fail "ICT has every shape of the re-meshed character's model"
+echo "ok: datagen, train, onnx, retarget, evaluate on the re-meshed character; its model drives ICT"

@@ -3,10 +3,12 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <fstream>
 #include <map>
 #include <numeric>
+#include <thread>
 #include <vector>
 
 #include "core/atomic_file.hpp"
@@ -130,10 +132,18 @@ TEST(WorkerPool, EveryItemRunsOnceOnAWorkerAndTheFirstErrorStopsTheRest) {
   for (int r : runs) ASSERT_EQ(r, 1);
   EXPECT_EQ(std::accumulate(per_worker.begin(), per_worker.end(), size_t{0}), runs.size());
   std::atomic<size_t> started{0};
+  std::atomic<bool> thrown{false};
   EXPECT_THROW(pool.parallel_for(100000,
                                  [&](size_t i) {
                                    ++started;
-                                   if (i == 10) throw Error("item 10");
+                                   if (i == 10) {
+                                     thrown = true;
+                                     throw Error("item 10");
+                                   }
+                                   // Once item 10 throws, the others take long enough (1 s for
+                                   // all that are left) that a thrower descheduled on a loaded
+                                   // machine still records its error before they run out.
+                                   if (thrown) std::this_thread::sleep_for(std::chrono::microseconds(20));
                                  }),
                Error);
   EXPECT_LT(started.load(), 100000u) << "items after the error are not handed out";

@@ -283,11 +283,19 @@ TEST(LandmarkPlacement, FindsIctsPointsWithinTheDetectorsConventions) {
         std::printf("  %d: %.1f (%.1f %.1f %.1f) spread %.1f\n", i, double(d), double(e.x()), double(e.y()), double(e.z()), double(placed.points[size_t(i)].spread_mm));
       }
     }
-    std::printf("%-6s mean %.1f mm\n", name, static_cast<double>(sum / static_cast<float>(range.second - range.first)));
+    const float mean = sum / static_cast<float>(range.second - range.first);
+    std::printf("%-6s mean %.1f mm\n", name, static_cast<double>(mean));
+    // Nose, eyes and lips: where ICT's points and dlib's agree. The brows
+    // (ICT's upper edge, dlib ~6 mm lower) and the jaw (ICT's front of the
+    // jaw, dlib's outline, further back) are the two conventions apart.
+    if (range.first >= 27) EXPECT_LT(mean, 4.0f) << name;
   }
-  std::sort(all.begin(), all.end());
-  std::printf("median %.1f mm, worst %.1f mm\n", static_cast<double>(all[34]), static_cast<double>(all.back()));
-  EXPECT_LT(all[34], 5.0f);
+  std::vector<float> inner(all.begin() + 17, all.end()), jaw(all.begin(), all.begin() + 17);
+  std::sort(inner.begin(), inner.end());
+  std::sort(jaw.begin(), jaw.end());
+  std::printf("inner 51 points: median %.1f mm; jaw contour: median %.1f mm\n", static_cast<double>(inner[25]),
+              static_cast<double>(jaw[8]));
+  EXPECT_LT(inner[25], 4.5f);
   EXPECT_NEAR(placed.eye_corners_mm, 1000.0f * (ict.neutral[ict.landmarks[45]] - ict.neutral[ict.landmarks[36]]).norm(), 5.0f);
 }
 

@@ -1,9 +1,12 @@
-# A second character for the tests, made from ICT by headless Blender the way
-# another tool would hand one over: re-meshed (Decimate: other vertex count,
-# order and faces), shape keys carried over from the nearest original vertex
-# of the same material, ICT's helper meshes left out, materials and some
-# shape keys renamed (ICT's _L/_R, a prefix, one unknown), exported as GLB.
-# blender -b --factory-startup --python-exit-code 1 --python remesh_character.py -- IN.glb OUT.glb
+# How to prepare a character for `fxr character import --gltf`, shown on ICT:
+# headless Blender re-meshes it the way another tool would hand one over
+# (Decimate: another vertex count, order and faces), carries the shape keys
+# over from the nearest original vertex of the same material, leaves out
+# ICT's helper meshes, renames the materials as another rig would (Skin,
+# Eyeball, Iris, Lashes, ...) and some shape keys (PascalCase, ICT's _L/_R, a
+# prefix, one the import does not know), drops two, and exports GLB with the
+# shape keys as morph targets (export_morph). The tests' second character.
+# blender -b --factory-startup --python-exit-code 1 --python scripts/remesh_character.py -- IN.glb OUT.glb [RATIO]
 import sys
 
 import bpy
@@ -12,7 +15,9 @@ import numpy
 numpy.bool = bool  # Blender 3.4's glTF importer uses np.bool, gone in numpy 1.24
 from mathutils import kdtree
 
-src, dst = sys.argv[sys.argv.index("--") + 1:][:2]
+args = sys.argv[sys.argv.index("--") + 1:]
+src, dst = args[:2]
+ratio = float(args[2]) if len(args) > 2 else 0.6  # faces kept, as a fraction of the original's
 bpy.ops.wm.read_factory_settings(use_empty=True)
 bpy.ops.import_scene.gltf(filepath=src)
 orig = next(o for o in bpy.context.scene.objects if o.type == "MESH")
@@ -57,8 +62,14 @@ bpy.ops.mesh.delete(type="FACE")
 bpy.ops.mesh.select_all(action="SELECT")
 bpy.ops.mesh.delete_loose()
 bpy.ops.object.mode_set(mode="OBJECT")
+if ratio > 1:  # more faces than the original: subdivide once (x6 triangles), then decimate
+    sub = new.modifiers.new("subdivide", "SUBSURF")
+    sub.subdivision_type = "SIMPLE"
+    sub.levels = 1
+    bpy.ops.object.modifier_apply(modifier="subdivide")
+    ratio /= 6
 dec = new.modifiers.new("decimate", "DECIMATE")
-dec.ratio = 0.6
+dec.ratio = ratio
 dec.use_collapse_triangulate = True
 bpy.ops.object.modifier_apply(modifier="decimate")
 
@@ -67,10 +78,13 @@ for p in new.data.polygons:
     for v in p.vertices:
         nmat[v] = p.material_index
 new.shape_key_add(name="Basis")
-named = {"mouthSmileLeft": "mouthSmile_L", "mouthSmileRight": "mouthSmile_R", "eyeBlinkLeft": "eyeBlink_L",
+named = {"mouthSmileLeft": "MouthSmileLeft", "mouthSmileRight": "MouthSmileRight", "eyeBlinkLeft": "eyeBlink_L",
          "eyeBlinkRight": "eyeBlink_R", "jawOpen": "ARKit_jawOpen", "browDownLeft": "Brow_Angry_L"}
+dropped = {"mouthDimpleLeft", "mouthDimpleRight"}
 nearest = [trees[nmat[i]].find(v.co)[1] if nmat[i] in trees else 0 for i, v in enumerate(new.data.vertices)]
 for name, deltas in keys:
+    if name in dropped:
+        continue
     kb = new.shape_key_add(name=named.get(name, name), from_mix=False)
     for i, v in enumerate(new.data.vertices):
         kb.data[i].co = v.co + deltas[nearest[i]]
@@ -81,4 +95,5 @@ bpy.data.objects.remove(orig)
 new.name = "Head"
 bpy.ops.export_scene.gltf(filepath=dst, export_format="GLB", export_morph=True, export_morph_normal=False,
                           export_apply=False, export_yup=True)
-print("remeshed: %d vertices, %d faces, %d shape keys" % (len(new.data.vertices), len(new.data.polygons), len(keys)))
+print("remeshed: %d vertices, %d faces, %d shape keys" % (len(new.data.vertices), len(new.data.polygons),
+                                                        len(keys) - len(dropped)))

@@ -274,6 +274,14 @@ Character import_gltf(const std::filesystem::path& path, const GltfImportOptions
     return static_cast<int>(std::find(target_names.begin(), target_names.end(), name) - target_names.begin());
   };
 
+  // Primitives of one mesh often share their positions and morph targets
+  // (fxr's own files: 19 parts over one vertex array): each accessor is read once.
+  std::map<int, std::vector<Vec3>> read_once;
+  auto vec3 = [&](int accessor) -> const std::vector<Vec3>& {
+    auto it = read_once.find(accessor);
+    if (it == read_once.end()) it = read_once.emplace(accessor, gltf::read_vec3(m, accessor, file)).first;
+    return it->second;
+  };
   std::vector<Piece> pieces;
   std::set<std::string> wanted(options.meshes.begin(), options.meshes.end()), matched;
   bool any_skin = false;
@@ -314,7 +322,7 @@ Character import_gltf(const std::filesystem::path& path, const GltfImportOptions
       }
       const auto pos_it = prim.attributes.find("POSITION");
       if (pos_it == prim.attributes.end()) continue;
-      const std::vector<Vec3> pos = gltf::read_vec3(m, pos_it->second, file);
+      const std::vector<Vec3>& pos = vec3(pos_it->second);
       std::vector<uint32_t> idx;
       if (prim.indices >= 0) {
         if (static_cast<size_t>(prim.indices) >= m.accessors.size()) fail(file, "primitive refers to a missing accessor");
@@ -390,7 +398,7 @@ Character import_gltf(const std::filesystem::path& path, const GltfImportOptions
         if (slot < 0) continue;
         const auto t_it = prim.targets[k].find("POSITION");
         if (t_it == prim.targets[k].end()) continue;
-        const std::vector<Vec3> d = gltf::read_vec3(m, t_it->second, file);
+        const std::vector<Vec3>& d = vec3(t_it->second);
         if (d.size() != pos.size()) fail(file, "mesh '" + mesh.name + "': a morph target's size differs from its mesh");
         if (piece.deltas.size() <= size_t(slot)) piece.deltas.resize(size_t(slot) + 1);
         auto& out = piece.deltas[size_t(slot)];

@@ -95,7 +95,7 @@ Kind classify(const std::string& names, bool transparent) {
   if (has("tongue") || has("gum")) return Kind::Tongue;
   if (has("mouth") || has("cavity") || has("socket")) return Kind::Mouth;
   if (has("iris") || has("pupil")) return Kind::Iris;
-  if (has("eye")) return Kind::Eye;
+  if (has("eye") && !has("lid")) return Kind::Eye;  // an eyelid mesh is skin
   // An unnamed see-through part is a shading helper; a named eye may be
   // see-through where its cornea is.
   return transparent ? Kind::Hidden : Kind::Skin;
@@ -446,7 +446,7 @@ Character import_gltf(const std::filesystem::path& path, const GltfImportOptions
   if (moved_w == 0) fail(file, "its morph targets move nothing");
   moved /= moved_w;
   const float extent = (hi - lo).maxCoeff();
-  // A face's expressions span 0.1-0.3 m (ICT: 0.24); a file in centimetres
+  // A face's expressions span a few tenths of a metre; a file in centimetres
   // or millimetres is brought to metres, anything else is refused.
   double scale = 1;
   for (const double s : {1.0, 0.01, 0.001}) {

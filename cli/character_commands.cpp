@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <optional>
 
 #include "cli/flags.hpp"
 #include "core/atomic_file.hpp"
@@ -29,9 +30,10 @@ struct ImportArgs {
 };
 
 // Landmark overrides, the preview, and what the placement found, for a
-// character whose landmarks fxr placed (or that the user corrects).
+// character whose landmarks fxr placed (or that the user corrects). The
+// preview reuses the placement's dlib model when there is one (~0.7 s to load).
 void finish_landmarks(Character& c, const std::string& overrides, const std::string& preview,
-                      const rig::Placement* placed) {
+                      const rig::Placement* placed, const face::LandmarkPredictor* predictor) {
   if (placed) {
     float worst = 0;
     size_t at = 0;
@@ -49,8 +51,9 @@ void finish_landmarks(Character& c, const std::string& overrides, const std::str
     spdlog::info("{}: {} points set", overrides, n);
   }
   if (!preview.empty()) {
-    const face::LandmarkPredictor predictor;
-    write_png(rig::landmark_preview(c, predictor, 384, 0), preview);
+    std::optional<face::LandmarkPredictor> own;
+    if (!predictor) predictor = &own.emplace();
+    write_png(rig::landmark_preview(c, *predictor, 384, 0), preview);
     spdlog::info("wrote {} (green: the character's landmarks, red: hidden, blue: dlib on the render)", preview);
   }
 }
@@ -82,12 +85,12 @@ void run_import(const ImportArgs& a) {
     if (!report.missing.empty()) spdlog::info("{} ARKit shapes the character lacks: {}", report.missing.size(), missing);
     const face::LandmarkPredictor predictor;
     const rig::Placement placed = rig::place_landmarks(c, predictor, 0);
-    finish_landmarks(c, a.landmarks, a.preview, &placed);
+    finish_landmarks(c, a.landmarks, a.preview, &placed, &predictor);
     if (!a.no_modes) c.identity_modes = rig::geometric_identity_modes(c);
   } else {
     if (!a.meshes.empty() || !a.names.empty()) throw Error("--mesh and --names are for --gltf");
     c = import_ict(a.ict, parse_identity(a.identity, a.sigma), !a.no_modes);
-    finish_landmarks(c, a.landmarks, a.preview, nullptr);
+    finish_landmarks(c, a.landmarks, a.preview, nullptr, nullptr);
   }
   save_character(c, a.out);
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -140,9 +143,10 @@ void run_landmarks(const LandmarksArgs& a) {
   if (!a.out.empty()) check_writable(a.out);
   if (!a.preview.empty()) check_writable(a.preview);
   Character c = load_character(a.character);
+  std::optional<face::LandmarkPredictor> predictor;
   std::optional<rig::Placement> placed;
-  if (a.place) placed = rig::place_landmarks(c, face::LandmarkPredictor(), 0);
-  finish_landmarks(c, a.landmarks, a.preview, placed ? &*placed : nullptr);
+  if (a.place) placed = rig::place_landmarks(c, predictor.emplace(), 0);
+  finish_landmarks(c, a.landmarks, a.preview, placed ? &*placed : nullptr, predictor ? &*predictor : nullptr);
   if (a.out.empty()) {
     for (size_t i = 0; i < kNumLandmarks; ++i) std::printf("%zu %u\n", i, c.landmarks[i]);
     return;

@@ -80,6 +80,34 @@ std::vector<size_t> target_indices(const Character& c, const std::vector<std::st
   return out;
 }
 
+const std::vector<std::string>& known_target_names() {
+  static const std::vector<std::string> names = {
+      "browDownLeft", "browDownRight", "browInnerUp", "browInnerUpLeft", "browInnerUpRight", "browOuterUpLeft",
+      "browOuterUpRight", "cheekPuff", "cheekPuffLeft", "cheekPuffRight", "cheekSquintLeft", "cheekSquintRight",
+      "eyeBlinkLeft", "eyeBlinkRight", "eyeLookDownLeft", "eyeLookDownRight", "eyeLookInLeft", "eyeLookInRight",
+      "eyeLookOutLeft", "eyeLookOutRight", "eyeLookUpLeft", "eyeLookUpRight", "eyeSquintLeft", "eyeSquintRight",
+      "eyeWideLeft", "eyeWideRight", "jawForward", "jawLeft", "jawOpen", "jawRight", "mouthClose",
+      "mouthDimpleLeft", "mouthDimpleRight", "mouthFrownLeft", "mouthFrownRight", "mouthFunnel", "mouthLeft",
+      "mouthLowerDownLeft", "mouthLowerDownRight", "mouthPressLeft", "mouthPressRight", "mouthPucker",
+      "mouthRight", "mouthRollLower", "mouthRollUpper", "mouthShrugLower", "mouthShrugUpper", "mouthSmileLeft",
+      "mouthSmileRight", "mouthStretchLeft", "mouthStretchRight", "mouthUpperUpLeft", "mouthUpperUpRight",
+      "noseSneerLeft", "noseSneerRight", "tongueOut"};
+  return names;
+}
+
+bool is_known_target_name(const std::string& name) {
+  const auto& known = known_target_names();
+  return std::find(known.begin(), known.end(), name) != known.end();
+}
+
+std::string single_of_side(const std::string& name) {
+  for (const char* single : {"browInnerUp", "cheekPuff"}) {
+    const std::string s = single;
+    if (name == s + "Left" || name == s + "Right") return s;
+  }
+  return "";
+}
+
 DriveMap drive_map(const Character& c, const std::vector<std::string>& names) {
   DriveMap m;
   m.from.resize(c.targets.size());
@@ -94,13 +122,13 @@ DriveMap drive_map(const Character& c, const std::vector<std::string>& names) {
   for (size_t k = 0; k < c.targets.size(); ++k) {
     const std::string& n = c.targets[k].name;
     if (take(k, n, 1.0f)) continue;
-    if (n == "browInnerUp" || n == "cheekPuff") {
+    if (single_of_side(n + "Left") == n) {
       if (index_of(names, n + "Left") && index_of(names, n + "Right")) {
         take(k, n + "Left", 0.5f);
         take(k, n + "Right", 0.5f);
       }
-    } else if (n == "browInnerUpLeft" || n == "browInnerUpRight" || n == "cheekPuffLeft" || n == "cheekPuffRight") {
-      take(k, n.substr(0, n.size() - (n.ends_with("Left") ? 4 : 5)), 1.0f);
+    } else if (const std::string single = single_of_side(n); !single.empty()) {
+      take(k, single, 1.0f);
     }
   }
   for (size_t i = 0; i < names.size(); ++i) {

@@ -84,6 +84,16 @@ using Weights = std::vector<std::pair<size_t, float>>;
 std::vector<size_t> target_indices(const Character& c, const std::vector<std::string>& names,
                                    const std::string& whose = "model");
 
+// fxr's blendshape names: ARKit's 52 and ICT's split browInnerUp and
+// cheekPuff (Left/Right), the names an imported character's targets are
+// matched to, and that configs may name for characters that lack them.
+const std::vector<std::string>& known_target_names();
+bool is_known_target_name(const std::string& name);
+// ARKit has one browInnerUp and one cheekPuff where ICT has a Left and a
+// Right of each: a side's name -> the single shape's ("cheekPuffRight" ->
+// "cheekPuff"); "" for any other name (the single shapes included).
+std::string single_of_side(const std::string& name);
+
 // How a model's weights (in `names` order) drive a character that may not be
 // the one it was trained on, by name: per character target, the model
 // weights that move it and their factors. A target of the same name takes

@@ -165,21 +165,6 @@ std::vector<std::string> target_names_of(const tinygltf::Mesh& mesh, const tinyg
 
 }  // namespace
 
-const std::vector<std::string>& known_target_names() {
-  static const std::vector<std::string> names = {
-      "browDownLeft", "browDownRight", "browInnerUp", "browInnerUpLeft", "browInnerUpRight", "browOuterUpLeft",
-      "browOuterUpRight", "cheekPuff", "cheekPuffLeft", "cheekPuffRight", "cheekSquintLeft", "cheekSquintRight",
-      "eyeBlinkLeft", "eyeBlinkRight", "eyeLookDownLeft", "eyeLookDownRight", "eyeLookInLeft", "eyeLookInRight",
-      "eyeLookOutLeft", "eyeLookOutRight", "eyeLookUpLeft", "eyeLookUpRight", "eyeSquintLeft", "eyeSquintRight",
-      "eyeWideLeft", "eyeWideRight", "jawForward", "jawLeft", "jawOpen", "jawRight", "mouthClose",
-      "mouthDimpleLeft", "mouthDimpleRight", "mouthFrownLeft", "mouthFrownRight", "mouthFunnel", "mouthLeft",
-      "mouthLowerDownLeft", "mouthLowerDownRight", "mouthPressLeft", "mouthPressRight", "mouthPucker",
-      "mouthRight", "mouthRollLower", "mouthRollUpper", "mouthShrugLower", "mouthShrugUpper", "mouthSmileLeft",
-      "mouthSmileRight", "mouthStretchLeft", "mouthStretchRight", "mouthUpperUpLeft", "mouthUpperUpRight",
-      "noseSneerLeft", "noseSneerRight", "tongueOut"};
-  return names;
-}
-
 std::string normalized_target_name(const std::string& name) {
   static const std::map<std::string, std::string> by_key = [] {
     std::map<std::string, std::string> m;
@@ -564,17 +549,13 @@ Character import_gltf(const std::filesystem::path& path, const GltfImportOptions
     report.parts.push_back(o.name + " <- " + p.label + ": " + std::to_string(count) + " vertices");
   }
   for (const auto& n : ignored) report.ignored.push_back(n);
+  auto has = [&](const std::string& n) {
+    return std::find(target_names.begin(), target_names.end(), n) != target_names.end();
+  };
   for (const auto& n : known_target_names()) {
-    if (std::find(target_names.begin(), target_names.end(), n) != target_names.end()) continue;
-    // ARKit's single browInnerUp / cheekPuff count as present when both sides are.
-    const bool split = (n == "browInnerUp" || n == "cheekPuff") &&
-                       std::find(target_names.begin(), target_names.end(), n + "Left") != target_names.end();
-    const bool whole = n.ends_with("Left") || n.ends_with("Right")
-                           ? (n.starts_with("browInnerUp") || n.starts_with("cheekPuff")) &&
-                                 std::find(target_names.begin(), target_names.end(),
-                                           n.substr(0, n.find(n.ends_with("Left") ? "Left" : "Right"))) != target_names.end()
-                           : false;
-    if (!split && !whole) report.missing.push_back(n);
+    // ARKit's single browInnerUp / cheekPuff and ICT's two sides stand in for each other.
+    const bool other_form = single_of_side(n + "Left") == n ? has(n + "Left") : has(single_of_side(n));
+    if (!has(n) && !other_form) report.missing.push_back(n);
   }
   c.identity = "gltf:" + path.filename().string();
   c.eyes = fit_eyes(c, c.neutral);

@@ -16,10 +16,6 @@
 
 namespace fxr {
 
-// fxr's blendshape names: ARKit's 52 and ICT's split browInnerUp and
-// cheekPuff (Left/Right), the names a character's targets are matched to.
-const std::vector<std::string>& known_target_names();
-
 // The fxr name a file's target name stands for ("" when none): case,
 // separators and a "mesh." / "prefix_" before it do not matter, `_L`/`.R`
 // suffixes read as Left/Right (ICT, Blender). "Mouth_Smile_L" -> "mouthSmileLeft".

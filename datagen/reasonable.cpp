@@ -5,7 +5,6 @@
 #include <numeric>
 
 #include "core/error.hpp"
-#include "core/gltf_import.hpp"
 #include "core/random.hpp"
 #include "core/resources.hpp"
 #include "core/yaml_util.hpp"
@@ -46,8 +45,7 @@ ReasonableArray ReasonableArray::load(const std::filesystem::path& file, const s
   auto index = [&](const std::string& name, const std::string& ctx) {
     const auto it = std::find(names.begin(), names.end(), name);
     if (it != names.end()) return static_cast<size_t>(it - names.begin());
-    const auto& known = known_target_names();
-    if (std::find(known.begin(), known.end(), name) != known.end()) return kAbsent;
+    if (is_known_target_name(name)) return kAbsent;
     throw Error(where + ": " + ctx + ": '" + name + "' is not a blendshape of the character");
   };
   std::vector<std::vector<std::string>> pairs, groups;

@@ -81,6 +81,10 @@ class FaceRenderer {
   // back in output pixels (the supersampling divided out).
   Landmarks landmarks(const Camera& model_camera) const;
   const RayTracer& tracer() const { return tracer_; }
+  // The first surface a detector sees along a unit ray from `origin` (the
+  // model frame, as camera() gives): lashes are seen through, the hidden
+  // helpers are not in the scene. Requires: pose_mesh() done.
+  std::optional<Hit> first_opaque_hit(const Eigen::Vector3f& origin, const Eigen::Vector3f& dir) const;
   const Character& character() const { return character_; }
 
  private:
@@ -91,7 +95,6 @@ class FaceRenderer {
   Scene scene_for(uint64_t seed) const;
   void adopt_face(std::vector<Vec3> neutral, const std::array<Eyeball, 2>& eyes, const Vec3& head_centre);
   void rotate_eyes(const Weights& weights);
-  std::optional<Hit> first_opaque_hit(const Eigen::Vector3f& origin, const Eigen::Vector3f& dir) const;
   bool visible(const Eigen::Vector3f& origin, const Vec3& p) const;
   void update_normals();
 

@@ -87,12 +87,6 @@ Views cast_views(const Character& c, const face::LandmarkPredictor& predictor, u
     cfg.palette[Material::Brow] = cfg.palette[Material::Skin];
   }
   render::FaceRenderer renderer(c, cfg);
-  const Appearance a = compute_appearance(c);
-  std::vector<uint8_t> see_through(renderer.tracer().triangles().size());
-  for (size_t t = 0; t < see_through.size(); ++t) {
-    const Material m = a.material[renderer.tracer().triangles()[t][0]];
-    see_through[t] = m == Material::Lashes || m == Material::Hidden;
-  }
   face::FaceDetector detector;
   Views out;
   for (const double yaw : {-25.0, -18.0, -10.0, 0.0, 10.0, 18.0, 25.0}) {
@@ -108,17 +102,9 @@ Views cast_views(const Character& c, const face::LandmarkPredictor& predictor, u
       const Eigen::Vector3f origin = cam.origin().cast<float>();
       auto cast = [&](const Eigen::Vector2f& q, Vec3& p) {
         const Eigen::Vector3f dir = cam.direction(q.x(), q.y()).cast<float>();
-        float t_near = 0;
-        for (int k = 0; k < 16; ++k) {
-          const auto hit = renderer.tracer().intersect(origin, dir, t_near);
-          if (!hit) return false;
-          if (!see_through[hit->triangle]) {
-            p = origin + hit->t * dir;  // the model frame: the neutral mesh
-            return true;
-          }
-          t_near = hit->t + 1e-5f;
-        }
-        return false;
+        const auto hit = renderer.first_opaque_hit(origin, dir);
+        if (hit) p = origin + hit->t * dir;  // the model frame: the neutral mesh
+        return hit.has_value();
       };
       for (size_t i = 0; i < kNumLandmarks; ++i) {
         // A contour point dlib puts just off the outline: the nearest surface

@@ -288,7 +288,9 @@ TEST(LandmarkPlacement, FindsIctsPointsWithinTheDetectorsConventions) {
     // Nose, eyes and lips: where ICT's points and dlib's agree. The brows
     // (ICT's upper edge, dlib ~6 mm lower) and the jaw (ICT's front of the
     // jaw, dlib's outline, further back) are the two conventions apart.
-    if (range.first >= 27) EXPECT_LT(mean, 4.0f) << name;
+    if (range.first >= 27) {
+      EXPECT_LT(mean, 4.0f) << name;
+    }
   }
   std::vector<float> inner(all.begin() + 17, all.end()), jaw(all.begin(), all.begin() + 17);
   std::sort(inner.begin(), inner.end());

@@ -39,7 +39,6 @@ void xavier(torch::Tensor& t, Rng& rng, double fan_in, double fan_out) {
 
 }  // namespace
 
-
 std::vector<int64_t> mirror_targets(const std::vector<std::string>& names) {
   std::vector<int64_t> out;
   for (size_t t = 0; t < names.size(); ++t) {

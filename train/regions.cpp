@@ -7,8 +7,8 @@
 #include <set>
 
 #include "core/atomic_file.hpp"
+#include "core/character.hpp"
 #include "core/error.hpp"
-#include "core/gltf_import.hpp"
 
 namespace fxr::train {
 namespace {
@@ -82,8 +82,7 @@ RegionMap region_map_of(const YAML::Node& root, const std::string& name, const s
     const auto src = kv.second.as<std::string>();
     if (std::find(names.begin(), names.end(), t) == names.end()) {
       // An ARKit shape this character lacks: the map also serves characters that have it.
-      const auto& known = known_target_names();
-      if (std::find(known.begin(), known.end(), t) != known.end()) continue;
+      if (is_known_target_name(t)) continue;
       throw Error(at(name + ": targets." + t + ": not a blendshape of the data (another blendshape set?)", kv.first));
     }
     const auto it = source_index.find(src);

@@ -190,7 +190,10 @@ int main(int argc, char** argv) {
     const int n = argc > 2 ? std::atoi(argv[2]) : 400;
     const int size = argc > 3 ? std::atoi(argv[3]) : 320;
     const double max_yaw = argc > 4 ? std::atof(argv[4]) : 30;
+    // FXR_RENDER_CONFIG: a render config to measure instead of the built-in
+    // defaults (scripts/bench.sh realism compares two).
     fxr::render::RenderConfig cfg;
+    if (const char* file = std::getenv("FXR_RENDER_CONFIG")) cfg = fxr::render::load_render_config(file);
     cfg.width = cfg.height = size;
     fxr::render::FaceRenderer renderer(c, cfg);
     const fxr::face::FaceDetector detector;

@@ -23,7 +23,10 @@ int main(int argc, char** argv) {
   }
   try {
     const fxr::Character c = fxr::load_character(argv[1]);
+    // FXR_RENDER_CONFIG: a render config to measure instead of the built-in
+    // defaults (scripts/bench.sh realism compares two).
     fxr::render::RenderConfig cfg;
+    if (const char* file = std::getenv("FXR_RENDER_CONFIG")) cfg = fxr::render::load_render_config(file);
     cfg.width = cfg.height = std::atoi(argv[2]);
     cfg.threads = static_cast<unsigned>(std::atoi(argv[3]));
     const int frames = argc > 4 ? std::atoi(argv[4]) : 300;
@@ -72,7 +75,7 @@ int main(int argc, char** argv) {
     for (int i = 0; i < frames; ++i) {
       sample(w, p);
       const auto a = std::chrono::steady_clock::now();
-      const fxr::render::Frame f = r.render(w, p);
+      const fxr::render::Frame f = r.render(w, p, static_cast<uint64_t>(i));
       times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - a).count());
       if (i == 0) {
         const uint8_t* bg = f.image.at(0, 0);

@@ -20,6 +20,9 @@ camera:
 lighting:
   ambient: 0.28
   background: [0.18, 0.19, 0.2]
+  occlusion:            # ambient occlusion: the ambient (and the shadowless fill) reaching each vertex,
+    samples: 16         # rays a vertex (0: off); traced once per renderer on the first picture
+    distance: 0.1       # metres a blocker counts within
   lights:               # directional; azimuth 0 = from the camera, > 0 from the image's right
     - {azimuth_deg: -30, elevation_deg: 25, intensity: 0.7, shadows: true}   # key
     - {azimuth_deg: 40, elevation_deg: 5, intensity: 0.4, shadows: false}    # fill (soft: no shadow)
@@ -36,6 +39,7 @@ palette:                # albedo per material (lips and brows are painted from t
   iris: [0.1, 0.05, 0.025]
   pupil: [0.01, 0.01, 0.01]
   lashes: [0.02, 0.015, 0.01]
+  lash_opacity: 1.0     # share of the pixels a lash strand covers (1: solid strips, 0: no lashes)
 
 randomize:              # per render, from --seed (datagen: from the sample index)
   enabled: false
@@ -44,6 +48,14 @@ randomize:              # per render, from --seed (datagen: from the sample inde
   intensity: 0.3            # relative +- jitter of each intensity and the ambient
   skin_tone: true           # skin between palette.skin and palette.skin_dark
   background: true          # random grey, slightly tinted
+  camera:                   # what a webcam adds, drawn per render (only while randomize is enabled)
+    enabled: true
+    exposure_stops: 0.4     # +- stops
+    white_balance: 0.08     # +- relative gain of red and of blue
+    noise: [0, 3]           # sensor noise sigma range, 8-bit levels
+    blur: [0, 0.8]          # Gaussian blur sigma range, pixels
+    jpeg_quality: [40, 100] # compression quality range (100: none)
+    backdrop_shapes: 6      # soft shapes behind the head, a cluttered room out of focus (0: flat)
 
 gaze:                   # eyeball rotation at eyeLook* = 1
   max_horizontal_deg: 30

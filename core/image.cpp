@@ -69,6 +69,22 @@ Image resized(const Image& img, int w, int h) {
   return out;
 }
 
+void blur(Image& img, double sigma) {
+  if (!(sigma > 0)) return;
+  cv::Mat m(img.height, img.width, CV_8UC3, img.rgb.data());
+  cv::GaussianBlur(m, m, cv::Size(0, 0), sigma, sigma, cv::BORDER_REFLECT);
+}
+
+void jpeg_roundtrip(Image& img, int quality) {
+  std::vector<uchar> buf;
+  if (!cv::imencode(".jpg", to_bgr(img), buf, {cv::IMWRITE_JPEG_QUALITY, std::clamp(quality, 1, 100)})) {
+    throw Error("JPEG encoding failed");
+  }
+  const cv::Mat back = cv::imdecode(buf, cv::IMREAD_COLOR);
+  if (back.empty()) throw Error("JPEG decoding failed");
+  img = from_bgr(back);
+}
+
 void draw_points(Image& img, std::span<const Eigen::Vector2f> points,
                  std::span<const uint8_t> visible, int radius) {
   cv::Mat rgb(img.height, img.width, CV_8UC3, img.rgb.data());

@@ -41,6 +41,11 @@ void draw_points(Image& img, std::span<const Eigen::Vector2f> points, std::array
 // Resampled to w x h (area filter when shrinking, bilinear otherwise).
 // Requires: img non-empty, w and h > 0. Ensures: a plain copy when the size is unchanged.
 Image resized(const Image& img, int w, int h);
+// A Gaussian blur of `sigma` pixels in place (sigma <= 0: unchanged).
+void blur(Image& img, double sigma);
+// Through a JPEG encoder and back at `quality` (1-100), as a camera or a
+// video's compression leaves an image. Throws fxr::Error when OpenCV fails.
+void jpeg_roundtrip(Image& img, int quality);
 
 // Tiles in a grid with a caption under each; every cell has the size of the
 // largest tile (a smaller tile sits at its cell's top left). Requires: columns

@@ -177,14 +177,20 @@ std::vector<Frame> BlenderRenderer::render(const std::vector<RenderRequest>& req
     Image rgba = read_image(png, &alpha);
     if (rgba.width != cfg.width || rgba.height != cfg.height) throw Error("blender backend: image of the wrong size");
     // The head over the background, in linear light as fxr's ray tracer would.
-    const Vec3 bg = states[i].lighting.background;
+    const Backdrop backdrop = states[i].lighting.backdrop();
+    const Vec3 gain = states[i].look.gain;
     for (size_t p = 0; p < alpha.size(); ++p) {
       const float a = static_cast<float>(alpha[p]) / 255.0f;
+      const int x = static_cast<int>(p % size_t(cfg.width)), y = static_cast<int>(p / size_t(cfg.width));
+      const Vec3 bg = backdrop.at((static_cast<float>(x) + 0.5f) / static_cast<float>(cfg.width),
+                                  (static_cast<float>(y) + 0.5f) / static_cast<float>(cfg.height));
       for (size_t ch = 0; ch < 3; ++ch) {
-        const float lin = a * srgb_to_linear(rgba.rgb[3 * p + ch]) + (1 - a) * bg[static_cast<int>(ch)];
-        rgba.rgb[3 * p + ch] = encode_srgb(lin);
+        const int k = static_cast<int>(ch);
+        const float lin = a * srgb_to_linear(rgba.rgb[3 * p + ch]) + (1 - a) * bg[k];
+        rgba.rgb[3 * p + ch] = encode_srgb(gain[k] * lin);
       }
     }
+    apply_camera_look(rgba, states[i].look, states[i].seed);
     out.push_back({std::move(rgba), std::move(states[i].landmarks)});
     coverage_.push_back(std::move(alpha));
   }

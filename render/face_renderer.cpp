@@ -1,8 +1,10 @@
 #include "render/face_renderer.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <nlohmann/json.hpp>
 #include <numbers>
+#include <unordered_set>
 
 #include "core/error.hpp"
 #include "core/random.hpp"
@@ -68,6 +70,93 @@ FaceRenderer::FaceRenderer(const Character& character, const RenderConfig& confi
   albedo_skin_ = config_.palette[Material::Skin];
   albedo_ = vertex_albedo(appearance_, config_.palette);
   specular_ = vertex_specular(appearance_, config_.palette);
+}
+
+void FaceRenderer::build_occlusion() {
+  // Of the character's own face, whatever face is set: every renderer of a
+  // character then shades alike, in whatever order its frames come.
+  const std::vector<Vec3> face = std::move(neutral_);
+  const std::array<Eyeball, 2> eyes = eyes_;
+  neutral_ = character_.neutral;
+  eyes_ = character_.eyes;
+  // Occlusion is not linear in the weights, but each target darkens or opens a
+  // region of its own (a fold, the mouth, the lids over the eyes): the sum of
+  // each target's change at weight 1 reads the folds of a frame without
+  // tracing its occlusion rays, so datagen keeps its speed.
+  // The eyes keep all of it: the iris is an inner shell behind the clear
+  // cornea, and its occlusion would be the eyeball's own; ICT's eye sockets
+  // (the lids' inner rims) would turn into dark corners an iris finder takes
+  // for the iris (gaze r through dlib 0.53 -> 0.25 when they were shaded).
+  const size_t n = character_.vertex_count();
+  std::vector<uint8_t> keep(n, 0);
+  for (const VertexRange& p : character_.parts) {
+    if (p.name.starts_with("eye_socket")) std::fill_n(keep.begin() + p.first, p.count, 1);
+  }
+  for (uint32_t v = 0; v < n; ++v) {
+    for (const Eyeball& e : character_.eyes) {
+      if ((character_.neutral[v] - e.centre).norm() < e.radius + 0.008f) keep[v] = 1;
+    }
+  }
+  std::vector<uint32_t> shaded;
+  for (uint32_t v = 0; v < n; ++v) {
+    const Material m = appearance_.material[v];
+    if (!keep[v] && m != Material::Sclera && m != Material::Iris && m != Material::Pupil && m != Material::Lashes &&
+        m != Material::Hidden) {
+      shaded.push_back(v);
+    }
+  }
+  auto occlusion_of = [&](const std::vector<uint32_t>& vertices, const Weights& w) {
+    pose_mesh(w);
+    std::vector<float> part(vertices.size()), open(n, 1.0f);
+    tracer_.vertex_occlusion(positions_, normals_, vertices, config_.occlusion_samples,
+                             static_cast<float>(config_.occlusion_distance), pool_, part);
+    for (size_t j = 0; j < vertices.size(); ++j) open[vertices[j]] = part[j];
+    return open;
+  };
+  ambient_base_ = occlusion_of(shaded, {});
+  ambient_delta_.assign(character_.targets.size(), {});
+  // A target changes the occlusion near what it moves: only the shaded
+  // vertices within kReach of a vertex it moves by more than kMoved are traced
+  // again (a grid of kReach cells; the rest keep the neutral's value).
+  constexpr float kMoved = 1e-3f, kReach = 0.01f;
+  auto cell = [&](const Vec3& p) {
+    const Eigen::Vector3i c = (p / kReach).array().floor().cast<int>();
+    return (uint64_t(uint32_t(c.x() + 4096)) << 26) ^ (uint64_t(uint32_t(c.y() + 4096)) << 13) ^
+           uint64_t(uint32_t(c.z() + 4096));
+  };
+  for (uint32_t k = 0; k < character_.targets.size(); ++k) {
+    const SparseTarget& t = character_.targets[k];
+    std::unordered_set<uint64_t> near;
+    for (size_t i = 0; i < t.indices.size(); ++i) {
+      if (t.deltas[i].norm() < kMoved) continue;
+      const Vec3& p = neutral_[t.indices[i]];
+      for (int dx = -1; dx <= 1; ++dx)
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dz = -1; dz <= 1; ++dz) near.insert(cell(p + kReach * Vec3(float(dx), float(dy), float(dz))));
+    }
+    std::vector<uint32_t> region;
+    for (uint32_t v : shaded) {
+      if (near.contains(cell(neutral_[v]))) region.push_back(v);
+    }
+    if (region.empty()) continue;
+    const std::vector<float> open = occlusion_of(region, {{k, 1.0}});
+    for (uint32_t v : region) {
+      const float d = open[v] - ambient_base_[v];
+      if (std::abs(d) > 0.02f) ambient_delta_[k].push_back({v, d});
+    }
+  }
+  neutral_ = face;
+  eyes_ = eyes;
+  occlusion_built_ = true;
+}
+
+void FaceRenderer::update_ambient(const Weights& weights) {
+  if (config_.occlusion_samples <= 0) return;
+  ambient_ = ambient_base_;
+  for (const auto& [k, w] : weights) {
+    for (const auto& [v, d] : ambient_delta_[k]) ambient_[v] += static_cast<float>(w) * d;
+  }
+  for (float& a : ambient_) a = std::clamp(a, 0.0f, 1.0f);
 }
 
 void FaceRenderer::set_face(std::vector<Vec3> neutral) {
@@ -271,12 +360,24 @@ FaceRenderer::Scene FaceRenderer::scene_for(uint64_t seed) const {
       const Vec3 tint(static_cast<float>(rng.uniform(0.85, 1.15)), 1.0f, static_cast<float>(rng.uniform(0.85, 1.15)));
       s.lighting.background = (grey * tint).cwiseMin(1.0f);
     }
+    // Drawn after everything above, so a seed's light, skin and background
+    // stay what they were before the camera had a look of its own.
+    if (r.camera.enabled) {
+      s.look = draw_camera_look(r.camera, rng);
+      Backdrop b = draw_backdrop(s.lighting.background, r.camera.backdrop_shapes, rng);
+      s.lighting.clutter = std::move(b.shapes);
+      s.lighting.gradient = b.gradient;
+    }
   }
   return s;
 }
 
 SceneState FaceRenderer::prepare(const Weights& weights, const Pose& pose, uint64_t seed) {
+  // Built on the first picture, not in the constructor: landmark-only users
+  // (projected datasets, retargeting without a preview) never pay for it.
+  if (config_.occlusion_samples > 0 && !occlusion_built_) build_occlusion();
   pose_mesh(weights);
+  update_ambient(weights);
   const Camera cam = camera(pose);
   const Scene scene = scene_for(seed);
   if (scene.skin != albedo_skin_) {
@@ -294,7 +395,7 @@ SceneState FaceRenderer::prepare(const Weights& weights, const Pose& pose, uint6
       pose_rotation(pose).transpose().cast<float>();
   for (Light& l : lighting.lights) l.direction = model_from_world * l.direction;
   const Camera plain(config_.width, config_.height, config_.fov_y_deg, cam.world_from_camera());
-  return {plain, std::move(lighting), landmarks(cam)};
+  return {plain, std::move(lighting), landmarks(cam), scene.look, seed};
 }
 
 std::vector<uint8_t> FaceRenderer::hidden_vertices() const {
@@ -305,8 +406,13 @@ std::vector<uint8_t> FaceRenderer::hidden_vertices() const {
 
 Frame FaceRenderer::render(const Weights& weights, const Pose& pose, uint64_t seed) {
   SceneState state = prepare(weights, pose, seed);
-  tracer_.render(camera(pose), state.lighting, Surface{normals_, albedo_, specular_}, pool_, radiance_);
+  tracer_.render(camera(pose), state.lighting, Surface{normals_, albedo_, specular_, ambient_, lash_triangle_, static_cast<float>(config_.lash_opacity)}, pool_, radiance_);
 
+  if (state.look.gain != Vec3::Ones()) {
+    for (size_t p = 0; p < radiance_.size(); p += 3) {
+      for (size_t ch = 0; ch < 3; ++ch) radiance_[p + ch] *= state.look.gain[static_cast<int>(ch)];
+    }
+  }
   Frame f;
   f.image = Image(config_.width, config_.height);
   const int ss = config_.supersample, big_w = config_.width * ss;
@@ -329,6 +435,7 @@ Frame FaceRenderer::render(const Weights& weights, const Pose& pose, uint64_t se
     }
     encode_srgb(row, dst);
   });
+  apply_camera_look(f.image, state.look, seed);
   f.landmarks = std::move(state.landmarks);
   return f;
 }

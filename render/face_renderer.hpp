@@ -38,6 +38,8 @@ struct SceneState {
   Camera camera;       // at the configured size (no supersampling)
   Lighting lighting;   // lights in the model frame
   Landmarks landmarks;
+  CameraLook look;     // applied to the finished image (apply_camera_look)
+  uint64_t seed = 0;   // the frame's, for the look's noise
 };
 
 // Not thread-safe (every call poses the shared mesh): one per thread.
@@ -91,12 +93,15 @@ class FaceRenderer {
   struct Scene {
     Lighting lighting;  // lights in the world frame
     Vec3 skin;
+    CameraLook look;
   };
   Scene scene_for(uint64_t seed) const;
   void adopt_face(std::vector<Vec3> neutral, const std::array<Eyeball, 2>& eyes, const Vec3& head_centre);
   void rotate_eyes(const Weights& weights);
   bool visible(const Eigen::Vector3f& origin, const Vec3& p) const;
   void update_normals();
+  void build_occlusion();
+  void update_ambient(const Weights& weights);
 
   const Character& character_;
   RenderConfig config_;
@@ -115,6 +120,11 @@ class FaceRenderer {
   std::vector<float> specular_;
   Vec3 albedo_skin_;  // skin colour albedo_ was computed for
   std::vector<float> radiance_;
+  // Ambient occlusion (config occlusion_samples > 0): the neutral face's per
+  // vertex, each target's change at weight 1 (sparse), and this frame's.
+  std::vector<float> ambient_base_, ambient_;
+  std::vector<std::vector<std::pair<uint32_t, float>>> ambient_delta_;
+  bool occlusion_built_ = false;
 };
 
 // What `fxr render --landmarks` writes beside a frame: the 68 projected

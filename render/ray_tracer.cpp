@@ -18,6 +18,22 @@ constexpr int kTile = 16;    // pixels per tile side
 constexpr int kPacket = 4;   // 4x4 rays per packet
 constexpr float kShadowBias = 2e-5f;  // metres along the normal: 0.02 mm
 
+// A well-mixed 32-bit hash (turns the occlusion pattern per vertex).
+inline uint32_t mix_hash(uint32_t x) {
+  x ^= x >> 16; x *= 0x7FEB352Du; x ^= x >> 15; x *= 0x846CA68Bu; x ^= x >> 16;
+  return x;
+}
+
+// Van der Corput's base-2 radical inverse: the second Hammersley coordinate.
+inline float radical_inverse(uint32_t k) {
+  k = (k << 16) | (k >> 16);
+  k = ((k & 0x00FF00FFu) << 8) | ((k & 0xFF00FF00u) >> 8);
+  k = ((k & 0x0F0F0F0Fu) << 4) | ((k & 0xF0F0F0F0u) >> 4);
+  k = ((k & 0x33333333u) << 2) | ((k & 0xCCCCCCCCu) >> 2);
+  k = ((k & 0x55555555u) << 1) | ((k & 0xAAAAAAAAu) >> 1);
+  return float(k) * 2.3283064e-10f;
+}
+
 // Embree's own text for the last error (it calls this from inside its API;
 // check() turns it into an fxr::Error after each call that can fail).
 void on_embree_error(void* message_out, RTCError, const char* message) {
@@ -141,6 +157,13 @@ void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surfac
   }
   if (!all_in_front) screen = Eigen::AlignedBox2d(Eigen::Vector2d(-1e9, -1e9), Eigen::Vector2d(1e9, 1e9));
 
+  const Backdrop backdrop = lighting.backdrop();
+  const bool flat = backdrop.shapes.empty() && backdrop.gradient == 0;
+  const float inv_w = 1.0f / static_cast<float>(w), inv_h = 1.0f / static_cast<float>(h);
+  auto behind = [&](int px, int py) {
+    return flat ? lighting.background : backdrop.at((static_cast<float>(px) + 0.5f) * inv_w,
+                                                    (static_cast<float>(py) + 0.5f) * inv_h);
+  };
   pool.parallel_for(size_t(tiles_x) * size_t(tiles_y), [&](size_t tile) {
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
@@ -152,7 +175,8 @@ void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surfac
       for (int y = ty; y < std::min(ty + kTile, h); ++y) {
         for (int x = tx; x < std::min(tx + kTile, w); ++x) {
           float* o = out.data() + (size_t(y) * size_t(w) + size_t(x)) * 3;
-          o[0] = lighting.background.x(); o[1] = lighting.background.y(); o[2] = lighting.background.z();
+          const Vec3 bg = behind(x, y);
+          o[0] = bg.x(); o[1] = bg.y(); o[2] = bg.z();
         }
       }
       return;
@@ -175,16 +199,34 @@ void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surfac
           rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
         }
         rtcIntersect16(valid, impl_->scene, &ctx, &rh);
+        for (int pass = 0; !s.hair.empty() && s.hair_opacity < 1.0f && pass < 4; ++pass) {
+          alignas(64) int again[16];
+          bool any = false;
+          for (int i = 0; i < 16; ++i) {
+            again[i] = 0;
+            if (!valid[i] || rh.hit.geomID[i] == RTC_INVALID_GEOMETRY_ID || !s.hair[rh.hit.primID[i]]) continue;
+            const uint32_t px = uint32_t(px0 + i % kPacket), py = uint32_t(py0 + i / kPacket);
+            const uint32_t hsh = mix_hash(px * 0x9E3779B1u ^ mix_hash(py * 0x85EBCA77u ^ rh.hit.primID[i]));
+            if (float(hsh >> 8) * (1.0f / 16777216.0f) < s.hair_opacity) continue;
+            again[i] = -1;
+            any = true;
+            rh.ray.tnear[i] = rh.ray.tfar[i] + 1e-5f;
+            rh.ray.tfar[i] = std::numeric_limits<float>::infinity();
+            rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
+          }
+          if (!any) break;
+          rtcIntersect16(again, impl_->scene, &ctx, &rh);
+        }
 
         // Shading inputs per lane.
         std::array<Eigen::Vector3f, 16> pos, nrm, alb;
-        std::array<float, 16> spec{};
+        std::array<float, 16> spec{}, ambient_open{};
         std::array<Eigen::Vector3f, 16> colour;
         bool hit[16];
         for (int i = 0; i < 16; ++i) {
           hit[i] = valid[i] && rh.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID;
           if (!hit[i]) {
-            colour[size_t(i)] = lighting.background;
+            colour[size_t(i)] = valid[i] ? behind(px0 + i % kPacket, py0 + i / kPacket) : lighting.background;
             continue;
           }
           const Triangle& t = triangles_[rh.hit.primID[i]];
@@ -198,7 +240,11 @@ void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surfac
           dirs[size_t(i)] = d * (1.0f / std::sqrt(d.squaredNorm()));  // unit view ray for the highlight
           alb[size_t(i)] = w0 * s.albedo[t[0]] + u * s.albedo[t[1]] + v * s.albedo[t[2]];
           spec[size_t(i)] = w0 * s.specular[t[0]] + u * s.specular[t[1]] + v * s.specular[t[2]];
-          colour[size_t(i)] = lighting.ambient * alb[size_t(i)];
+          const float amb = s.ambient.empty()
+                                ? 1.0f
+                                : w0 * s.ambient[t[0]] + u * s.ambient[t[1]] + v * s.ambient[t[2]];
+          ambient_open[size_t(i)] = amb;
+          colour[size_t(i)] = lighting.ambient * amb * alb[size_t(i)];
         }
         for (const Light& light : lighting.lights) {
           alignas(64) int svalid[16];
@@ -226,13 +272,16 @@ void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surfac
             if (ndotl[i] <= 0) continue;
             if (light.shadows && sr.tfar[i] < 0) continue;  // in shadow
             const size_t k = size_t(i);
-            colour[k] += light.intensity * ndotl[i] * alb[k];
+            // A light without shadows stands for a soft one (a fill): what
+            // hides a point from the ambient hides it from that light too.
+            const float seen = light.shadows ? 1.0f : ambient_open[k];
+            colour[k] += seen * light.intensity * ndotl[i] * alb[k];
             if (spec[k] > 0) {
               Eigen::Vector3f hv = light.direction - dirs[k];
               hv *= 1.0f / std::sqrt(hv.squaredNorm());
               float nh = std::max(0.0f, nrm[k].dot(hv));
               for (int p = 0; p < 5; ++p) nh *= nh;  // Blinn-Phong exponent 32, no pow()
-              colour[k] += Eigen::Vector3f::Constant(light.intensity * spec[k] * nh);
+              colour[k] += Eigen::Vector3f::Constant(seen * light.intensity * spec[k] * nh);
             }
           }
         }
@@ -243,6 +292,48 @@ void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surfac
           o[0] = colour[size_t(i)].x(); o[1] = colour[size_t(i)].y(); o[2] = colour[size_t(i)].z();
         }
       }
+    }
+  });
+}
+
+void RayTracer::vertex_occlusion(std::span<const Vec3> positions, std::span<const Vec3> normals,
+                                 std::span<const uint32_t> vertices, int samples, float distance, WorkerPool& pool,
+                                 std::span<float> open) const {
+  FXR_CHECK(open.size() == vertices.size() && samples >= 1);
+  constexpr size_t kChunk = 256;
+  pool.parallel_for((vertices.size() + kChunk - 1) / kChunk, [&](size_t c) {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    for (size_t j = c * kChunk; j < std::min(vertices.size(), (c + 1) * kChunk); ++j) {
+      const uint32_t vid = vertices[j];
+      const Eigen::Vector3f n = normals[vid];
+      const Eigen::Vector3f a = std::abs(n.x()) < 0.9f ? Eigen::Vector3f::UnitX() : Eigen::Vector3f::UnitY();
+      const Eigen::Vector3f tx = n.cross(a).normalized(), ty = n.cross(tx);
+      const Eigen::Vector3f o = positions[vid] + kShadowBias * n;
+      const uint32_t h = mix_hash(vid);
+      const float shift_u = float(h & 0xFFFF) / 65536.0f, shift_v = float(h >> 16) / 65536.0f;
+      int unblocked = 0;
+      for (int k0 = 0; k0 < samples; k0 += 16) {
+        alignas(64) int valid[16];
+        alignas(64) RTCRay16 r;
+        for (int i = 0; i < 16; ++i) {
+          const int k = k0 + i;
+          valid[i] = k < samples ? -1 : 0;
+          // Hammersley point k, shifted per vertex, on a cosine lobe.
+          const float u1 = std::fmod((float(k) + 0.5f) / float(samples) + shift_u, 1.0f);
+          const float u2 = std::fmod(radical_inverse(uint32_t(k)) + shift_v, 1.0f);
+          const float rr = std::sqrt(u1), phi = 6.2831853f * u2;
+          const Eigen::Vector3f d =
+              rr * std::cos(phi) * tx + rr * std::sin(phi) * ty + std::sqrt(std::max(0.0f, 1 - u1)) * n;
+          r.org_x[i] = o.x(); r.org_y[i] = o.y(); r.org_z[i] = o.z();
+          r.dir_x[i] = d.x(); r.dir_y[i] = d.y(); r.dir_z[i] = d.z();
+          r.tnear[i] = 0; r.tfar[i] = distance;
+          r.mask[i] = 0xFFFFFFFF; r.time[i] = 0; r.flags[i] = 0;
+        }
+        rtcOccluded16(valid, impl_->scene, &ctx, &r);
+        for (int i = 0; i < 16; ++i) unblocked += (valid[i] && r.tfar[i] >= 0) ? 1 : 0;
+      }
+      open[j] = float(unblocked) / float(samples);
     }
   });
 }

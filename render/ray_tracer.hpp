@@ -10,6 +10,7 @@
 #include "core/character.hpp"
 #include "core/parallel.hpp"
 #include "render/camera.hpp"
+#include "render/camera_look.hpp"
 
 namespace fxr::render {
 
@@ -23,6 +24,9 @@ struct Lighting {
   float ambient = 0.0f;
   std::vector<Light> lights;
   Vec3 background = Vec3::Zero();  // linear RGB behind the head
+  std::vector<Backdrop::Shape> clutter;  // and what stands there (Backdrop)
+  float gradient = 0;
+  Backdrop backdrop() const { return {background, gradient, clutter}; }
 };
 
 // Per-vertex shading inputs, interpolated across triangles.
@@ -30,6 +34,14 @@ struct Surface {
   std::span<const Vec3> normals;
   std::span<const Vec3> albedo;    // linear RGB
   std::span<const float> specular;  // highlight strength
+  // How much of the ambient light reaches each vertex (0-1, ambient occlusion);
+  // empty: all of it.
+  std::span<const float> ambient{};
+  // Per tracer triangle, 1 where it is hair (lashes): such a triangle covers
+  // `hair_opacity` of the pixels it crosses (a hashed alpha test: thin strands
+  // with the background between them), the rest see what lies behind it.
+  std::span<const uint8_t> hair{};
+  float hair_opacity = 1.0f;
 };
 
 struct Hit {
@@ -67,6 +79,15 @@ class RayTracer {
   // height x 3, unclamped (encode_srgb clamps); each pixel independent of scheduling.
   void render(const Camera& camera, const Lighting& lighting, const Surface& surface,
               WorkerPool& pool, std::vector<float>& radiance) const;
+
+  // Ambient occlusion at vertices: the fraction of `samples` cosine-weighted
+  // rays over each vertex's hemisphere (about its unit normal) that travel
+  // `distance` without a hit, for vertices[j] into open[j]. The rays follow a
+  // fixed pattern turned per vertex id: deterministic. Requires: the BVH holds
+  // `positions` (set_positions), open.size() == vertices.size(), samples >= 1.
+  void vertex_occlusion(std::span<const Vec3> positions, std::span<const Vec3> normals,
+                        std::span<const uint32_t> vertices, int samples, float distance, WorkerPool& pool,
+                        std::span<float> open) const;
 
   const std::vector<Triangle>& triangles() const { return triangles_; }
 

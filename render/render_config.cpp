@@ -53,6 +53,14 @@ void read_render_config(YamlMap& root, RenderConfig& c) {
   light.get("ambient", c.ambient);
   if (!(c.ambient >= 0)) throw Error(light.where() + ".ambient: must be >= 0");
   get_vec3(light, "background", c.background);
+  if (light.has("occlusion")) {
+    YamlMap ao = light.map("occlusion");
+    ao.get("samples", c.occlusion_samples);
+    ao.get("distance", c.occlusion_distance);
+    ao.finish();
+    if (c.occlusion_samples < 0 || c.occlusion_samples > 256) throw Error(ao.where() + ".samples: must be 0-256");
+    if (!(c.occlusion_distance > 0)) throw Error(ao.where() + ".distance: must be > 0 (metres)");
+  }
   if (light.has("lights")) {
     c.lights.clear();
     for (YamlMap& l : light.list("lights")) {
@@ -73,6 +81,8 @@ void read_render_config(YamlMap& root, RenderConfig& c) {
     get_vec3(pal, material_name(static_cast<Material>(i)), c.palette.albedo[i]);
   }
   get_vec3(pal, "skin_dark", c.skin_dark);
+  pal.get("lash_opacity", c.lash_opacity);
+  if (!(c.lash_opacity >= 0 && c.lash_opacity <= 1)) throw Error(pal.where() + ".lash_opacity: must be in [0, 1]");
   pal.finish();
 
   YamlMap rnd = root.map("randomize");
@@ -82,6 +92,31 @@ void read_render_config(YamlMap& root, RenderConfig& c) {
   rnd.get("intensity", c.randomize.intensity);
   rnd.get("skin_tone", c.randomize.skin_tone);
   rnd.get("background", c.randomize.background);
+  if (rnd.has("camera")) {
+    YamlMap cam_look = rnd.map("camera");
+    CameraRealismSpec& k = c.randomize.camera;
+    cam_look.get("enabled", k.enabled);
+    cam_look.get("exposure_stops", k.exposure_stops);
+    cam_look.get("white_balance", k.white_balance);
+    auto range = [&](const char* key, std::array<double, 2>& out, double lo, double hi, const char* unit) {
+      if (!cam_look.has(key)) return;
+      std::vector<double> v;
+      cam_look.get(key, v);
+      if (v.size() != 2 || !(v[0] >= lo && v[0] <= v[1] && v[1] <= hi)) {
+        throw Error(cam_look.where() + "." + key + ": must be [lo, hi] with " + std::to_string(int(lo)) +
+                    " <= lo <= hi <= " + std::to_string(int(hi)) + " (" + unit + ")");
+      }
+      out = {v[0], v[1]};
+    };
+    range("noise", k.noise, 0, 64, "8-bit levels");
+    range("blur", k.blur, 0, 8, "pixels");
+    range("jpeg_quality", k.jpeg_quality, 1, 100, "100 = no compression");
+    cam_look.get("backdrop_shapes", k.backdrop_shapes);
+    cam_look.finish();
+    if (!(k.exposure_stops >= 0 && k.exposure_stops <= 3)) throw Error(cam_look.where() + ".exposure_stops: must be in [0, 3]");
+    if (!(k.white_balance >= 0 && k.white_balance < 1)) throw Error(cam_look.where() + ".white_balance: must be in [0, 1)");
+    if (k.backdrop_shapes < 0 || k.backdrop_shapes > 64) throw Error(cam_look.where() + ".backdrop_shapes: must be 0-64");
+  }
   rnd.finish();
   // Jitter past these would turn lights around or make them negative.
   if (!(c.randomize.light_azimuth_deg >= 0 && c.randomize.light_azimuth_deg <= 180) ||

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "core/appearance.hpp"
+#include "render/camera_look.hpp"
 
 namespace fxr {
 class YamlMap;
@@ -27,6 +28,7 @@ struct RandomizeSpec {
   double intensity = 0.3;          // relative +- jitter of each intensity and the ambient
   bool skin_tone = true;           // skin albedo between palette.skin_dark and palette.skin
   bool background = true;          // random grey, slightly tinted
+  CameraRealismSpec camera;        // exposure, white balance, blur, noise, JPEG, clutter
 };
 
 struct GazeSpec {
@@ -51,10 +53,13 @@ struct RenderConfig {
   double distance = 1.0;  // metres from the face centre (landmark centroid)
   Vec3 target_offset = Vec3::Zero();
   float ambient = 0.28f;
+  int occlusion_samples = 16;       // ambient occlusion rays a vertex (0: off)
+  float occlusion_distance = 0.1f;  // metres
   std::vector<LightSpec> lights{{-30, 25, 0.7, true}, {40, 5, 0.4, false}};  // key, fill
   Vec3 background = Vec3(0.18f, 0.19f, 0.2f);
   Palette palette = default_palette();
   Vec3 skin_dark = Vec3(0.16f, 0.085f, 0.055f);
+  double lash_opacity = 1.0;  // share of the pixels a lash covers (strands)
   RandomizeSpec randomize;
   GazeSpec gaze;
 };

@@ -7,6 +7,8 @@
 
 #include "core/atomic_file.hpp"
 #include "core/image.hpp"
+#include "core/random.hpp"
+#include "render/camera_look.hpp"
 #include "render/face_renderer.hpp"
 #include "render/ray_tracer.hpp"
 #include "render/render_config.hpp"
@@ -15,12 +17,14 @@
 namespace fxr::render {
 namespace {
 
+// The one line load_render_config refuses `yaml` with ("no error" when it loads).
+std::string error_for(const std::string& yaml) {
+  const auto file = test::tmp_dir() / "render_bad.yaml";
+  write_file_atomic(file, yaml);
+  return test::error_of([&] { load_render_config(file); });
+}
+
 TEST(RenderConfig, JitterAmbientAndGazeOutOfRangeAreNamed) {
-  auto error_for = [](const std::string& yaml) {
-    const auto file = test::tmp_dir() / "render_bad.yaml";
-    write_file_atomic(file, yaml);
-    return test::error_of([&] { load_render_config(file); });
-  };
   EXPECT_EQ(error_for("randomize: {intensity: 1.5}\n"),
             "render_bad.yaml.randomize.intensity: must be in [0, 1] (a relative jitter)");
   EXPECT_EQ(error_for("randomize: {light_azimuth_deg: -5}\n"),
@@ -29,6 +33,25 @@ TEST(RenderConfig, JitterAmbientAndGazeOutOfRangeAreNamed) {
   EXPECT_EQ(error_for("gaze: {max_up_deg: .nan}\n"),
             "render_bad.yaml.gaze: the maximum gaze angles must be in [0, 60] degrees");
   EXPECT_EQ(error_for("randomize: {intensity: 1}\n"), "no error");
+}
+
+TEST(RenderConfig, CameraLookOcclusionAndLashRangesAreNamed) {
+  EXPECT_EQ(error_for("randomize: {camera: {noise: [-1, 2]}}\n"),
+            "render_bad.yaml.randomize.camera.noise: must be [lo, hi] with 0 <= lo <= hi <= 64 (8-bit levels)");
+  EXPECT_EQ(error_for("randomize: {camera: {jpeg_quality: [50, 101]}}\n"),
+            "render_bad.yaml.randomize.camera.jpeg_quality: must be [lo, hi] with 1 <= lo <= hi <= 100 (100 = no "
+            "compression)");
+  EXPECT_EQ(error_for("randomize: {camera: {blur: [2, 1]}}\n"),
+            "render_bad.yaml.randomize.camera.blur: must be [lo, hi] with 0 <= lo <= hi <= 8 (pixels)");
+  EXPECT_EQ(error_for("randomize: {camera: {exposure_stops: -0.5}}\n"),
+            "render_bad.yaml.randomize.camera.exposure_stops: must be in [0, 3]");
+  EXPECT_NE(error_for("randomize: {camera: {nois: [0, 1]}}\n").find("nois"), std::string::npos) << "a typo is named";
+  EXPECT_EQ(error_for("lighting: {occlusion: {samples: -1}}\n"),
+            "render_bad.yaml.lighting.occlusion.samples: must be 0-256");
+  EXPECT_EQ(error_for("lighting: {occlusion: {distance: 0}}\n"),
+            "render_bad.yaml.lighting.occlusion.distance: must be > 0 (metres)");
+  EXPECT_EQ(error_for("palette: {lash_opacity: 1.5}\n"), "render_bad.yaml.palette.lash_opacity: must be in [0, 1]");
+  EXPECT_EQ(error_for("randomize: {camera: {noise: [0, 5], jpeg_quality: [30, 90]}}\n"), "no error");
 }
 
 constexpr double kPi = std::numbers::pi;
@@ -131,6 +154,31 @@ TEST(RayTracer, AnOccluderCastsAShadow) {
   EXPECT_GT(lit.x(), 0.4f);
 }
 
+TEST(RayTracer, VertexOcclusionIsTheCoveredShareOfTheHemisphere) {
+  // A vertex on the floor looking up (+Z), under a ceiling 1 cm above it that
+  // covers all of its view, or only the half x > 0.
+  auto ceiling = [](float x_min) {
+    Mesh m;
+    m.positions = {{0, 0, 0}, {x_min, -5, 0.01f}, {5, -5, 0.01f}, {5, 5, 0.01f}, {x_min, 5, 0.01f}};
+    m.normals.assign(m.positions.size(), Vec3(0, 0, 1));
+    m.triangles = {{1, 2, 3}, {1, 3, 4}};
+    return m;
+  };
+  WorkerPool pool(2);
+  const std::vector<uint32_t> vertex{0};
+  auto open = [&](const Mesh& m, int samples, float distance) {
+    RayTracer rt(m.triangles, m.positions, 2);
+    std::vector<float> out(1);
+    rt.vertex_occlusion(m.positions, m.normals, vertex, samples, distance, pool, out);
+    return out[0];
+  };
+  EXPECT_EQ(open(ceiling(-5), 32, 0.1f), 0.0f) << "covered all round";
+  EXPECT_EQ(open(ceiling(-5), 32, 0.005f), 1.0f) << "the ceiling lies past the reach";
+  // Cosine-weighted directions: half of them lean to x > 0.
+  EXPECT_NEAR(open(ceiling(0), 64, 1.0f), 0.5f, 0.08f);
+  EXPECT_EQ(open(ceiling(0), 64, 1.0f), open(ceiling(0), 64, 1.0f)) << "deterministic";
+}
+
 TEST(RayTracer, SrgbEncodingRoundsTheStandardCurve) {
   EXPECT_EQ(encode_srgb(0.0f), 0);
   EXPECT_EQ(encode_srgb(-1.0f), 0);
@@ -198,6 +246,128 @@ TEST_F(FaceRender, SameSeedSameBytesAndThreadCountDoesNotMatter) {
   cfg.randomize.enabled = false;
   FaceRenderer fixed(c, cfg);
   EXPECT_EQ(fixed.render(w, {}, 5).image.rgb, fixed.render(w, {}, 6).image.rgb);
+}
+
+TEST_F(FaceRender, OcclusionDarkensTheOpenMouthNotTheForeheadInAnyFrameOrder) {
+  RenderConfig with = config(192), without = config(192);
+  without.occlusion_samples = 0;
+  FaceRenderer a(c, with), b(c, without);
+  const Weights open = parse_weights(c, "jawOpen=0.7");
+  const Frame fa = a.render(open, {}), fb = b.render(open, {});
+  auto mean_grey = [](const Image& img, const Eigen::Vector2f& centre, int radius) {
+    double sum = 0;
+    int n = 0;
+    for (int y = int(centre.y()) - radius; y <= int(centre.y()) + radius; ++y) {
+      for (int x = int(centre.x()) - radius; x <= int(centre.x()) + radius; ++x) {
+        const uint8_t* p = img.at(x, y);
+        sum += p[0] + p[1] + p[2];
+        ++n;
+      }
+    }
+    return sum / (3.0 * n);
+  };
+  const auto& lm = fa.landmarks.points;
+  const Eigen::Vector2f mouth = 0.5f * (lm[62] + lm[66]);
+  const Eigen::Vector2f forehead = 0.5f * (lm[21] + lm[22]) + Eigen::Vector2f(0, -0.6f * (lm[8] - lm[27]).norm() / 3);
+  const double mouth_ratio = mean_grey(fa.image, mouth, 2) / mean_grey(fb.image, mouth, 2);
+  const double forehead_ratio = mean_grey(fa.image, forehead, 3) / mean_grey(fb.image, forehead, 3);
+  EXPECT_LT(mouth_ratio, 0.6) << "the open mouth is a dark cavity";
+  EXPECT_GT(forehead_ratio, 0.85) << "open skin keeps its light";
+  EXPECT_LE(forehead_ratio, 1.0);
+  // A renderer that drew another face and frame first shades this one alike.
+  FaceRenderer c2(c, with);
+  c2.set_face(identity_face(c, std::vector<double>(c.identity_modes.size(), 1.0)));
+  c2.render(parse_weights(c, "mouthSmileLeft=1"), {10, 0, 0});
+  c2.set_face(c.neutral);
+  EXPECT_EQ(c2.render(open, {}).image.rgb, fa.image.rgb);
+}
+
+TEST_F(FaceRender, LashOpacityShowsTheLidBetweenTheStrands) {
+  RenderConfig solid = config(192), none = config(192);
+  none.lash_opacity = 0.0;
+  FaceRenderer a(c, solid), b(c, none);
+  const Frame fa = a.render({}, {}), fb = b.render({}, {});
+  // Along the upper lid (landmarks 37, 38, 43, 44, a pixel or two above), where ICT's lashes lie.
+  double dark_a = 0, dark_b = 0;
+  for (int i : {37, 38, 43, 44}) {
+    for (int dy = 1; dy <= 3; ++dy) {
+      const auto& p = fa.landmarks.points[size_t(i)];
+      const uint8_t* pa = fa.image.at(int(std::lround(p.x())), int(std::lround(p.y())) - dy);
+      const uint8_t* pb = fb.image.at(int(std::lround(p.x())), int(std::lround(p.y())) - dy);
+      dark_a += pa[0] + pa[1] + pa[2];
+      dark_b += pb[0] + pb[1] + pb[2];
+    }
+  }
+  EXPECT_GT(dark_b, 1.3 * dark_a) << "without lashes the lid shows through";
+  EXPECT_EQ(fa.landmarks.points, fb.landmarks.points) << "lashes never moved the landmarks";
+}
+
+TEST(CameraLook, NoiseBlurAndJpegActAsACameraAndRepeatBySeed) {
+  Image board(64, 64);
+  for (int y = 0; y < 64; ++y) {
+    for (int x = 0; x < 64; ++x) std::fill_n(board.at(x, y), 3, ((x / 8 + y / 8) % 2) ? 190 : 60);
+  }
+  Image same = board;
+  apply_camera_look(same, CameraLook{}, 1);
+  EXPECT_EQ(same.rgb, board.rgb) << "the default look changes nothing";
+
+  CameraLook noisy;
+  noisy.noise_sigma = 4;
+  Image n1 = board, n2 = board, n3 = board;
+  apply_camera_look(n1, noisy, 1);
+  apply_camera_look(n2, noisy, 1);
+  apply_camera_look(n3, noisy, 2);
+  EXPECT_EQ(n1.rgb, n2.rgb);
+  EXPECT_NE(n1.rgb, n3.rgb);
+  double sum = 0, sq = 0;
+  for (size_t i = 0; i < board.rgb.size(); ++i) {
+    const double d = double(n1.rgb[i]) - double(board.rgb[i]);
+    sum += d;
+    sq += d * d;
+  }
+  const double mean = sum / double(board.rgb.size()), sd = std::sqrt(sq / double(board.rgb.size()) - mean * mean);
+  EXPECT_NEAR(mean, 0.0, 0.2);
+  EXPECT_NEAR(sd, 4.0, 0.4);
+
+  auto variance = [](const Image& img) {
+    double s = 0, s2 = 0;
+    for (uint8_t v : img.rgb) {
+      s += v;
+      s2 += double(v) * v;
+    }
+    const double m = s / double(img.rgb.size());
+    return s2 / double(img.rgb.size()) - m * m;
+  };
+  CameraLook soft;
+  soft.blur_sigma = 1.5;
+  Image blurred = board;
+  apply_camera_look(blurred, soft, 1);
+  EXPECT_LT(variance(blurred), 0.85 * variance(board)) << "blur softens the edges";
+
+  CameraLook compressed;
+  compressed.jpeg_quality = 30;
+  Image jpeg = board;
+  apply_camera_look(jpeg, compressed, 1);
+  EXPECT_NE(jpeg.rgb, board.rgb);
+  double err = 0;
+  for (size_t i = 0; i < board.rgb.size(); ++i) err += std::abs(double(jpeg.rgb[i]) - double(board.rgb[i]));
+  EXPECT_LT(err / double(board.rgb.size()), 8.0) << "compressed, still the same picture";
+}
+
+TEST(CameraLook, BackdropIsFlatWithoutShapesAndShowsItsShapes) {
+  Backdrop flat;
+  flat.base = Vec3(0.2f, 0.3f, 0.4f);
+  EXPECT_EQ(flat.at(0.3f, 0.7f), flat.base);
+  Backdrop shaped = flat;
+  shaped.shapes.push_back({0.5f, 0.5f, 0.2f, 0.2f, false, Vec3(1, 0, 0)});
+  EXPECT_EQ(shaped.at(0.5f, 0.5f), Vec3(1, 0, 0));
+  EXPECT_EQ(shaped.at(0.9f, 0.9f), flat.base);
+  Rng r1(7), r2(7);
+  const Backdrop d1 = draw_backdrop(flat.base, 6, r1), d2 = draw_backdrop(flat.base, 6, r2);
+  ASSERT_EQ(d1.shapes.size(), 6u);
+  EXPECT_EQ(d1.at(0.1f, 0.2f), d2.at(0.1f, 0.2f));
+  Rng r3(7);
+  EXPECT_TRUE(draw_backdrop(flat.base, 0, r3).shapes.empty());
 }
 
 TEST_F(FaceRender, WeightZeroRendersTheNeutralAndOnlyHelpersAreHidden) {

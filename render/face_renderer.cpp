@@ -84,9 +84,10 @@ void FaceRenderer::build_occlusion() {
   // each target's change at weight 1 reads the folds of a frame without
   // tracing its occlusion rays, so datagen keeps its speed.
   // The eyes keep all of it: the iris is an inner shell behind the clear
-  // cornea, and its occlusion would be the eyeball's own; ICT's eye sockets
-  // (the lids' inner rims) would turn into dark corners an iris finder takes
-  // for the iris (gaze r through dlib 0.53 -> 0.25 when they were shaded).
+  // cornea, and its occlusion would be the eyeball's own. So do ICT's eye
+  // sockets and the skin within 8 mm of an eyeball: shaded, the lids beside
+  // the eyeball turned into dark corners the iris finder took for the iris
+  // (gaze r in and out through dlib 0.53 -> 0.25, scripts/bench.sh eyes).
   const size_t n = character_.vertex_count();
   std::vector<uint8_t> keep(n, 0);
   for (const VertexRange& p : character_.parts) {
@@ -116,8 +117,8 @@ void FaceRenderer::build_occlusion() {
   ambient_base_ = occlusion_of(shaded, {});
   ambient_delta_.assign(character_.targets.size(), {});
   // A target changes the occlusion near what it moves: only the shaded
-  // vertices within kReach of a vertex it moves by more than kMoved are traced
-  // again (a grid of kReach cells; the rest keep the neutral's value).
+  // vertices in the kReach grid cells around a vertex it moves by more than
+  // kMoved (1-2 cm from it) are traced again; the rest keep the neutral's value.
   constexpr float kMoved = 1e-3f, kReach = 0.01f;
   auto cell = [&](const Vec3& p) {
     const Eigen::Vector3i c = (p / kReach).array().floor().cast<int>();
@@ -406,7 +407,9 @@ std::vector<uint8_t> FaceRenderer::hidden_vertices() const {
 
 Frame FaceRenderer::render(const Weights& weights, const Pose& pose, uint64_t seed) {
   SceneState state = prepare(weights, pose, seed);
-  tracer_.render(camera(pose), state.lighting, Surface{normals_, albedo_, specular_, ambient_, lash_triangle_, static_cast<float>(config_.lash_opacity)}, pool_, radiance_);
+  const Surface surface{normals_, albedo_, specular_, ambient_, lash_triangle_, static_cast<float>(config_.lash_opacity)};
+  tracer_.render(camera(pose), state.lighting, surface, pool_, radiance_);
+  // Exposure and white balance act on the light, before the sRGB curve.
 
   if (state.look.gain != Vec3::Ones()) {
     for (size_t p = 0; p < radiance_.size(); p += 3) {

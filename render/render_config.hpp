@@ -70,8 +70,10 @@ RenderConfig load_render_config(const std::filesystem::path& file);
 // unknown keys in its sub-maps; root.finish() is the caller's (the map may hold
 // more). Throws fxr::Error, naming where, for width/height outside [16, 8192],
 // supersample outside 1-4, a backend not embree|blender, blender samples outside
-// 1-4096, fov_y_deg outside (1, 120), distance <= 0.2, an intensity < 0, or a
-// colour/vector not of 3 numbers. Ambient, randomize and gaze are not checked.
+// 1-4096, fov_y_deg outside (1, 120), distance <= 0.2, an intensity or the
+// ambient < 0, occlusion samples outside 0-256 or distance <= 0, lash_opacity
+// outside [0, 1], randomize jitters or camera ranges out of their bounds, gaze
+// angles outside [0, 60], or a colour/vector not of 3 numbers.
 void read_render_config(YamlMap& root, RenderConfig& cfg);
 
 }  // namespace fxr::render

@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 #include <numbers>
 #include <unordered_set>
+#include <utility>
 
 #include "core/error.hpp"
 #include "core/random.hpp"
@@ -72,50 +73,55 @@ FaceRenderer::FaceRenderer(const Character& character, const RenderConfig& confi
   specular_ = vertex_specular(appearance_, config_.palette);
 }
 
-void FaceRenderer::build_occlusion() {
+std::vector<float> FaceRenderer::occlusion_of(std::span<const uint32_t> vertices, const Weights& weights) {
   // Of the character's own face, whatever face is set: every renderer of a
   // character then shades alike, in whatever order its frames come.
-  const std::vector<Vec3> face = std::move(neutral_);
-  const std::array<Eyeball, 2> eyes = eyes_;
-  neutral_ = character_.neutral;
-  eyes_ = character_.eyes;
+  std::vector<Vec3> face = std::exchange(neutral_, character_.neutral);
+  const std::array<Eyeball, 2> eyes = std::exchange(eyes_, character_.eyes);
+  pose_mesh(weights);
+  std::vector<float> part(vertices.size()), open(character_.vertex_count(), 1.0f);
+  tracer_.vertex_occlusion(positions_, normals_, vertices, config_.occlusion_samples,
+                           static_cast<float>(config_.occlusion_distance), pool_, part);
+  for (size_t j = 0; j < vertices.size(); ++j) open[vertices[j]] = part[j];
+  neutral_ = std::move(face);
+  eyes_ = eyes;
+  return open;
+}
+
+void FaceRenderer::build_occlusion(const Weights& weights) {
   // Occlusion is not linear in the weights, but each target darkens or opens a
   // region of its own (a fold, the mouth, the lids over the eyes): the sum of
   // each target's change at weight 1 reads the folds of a frame without
-  // tracing its occlusion rays, so datagen keeps its speed.
-  // The eyes keep all of it: the iris is an inner shell behind the clear
-  // cornea, and its occlusion would be the eyeball's own. So do ICT's eye
-  // sockets and the skin within 8 mm of an eyeball: shaded, the lids beside
-  // the eyeball turned into dark corners the iris finder took for the iris
-  // (gaze r in and out through dlib 0.53 -> 0.25, scripts/bench.sh eyes).
-  const size_t n = character_.vertex_count();
-  std::vector<uint8_t> keep(n, 0);
-  for (const VertexRange& p : character_.parts) {
-    if (p.name.starts_with("eye_socket")) std::fill_n(keep.begin() + p.first, p.count, 1);
-  }
-  for (uint32_t v = 0; v < n; ++v) {
-    for (const Eyeball& e : character_.eyes) {
-      if ((character_.neutral[v] - e.centre).norm() < e.radius + 0.008f) keep[v] = 1;
+  // tracing its occlusion rays, so datagen keeps its speed. Each target's
+  // change is traced the first time a frame uses it: a renderer of neutral
+  // faces (the landmark placement) traces the neutral alone.
+  if (ambient_base_.empty()) {
+    // The eyes keep all of it: the iris is an inner shell behind the clear
+    // cornea, and its occlusion would be the eyeball's own. So do ICT's eye
+    // sockets and the skin within 8 mm of an eyeball: shaded, the lids beside
+    // the eyeball turned into dark corners the iris finder took for the iris
+    // (gaze r in and out through dlib 0.53 -> 0.25, scripts/bench.sh eyes).
+    const size_t n = character_.vertex_count();
+    std::vector<uint8_t> keep(n, 0);
+    for (const VertexRange& p : character_.parts) {
+      if (p.name.starts_with("eye_socket")) std::fill_n(keep.begin() + p.first, p.count, 1);
     }
-  }
-  std::vector<uint32_t> shaded;
-  for (uint32_t v = 0; v < n; ++v) {
-    const Material m = appearance_.material[v];
-    if (!keep[v] && m != Material::Sclera && m != Material::Iris && m != Material::Pupil && m != Material::Lashes &&
-        m != Material::Hidden) {
-      shaded.push_back(v);
+    for (uint32_t v = 0; v < n; ++v) {
+      for (const Eyeball& e : character_.eyes) {
+        if ((character_.neutral[v] - e.centre).norm() < e.radius + 0.008f) keep[v] = 1;
+      }
     }
+    for (uint32_t v = 0; v < n; ++v) {
+      const Material m = appearance_.material[v];
+      if (!keep[v] && m != Material::Sclera && m != Material::Iris && m != Material::Pupil &&
+          m != Material::Lashes && m != Material::Hidden) {
+        occlusion_shaded_.push_back(v);
+      }
+    }
+    ambient_base_ = occlusion_of(occlusion_shaded_, {});
+    ambient_delta_.assign(character_.targets.size(), {});
+    delta_traced_.assign(character_.targets.size(), 0);
   }
-  auto occlusion_of = [&](const std::vector<uint32_t>& vertices, const Weights& w) {
-    pose_mesh(w);
-    std::vector<float> part(vertices.size()), open(n, 1.0f);
-    tracer_.vertex_occlusion(positions_, normals_, vertices, config_.occlusion_samples,
-                             static_cast<float>(config_.occlusion_distance), pool_, part);
-    for (size_t j = 0; j < vertices.size(); ++j) open[vertices[j]] = part[j];
-    return open;
-  };
-  ambient_base_ = occlusion_of(shaded, {});
-  ambient_delta_.assign(character_.targets.size(), {});
   // A target changes the occlusion near what it moves: only the shaded
   // vertices in the kReach grid cells around a vertex it moves by more than
   // kMoved (1-2 cm from it) are traced again; the rest keep the neutral's value.
@@ -125,30 +131,29 @@ void FaceRenderer::build_occlusion() {
     return (uint64_t(uint32_t(c.x() + 4096)) << 26) ^ (uint64_t(uint32_t(c.y() + 4096)) << 13) ^
            uint64_t(uint32_t(c.z() + 4096));
   };
-  for (uint32_t k = 0; k < character_.targets.size(); ++k) {
+  for (const auto& [k, w] : weights) {
+    if (w == 0 || delta_traced_[k]) continue;
+    delta_traced_[k] = 1;
     const SparseTarget& t = character_.targets[k];
     std::unordered_set<uint64_t> near;
     for (size_t i = 0; i < t.indices.size(); ++i) {
       if (t.deltas[i].norm() < kMoved) continue;
-      const Vec3& p = neutral_[t.indices[i]];
+      const Vec3& p = character_.neutral[t.indices[i]];
       for (int dx = -1; dx <= 1; ++dx)
         for (int dy = -1; dy <= 1; ++dy)
           for (int dz = -1; dz <= 1; ++dz) near.insert(cell(p + kReach * Vec3(float(dx), float(dy), float(dz))));
     }
     std::vector<uint32_t> region;
-    for (uint32_t v : shaded) {
-      if (near.contains(cell(neutral_[v]))) region.push_back(v);
+    for (uint32_t v : occlusion_shaded_) {
+      if (near.contains(cell(character_.neutral[v]))) region.push_back(v);
     }
     if (region.empty()) continue;
-    const std::vector<float> open = occlusion_of(region, {{k, 1.0}});
+    const std::vector<float> open = occlusion_of(region, {{k, 1.0f}});
     for (uint32_t v : region) {
       const float d = open[v] - ambient_base_[v];
       if (std::abs(d) > 0.02f) ambient_delta_[k].push_back({v, d});
     }
   }
-  neutral_ = face;
-  eyes_ = eyes;
-  occlusion_built_ = true;
 }
 
 void FaceRenderer::update_ambient(const Weights& weights) {
@@ -376,7 +381,7 @@ FaceRenderer::Scene FaceRenderer::scene_for(uint64_t seed) const {
 SceneState FaceRenderer::prepare(const Weights& weights, const Pose& pose, uint64_t seed) {
   // Built on the first picture, not in the constructor: landmark-only users
   // (projected datasets, retargeting without a preview) never pay for it.
-  if (config_.occlusion_samples > 0 && !occlusion_built_) build_occlusion();
+  if (config_.occlusion_samples > 0) build_occlusion(weights);
   pose_mesh(weights);
   update_ambient(weights);
   const Camera cam = camera(pose);

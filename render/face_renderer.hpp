@@ -100,7 +100,10 @@ class FaceRenderer {
   void rotate_eyes(const Weights& weights);
   bool visible(const Eigen::Vector3f& origin, const Vec3& p) const;
   void update_normals();
-  void build_occlusion();
+  // The neutral's occlusion (once) and that of each target `weights` uses for
+  // the first time; occlusion_of traces `vertices` on the character's own face.
+  void build_occlusion(const Weights& weights);
+  std::vector<float> occlusion_of(std::span<const uint32_t> vertices, const Weights& weights);
   void update_ambient(const Weights& weights);
 
   const Character& character_;
@@ -120,11 +123,13 @@ class FaceRenderer {
   std::vector<float> specular_;
   Vec3 albedo_skin_;  // skin colour albedo_ was computed for
   std::vector<float> radiance_;
-  // Ambient occlusion (config occlusion_samples > 0): the neutral face's per
-  // vertex, each target's change at weight 1 (sparse), and this frame's.
+  // Ambient occlusion (config occlusion_samples > 0): the vertices it shades,
+  // the neutral face's per vertex, each target's change at weight 1 (sparse;
+  // traced on the target's first use), and this frame's.
+  std::vector<uint32_t> occlusion_shaded_;
   std::vector<float> ambient_base_, ambient_;
   std::vector<std::vector<std::pair<uint32_t, float>>> ambient_delta_;
-  bool occlusion_built_ = false;
+  std::vector<uint8_t> delta_traced_;
 };
 
 // What `fxr render --landmarks` writes beside a frame: the 68 projected

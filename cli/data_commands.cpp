@@ -56,9 +56,7 @@ void run_datagen(const DatagenArgs& a) {
   datagen::DatagenConfig cfg = effective_config(a);
   // CLI overrides become part of the recorded config, so shards, resume and
   // `dataset show` see the same settings.
-  cfg.source_text += "\n# fxr datagen overrides\ncount: " + std::to_string(cfg.count) + "\nseed: " +
-                     std::to_string(cfg.seed) + "\nlandmarks: " + datagen::point_source_name(cfg.landmarks) +
-                     "\nface_box: " + datagen::point_source_name(cfg.face_box) + "\n";
+  cfg.source_text = datagen::recorded_config_text(cfg);
   check_writable(a.out);
   if (!fs::exists(a.character)) {
     throw Error(a.character + ": no such file (--character; relative paths are from the current folder: run " +

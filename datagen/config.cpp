@@ -76,12 +76,23 @@ DatagenConfig load_datagen_config(const std::filesystem::path& file) {
                               std::filesystem::absolute(file).parent_path());
 }
 
+namespace {
+constexpr char kOverrides[] = "\n# fxr datagen overrides\n";
+}
+
+std::string recorded_config_text(const DatagenConfig& c) {
+  return c.source_text + kOverrides + "count: " + std::to_string(c.count) + "\nseed: " + std::to_string(c.seed) +
+         "\nlandmarks: " + point_source_name(c.landmarks) + "\nface_box: " + point_source_name(c.face_box) + "\n";
+}
+
 DatagenConfig parse_datagen_config(const std::string& text, const std::string& name,
                                    const std::filesystem::path& base_dir) {
   DatagenConfig c = default_datagen_config();
   c.source_text = text;
   c.base_dir = base_dir;
-  YamlSections doc(YamlMap::parse(text, std::filesystem::path(name).filename().string()));
+  const std::string file = std::filesystem::path(name).filename().string();
+  const size_t cut = text.find(kOverrides);
+  YamlSections doc(YamlMap::parse(text.substr(0, cut), file));
   for_each_setting(c, [&](const std::string& key, auto& member, const char*) {
     auto [m, leaf] = doc.leaf(key);
     read_setting(m, leaf, member, base_dir);
@@ -97,6 +108,14 @@ DatagenConfig parse_datagen_config(const std::string& text, const std::string& n
     }
   }
   doc.finish();
+  if (cut != std::string::npos) {
+    YamlMap o = YamlMap::parse(text.substr(cut), file + " (overrides)");
+    o.get("count", c.count);
+    o.get("seed", c.seed);
+    o.get_enum("landmarks", c.landmarks, parse_point_source);
+    o.get_enum("face_box", c.face_box, parse_point_source);
+    o.finish();
+  }
   try {
     validate(c);
   } catch (const Error& e) {

@@ -110,6 +110,11 @@ void for_each_setting(C& c, F&& f) {
 DatagenConfig default_datagen_config();
 // Unknown keys and bad values are errors naming the file and key.
 DatagenConfig load_datagen_config(const std::filesystem::path& file);
+// The config text a dataset records: the YAML as given, then the command
+// line's overrides (count, seed, landmarks, face_box) in a section of their
+// own, which parse_datagen_config applies over the YAML's own values (the
+// same keys twice in one YAML document would keep the first).
+std::string recorded_config_text(const DatagenConfig& c);
 // The same from YAML text (as stored in a dataset); paths relative to base_dir.
 DatagenConfig parse_datagen_config(const std::string& text, const std::string& name,
                                    const std::filesystem::path& base_dir);

@@ -165,6 +165,27 @@ TEST(Config, DefaultsFileMatchesBuiltInsAndBadKeysAreNamed) {
   EXPECT_NE(error_of([&] { load_datagen_config(zero); }).find("max_active must be >= 1"), std::string::npos);
 }
 
+TEST(Config, TheRecordedOverridesWinOverTheYamlsOwnKeys) {
+  // configs/datagen.yaml sets seed 1; `fxr datagen --seed 7 --landmarks
+  // projected --count 30` records its overrides after the YAML, and whoever
+  // reads the dataset's config back (dataset show, reprojection) gets them.
+  DatagenConfig c = load_datagen_config(kConfigs / "datagen.yaml");
+  ASSERT_EQ(c.seed, 1u);
+  c.seed = 7;
+  c.count = 30;
+  c.landmarks = c.face_box = PointSource::Projected;
+  const std::string text = recorded_config_text(c);
+  EXPECT_EQ(text.substr(0, c.source_text.size()), c.source_text) << "the YAML as given comes first";
+  const DatagenConfig back = parse_datagen_config(text, "ds.h5:config", kConfigs);
+  EXPECT_EQ(back.seed, 7u);
+  EXPECT_EQ(back.count, 30);
+  EXPECT_EQ(back.landmarks, PointSource::Projected);
+  EXPECT_EQ(back.face_box, PointSource::Projected);
+  EXPECT_EQ(back.pose.yaw.sigma, c.pose.yaw.sigma);
+  EXPECT_EQ(error_of([&] { parse_datagen_config(text + "sed: 3\n", "ds.h5:config", kConfigs); }),
+            "ds.h5:config (overrides): unknown key 'sed' (line 7)");
+}
+
 TEST(Config, EveryNestedKeyReachesItsMemberAndEnumsAreNamed) {
   const auto f = write_tmp("d4.yaml",
                            "landmarks: projected\npose:\n  source: bank\n  bank: poses.csv\n"

@@ -50,7 +50,7 @@ struct PipelineArgs {
               refine = "map";
   std::vector<std::string> inputs, characters;  // input: the one being processed
   double ema = 0.5, fps = 0, focal = 0, refine_strength = retarget::RefineOptions{}.strength;
-  bool no_post = false, calibrate = false, no_pose_calibration = false;
+  bool no_post = false, calibrate = false, no_pose_calibration = false, no_rest_offset = false;
 
   void add(CLI::App* c) {
     c->add_option("--model", model, "Run directory made by fxr train")->required();
@@ -78,13 +78,17 @@ struct PipelineArgs {
     c->add_option("--refine", refine,
                   "map: the network's weights refined by a fit of the character's landmark model to each frame, "
                   "pulled towards them, against the actor's neutral learnt from the quiet frames (expressions at "
-                  "the actor's size) | none: the plain network. Photos are read by the network alone")
+                  "the actor's size), less what those frames read (--no-rest-offset keeps it) | none: the plain "
+                  "network. Photos are read by the network alone")
         ->capture_default_str()
         ->check(CLI::IsMember({"map", "none"}));
     c->add_option("--refine-strength", refine_strength,
                   "With --refine map: the pull towards the network (px^2 per unit weight^2; larger stays nearer it)")
         ->capture_default_str()
         ->check(positive_number());
+    c->add_flag("--no-rest-offset", no_rest_offset,
+                "With --refine map: keep what the quiet frames read (by default it is this face at rest: each "
+                "weight w reads (w - rest) / (1 - rest), so a resting face reads 0 and a full expression 1)");
     c->add_option("--fps", fps, "Frame rate of an image folder or a live input (videos carry their own; default 30)")
         ->check(positive_number());
     c->add_option("--focal", focal, "Camera focal length in pixels (default: the image width)")
@@ -111,6 +115,7 @@ struct PipelineArgs {
     if (refine == "map") {
       o.refine = retarget::RefineOptions{};
       o.refine->strength = refine_strength;
+      o.refine->rest_offset = !no_rest_offset;
     }
     return o;
   }

@@ -86,6 +86,15 @@ bool Refiner::refine(const float* aligned, const render::Pose& pose, std::vector
   for (size_t m = 0; m < target_.size(); ++m) {
     weights[m] += static_cast<float>(share) * (w[target_[m]] - weights[m]);
   }
+  if (learn && o_.rest_offset) {
+    if (rest_sum_.empty()) rest_sum_.assign(weights.size(), 0.0);
+    for (size_t m = 0; m < weights.size(); ++m) {
+      if (quiet) rest_sum_[m] += weights[m];
+      if (eye_module_target(names_[m])) continue;
+      const double rest = std::min(0.9, rest_sum_[m] / (quiet_ + o_.prior_frames));
+      weights[m] = static_cast<float>(std::max(0.0, (weights[m] - rest) / (1 - rest)));
+    }
+  }
   return quiet;
 }
 

@@ -38,6 +38,13 @@ struct RefineOptions {
   // share.
   double quiet_top5 = 0.15, quiet_max = 0.3, quiet_lip_gap = 0.03;
   double prior_frames = 25;
+  // The actor's resting reading: what the refinement reads on the quiet
+  // frames (mean, shrunk like the neutral) is this face at rest, not an
+  // expression; each weight w becomes (w - rest) / (1 - rest), so a resting
+  // face reads 0 and a full expression still reads 1 (the neutral
+  // calibration of capture apps). Mostly the held targets (jawOpen, the
+  // squints), which the fit does not move.
+  bool rest_offset = true;
 };
 
 class Refiner {
@@ -65,6 +72,8 @@ class Refiner {
   RefineOptions o_;
   // Sum over the quiet frames of their landmarks minus the neutral model's (136).
   std::vector<double> neutral_sum_ = std::vector<double>(kLandmarkFloats, 0.0);
+  // Sum over the quiet frames of the refined weights (model order).
+  std::vector<double> rest_sum_;
   double quiet_ = 0;
 };
 

@@ -940,6 +940,39 @@ TEST(Refine, LearnsTheActorsNeutralAndRestoresTheSize) {
   EXPECT_GT(w[smile], 0.32f + 0.5f * 0.48f);
   EXPECT_NEAR(open[jaw], 0.24f, 1e-4f);
   EXPECT_EQ(video.quiet_frames(), 61u);  // the expressions are no quiet frames
+  // The actor's resting reading: a network that reads this face at rest as
+  // jawOpen 0.1 and eyeSquintLeft 0.12 (held targets the fit does not move)
+  // reads it near 0 once the quiet frames are learnt, a wide-open jaw keeps
+  // its size ((w - rest) / (1 - rest)), and the eye modules' own targets are
+  // left alone.
+  const size_t squint = *c.find_target("eyeSquintLeft"), blink = *c.find_target("eyeBlinkLeft");
+  auto resting = [&] {
+    std::vector<float> n = network(0, 0);
+    n[jaw] = 0.1f;
+    n[squint] = 0.12f;
+    n[blink] = 0.05f;
+    return n;
+  };
+  retarget::RefineOptions plain;
+  plain.rest_offset = false;
+  retarget::Refiner offset(c, names, conv, {}), kept(c, names, conv, plain);
+  std::vector<float> a, b;
+  for (int i = 0; i < 200; ++i) {
+    a = resting();
+    b = resting();
+    offset.refine(rest.data(), {}, a, true);
+    kept.refine(rest.data(), {}, b, true);
+  }
+  const double rest_jaw = 0.1 * 200 / (200 + 25);  // the mean shrunk by prior_frames
+  EXPECT_NEAR(a[jaw], (0.1 - rest_jaw) / (1 - rest_jaw), 1e-4);
+  EXPECT_LT(a[squint], 0.02f);
+  EXPECT_FLOAT_EQ(a[blink], 0.05f);
+  EXPECT_NEAR(b[jaw], 0.1f, 1e-4f);
+  EXPECT_NEAR(b[squint], 0.12f, 1e-4f);
+  std::vector<float> wide = network(0.8f, 0);
+  wide[jaw] = 0.82f;
+  offset.refine(frame(0.8f, 0).data(), {}, wide, true);
+  EXPECT_NEAR(wide[jaw], (0.82 - rest_jaw) / (1 - rest_jaw), 1e-4);
   EXPECT_NE(error_of([&] { retarget::Refiner(c, names, conv, {0.0, 5, 0.15, 0.3, 0.03, 25}); }).find("--refine-strength"),
             std::string::npos);
 }

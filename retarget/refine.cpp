@@ -91,6 +91,7 @@ bool Refiner::refine(const float* aligned, const render::Pose& pose, std::vector
     for (size_t m = 0; m < weights.size(); ++m) {
       if (quiet) rest_sum_[m] += weights[m];
       if (eye_module_target(names_[m])) continue;
+      // Capped so a target this face always shows still has a range to move in.
       const double rest = std::min(0.9, rest_sum_[m] / (quiet_ + o_.prior_frames));
       weights[m] = static_cast<float>(std::max(0.0, (weights[m] - rest) / (1 - rest)));
     }

@@ -176,7 +176,7 @@ print("%d %.0f %.0f %.0f" % (d["wall_ms"], m["script"], m["decoded"], m["rendere
     build/cli/fxr datagen --config configs/datagen.yaml --character "$character" --count 3000 --seed 2 \
       -o "$tmp/calibration.h5" 2>&1 | grep -E "wrote" | sed "s/^/  /"
     t2=$(date +%s.%N)
-    build/cli/fxr conventions fit --data "$tmp/calibration.h5" -o "$tmp/conventions.json" 2>/dev/null | sed "s/^/  /"
+    build/cli/fxr conventions fit --data "$tmp/calibration.h5" --shape-modes 20 -o "$tmp/conventions.json" 2>/dev/null | sed "s/^/  /"
     t3=$(date +%s.%N)
     awk -v a="$t0" -v b="$t1" -v c="$t2" -v d="$t3" 'BEGIN {
       printf "  projected 30k: %.1f s, calibration 3k: %.1f s, conventions fit: %.1f s; total %.1f s (bar: 120 s)\n",

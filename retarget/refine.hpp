@@ -35,8 +35,10 @@ struct RefineOptions {
   // landmarks sit at rest, so identity is not read as expression. Until
   // `prior_frames` quiet frames are seen, the estimate is shrunk towards the
   // character's neutral and the refinement towards the network by the same
-  // share.
-  double quiet_top5 = 0.15, quiet_max = 0.3, quiet_lip_gap = 0.03;
+  // share. The bounds let in the actor's whole resting range (his resting
+  // face often reads 0.1-0.3 in a few shapes): 0.15 / 0.3 learnt from the
+  // quietest frames only and left franck's rest top-5 at 0.094 (0.065 now).
+  double quiet_top5 = 0.25, quiet_max = 0.45, quiet_lip_gap = 0.03;
   double prior_frames = 25;
   // The actor's resting reading: what the refinement reads on the quiet
   // frames (mean, shrunk like the neutral) is this face at rest, not an

@@ -939,7 +939,9 @@ TEST(Refine, LearnsTheActorsNeutralAndRestoresTheSize) {
               static_cast<double>(open[jaw]));
   EXPECT_GT(w[smile], 0.32f + 0.5f * 0.48f);
   EXPECT_NEAR(open[jaw], 0.24f, 1e-4f);
-  EXPECT_EQ(video.quiet_frames(), 61u);  // the expressions are no quiet frames
+  // The open jaw is no quiet frame; the closed-lip smile the network reads at
+  // 0.32 is (below quiet_max), as a resting face's weak readings are.
+  EXPECT_EQ(video.quiet_frames(), 62u);
   // The actor's resting reading: a network that reads this face at rest as
   // jawOpen 0.1 and eyeSquintLeft 0.12 (held targets the fit does not move)
   // reads it near 0 once the quiet frames are learnt, a wide-open jaw keeps

@@ -9,6 +9,9 @@
 namespace fxr::datagen {
 namespace {
 
+// Where a recorded config's command-line overrides begin (recorded_config_text).
+constexpr char kOverrides[] = "\n# fxr datagen overrides\n";
+
 // Reads one setting of any type the list holds (enums by name; paths
 // relative to base_dir).
 template <typename T>
@@ -74,10 +77,6 @@ DatagenConfig load_datagen_config(const std::filesystem::path& file) {
   require_file(file, "config file");
   return parse_datagen_config(read_file(file), file.string(),
                               std::filesystem::absolute(file).parent_path());
-}
-
-namespace {
-constexpr char kOverrides[] = "\n# fxr datagen overrides\n";
 }
 
 std::string recorded_config_text(const DatagenConfig& c) {

@@ -20,7 +20,8 @@ Refiner::Refiner(const Character& character, const std::vector<std::string>& nam
       target_(target_indices(character, names)),
       names_(names),
       conventions_(std::move(conventions)),
-      o_(options) {
+      o_(options),
+      rest_sum_(names.size(), 0.0) {
   if (!(o_.strength > 0 && std::isfinite(o_.strength))) throw Error("--refine-strength: a number > 0");
   if (!(o_.sparsity >= 0 && std::isfinite(o_.sparsity))) throw Error("refine sparsity: a number >= 0");
   // Held at the network's reading: the eyes' targets (blink, look, squint,
@@ -87,13 +88,12 @@ bool Refiner::refine(const float* aligned, const render::Pose& pose, std::vector
     weights[m] += static_cast<float>(share) * (w[target_[m]] - weights[m]);
   }
   if (learn && o_.rest_offset) {
-    if (rest_sum_.empty()) rest_sum_.assign(weights.size(), 0.0);
     for (size_t m = 0; m < weights.size(); ++m) {
-      if (quiet) rest_sum_[m] += weights[m];
+      if (quiet) rest_sum_[m] += static_cast<double>(weights[m]);
       if (eye_module_target(names_[m])) continue;
       // Capped so a target this face always shows still has a range to move in.
       const double rest = std::min(0.9, rest_sum_[m] / (quiet_ + o_.prior_frames));
-      weights[m] = static_cast<float>(std::max(0.0, (weights[m] - rest) / (1 - rest)));
+      weights[m] = static_cast<float>(std::max(0.0, (static_cast<double>(weights[m]) - rest) / (1 - rest)));
     }
   }
   return quiet;

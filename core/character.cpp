@@ -57,8 +57,18 @@ void Character::validate() const {
   for (uint32_t v : landmarks) check(v, "landmark");
   for (uint32_t v : jaw_right_substitutes) check(v, "jaw substitute");
   for (uint32_t v : jaw_left_substitutes) check(v, "jaw substitute");
+  if (!uvs.empty() && uvs.size() != n) throw Error("texture coordinates are not one per vertex");
+  for (const auto& t : textures) {
+    if (t.bytes.empty() || (t.mime != "image/png" && t.mime != "image/jpeg")) {
+      throw Error("a texture is empty or neither PNG nor JPEG");
+    }
+  }
   for (const auto& p : parts) {
     if (p.first + p.count > n) throw Error("part " + p.name + " exceeds the mesh");
+    for (const int t : {p.base_color_texture, p.normal_texture}) {
+      if (t < -1 || t >= static_cast<int>(textures.size())) throw Error("part " + p.name + " names a missing texture");
+      if (t >= 0 && uvs.empty()) throw Error("part " + p.name + " is textured but the mesh has no texture coordinates");
+    }
   }
   for (const auto& mode : identity_modes) {
     if (mode.size() != n) throw Error("an identity mode's size differs from the mesh");

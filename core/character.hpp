@@ -32,6 +32,10 @@ struct VertexRange {
   std::string name;  // e.g. "face", "iris_left", "eye_occlusion_right"
   uint32_t first = 0;
   uint32_t count = 0;
+  // The part's own glTF textures (an imported head's), by index into
+  // Character::textures; -1: none, fxr paints the part itself.
+  int base_color_texture = -1;
+  int normal_texture = -1;
   bool contains(uint32_t v) const { return v >= first && v < first + count; }
 };
 
@@ -40,6 +44,14 @@ struct SparseTarget {
   std::string name;               // ARKit style, e.g. "eyeBlinkLeft"
   std::vector<uint32_t> indices;  // ascending vertex ids
   std::vector<Vec3> deltas;       // same length as indices
+};
+
+// An image a character carries as its file gave it: PNG or JPEG bytes,
+// sampled through Character::uvs (glTF's: u right, v down from the top row).
+// Base colours are sRGB, normal maps tangent-space (glTF's +Y up in the map).
+struct Texture {
+  std::string mime;   // "image/png" or "image/jpeg"
+  std::string bytes;  // encoded, unchanged
 };
 
 struct Eyeball {
@@ -52,6 +64,9 @@ struct Character {
   std::vector<Triangle> triangles;
   std::vector<VertexRange> parts;
   std::vector<SparseTarget> targets;
+  // TEXCOORD_0 per vertex, or empty (no part textured).
+  std::vector<Eigen::Vector2f> uvs;
+  std::vector<Texture> textures;
   std::array<uint32_t, kNumLandmarks> landmarks{};
   // Stand-ins for jaw contour points 0-7 (subject's right) and 9-16 (left) when
   // the original vertex is hidden on a turned head (ICT README).

@@ -111,7 +111,42 @@ struct Piece {
   std::vector<Vec3> positions;
   std::vector<Triangle> triangles;                  // local ids
   std::vector<std::vector<Vec3>> deltas;            // per global target: per local vertex (empty: none)
+  std::vector<Eigen::Vector2f> uvs;                 // TEXCOORD_0 per local vertex (empty: none)
+  int base_color_image = -1, normal_image = -1;     // the file's images its material draws with
 };
+
+// The file's image a material's texture slot draws from, or -1 (with a note
+// when it is there but fxr cannot use it).
+int texture_image(const tinygltf::Model& m, const tinygltf::TextureInfo& slot, int tex_coord, const std::string& what,
+                  std::set<std::string>& notes) {
+  const int t = slot.index;
+  if (t < 0) return -1;
+  if (tex_coord != 0) {
+    notes.insert(what + ": draws with TEXCOORD_" + std::to_string(tex_coord) + ", fxr reads TEXCOORD_0 only: left out");
+    return -1;
+  }
+  if (slot.extensions.contains("KHR_texture_transform")) {
+    notes.insert(what + ": KHR_texture_transform is not applied: left out");
+    return -1;
+  }
+  if (size_t(t) >= m.textures.size()) return -1;
+  const int src = m.textures[size_t(t)].source;
+  if (src < 0 || size_t(src) >= m.images.size()) {
+    notes.insert(what + ": its image is in an extension's format (WebP, KTX2): left out");
+    return -1;
+  }
+  return src;
+}
+
+// "image/png" or "image/jpeg" by the bytes' signature, else "".
+std::string image_mime(const std::string& bytes) {
+  if (bytes.size() >= 8 && bytes.compare(0, 8, "\x89PNG\r\n\x1a\n") == 0) return "image/png";
+  if (bytes.size() >= 3 && static_cast<unsigned char>(bytes[0]) == 0xFF && static_cast<unsigned char>(bytes[1]) == 0xD8 &&
+      static_cast<unsigned char>(bytes[2]) == 0xFF) {
+    return "image/jpeg";
+  }
+  return "";
+}
 
 // VRM presets with an ARKit meaning, by (mesh, morph target).
 std::map<std::pair<int, int>, std::string> vrm_names(const tinygltf::Model& m) {
@@ -217,7 +252,9 @@ std::map<std::string, std::string> load_name_map(const std::filesystem::path& fi
 
 Character import_gltf(const std::filesystem::path& path, const GltfImportOptions& options, GltfImportReport& report) {
   const std::string file = path.string();
-  const tinygltf::Model m = gltf::read_gltf_model(path);
+  std::vector<std::string> image_bytes;
+  const tinygltf::Model m = gltf::read_gltf_model(path, &image_bytes);
+  std::set<std::string> texture_notes;
   for (const auto& ext : m.extensionsRequired) {
     if (ext == "KHR_draco_mesh_compression" || ext == "EXT_meshopt_compression" || ext == "KHR_mesh_quantization") {
       fail(file, "uses " + ext + ", which fxr does not decode; decompress it first (e.g. `gltf-transform copy " +
@@ -366,6 +403,27 @@ Character import_gltf(const std::filesystem::path& path, const GltfImportOptions
         const auto& mat = m.materials[size_t(prim.material)];
         transparent = mat.alphaMode == "BLEND" && mat.pbrMetallicRoughness.baseColorFactor.size() == 4 &&
                       mat.pbrMetallicRoughness.baseColorFactor[3] < 0.1;
+        const auto& base = mat.pbrMetallicRoughness.baseColorTexture;
+        piece.base_color_image = texture_image(m, base, base.texCoord, "material '" + material + "' base colour", texture_notes);
+        const tinygltf::TextureInfo normal_slot = [&] {
+          tinygltf::TextureInfo t;
+          t.index = mat.normalTexture.index;
+          t.extensions = mat.normalTexture.extensions;
+          return t;
+        }();
+        piece.normal_image =
+            texture_image(m, normal_slot, mat.normalTexture.texCoord, "material '" + material + "' normal map", texture_notes);
+        if (piece.base_color_image >= 0 || piece.normal_image >= 0) {
+          const auto uv_it = prim.attributes.find("TEXCOORD_0");
+          if (uv_it == prim.attributes.end()) {
+            texture_notes.insert("material '" + material + "': textured but its mesh has no TEXCOORD_0: left out");
+            piece.base_color_image = piece.normal_image = -1;
+          } else {
+            const std::vector<float> uv = gltf::read_floats(m, uv_it->second, 2, file);
+            if (uv.size() != 2 * pos.size()) fail(file, "mesh '" + mesh.name + "': TEXCOORD_0 of the wrong length");
+            for (const uint32_t v : used) piece.uvs.emplace_back(uv[2 * v], uv[2 * v + 1]);
+          }
+        }
       }
       piece.kind = classify(material + " " + mesh.name + " " + node.name, transparent);
       for (size_t i = 0; i < used.size(); ++i) {
@@ -523,6 +581,27 @@ Character import_gltf(const std::filesystem::path& path, const GltfImportOptions
   Character c;
   c.targets.resize(target_names.size());
   for (size_t k = 0; k < target_names.size(); ++k) c.targets[k].name = target_names[k];
+  // The file's images the kept parts draw with, each carried once as it is.
+  std::map<int, int> texture_of;  // file image -> character texture (-1: unusable)
+  auto carry = [&](int image) -> int {
+    if (image < 0) return -1;
+    if (const auto it = texture_of.find(image); it != texture_of.end()) return it->second;
+    const std::string& bytes = image_bytes[size_t(image)];
+    const std::string mime = image_mime(bytes);
+    int id = -1;
+    if (bytes.empty()) {
+      texture_notes.insert("image " + std::to_string(image) + " ('" + m.images[size_t(image)].uri + "'): not found: left out");
+    } else if (mime.empty()) {
+      texture_notes.insert("image " + std::to_string(image) + " is neither PNG nor JPEG: left out");
+    } else {
+      id = static_cast<int>(c.textures.size());
+      c.textures.push_back({mime, bytes});
+    }
+    texture_of[image] = id;
+    return id;
+  };
+  bool textured = false;
+  for (const auto& o : outs) textured |= !o.piece->uvs.empty();
   for (const auto& o : outs) {
     const Piece& p = *o.piece;
     // The part's vertices in the file's order (a part that is a whole
@@ -534,6 +613,7 @@ Character import_gltf(const std::filesystem::path& path, const GltfImportOptions
       if (id[v] < 0) continue;
       id[v] = static_cast<int64_t>(c.neutral.size());
       c.neutral.push_back(place(p.positions[v]));
+      if (textured) c.uvs.push_back(p.uvs.empty() ? Eigen::Vector2f::Zero() : p.uvs[v]);
       for (size_t k = 0; k < p.deltas.size(); ++k) {
         if (p.deltas[k].empty() || p.deltas[k][v] == Vec3::Zero()) continue;
         c.targets[k].indices.push_back(static_cast<uint32_t>(id[v]));
@@ -545,10 +625,22 @@ Character import_gltf(const std::filesystem::path& path, const GltfImportOptions
       c.triangles.push_back({static_cast<uint32_t>(id[f[0]]), static_cast<uint32_t>(id[f[1]]), static_cast<uint32_t>(id[f[2]])});
     }
     const auto count = static_cast<uint32_t>(c.neutral.size()) - first;
-    c.parts.push_back({o.name, first, count});
-    report.parts.push_back(o.name + " <- " + p.label + ": " + std::to_string(count) + " vertices");
+    VertexRange part{o.name, first, count};
+    part.base_color_texture = carry(p.base_color_image);
+    part.normal_texture = carry(p.normal_image);
+    std::string looks;
+    if (part.base_color_texture >= 0) looks += ", base colour texture " + std::to_string(part.base_color_texture);
+    if (part.normal_texture >= 0) looks += ", normal map " + std::to_string(part.normal_texture);
+    c.parts.push_back(part);
+    report.parts.push_back(o.name + " <- " + p.label + ": " + std::to_string(count) + " vertices" + looks);
   }
   for (const auto& n : ignored) report.ignored.push_back(n);
+  for (const auto& n : texture_notes) report.notes.push_back("textures: " + n);
+  if (std::none_of(c.parts.begin(), c.parts.end(), [](const VertexRange& r) {
+        return r.base_color_texture >= 0 || r.normal_texture >= 0;
+      })) {
+    c.uvs.clear();  // nothing draws with them
+  }
   auto has = [&](const std::string& n) {
     return std::find(target_names.begin(), target_names.end(), n) != target_names.end();
   };

@@ -177,7 +177,35 @@ std::string character_to_glb(const Character& c, const CharacterAnimation* anima
   const int nrm = add_vec3_accessor(m, vertex_normals(c.neutral, c.triangles), false);
   const Appearance appearance = compute_appearance(c);
   const Palette palette = default_palette();
-  const int col = add_vec3_accessor(m, vertex_albedo(appearance, palette), false);
+  std::vector<Vec3> colour = vertex_albedo(appearance, palette);
+  // A textured part's colour is its texture's: COLOR_0 multiplies it, so white.
+  for (const auto& part : c.parts) {
+    if (part.base_color_texture < 0) continue;
+    for (uint32_t v = part.first; v < part.first + part.count; ++v) colour[v] = Vec3::Ones();
+  }
+  const int col = add_vec3_accessor(m, colour, false);
+  int uv = -1;
+  if (!c.uvs.empty()) {
+    uv = add_float_accessor(m, c.uvs[0].data(), c.uvs.size(), TINYGLTF_TYPE_VEC2, 2, false);
+    m.bufferViews[size_t(m.accessors[size_t(uv)].bufferView)].target = TINYGLTF_TARGET_ARRAY_BUFFER;
+  }
+  // The textures as the import found them: encoded bytes in the binary buffer.
+  if (!c.textures.empty()) {
+    tinygltf::Sampler sampler;
+    sampler.magFilter = TINYGLTF_TEXTURE_FILTER_LINEAR;
+    sampler.minFilter = TINYGLTF_TEXTURE_FILTER_LINEAR_MIPMAP_LINEAR;
+    m.samplers.push_back(sampler);
+  }
+  for (const Texture& t : c.textures) {
+    tinygltf::Image image;
+    image.mimeType = t.mime;
+    image.bufferView = add_view(m, t.bytes.data(), t.bytes.size());
+    m.images.push_back(image);
+    tinygltf::Texture texture;
+    texture.sampler = 0;
+    texture.source = static_cast<int>(m.images.size()) - 1;
+    m.textures.push_back(texture);
+  }
 
   // Sparse morph targets: indices + deltas only (base is zeros).
   std::vector<int> target_accessors;
@@ -233,6 +261,8 @@ std::string character_to_glb(const Character& c, const CharacterAnimation* anima
     gm.pbrMetallicRoughness.roughnessFactor = 0.6;
     if (mat == Material::Hidden) gm.alphaMode = "BLEND";
     gm.doubleSided = part.name.starts_with("eyelashes");
+    gm.pbrMetallicRoughness.baseColorTexture.index = part.base_color_texture;
+    gm.normalTexture.index = part.normal_texture;
     m.materials.push_back(gm);
 
     tinygltf::Primitive prim;
@@ -240,6 +270,7 @@ std::string character_to_glb(const Character& c, const CharacterAnimation* anima
     prim.indices = static_cast<int>(m.accessors.size()) - 1;
     prim.material = static_cast<int>(m.materials.size()) - 1;
     prim.attributes = {{"POSITION", pos}, {"NORMAL", nrm}, {"COLOR_0", col}};
+    if (uv >= 0) prim.attributes["TEXCOORD_0"] = uv;
     for (int a : target_accessors) prim.targets.push_back({{"POSITION", a}});
     mesh.primitives.push_back(prim);
   }
@@ -255,9 +286,13 @@ std::string character_to_glb(const Character& c, const CharacterAnimation* anima
   fxr["jaw_left_substitutes"] = int_array(c.jaw_left_substitutes);
   Value::Array parts;
   for (const auto& p : c.parts) {
-    parts.emplace_back(Value::Object{{"name", Value(p.name)},
-                                     {"first", Value(static_cast<int>(p.first))},
-                                     {"count", Value(static_cast<int>(p.count))}});
+    Value::Object part{{"name", Value(p.name)},
+                       {"first", Value(static_cast<int>(p.first))},
+                       {"count", Value(static_cast<int>(p.count))}};
+    // Only where there is one, so an untextured character keeps its bytes.
+    if (p.base_color_texture >= 0) part["base_color_texture"] = Value(p.base_color_texture);
+    if (p.normal_texture >= 0) part["normal_texture"] = Value(p.normal_texture);
+    parts.emplace_back(std::move(part));
   }
   fxr["parts"] = Value(std::move(parts));
   Value::Array eyes;
@@ -299,7 +334,8 @@ void save_character(const Character& c, const std::filesystem::path& path) {
 
 Character load_character(const std::filesystem::path& path) {
   const std::string file = path.string();
-  const tinygltf::Model m = gltf::read_gltf_model(path);
+  std::vector<std::string> image_bytes;
+  const tinygltf::Model m = gltf::read_gltf_model(path, &image_bytes);
   if (m.meshes.size() != 1) fail(file, "expected exactly one mesh, found " + std::to_string(m.meshes.size()));
   const auto& mesh = m.meshes[0];
   if (mesh.primitives.empty()) fail(file, "mesh has no primitives");
@@ -313,6 +349,15 @@ Character load_character(const std::filesystem::path& path) {
 
   Character c;
   c.neutral = read_vec3(m, pos_it->second, file);
+  if (const auto uv_it = p0.attributes.find("TEXCOORD_0"); uv_it != p0.attributes.end()) {
+    const std::vector<float> uv = gltf::read_floats(m, uv_it->second, 2, file);
+    if (uv.size() != 2 * c.neutral.size()) fail(file, "TEXCOORD_0 is not one pair per vertex");
+    for (size_t v = 0; v < c.neutral.size(); ++v) c.uvs.emplace_back(uv[2 * v], uv[2 * v + 1]);
+  }
+  for (size_t i = 0; i < m.images.size(); ++i) {
+    if (image_bytes[i].empty()) fail(file, "texture image " + std::to_string(i) + " has no data");
+    c.textures.push_back({m.images[i].mimeType, image_bytes[i]});
+  }
   for (const auto& prim : mesh.primitives) {
     const auto it = prim.attributes.find("POSITION");
     if (it == prim.attributes.end() || it->second != pos_it->second) {
@@ -360,8 +405,11 @@ Character load_character(const std::filesystem::path& path) {
   const Value& parts = member(fx, "parts", file);
   for (size_t i = 0; i < parts.ArrayLen(); ++i) {
     const Value& p = parts.Get(static_cast<int>(i));
-    c.parts.push_back({member(p, "name", file).Get<std::string>(),
-                       id_number(member(p, "first", file), file), id_number(member(p, "count", file), file)});
+    VertexRange part{member(p, "name", file).Get<std::string>(), id_number(member(p, "first", file), file),
+                     id_number(member(p, "count", file), file)};
+    if (p.Has("base_color_texture")) part.base_color_texture = static_cast<int>(id_number(p.Get("base_color_texture"), file));
+    if (p.Has("normal_texture")) part.normal_texture = static_cast<int>(id_number(p.Get("normal_texture"), file));
+    c.parts.push_back(std::move(part));
   }
   const Value& eyes = member(fx, "eyes", file);
   if (!eyes.IsArray() || eyes.ArrayLen() != 2) fail(file, "extras.fxr.eyes: expected two eyeballs");

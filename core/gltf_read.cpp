@@ -66,15 +66,28 @@ float component(const unsigned char* p, int type, bool normalized) {
     default: return 0;
   }
 }
+// tinygltf's image callback: keeps each image's encoded bytes (from the GLB's
+// buffer, a data URI or a file next to a .gltf) and decodes nothing; fxr
+// decodes the textures it draws itself.
+bool keep_image_bytes(tinygltf::Image*, const int index, std::string*, std::string*, int, int,
+                      const unsigned char* bytes, int size, void* user) {
+  auto* out = static_cast<std::vector<std::string>*>(user);
+  if (index < 0 || size < 0) return false;
+  if (out->size() <= static_cast<size_t>(index)) out->resize(static_cast<size_t>(index) + 1);
+  (*out)[static_cast<size_t>(index)].assign(reinterpret_cast<const char*>(bytes), static_cast<size_t>(size));
+  return true;
+}
 }  // namespace
 
 void fail(const std::string& file, const std::string& what) { throw Error(file + ": " + what); }
 
-tinygltf::Model read_gltf_model(const std::filesystem::path& path) {
+tinygltf::Model read_gltf_model(const std::filesystem::path& path, std::vector<std::string>* image_bytes) {
   const std::string file = path.string();
   const std::string bytes = read_file(path);
   tinygltf::Model m;
   tinygltf::TinyGLTF loader;
+  std::vector<std::string> images;
+  loader.SetImageLoader(&keep_image_bytes, &images);
   std::string err, warn;
   const bool ok = bytes.size() >= 4 && bytes.compare(0, 4, "glTF") == 0
                       ? loader.LoadBinaryFromMemory(&m, &err, &warn,
@@ -89,6 +102,8 @@ tinygltf::Model read_gltf_model(const std::filesystem::path& path) {
     for (auto& ch : msg) if (ch == '\n') ch = ';';
     fail(file, "not a valid glTF file (" + msg + ")");
   }
+  images.resize(m.images.size());  // an image whose file is missing stays empty
+  if (image_bytes) *image_bytes = std::move(images);
   return m;
 }
 

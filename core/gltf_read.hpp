@@ -15,8 +15,10 @@ namespace fxr::gltf {
 
 [[noreturn]] void fail(const std::string& file, const std::string& what);
 
-// The whole model (.glb, .gltf with its buffers, .vrm: a .glb).
-tinygltf::Model read_gltf_model(const std::filesystem::path& path);
+// The whole model (.glb, .gltf with its buffers, .vrm: a .glb). Images are
+// not decoded: with `image_bytes`, each image's encoded bytes (one entry per
+// model image, empty where its file could not be read).
+tinygltf::Model read_gltf_model(const std::filesystem::path& path, std::vector<std::string>* image_bytes = nullptr);
 
 // Unsigned integer indices from a buffer view; every one must be below `limit`.
 std::vector<uint32_t> read_indices(const tinygltf::Model& m, int view, size_t offset, int component_type,

@@ -41,10 +41,14 @@ void write_png(const Image& img, const std::filesystem::path& path) {
 }
 
 Image read_image(const std::filesystem::path& path, std::vector<uint8_t>* alpha) {
-  const std::string bytes = read_file(path);
+  return decode_image(read_file(path), path.string(), alpha);
+}
+
+Image decode_image(std::string_view bytes, const std::string& what, std::vector<uint8_t>* alpha) {
+  if (bytes.empty()) throw Error(what + ": not a readable 8-bit image (no bytes)");
   const cv::Mat raw(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));
   const cv::Mat any = cv::imdecode(raw, alpha ? cv::IMREAD_UNCHANGED : cv::IMREAD_COLOR);
-  if (any.empty() || any.depth() != CV_8U) throw Error(path.string() + ": not a readable 8-bit image");
+  if (any.empty() || any.depth() != CV_8U) throw Error(what + ": not a readable 8-bit image");
   if (!alpha) return from_bgr(any);
   cv::Mat bgr;
   alpha->assign(size_t(any.rows) * size_t(any.cols), 255);

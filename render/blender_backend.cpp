@@ -79,11 +79,6 @@ std::string blender_message(const fs::path& log) {
   return tail.empty() ? "no output" : tail;
 }
 
-float srgb_to_linear(uint8_t c) {
-  const double x = c / 255.0;
-  return static_cast<float>(x <= 0.04045 ? x / 12.92 : std::pow((x + 0.055) / 1.055, 2.4));
-}
-
 }  // namespace
 
 const char* blender_script() { return kBlenderScript; }
@@ -186,7 +181,7 @@ std::vector<Frame> BlenderRenderer::render(const std::vector<RenderRequest>& req
                                   (static_cast<float>(y) + 0.5f) / static_cast<float>(cfg.height));
       for (size_t ch = 0; ch < 3; ++ch) {
         const int k = static_cast<int>(ch);
-        const float lin = a * srgb_to_linear(rgba.rgb[3 * p + ch]) + (1 - a) * bg[k];
+        const float lin = a * decode_srgb(rgba.rgb[3 * p + ch]) + (1 - a) * bg[k];
         rgba.rgb[3 * p + ch] = encode_srgb(gain[k] * lin);
       }
     }

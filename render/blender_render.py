@@ -88,20 +88,77 @@ bm.to_mesh(mesh)
 bm.free()
 mesh.polygons.foreach_set("use_smooth", [True] * len(mesh.polygons))
 
-# One material: diffuse (Lambert, as fxr's ray tracer) of a per-vertex albedo.
+
+
+def upstream_image(socket):
+    # The first image texture feeding `socket`, through the importer's mix
+    # and normal-map nodes.
+    seen, stack = set(), [link.from_node for link in socket.links]
+    while stack:
+        node = stack.pop()
+        if node.name in seen:
+            continue
+        seen.add(node.name)
+        if node.type == "TEX_IMAGE" and node.image:
+            return node.image
+        for socket_in in node.inputs:
+            stack.extend(link.from_node for link in socket_in.links)
+    return None
+
+
+# Each material slot's textures as the importer set them up (an imported
+# head's base colour and normal maps; fxr's ICT file has none).
+looks = []
+for slot in mesh.materials:
+    base = normal = None
+    if slot and slot.use_nodes:
+        for node in slot.node_tree.nodes:
+            if node.type == "BSDF_PRINCIPLED":
+                base = upstream_image(node.inputs["Base Color"])
+                normal = upstream_image(node.inputs["Normal"])
+    looks.append((base, normal))
+
+
+def fxr_material(base, normal):
+    # Diffuse (Lambert, as fxr's ray tracer) of the per-vertex albedo, times
+    # the base colour texture, bent by the normal map, as fxr draws them.
+    mat = bpy.data.materials.new("fxr")
+    mat.use_nodes = True
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    nodes.clear()
+    attr = nodes.new("ShaderNodeAttribute")
+    attr.attribute_name = "fxr_albedo"
+    diffuse = nodes.new("ShaderNodeBsdfDiffuse")
+    out = nodes.new("ShaderNodeOutputMaterial")
+    colour = attr.outputs["Color"]
+    if base:
+        tex = nodes.new("ShaderNodeTexImage")
+        tex.image, tex.interpolation, tex.extension = base, "Linear", "REPEAT"
+        mix = nodes.new("ShaderNodeMixRGB")
+        mix.blend_type = "MULTIPLY"
+        mix.inputs["Fac"].default_value = 1.0
+        links.new(colour, mix.inputs["Color1"])
+        links.new(tex.outputs["Color"], mix.inputs["Color2"])
+        colour = mix.outputs["Color"]
+    if normal:
+        tex = nodes.new("ShaderNodeTexImage")
+        tex.image, tex.interpolation, tex.extension = normal, "Linear", "REPEAT"
+        normal.colorspace_settings.name = "Non-Color"
+        bend = nodes.new("ShaderNodeNormalMap")
+        links.new(tex.outputs["Color"], bend.inputs["Color"])
+        links.new(bend.outputs["Normal"], diffuse.inputs["Normal"])
+    links.new(colour, diffuse.inputs["Color"])
+    links.new(diffuse.outputs["BSDF"], out.inputs["Surface"])
+    return mat
+
+
 albedo = mesh.attributes.new("fxr_albedo", "FLOAT_COLOR", "POINT")
-mat = bpy.data.materials.new("fxr")
-mat.use_nodes = True
-nodes, links = mat.node_tree.nodes, mat.node_tree.links
-nodes.clear()
-attr = nodes.new("ShaderNodeAttribute")
-attr.attribute_name = "fxr_albedo"
-diffuse = nodes.new("ShaderNodeBsdfDiffuse")
-out = nodes.new("ShaderNodeOutputMaterial")
-links.new(attr.outputs["Color"], diffuse.inputs["Color"])
-links.new(diffuse.outputs["BSDF"], out.inputs["Surface"])
-mesh.materials.clear()
-mesh.materials.append(mat)
+if any(base or normal for base, normal in looks):
+    for i, (base, normal) in enumerate(looks):  # replaced in place: each face keeps its slot
+        mesh.materials[i] = fxr_material(base, normal)
+else:
+    mesh.materials.clear()
+    mesh.materials.append(fxr_material(None, None))
 
 scene = bpy.context.scene
 scene.render.engine = "CYCLES"

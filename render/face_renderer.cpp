@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <numbers>
 #include <unordered_set>
@@ -71,6 +72,44 @@ FaceRenderer::FaceRenderer(const Character& character, const RenderConfig& confi
   albedo_skin_ = config_.palette[Material::Skin];
   albedo_ = vertex_albedo(appearance_, config_.palette);
   specular_ = vertex_specular(appearance_, config_.palette);
+  load_textures();
+  tint_textured(Vec3::Ones());
+}
+
+void FaceRenderer::load_textures() {
+  const Character& c = character_;
+  std::vector<int> used(c.textures.size(), 0);  // 1 base colour, 2 normal map
+  for (const VertexRange& p : c.parts) {
+    if (p.base_color_texture >= 0) used[size_t(p.base_color_texture)] |= 1;
+    if (p.normal_texture >= 0) used[size_t(p.normal_texture)] |= 2;
+  }
+  if (std::all_of(used.begin(), used.end(), [](int u) { return u == 0; })) return;
+  if (used.size() > size_t(std::numeric_limits<int16_t>::max())) throw Error("character: too many textures");
+  // A texture one part's colour and another's normals is kept twice (read two ways).
+  std::vector<std::array<int16_t, 2>> slot(c.textures.size(), {int16_t(-1), int16_t(-1)});
+  for (size_t i = 0; i < c.textures.size(); ++i) {
+    for (int kind = 0; kind < 2; ++kind) {
+      if (!(used[i] & (1 << kind))) continue;
+      Image img = decode_image(c.textures[i].bytes, c.identity + ": texture " + std::to_string(i));
+      slot[i][size_t(kind)] = static_cast<int16_t>(textures_.size());
+      textures_.push_back({img.width, img.height, kind == 0, std::move(img.rgb)});
+    }
+  }
+  // Per drawn triangle, from the part its first vertex is in.
+  for (const Triangle& t : tracer_.triangles()) {
+    const VertexRange& p = c.part_of(t[0]);
+    base_texture_.push_back(p.base_color_texture >= 0 ? slot[size_t(p.base_color_texture)][0] : int16_t(-1));
+    normal_texture_.push_back(p.normal_texture >= 0 ? slot[size_t(p.normal_texture)][1] : int16_t(-1));
+  }
+}
+
+void FaceRenderer::tint_textured(const Vec3& tint) {
+  // A textured part's colour is its texture's times the sample's skin tone
+  // against the configured one (1 without randomisation).
+  for (const VertexRange& p : character_.parts) {
+    if (p.base_color_texture < 0) continue;
+    std::fill_n(albedo_.begin() + p.first, p.count, tint);
+  }
 }
 
 std::vector<float> FaceRenderer::occlusion_of(std::span<const uint32_t> vertices, const Weights& weights) {
@@ -393,6 +432,7 @@ SceneState FaceRenderer::prepare(const Weights& weights, const Pose& pose, uint6
     p[Material::Lips] = config_.palette[Material::Lips].cwiseProduct(
         scene.skin.cwiseQuotient(config_.palette[Material::Skin]));
     albedo_ = vertex_albedo(appearance_, p);
+    tint_textured(scene.skin.cwiseQuotient(config_.palette[Material::Skin]));
     albedo_skin_ = scene.skin;
   }
   // Lights are fixed to the world; the head turns, so express them in its frame.
@@ -412,7 +452,9 @@ std::vector<uint8_t> FaceRenderer::hidden_vertices() const {
 
 Frame FaceRenderer::render(const Weights& weights, const Pose& pose, uint64_t seed) {
   SceneState state = prepare(weights, pose, seed);
-  const Surface surface{normals_, albedo_, specular_, ambient_, lash_triangle_, static_cast<float>(config_.lash_opacity)};
+  const Surface surface{normals_,       albedo_,         specular_,  ambient_,  lash_triangle_,
+                        static_cast<float>(config_.lash_opacity), base_texture_, normal_texture_,
+                        character_.uvs, positions_,      textures_};
   tracer_.render(camera(pose), state.lighting, surface, pool_, radiance_);
   // Exposure and white balance act on the light, before the sRGB curve.
 

@@ -105,6 +105,10 @@ class FaceRenderer {
   void build_occlusion(const Weights& weights);
   std::vector<float> occlusion_of(std::span<const uint32_t> vertices, const Weights& weights);
   void update_ambient(const Weights& weights);
+  // The character's textures the drawn parts use, decoded, and per drawn
+  // triangle which (base_texture_, normal_texture_; empty when none).
+  void load_textures();
+  void tint_textured(const Vec3& tint);
 
   const Character& character_;
   RenderConfig config_;
@@ -118,6 +122,8 @@ class FaceRenderer {
   std::vector<uint32_t> adjacency_offsets_, adjacency_;  // vertex -> drawn triangles
   std::array<std::vector<uint32_t>, 2> eye_vertices_;
   std::array<int, 8> gaze_targets_{};  // kEyeLookNames, side-major; -1 absent
+  std::vector<TextureMap> textures_;
+  std::vector<int16_t> base_texture_, normal_texture_;
   std::vector<uint8_t> lash_triangle_;  // per tracer triangle
   std::vector<Vec3> albedo_;
   std::vector<float> specular_;

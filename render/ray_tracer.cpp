@@ -40,7 +40,49 @@ void on_embree_error(void* message_out, RTCError, const char* message) {
   if (message_out && message) *static_cast<std::string*>(message_out) = message;
 }
 
+// The normal a tangent-space map sets at a hit: the frame's tangent runs
+// along +u and its bitangent along -v (glTF: the map's +Y is up in the image,
+// v grows downwards), both made orthogonal to the interpolated normal n.
+Eigen::Vector3f mapped_normal(const Eigen::Vector3f& n, const Triangle& t, const Surface& s, const Vec3& m) {
+  const Vec3 e1 = s.positions[t[1]] - s.positions[t[0]], e2 = s.positions[t[2]] - s.positions[t[0]];
+  const Eigen::Vector2f d1 = s.uvs[t[1]] - s.uvs[t[0]], d2 = s.uvs[t[2]] - s.uvs[t[0]];
+  const float det = d1.x() * d2.y() - d2.x() * d1.y();
+  if (std::abs(det) < 1e-12f) return n;  // degenerate uvs: no frame
+  Eigen::Vector3f tu = (e1 * d2.y() - e2 * d1.y()) / det, tv = (e2 * d1.x() - e1 * d2.x()) / det;
+  tu -= n.dot(tu) * n;
+  const float lu = tu.norm();
+  if (lu < 1e-12f) return n;
+  tu /= lu;
+  Eigen::Vector3f b = n.cross(tu);
+  if (b.dot(tv) > 0) b = -b;  // the bitangent points against +v
+  Eigen::Vector3f out = m.x() * tu + m.y() * b + m.z() * n;
+  const float l = out.norm();
+  return l > 1e-12f ? Eigen::Vector3f(out / l) : n;
+}
+
 }  // namespace
+
+Vec3 TextureMap::sample(const Eigen::Vector2f& uv) const {
+  // Texel centres at (i + 0.5) / width; wrap both ways (glTF's default sampler).
+  const float x = uv.x() * float(width) - 0.5f, y = uv.y() * float(height) - 0.5f;
+  const float fx = std::floor(x), fy = std::floor(y);
+  const float ax = x - fx, ay = y - fy;
+  auto wrap = [](long i, int n) { return static_cast<size_t>(((i % n) + n) % n); };
+  const long ix = static_cast<long>(fx), iy = static_cast<long>(fy);
+  const size_t x0 = wrap(ix, width), x1 = wrap(ix + 1, width), y0 = wrap(iy, height), y1 = wrap(iy + 1, height);
+  const size_t w = static_cast<size_t>(width);
+  static const std::array<float, 256> linear = [] {
+    std::array<float, 256> t{};
+    for (int i = 0; i < 256; ++i) t[size_t(i)] = decode_srgb(static_cast<uint8_t>(i));
+    return t;
+  }();
+  auto texel = [&](size_t tx, size_t ty) {
+    const uint8_t* p = rgb.data() + 3 * (ty * w + tx);
+    if (srgb) return Vec3(linear[p[0]], linear[p[1]], linear[p[2]]);
+    return Vec3(float(p[0]) / 127.5f - 1.0f, float(p[1]) / 127.5f - 1.0f, float(p[2]) / 127.5f - 1.0f);
+  };
+  return (1 - ay) * ((1 - ax) * texel(x0, y0) + ax * texel(x1, y0)) + ay * ((1 - ax) * texel(x0, y1) + ax * texel(x1, y1));
+}
 
 struct RayTracer::Impl {
   RTCDevice device = nullptr;
@@ -233,12 +275,20 @@ void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surfac
           const float u = rh.hit.u[i], v = rh.hit.v[i], w0 = 1 - u - v;
           Eigen::Vector3f n = w0 * s.normals[t[0]] + u * s.normals[t[1]] + v * s.normals[t[2]];
           n *= 1.0f / std::sqrt(n.squaredNorm());  // one division, not three
+          alb[size_t(i)] = w0 * s.albedo[t[0]] + u * s.albedo[t[1]] + v * s.albedo[t[2]];
+          if (!s.base_texture.empty()) {
+            const int16_t bt = s.base_texture[rh.hit.primID[i]], nt = s.normal_texture[rh.hit.primID[i]];
+            if (bt >= 0 || nt >= 0) {
+              const Eigen::Vector2f uv = w0 * s.uvs[t[0]] + u * s.uvs[t[1]] + v * s.uvs[t[2]];
+              if (bt >= 0) alb[size_t(i)] = alb[size_t(i)].cwiseProduct(s.textures[size_t(bt)].sample(uv));
+              if (nt >= 0) n = mapped_normal(n, t, s, s.textures[size_t(nt)].sample(uv));
+            }
+          }
           const Eigen::Vector3f& d = dirs[size_t(i)];
           if (n.dot(d) > 0) n = -n;  // shade the side we see (lashes are open strips)
           nrm[size_t(i)] = n;
           pos[size_t(i)] = origin + rh.ray.tfar[i] * d;
           dirs[size_t(i)] = d * (1.0f / std::sqrt(d.squaredNorm()));  // unit view ray for the highlight
-          alb[size_t(i)] = w0 * s.albedo[t[0]] + u * s.albedo[t[1]] + v * s.albedo[t[2]];
           spec[size_t(i)] = w0 * s.specular[t[0]] + u * s.specular[t[1]] + v * s.specular[t[2]];
           const float amb = s.ambient.empty()
                                 ? 1.0f
@@ -367,6 +417,11 @@ inline uint8_t lookup(const std::array<uint8_t, kSrgbTable>& t, float x) {
 }  // namespace
 
 uint8_t encode_srgb(float x) { return lookup(srgb_table(), x); }
+
+float decode_srgb(uint8_t c) {
+  const double x = c / 255.0;
+  return static_cast<float>(x <= 0.04045 ? x / 12.92 : std::pow((x + 0.055) / 1.055, 2.4));
+}
 
 void encode_srgb(std::span<const float> linear, uint8_t* out) {
   const auto& t = srgb_table();

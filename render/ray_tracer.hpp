@@ -29,6 +29,17 @@ struct Lighting {
   Backdrop backdrop() const { return {background, gradient, clutter}; }
 };
 
+// A texture as the tracer samples it: bilinear, repeating, row 0 at v = 0
+// (glTF's image orientation). Kept as bytes (a 4k map is 48 MB, not 200, in
+// each renderer) and decoded per tap.
+struct TextureMap {
+  int width = 0, height = 0;
+  bool srgb = true;          // a base colour (sRGB -> linear); else a normal map (byte -> [-1, 1])
+  std::vector<uint8_t> rgb;  // row-major, 3 bytes a texel
+  // Requires: rgb.size() == 3 * width * height > 0.
+  Vec3 sample(const Eigen::Vector2f& uv) const;
+};
+
 // Per-vertex shading inputs, interpolated across triangles.
 struct Surface {
   std::span<const Vec3> normals;
@@ -42,6 +53,14 @@ struct Surface {
   // with the background between them), the rest see what lies behind it.
   std::span<const uint8_t> hair{};
   float hair_opacity = 1.0f;
+  // Textures (an imported head's): per tracer triangle the texture its
+  // albedo is multiplied by and the normal map that bends its normal (-1:
+  // none), sampled at the interpolated uvs. Empty spans: untextured.
+  std::span<const int16_t> base_texture{};
+  std::span<const int16_t> normal_texture{};
+  std::span<const Eigen::Vector2f> uvs{};
+  std::span<const Vec3> positions{};  // for the normal maps' tangent frames
+  std::span<const TextureMap> textures{};
 };
 
 struct Hit {
@@ -101,5 +120,7 @@ class RayTracer {
 // >= 1 gives 255. Requires: `out` holds linear.size() bytes.
 uint8_t encode_srgb(float linear);
 void encode_srgb(std::span<const float> linear, uint8_t* out);
+// 8-bit sRGB -> linear [0,1] (the exact curve).
+float decode_srgb(uint8_t c);
 
 }  // namespace fxr::render

@@ -5,6 +5,7 @@
 
 #include <cstdio>
 #include <fstream>
+#include <tuple>
 
 #include "core/random.hpp"
 #include "face/detector.hpp"
@@ -86,6 +87,69 @@ TEST(BlenderBackend, MatchesEmbreeSilhouettesAndDetectedLandmarks) {
               "on average (worst frame %.2f px)\n",
               compared, worst_iou, mean_px, worst_px);
   EXPECT_LE(mean_px, 2.0);
+}
+
+TEST(BlenderBackend, DrawsTheCharactersTexturesAsEmbreeDoes) {
+  // The face part red on the subject's right, blue on the left (test_render's
+  // check), through Blender's own import of the file's texture.
+  const Character t = test::textured_ict(test::halves_png(64, 64, {200, 40, 40}, {40, 40, 200}));
+  const auto file = test::tmp_dir() / "textured_blender.glb";
+  save_character(t, file);
+  RenderConfig cfg;
+  cfg.width = cfg.height = 128;
+  FaceRenderer embree(t, cfg), geometry(t, cfg);
+  BlenderRenderer blender(geometry, file);
+  const std::vector<Frame> frames = blender.render({RenderRequest{}});
+  ASSERT_EQ(frames.size(), 1u);
+  const Frame e = embree.render({}, {});
+  for (const auto& [a, b, red] : {std::tuple{3, 31, true}, std::tuple{13, 35, false}}) {
+    const Eigen::Vector2f m = 0.5f * (e.landmarks.points[size_t(a)] + e.landmarks.points[size_t(b)]);
+    const int x = int(std::lround(m.x())), y = int(std::lround(m.y()));
+    const uint8_t* pe = e.image.at(x, y);
+    const uint8_t* pb = frames[0].image.at(x, y);
+    const int hi = red ? 0 : 2, lo = red ? 2 : 0;
+    EXPECT_GT(int(pb[hi]), int(pb[lo]) + 60) << (red ? "Blender: the right cheek is red" : "Blender: the left cheek is blue");
+    for (int ch = 0; ch < 3; ++ch) EXPECT_NEAR(int(pb[ch]), int(pe[ch]), 25) << "channel " << ch;
+  }
+  // The untextured parts keep fxr's colours: the scalp, just below the head's top.
+  const int x = cfg.width * 2 / 5;
+  int top = 0;
+  while (top < cfg.height - 1 && blender.coverage()[0][size_t(top) * size_t(cfg.width) + size_t(x)] < 128) ++top;
+  const uint8_t* pe = e.image.at(x, top + 3);
+  const uint8_t* pb = frames[0].image.at(x, top + 3);
+  for (int ch = 0; ch < 3; ++ch) EXPECT_NEAR(int(pb[ch]), int(pe[ch]), 25) << "scalp, channel " << ch;
+  EXPECT_LT(std::abs(int(pb[0]) - int(pb[2])), 60) << "the scalp is skin, neither red nor blue";
+
+  // Normal maps bend the shading the same way in both: tilted towards +u
+  // (the subject's left) and towards the map's +Y (up the image, against +v).
+  const std::string halves = test::halves_png(64, 64, {200, 40, 40}, {40, 40, 200});
+  for (const std::array<uint8_t, 3> tilt : {std::array<uint8_t, 3>{218, 128, 218}, std::array<uint8_t, 3>{128, 218, 218}}) {
+    const Character n = test::textured_ict(halves, test::halves_png(8, 8, tilt, tilt));
+    const auto nfile = test::tmp_dir() / "normal_blender.glb";
+    save_character(n, nfile);
+    FaceRenderer ne(n, cfg), ng(n, cfg);
+    BlenderRenderer nb(ng, nfile);
+    const Frame fe = ne.render({}, {}), fb = nb.render({RenderRequest{}})[0];
+    // The change of brightness over the image's halves (left / right, top /
+    // bottom) against the face without the map.
+    double de[2] = {0, 0}, db[2] = {0, 0};
+    for (int y = 0; y < cfg.height; ++y) {
+      for (int xx = 0; xx < cfg.width; ++xx) {
+        const size_t p = 3 * (size_t(y) * size_t(cfg.width) + size_t(xx));
+        if (blender.coverage()[0][p / 3] < 250) continue;
+        const int side = tilt[0] > 128 ? (xx < cfg.width / 2 ? 0 : 1) : (y < cfg.height / 2 ? 0 : 1);
+        for (int ch = 0; ch < 3; ++ch) {
+          de[side] += int(fe.image.rgb[p + size_t(ch)]) - int(e.image.rgb[p + size_t(ch)]);
+          db[side] += int(fb.image.rgb[p + size_t(ch)]) - int(frames[0].image.rgb[p + size_t(ch)]);
+        }
+      }
+    }
+    std::printf("normal map (%d,%d,%d): brightness change by half, Embree %.0f / %.0f, Blender %.0f / %.0f\n", tilt[0],
+                tilt[1], tilt[2], de[0], de[1], db[0], db[1]);
+    // Which half gains against the other says which way the normals turned.
+    EXPECT_GT(std::abs(de[0] - de[1]), 10000.0);
+    EXPECT_GT((de[0] - de[1]) * (db[0] - db[1]), 0.0) << "the normals turned the same way";
+  }
 }
 
 TEST(BlenderBackend, BadInputGetsOneClearLine) {

@@ -31,6 +31,14 @@ void expect_same_character(const Character& a, const Character& b) {
     EXPECT_EQ(a.parts[i].name, b.parts[i].name);
     EXPECT_EQ(a.parts[i].first, b.parts[i].first);
     EXPECT_EQ(a.parts[i].count, b.parts[i].count);
+    EXPECT_EQ(a.parts[i].base_color_texture, b.parts[i].base_color_texture);
+    EXPECT_EQ(a.parts[i].normal_texture, b.parts[i].normal_texture);
+  }
+  EXPECT_EQ(a.uvs, b.uvs);
+  ASSERT_EQ(a.textures.size(), b.textures.size());
+  for (size_t i = 0; i < a.textures.size(); ++i) {
+    EXPECT_EQ(a.textures[i].mime, b.textures[i].mime);
+    EXPECT_EQ(a.textures[i].bytes, b.textures[i].bytes);
   }
   for (size_t s = 0; s < 2; ++s) {
     EXPECT_EQ(a.eyes[s].centre, b.eyes[s].centre);
@@ -58,6 +66,31 @@ TEST(Gltf, ImportSaveLoadRoundTripIsExact) {
   // Same character, same bytes.
   EXPECT_EQ(character_to_glb(imported), character_to_glb(loaded));
   EXPECT_EQ(read_file(file), character_to_glb(test::ict())) << "CLI import and library import differ";
+}
+
+TEST(Gltf, TexturesAndTheirCoordinatesRoundTripAsTheyAre) {
+  const std::string base = test::halves_png(16, 8, {200, 40, 40}, {40, 40, 200});
+  const std::string normal = test::halves_png(4, 4, {128, 128, 255}, {218, 128, 218});
+  const Character c = test::textured_ict(base, normal);
+  const fs::path file = test::tmp_dir() / "textured.glb";
+  save_character(c, file);
+  const Character back = load_character(file);
+  expect_same_character(c, back);
+  ASSERT_EQ(back.textures.size(), 2u);
+  EXPECT_EQ(back.textures[0].bytes, base);  // the bytes the file was given, not re-encoded
+  EXPECT_EQ(back.parts[0].name, "face");
+  EXPECT_EQ(back.parts[0].base_color_texture, 0);
+  EXPECT_EQ(back.parts[0].normal_texture, 1);
+  EXPECT_EQ(character_to_glb(back), character_to_glb(c));
+  // An untextured character's file is what it was (datasets name it by hash).
+  EXPECT_EQ(character_to_glb(test::ict()), read_file(test::kCharacterFile));
+  // A part naming a texture the character lacks, or texture coordinates of the wrong count, are refused.
+  Character bad = c;
+  bad.parts[3].normal_texture = 7;
+  EXPECT_NE(test::error_of([&] { bad.validate(); }).find("names a missing texture"), std::string::npos);
+  bad = c;
+  bad.uvs.pop_back();
+  EXPECT_EQ(test::error_of([&] { bad.validate(); }), "texture coordinates are not one per vertex");
 }
 
 TEST(Gltf, CoefficientFileEqualsTheSameModeAndModesChangeTheFace) {

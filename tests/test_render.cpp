@@ -370,6 +370,56 @@ TEST(CameraLook, BackdropIsFlatWithoutShapesAndShowsItsShapes) {
   EXPECT_TRUE(draw_backdrop(flat.base, 0, r3).shapes.empty());
 }
 
+TEST(TextureMap, BilinearBetweenTexelCentresAndRepeating) {
+  // A normal map's bytes read as [-1, 1]: 0 -> -1, 255 -> 1.
+  const TextureMap t{2, 1, false, {0, 0, 0, 255, 255, 0}};
+  auto near = [](const Vec3& a, const Vec3& b) { return (a - b).norm() < 1e-5f; };
+  EXPECT_TRUE(near(t.sample({0.25f, 0.5f}), Vec3(-1, -1, -1)));  // texel 0's centre
+  EXPECT_TRUE(near(t.sample({0.75f, 0.5f}), Vec3(1, 1, -1)));    // texel 1's
+  EXPECT_TRUE(near(t.sample({0.5f, 0.5f}), Vec3(0, 0, -1)));
+  EXPECT_TRUE(near(t.sample({1.25f, 0.5f}), t.sample({0.25f, 0.5f})));  // repeats
+  EXPECT_TRUE(near(t.sample({0.0f, 0.5f}), Vec3(0, 0, -1)));           // the edge blends with the far side
+  // A base colour's are sRGB.
+  const TextureMap srgb{1, 1, true, {255, 0, 188}};
+  EXPECT_TRUE(near(srgb.sample({0.3f, 0.9f}), Vec3(1, 0, decode_srgb(188))));
+  EXPECT_NEAR(decode_srgb(188), 0.5f, 0.005f);
+  EXPECT_NEAR(decode_srgb(255), 1.0f, 1e-6f);
+  EXPECT_NEAR(decode_srgb(encode_srgb(0.2f)), 0.2f, 0.004f);
+}
+
+TEST_F(FaceRender, TexturesColourTheirPartAndNormalMapsBendItsShading) {
+  // The face part red on the subject's right (u < 0.5), blue on the left.
+  const std::string halves = test::halves_png(64, 64, {200, 40, 40}, {40, 40, 200});
+  const Character t = test::textured_ict(halves);
+  const Character flat = test::textured_ict(halves, test::halves_png(8, 8, {128, 128, 255}, {128, 128, 255}));
+  const Character tilted = test::textured_ict(halves, test::halves_png(8, 8, {218, 128, 218}, {218, 128, 218}));
+  FaceRenderer plain(c, config(256)), textured(t, config(256)), flat_r(flat, config(256)), tilted_r(tilted, config(256));
+  const Frame p = plain.render({}, {}), f = textured.render({}, {});
+  // A cheek: halfway between the jaw contour and the nose's wing.
+  auto cheek = [](const Frame& fr, int a, int b) {
+    const Eigen::Vector2f m = 0.5f * (fr.landmarks.points[size_t(a)] + fr.landmarks.points[size_t(b)]);
+    const uint8_t* px = fr.image.at(int(std::lround(m.x())), int(std::lround(m.y())));
+    return std::array<int, 3>{px[0], px[1], px[2]};
+  };
+  const auto right = cheek(f, 3, 31), left = cheek(f, 13, 35);  // the subject's right is the image's left
+  EXPECT_GT(right[0], right[2] + 60) << "the subject's right cheek is red";
+  EXPECT_GT(left[2], left[0] + 60) << "the subject's left cheek is blue";
+  for (const auto& skin : {cheek(p, 3, 31), cheek(p, 13, 35)}) EXPECT_GT(skin[0], skin[2]) << "untextured: skin on both";
+  // A flat normal map changes nothing; one tilted 45 degrees changes the shading, not the colours' order.
+  const Frame fl = flat_r.render({}, {}), ti = tilted_r.render({}, {});
+  int worst = 0;
+  double moved = 0;
+  for (size_t i = 0; i < f.image.rgb.size(); ++i) {
+    worst = std::max(worst, std::abs(int(fl.image.rgb[i]) - int(f.image.rgb[i])));
+    moved += std::abs(int(ti.image.rgb[i]) - int(f.image.rgb[i]));
+  }
+  EXPECT_LE(worst, 2);
+  EXPECT_GT(moved / double(f.image.rgb.size()), 1.0);
+  EXPECT_GT(cheek(ti, 13, 35)[2], cheek(ti, 13, 35)[0] + 30);
+  // Same inputs, same bytes.
+  EXPECT_EQ(textured.render({}, {}).image.rgb, f.image.rgb);
+}
+
 TEST_F(FaceRender, WeightZeroRendersTheNeutralAndOnlyHelpersAreHidden) {
   FaceRenderer r(c, config(96));
   const size_t jaw = *c.find_target("jawOpen");

@@ -144,6 +144,79 @@ int add_floats(tinygltf::Model& m, const std::vector<float>& v, int type, size_t
   return static_cast<int>(m.accessors.size()) - 1;
 }
 
+TEST(GltfImport, TexturesComeAlongAsTheFileHasThem) {
+  const std::string png = test::halves_png(16, 16, {200, 40, 40}, {40, 40, 200});
+  const fs::path file = foreign_ict("textured.glb", [&](tinygltf::Model& m) {
+    // Planar coordinates of the file's own positions (before its node's transform).
+    const int pos = m.meshes[0].primitives[0].attributes.at("POSITION");
+    std::vector<float> xyz;
+    {
+      const auto& a = m.accessors[size_t(pos)];
+      const auto& v = m.bufferViews[size_t(a.bufferView)];
+      const auto* f = reinterpret_cast<const float*>(m.buffers[0].data.data() + v.byteOffset + a.byteOffset);
+      xyz.assign(f, f + 3 * a.count);
+    }
+    const size_t n = xyz.size() / 3;
+    std::vector<float> uv(2 * n);
+    for (size_t v = 0; v < n; ++v) {
+      uv[2 * v] = 0.5f + 2.5f * xyz[3 * v];
+      uv[2 * v + 1] = 0.5f - 2.5f * xyz[3 * v + 1];
+    }
+    const int a = add_floats(m, uv, TINYGLTF_TYPE_VEC2, n);
+    for (auto& p : m.meshes[0].primitives) p.attributes["TEXCOORD_0"] = a;
+    auto& buf = m.buffers[0].data;
+    while (buf.size() % 4) buf.push_back(0);
+    tinygltf::BufferView view;
+    view.buffer = 0;
+    view.byteOffset = buf.size();
+    view.byteLength = png.size();
+    buf.insert(buf.end(), png.begin(), png.end());
+    m.bufferViews.push_back(view);
+    tinygltf::Image image;
+    image.mimeType = "image/png";
+    image.bufferView = static_cast<int>(m.bufferViews.size()) - 1;
+    m.images.push_back(image);
+    tinygltf::Texture tex, webp;
+    tex.source = 0;
+    webp.source = -1;  // the WebP image named only through its extension
+    webp.extensions["EXT_texture_webp"] = Value(Value::Object{{"source", Value(0)}});
+    m.extensionsUsed.push_back("EXT_texture_webp");
+    m.textures = {tex, webp};
+    for (auto& mat : m.materials) {
+      if (mat.name == "Skin_Head") mat.pbrMetallicRoughness.baseColorTexture.index = 0;
+      if (mat.name == "Teeth") mat.pbrMetallicRoughness.baseColorTexture.index = 1;
+    }
+  });
+  GltfImportReport report;
+  const Character c = import_gltf(file, {}, report);
+  ASSERT_EQ(c.textures.size(), 1u);
+  EXPECT_EQ(c.textures[0].mime, "image/png");
+  EXPECT_EQ(c.textures[0].bytes, png);
+  ASSERT_EQ(c.uvs.size(), c.vertex_count());
+  const VertexRange* face = c.find_part("face");
+  ASSERT_TRUE(face);
+  EXPECT_EQ(face->base_color_texture, 0);
+  EXPECT_EQ(face->normal_texture, -1);
+  EXPECT_EQ(c.find_part("teeth")->base_color_texture, -1);
+  // Each vertex keeps its own coordinates: u - 2.5 x and v + 2.5 y are one
+  // constant over the face (the import only moved and turned the head back).
+  const uint32_t v0 = face->first;
+  float worst = 0;
+  for (uint32_t v = face->first; v < face->first + face->count; ++v) {
+    worst = std::max(worst, std::abs((c.uvs[v].x() - 2.5f * c.neutral[v].x()) - (c.uvs[v0].x() - 2.5f * c.neutral[v0].x())));
+    worst = std::max(worst, std::abs((c.uvs[v].y() + 2.5f * c.neutral[v].y()) - (c.uvs[v0].y() + 2.5f * c.neutral[v0].y())));
+  }
+  EXPECT_LT(worst, 1e-4f);
+  bool listed = false, noted = false;
+  for (const auto& p : report.parts) listed |= p.starts_with("face <- ") && p.ends_with("base colour texture 0");
+  for (const auto& n : report.notes) noted |= n == "textures: material 'Teeth' base colour: its image is in an extension's format (WebP, KTX2): left out";
+  EXPECT_TRUE(listed);
+  EXPECT_TRUE(noted);
+  // An untextured file brings no coordinates.
+  GltfImportReport plain_report;
+  EXPECT_TRUE(import_gltf(foreign_ict("plain.glb"), {}, plain_report).uvs.empty());
+}
+
 TEST(GltfImport, SkinsPoseAtTheStoredPoseAndVrmPresetsName) {
   // A skinned head: the mesh node's own transform must not apply (glTF
   // 3.7.3); each vertex follows its joints: half on a joint 10 cm up, half on

@@ -130,6 +130,15 @@ void run_info(const InfoArgs& a) {
   std::printf("parts:");
   for (const auto& p : c.parts) std::printf(" %s[%u+%u]", p.name.c_str(), p.first, p.count);
   std::printf("\n");
+  std::printf("textures: %zu\n", c.textures.size());
+  for (size_t i = 0; i < c.textures.size(); ++i) {
+    std::string uses;
+    for (const auto& p : c.parts) {
+      if (p.base_color_texture == static_cast<int>(i)) uses += " " + p.name + " (base colour)";
+      if (p.normal_texture == static_cast<int>(i)) uses += " " + p.name + " (normal map)";
+    }
+    std::printf("  %zu: %s, %zu bytes:%s\n", i, c.textures[i].mime.c_str(), c.textures[i].bytes.size(), uses.c_str());
+  }
 }
 
 struct LandmarksArgs {

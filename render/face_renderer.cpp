@@ -92,7 +92,7 @@ void FaceRenderer::load_textures() {
       if (!(used[i] & (1 << kind))) continue;
       Image img = decode_image(c.textures[i].bytes, c.identity + ": texture " + std::to_string(i));
       slot[i][size_t(kind)] = static_cast<int16_t>(textures_.size());
-      textures_.push_back({img.width, img.height, kind == 0, std::move(img.rgb)});
+      textures_.push_back(TextureMap::build(img.width, img.height, kind == 0, std::move(img.rgb)));
     }
   }
   // Per drawn triangle, from the part its first vertex is in.

@@ -62,26 +62,61 @@ Eigen::Vector3f mapped_normal(const Eigen::Vector3f& n, const Triangle& t, const
 
 }  // namespace
 
-Vec3 TextureMap::sample(const Eigen::Vector2f& uv) const {
-  // Texel centres at (i + 0.5) / width; wrap both ways (glTF's default sampler).
-  const float x = uv.x() * float(width) - 0.5f, y = uv.y() * float(height) - 0.5f;
-  const float fx = std::floor(x), fy = std::floor(y);
-  const float ax = x - fx, ay = y - fy;
-  auto wrap = [](long i, int n) { return static_cast<size_t>(((i % n) + n) % n); };
-  const long ix = static_cast<long>(fx), iy = static_cast<long>(fy);
-  const size_t x0 = wrap(ix, width), x1 = wrap(ix + 1, width), y0 = wrap(iy, height), y1 = wrap(iy + 1, height);
-  const size_t w = static_cast<size_t>(width);
+TextureMap TextureMap::build(int width, int height, bool srgb, std::vector<uint8_t> rgb) {
+  FXR_CHECK(width > 0 && height > 0 && rgb.size() == 3 * size_t(width) * size_t(height));
+  TextureMap t;
+  t.srgb = srgb;
+  t.levels.push_back({width, height, std::move(rgb)});
+  while (t.levels.back().width > 1 || t.levels.back().height > 1) {
+    const Level& a = t.levels.back();
+    Level b{std::max(1, a.width / 2), std::max(1, a.height / 2), {}};
+    b.rgb.resize(3 * size_t(b.width) * size_t(b.height));
+    for (int y = 0; y < b.height; ++y) {
+      for (int x = 0; x < b.width; ++x) {
+        for (int ch = 0; ch < 3; ++ch) {
+          int sum = 0;  // the 2 x 2 block above (its edge repeated on an odd size)
+          for (int k = 0; k < 4; ++k) {
+            const int sx = std::min(a.width - 1, 2 * x + (k & 1)), sy = std::min(a.height - 1, 2 * y + (k >> 1));
+            sum += a.rgb[3 * (size_t(sy) * size_t(a.width) + size_t(sx)) + size_t(ch)];
+          }
+          b.rgb[3 * (size_t(y) * size_t(b.width) + size_t(x)) + size_t(ch)] = static_cast<uint8_t>((sum + 2) / 4);
+        }
+      }
+    }
+    t.levels.push_back(std::move(b));
+  }
+  return t;
+}
+
+Vec3 TextureMap::sample(const Eigen::Vector2f& uv, float lod) const {
   static const std::array<float, 256> linear = [] {
-    std::array<float, 256> t{};
-    for (int i = 0; i < 256; ++i) t[size_t(i)] = decode_srgb(static_cast<uint8_t>(i));
-    return t;
+    std::array<float, 256> table{};
+    for (int i = 0; i < 256; ++i) table[size_t(i)] = decode_srgb(static_cast<uint8_t>(i));
+    return table;
   }();
-  auto texel = [&](size_t tx, size_t ty) {
-    const uint8_t* p = rgb.data() + 3 * (ty * w + tx);
-    if (srgb) return Vec3(linear[p[0]], linear[p[1]], linear[p[2]]);
-    return Vec3(float(p[0]) / 127.5f - 1.0f, float(p[1]) / 127.5f - 1.0f, float(p[2]) / 127.5f - 1.0f);
+  auto bilinear = [&](const Level& l) {
+    // Texel centres at (i + 0.5) / width; wrap both ways (glTF's default sampler).
+    const float x = uv.x() * float(l.width) - 0.5f, y = uv.y() * float(l.height) - 0.5f;
+    const float fx = std::floor(x), fy = std::floor(y);
+    const float ax = x - fx, ay = y - fy;
+    auto wrap = [](long i, int n) { return static_cast<size_t>(((i % n) + n) % n); };
+    const long ix = static_cast<long>(fx), iy = static_cast<long>(fy);
+    const size_t x0 = wrap(ix, l.width), x1 = wrap(ix + 1, l.width), y0 = wrap(iy, l.height), y1 = wrap(iy + 1, l.height);
+    const size_t w = static_cast<size_t>(l.width);
+    auto texel = [&](size_t tx, size_t ty) {
+      const uint8_t* p = l.rgb.data() + 3 * (ty * w + tx);
+      if (srgb) return Vec3(linear[p[0]], linear[p[1]], linear[p[2]]);
+      return Vec3(float(p[0]) / 127.5f - 1.0f, float(p[1]) / 127.5f - 1.0f, float(p[2]) / 127.5f - 1.0f);
+    };
+    return Vec3((1 - ay) * ((1 - ax) * texel(x0, y0) + ax * texel(x1, y0)) +
+                ay * ((1 - ax) * texel(x0, y1) + ax * texel(x1, y1)));
   };
-  return (1 - ay) * ((1 - ax) * texel(x0, y0) + ax * texel(x1, y0)) + ay * ((1 - ax) * texel(x0, y1) + ax * texel(x1, y1));
+  const float top = float(levels.size() - 1);
+  const float at = std::clamp(std::isfinite(lod) ? lod : 0.0f, 0.0f, top);
+  const auto lo = static_cast<size_t>(at);
+  const float f = at - float(lo);
+  if (f == 0 || lo + 1 >= levels.size()) return bilinear(levels[lo]);
+  return (1 - f) * bilinear(levels[lo]) + f * bilinear(levels[lo + 1]);
 }
 
 struct RayTracer::Impl {
@@ -280,8 +315,19 @@ void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surfac
             const int16_t bt = s.base_texture[rh.hit.primID[i]], nt = s.normal_texture[rh.hit.primID[i]];
             if (bt >= 0 || nt >= 0) {
               const Eigen::Vector2f uv = w0 * s.uvs[t[0]] + u * s.uvs[t[1]] + v * s.uvs[t[2]];
-              if (bt >= 0) alb[size_t(i)] = alb[size_t(i)].cwiseProduct(s.textures[size_t(bt)].sample(uv));
-              if (nt >= 0) n = mapped_normal(n, t, s, s.textures[size_t(nt)].sample(uv));
+              // The pixel's footprint in texels: its size on the surface (depth / focal)
+              // times the triangle's texels per metre.
+              const float world2 = (s.positions[t[1]] - s.positions[t[0]]).cross(s.positions[t[2]] - s.positions[t[0]]).norm();
+              const Eigen::Vector2f d1 = s.uvs[t[1]] - s.uvs[t[0]], d2 = s.uvs[t[2]] - s.uvs[t[0]];
+              const float uv2 = std::abs(d1.x() * d2.y() - d2.x() * d1.y());
+              const float footprint = rh.ray.tfar[i] * inv_f * std::sqrt(uv2 / std::max(world2, 1e-20f));
+              auto look_up = [&](int16_t k) {
+                const TextureMap& m = s.textures[size_t(k)];
+                const float texels = footprint * std::sqrt(float(m.levels[0].width) * float(m.levels[0].height));
+                return m.sample(uv, std::log2(std::max(texels, 1e-6f)));
+              };
+              if (bt >= 0) alb[size_t(i)] = alb[size_t(i)].cwiseProduct(look_up(bt));
+              if (nt >= 0) n = mapped_normal(n, t, s, look_up(nt));
             }
           }
           const Eigen::Vector3f& d = dirs[size_t(i)];

@@ -29,15 +29,23 @@ struct Lighting {
   Backdrop backdrop() const { return {background, gradient, clutter}; }
 };
 
-// A texture as the tracer samples it: bilinear, repeating, row 0 at v = 0
-// (glTF's image orientation). Kept as bytes (a 4k map is 48 MB, not 200, in
-// each renderer) and decoded per tap.
+// A texture as the tracer samples it: repeating, row 0 at v = 0 (glTF's
+// image orientation), with box-filtered mip levels so that a 2k map seen at
+// 256 px is its average, not a sparkle of single texels. Kept as bytes (a 4k
+// map is 64 MB with its levels, not 270, in each renderer), decoded per tap.
 struct TextureMap {
-  int width = 0, height = 0;
-  bool srgb = true;          // a base colour (sRGB -> linear); else a normal map (byte -> [-1, 1])
-  std::vector<uint8_t> rgb;  // row-major, 3 bytes a texel
+  struct Level {
+    int width = 0, height = 0;
+    std::vector<uint8_t> rgb;  // row-major, 3 bytes a texel
+  };
+  bool srgb = true;           // a base colour (sRGB -> linear); else a normal map (byte -> [-1, 1])
+  std::vector<Level> levels;  // [0] the image, then each half the last, down to 1 x 1
+
   // Requires: rgb.size() == 3 * width * height > 0.
-  Vec3 sample(const Eigen::Vector2f& uv) const;
+  static TextureMap build(int width, int height, bool srgb, std::vector<uint8_t> rgb);
+  // Bilinear within a level, linear between two: `lod` is log2 of the
+  // level-0 texels one pixel covers (<= 0: the image itself).
+  Vec3 sample(const Eigen::Vector2f& uv, float lod = 0) const;
 };
 
 // Per-vertex shading inputs, interpolated across triangles.

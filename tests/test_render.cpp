@@ -372,7 +372,7 @@ TEST(CameraLook, BackdropIsFlatWithoutShapesAndShowsItsShapes) {
 
 TEST(TextureMap, BilinearBetweenTexelCentresAndRepeating) {
   // A normal map's bytes read as [-1, 1]: 0 -> -1, 255 -> 1.
-  const TextureMap t{2, 1, false, {0, 0, 0, 255, 255, 0}};
+  const TextureMap t = TextureMap::build(2, 1, false, {0, 0, 0, 255, 255, 0});
   auto near = [](const Vec3& a, const Vec3& b) { return (a - b).norm() < 1e-5f; };
   EXPECT_TRUE(near(t.sample({0.25f, 0.5f}), Vec3(-1, -1, -1)));  // texel 0's centre
   EXPECT_TRUE(near(t.sample({0.75f, 0.5f}), Vec3(1, 1, -1)));    // texel 1's
@@ -380,8 +380,22 @@ TEST(TextureMap, BilinearBetweenTexelCentresAndRepeating) {
   EXPECT_TRUE(near(t.sample({1.25f, 0.5f}), t.sample({0.25f, 0.5f})));  // repeats
   EXPECT_TRUE(near(t.sample({0.0f, 0.5f}), Vec3(0, 0, -1)));           // the edge blends with the far side
   // A base colour's are sRGB.
-  const TextureMap srgb{1, 1, true, {255, 0, 188}};
+  const TextureMap srgb = TextureMap::build(1, 1, true, {255, 0, 188});
   EXPECT_TRUE(near(srgb.sample({0.3f, 0.9f}), Vec3(1, 0, decode_srgb(188))));
+  // Mip levels: a 4 x 2 checker of 0 / 255 averages to 128 one level up, and
+  // a pixel covering two texels reads halfway between the two levels.
+  std::vector<uint8_t> checker;
+  for (int k = 0; k < 8; ++k) checker.insert(checker.end(), 3, static_cast<uint8_t>(((k % 4) + k / 4) % 2 ? 255 : 0));
+  const TextureMap m = TextureMap::build(4, 2, false, checker);
+  ASSERT_EQ(m.levels.size(), 3u);  // 4 x 2, 2 x 1, 1 x 1
+  EXPECT_EQ(m.levels[1].width, 2);
+  EXPECT_EQ(m.levels[1].height, 1);
+  EXPECT_EQ(m.levels[1].rgb[0], 128);
+  const Eigen::Vector2f centre(0.125f, 0.25f);  // texel (0, 0): 0 -> -1
+  EXPECT_TRUE(near(m.sample(centre, 0), Vec3::Constant(-1)));
+  EXPECT_NEAR(m.sample(centre, 1)[0], 128 / 127.5f - 1, 1e-5f);
+  EXPECT_NEAR(m.sample(centre, 0.5f)[0], 0.5f * (-1 + 128 / 127.5f - 1), 1e-5f);
+  EXPECT_NEAR(m.sample(centre, 40)[0], m.levels[2].rgb[0] / 127.5f - 1, 1e-5f);  // beyond the last: the last
   EXPECT_NEAR(decode_srgb(188), 0.5f, 0.005f);
   EXPECT_NEAR(decode_srgb(255), 1.0f, 1e-6f);
   EXPECT_NEAR(decode_srgb(encode_srgb(0.2f)), 0.2f, 0.004f);

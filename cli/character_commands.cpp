@@ -18,6 +18,7 @@
 #include "face/detector.hpp"
 #include "rig/identity.hpp"
 #include "rig/landmarks.hpp"
+#include "rig/skin.hpp"
 
 namespace fxr::cli {
 namespace {
@@ -164,17 +165,34 @@ void run_landmarks(const LandmarksArgs& a) {
   spdlog::info("wrote {}", a.out);
 }
 
+struct SkinArgs {
+  std::string character, out;
+  rig::SkinOptions options;
+};
+
+void run_skin(const SkinArgs& a) {
+  check_writable(a.out);
+  const auto t0 = std::chrono::steady_clock::now();
+  const Character c = rig::with_painted_skin(load_character(a.character), a.options);
+  save_character(c, a.out);
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  spdlog::info("wrote {}: skin painted at {}x{} (seed {}), base colour {} KB, normal map {} KB ({:.1f} s)", a.out,
+               a.options.width, a.options.height, a.options.seed, c.textures[0].bytes.size() / 1024,
+               c.textures[1].bytes.size() / 1024, s);
+}
+
 }  // namespace
 
 struct CharacterCommands::Args {
   ImportArgs import;
   InfoArgs info;
   LandmarksArgs landmarks;
+  SkinArgs skin;
 };
 
 CharacterCommands::CharacterCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
   Args& a = *args_;
-  auto* character = app.add_subcommand("character", "Character files (import, info, landmarks)");
+  auto* character = app.add_subcommand("character", "Character files (import, info, landmarks, skin)");
   character->require_subcommand(1);
   auto* imp = character->add_subcommand(
       "import", "Import ICT-FaceKit, or any glTF/GLB/VRM head with morph targets, into an fxr character (.glb)");
@@ -213,6 +231,24 @@ CharacterCommands::CharacterCommands(CLI::App& app) : args_(std::make_unique<Arg
   lm->add_option("--landmarks", a.landmarks.landmarks, "JSON overriding points by vertex id (see import --landmarks)");
   lm->add_option("--preview", a.landmarks.preview, "PNG of three views with the landmarks drawn (and dlib's)");
   lm->callback([&] { run_landmarks(a.landmarks); });
+  auto* skin = character->add_subcommand(
+      "skin", "Paint a skin texture and normal map on a character without textures (ICT): mottling, redness, pores, brow strands");
+  skin->add_option("character", a.skin.character, "Character .glb")->required();
+  skin->add_option("-o,--output", a.skin.out, "Write the painted character here")->required();
+  skin->add_option("--seed", a.skin.options.seed, "Seed of the skin's noise")->capture_default_str();
+  skin->add_option("--width", a.skin.options.width, "Texels around the head")->capture_default_str()->check(CLI::Range(64, 8192));
+  skin->add_option("--height", a.skin.options.height, "Texels from the head's top to the neck")->capture_default_str()->check(CLI::Range(64, 8192));
+  skin->add_option("--mottling", a.skin.options.mottling, "Relative colour variation over ~2 cm and ~6 mm")
+      ->capture_default_str()->check(number(0, 1));
+  skin->add_option("--redness", a.skin.options.redness, "Extra red about the nose tip and cheeks")
+      ->capture_default_str()->check(number(0, 1));
+  skin->add_option("--pores", a.skin.options.pores, "Relative colour variation at ~0.5 mm")
+      ->capture_default_str()->check(number(0, 1));
+  skin->add_option("--strands", a.skin.options.strands, "Relative colour variation of the brows' strands")
+      ->capture_default_str()->check(number(0, 1));
+  skin->add_option("--relief", a.skin.options.relief, "Normal map strength (0: a flat map)")
+      ->capture_default_str()->check(number(0, 4));
+  skin->callback([&] { run_skin(a.skin); });
 
 }
 

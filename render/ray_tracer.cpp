@@ -48,7 +48,9 @@ Eigen::Vector3f mapped_normal(const Eigen::Vector3f& n, const Triangle& t, const
   const Eigen::Vector2f d1 = s.uvs[t[1]] - s.uvs[t[0]], d2 = s.uvs[t[2]] - s.uvs[t[0]];
   const float det = d1.x() * d2.y() - d2.x() * d1.y();
   if (std::abs(det) < 1e-12f) return n;  // degenerate uvs: no frame
-  Eigen::Vector3f tu = (e1 * d2.y() - e2 * d1.y()) / det, tv = (e2 * d1.x() - e1 * d2.x()) / det;
+  // Only the directions matter: no division by det, just its sign.
+  const float sign = det > 0 ? 1.0f : -1.0f;
+  Eigen::Vector3f tu = sign * (e1 * d2.y() - e2 * d1.y()), tv = sign * (e2 * d1.x() - e1 * d2.x());
   tu -= n.dot(tu) * n;
   const float lu = tu.norm();
   if (lu < 1e-12f) return n;
@@ -88,25 +90,39 @@ TextureMap TextureMap::build(int width, int height, bool srgb, std::vector<uint8
   return t;
 }
 
+namespace {
+// 8-bit sRGB to linear, once for all textures (a static table, not a
+// function-local one with its guard on every tap).
+const std::array<float, 256> kSrgbToLinear = [] {
+  std::array<float, 256> table{};
+  for (int i = 0; i < 256; ++i) table[size_t(i)] = decode_srgb(static_cast<uint8_t>(i));
+  return table;
+}();
+
+// A normal map's byte to [-1, 1] (a table: no division per tap).
+const std::array<float, 256> kByteToSigned = [] {
+  std::array<float, 256> table{};
+  for (int i = 0; i < 256; ++i) table[size_t(i)] = float(i) / 127.5f - 1.0f;
+  return table;
+}();
+
+// i modulo n into [0, n): the division only for coordinates off the image.
+inline size_t wrap(long i, int n) { return i >= 0 && i < n ? size_t(i) : size_t(((i % n) + n) % n); }
+}  // namespace
+
 Vec3 TextureMap::sample(const Eigen::Vector2f& uv, float lod) const {
-  static const std::array<float, 256> linear = [] {
-    std::array<float, 256> table{};
-    for (int i = 0; i < 256; ++i) table[size_t(i)] = decode_srgb(static_cast<uint8_t>(i));
-    return table;
-  }();
   auto bilinear = [&](const Level& l) {
     // Texel centres at (i + 0.5) / width; wrap both ways (glTF's default sampler).
     const float x = uv.x() * float(l.width) - 0.5f, y = uv.y() * float(l.height) - 0.5f;
     const float fx = std::floor(x), fy = std::floor(y);
     const float ax = x - fx, ay = y - fy;
-    auto wrap = [](long i, int n) { return static_cast<size_t>(((i % n) + n) % n); };
     const long ix = static_cast<long>(fx), iy = static_cast<long>(fy);
     const size_t x0 = wrap(ix, l.width), x1 = wrap(ix + 1, l.width), y0 = wrap(iy, l.height), y1 = wrap(iy + 1, l.height);
     const size_t w = static_cast<size_t>(l.width);
     auto texel = [&](size_t tx, size_t ty) {
       const uint8_t* p = l.rgb.data() + 3 * (ty * w + tx);
-      if (srgb) return Vec3(linear[p[0]], linear[p[1]], linear[p[2]]);
-      return Vec3(float(p[0]) / 127.5f - 1.0f, float(p[1]) / 127.5f - 1.0f, float(p[2]) / 127.5f - 1.0f);
+      const std::array<float, 256>& to = srgb ? kSrgbToLinear : kByteToSigned;
+      return Vec3(to[p[0]], to[p[1]], to[p[2]]);
     };
     return Vec3((1 - ay) * ((1 - ax) * texel(x0, y0) + ax * texel(x1, y0)) +
                 ay * ((1 - ax) * texel(x0, y1) + ax * texel(x1, y1)));

@@ -51,7 +51,14 @@ function finish(code, out) {
   finished = true;
   process.stdout.write(JSON.stringify(out) + '\n');
   chrome.on('exit', () => {
-    fs.rmSync(profile, { recursive: true, force: true });
+    // Chromium's helper processes may still be writing the profile when the
+    // browser itself has exited (seen under load: ENOTEMPTY): retry, and a
+    // profile left in /tmp never fails the page's check.
+    try {
+      fs.rmSync(profile, { recursive: true, force: true, maxRetries: 10, retryDelay: 100 });
+    } catch (e) {
+      process.stderr.write(`page_check: left ${profile}: ${e.code || e.message}\n`);
+    }
     process.exit(code);
   });
   chrome.kill();

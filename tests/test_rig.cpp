@@ -12,6 +12,8 @@
 #include "face/detector.hpp"
 #include "rig/identity.hpp"
 #include "rig/landmarks.hpp"
+#include "rig/skin.hpp"
+#include "render/face_renderer.hpp"
 #include "test_util.hpp"
 
 namespace fxr {
@@ -215,6 +217,65 @@ TEST(GltfImport, TexturesComeAlongAsTheFileHasThem) {
   // An untextured file brings no coordinates.
   GltfImportReport plain_report;
   EXPECT_TRUE(import_gltf(foreign_ict("plain.glb"), {}, plain_report).uvs.empty());
+}
+
+TEST(PaintedSkin, TexturesTheSkinKeepsItsPaintAndRepeatsBySeed) {
+  const Character& c = test::ict();
+  rig::SkinOptions o;
+  o.width = 1024;
+  o.height = 512;
+  const Character s = rig::with_painted_skin(c, o);
+  ASSERT_EQ(s.textures.size(), 2u);
+  ASSERT_EQ(s.uvs.size(), c.vertex_count());
+  for (const char* part : {"face", "head_neck"}) {
+    EXPECT_EQ(s.find_part(part)->base_color_texture, 0) << part;
+    EXPECT_EQ(s.find_part(part)->normal_texture, 1) << part;
+  }
+  EXPECT_EQ(s.find_part("teeth")->base_color_texture, -1);
+  EXPECT_EQ(character_to_glb(rig::with_painted_skin(c, o)), character_to_glb(s)) << "same seed, same bytes";
+  rig::SkinOptions other = o;
+  other.seed = 2;
+  EXPECT_NE(rig::with_painted_skin(c, other).textures[0].bytes, s.textures[0].bytes);
+
+  // Drawn, the painted face keeps the painted colours on average (skin,
+  // redder lips) and has a texture where the plain one is smooth.
+  render::RenderConfig cfg;
+  cfg.width = cfg.height = 512;
+  render::FaceRenderer plain(c, cfg), painted(s, cfg);
+  const render::Frame p = plain.render({}, {}), f = painted.render({}, {});
+  auto patch = [](const render::Frame& fr, const Eigen::Vector2f& at, int half) {
+    std::array<double, 3> mean{};
+    double sum = 0, sum2 = 0;
+    int m = 0;
+    for (int y = int(at.y()) - half; y <= int(at.y()) + half; ++y) {
+      for (int x = int(at.x()) - half; x <= int(at.x()) + half; ++x) {
+        const uint8_t* px = fr.image.at(x, y);
+        for (int ch = 0; ch < 3; ++ch) mean[size_t(ch)] += px[ch];
+        const double lum = 0.3 * px[0] + 0.59 * px[1] + 0.11 * px[2];
+        sum += lum;
+        sum2 += lum * lum;
+        ++m;
+      }
+    }
+    for (auto& x : mean) x /= m;
+    return std::pair{mean, std::sqrt(std::max(0.0, sum2 / m - (sum / m) * (sum / m)))};
+  };
+  const auto& lm = p.landmarks.points;
+  const Eigen::Vector2f cheek = 0.5f * (lm[13] + lm[35]), lip = 0.5f * (lm[57] + lm[66]),
+                        forehead = lm[27] + 0.9f * (lm[27] - lm[30]);
+  for (const auto& [at, what] : {std::pair{cheek, "cheek"}, std::pair{forehead, "forehead"}}) {
+    const auto [pm, ps] = patch(p, at, 3);
+    const auto [fm, fs] = patch(f, at, 3);
+    for (size_t ch = 0; ch < 3; ++ch) EXPECT_NEAR(fm[ch], pm[ch], 14) << what << " channel " << ch;
+  }
+  for (const render::Frame* fr : {&p, &f}) {
+    const auto [lip_mean, lip_std] = patch(*fr, lip, 1);
+    const auto [cheek_mean, cheek_std] = patch(*fr, cheek, 1);
+    EXPECT_GT(lip_mean[0] - lip_mean[1], cheek_mean[0] - cheek_mean[1] + 10) << "lips redder than the cheek";
+  }
+  EXPECT_GT(patch(f, forehead, 12).second, 1.5 * patch(p, forehead, 12).second) << "the painted forehead has a texture";
+  // A character with textures keeps them.
+  EXPECT_NE(test::error_of([&] { rig::with_painted_skin(s, o); }).find("has textures of its own"), std::string::npos);
 }
 
 TEST(GltfImport, SkinsPoseAtTheStoredPoseAndVrmPresetsName) {

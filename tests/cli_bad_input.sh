@@ -60,6 +60,12 @@ expect_error "unwritable import output" "does not exist" "" -- "$fxr" character 
 
 p=$work/out.png
 expect_error "missing character" "no such file" "$p" -- "$fxr" render --character "$work/nope.glb" -o "$p"
+s="$work/skin.glb"
+expect_error "skin of a missing character" "no such file" "$s" -- "$fxr" character skin "$work/nope.glb" -o "$s"
+expect_error "skin texture too small" "--width" "$s" -- "$fxr" character skin "$character" -o "$s" --width 8
+expect_error "negative mottling" "--mottling" "$s" -- "$fxr" character skin "$character" -o "$s" --mottling -1
+"$fxr" character skin "$character" -o "$work/painted.glb" --width 64 --height 64 >/dev/null 2>&1
+expect_error "skin over a textured character" "has textures of its own" "$s" -- "$fxr" character skin "$work/painted.glb" -o "$s"
 expect_error "truncated character" "not a valid glTF" "$p" -- "$fxr" render --character "$work/truncated.glb" -o "$p"
 expect_error "garbage character" "not a valid glTF" "$p" -- "$fxr" render --character "$work/garbage.glb" -o "$p"
 expect_error "glTF without morph targets" "no morph targets" "$p" -- "$fxr" render --character "$work/plain.gltf" -o "$p"

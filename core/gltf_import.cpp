@@ -138,15 +138,6 @@ int texture_image(const tinygltf::Model& m, const tinygltf::TextureInfo& slot, i
   return src;
 }
 
-// "image/png" or "image/jpeg" by the bytes' signature, else "".
-std::string image_mime(const std::string& bytes) {
-  if (bytes.size() >= 8 && bytes.compare(0, 8, "\x89PNG\r\n\x1a\n") == 0) return "image/png";
-  if (bytes.size() >= 3 && static_cast<unsigned char>(bytes[0]) == 0xFF && static_cast<unsigned char>(bytes[1]) == 0xD8 &&
-      static_cast<unsigned char>(bytes[2]) == 0xFF) {
-    return "image/jpeg";
-  }
-  return "";
-}
 
 // VRM presets with an ARKit meaning, by (mesh, morph target).
 std::map<std::pair<int, int>, std::string> vrm_names(const tinygltf::Model& m) {
@@ -587,7 +578,7 @@ Character import_gltf(const std::filesystem::path& path, const GltfImportOptions
     if (image < 0) return -1;
     if (const auto it = texture_of.find(image); it != texture_of.end()) return it->second;
     const std::string& bytes = image_bytes[size_t(image)];
-    const std::string mime = image_mime(bytes);
+    const std::string mime = gltf::image_mime(bytes);
     int id = -1;
     if (bytes.empty()) {
       texture_notes.insert("image " + std::to_string(image) + " ('" + m.images[size_t(image)].uri + "'): not found: left out");

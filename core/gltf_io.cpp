@@ -355,8 +355,17 @@ Character load_character(const std::filesystem::path& path) {
     for (size_t v = 0; v < c.neutral.size(); ++v) c.uvs.emplace_back(uv[2 * v], uv[2 * v + 1]);
   }
   for (size_t i = 0; i < m.images.size(); ++i) {
-    if (image_bytes[i].empty()) fail(file, "texture image " + std::to_string(i) + " has no data");
-    c.textures.push_back({m.images[i].mimeType, image_bytes[i]});
+    const std::string what = "texture image " + std::to_string(i);
+    if (image_bytes[i].empty()) fail(file, what + " has no data");
+    const std::string mime = gltf::image_mime(image_bytes[i]);
+    if (mime.empty()) fail(file, what + " is neither PNG nor JPEG (corrupt?)");
+    if (mime == "image/png") {
+      const auto [w, h] = gltf::png_size(image_bytes[i]);
+      if (w == 0 || h == 0 || w > 16384 || h > 16384) {
+        fail(file, what + " is " + std::to_string(w) + " x " + std::to_string(h) + " pixels (fxr reads 1-16384 a side)");
+      }
+    }
+    c.textures.push_back({mime, image_bytes[i]});
   }
   for (const auto& prim : mesh.primitives) {
     const auto it = prim.attributes.find("POSITION");

@@ -81,6 +81,26 @@ bool keep_image_bytes(tinygltf::Image*, const int index, std::string*, std::stri
 
 void fail(const std::string& file, const std::string& what) { throw Error(file + ": " + what); }
 
+std::string image_mime(const std::string& bytes) {
+  if (bytes.size() >= 8 && bytes.compare(0, 8, "\x89PNG\r\n\x1a\n") == 0) return "image/png";
+  if (bytes.size() >= 3 && static_cast<unsigned char>(bytes[0]) == 0xFF && static_cast<unsigned char>(bytes[1]) == 0xD8 &&
+      static_cast<unsigned char>(bytes[2]) == 0xFF) {
+    return "image/jpeg";
+  }
+  return "";
+}
+
+std::pair<uint32_t, uint32_t> png_size(const std::string& bytes) {
+  // The signature, then the IHDR chunk: length, "IHDR", width, height (big-endian).
+  if (image_mime(bytes) != "image/png" || bytes.size() < 24 || bytes.compare(12, 4, "IHDR") != 0) return {0, 0};
+  auto be32 = [&](size_t at) {
+    uint32_t x = 0;
+    for (size_t i = 0; i < 4; ++i) x = (x << 8) | static_cast<unsigned char>(bytes[at + i]);
+    return x;
+  };
+  return {be32(16), be32(20)};
+}
+
 tinygltf::Model read_gltf_model(const std::filesystem::path& path, std::vector<std::string>* image_bytes) {
   const std::string file = path.string();
   const std::string bytes = read_file(path);

@@ -7,6 +7,7 @@
 
 #include <filesystem>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/character.hpp"
@@ -19,6 +20,11 @@ namespace fxr::gltf {
 // not decoded: with `image_bytes`, each image's encoded bytes (one entry per
 // model image, empty where its file could not be read).
 tinygltf::Model read_gltf_model(const std::filesystem::path& path, std::vector<std::string>* image_bytes = nullptr);
+
+// "image/png" or "image/jpeg" by the bytes' signature, else "".
+std::string image_mime(const std::string& bytes);
+// A PNG's size from its header (0 x 0 when it has none).
+std::pair<uint32_t, uint32_t> png_size(const std::string& bytes);
 
 // Unsigned integer indices from a buffer view; every one must be below `limit`.
 std::vector<uint32_t> read_indices(const tinygltf::Model& m, int view, size_t offset, int component_type,

@@ -1,8 +1,11 @@
 #include "core/image.hpp"
 
+#include <tiny_gltf.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -41,14 +44,10 @@ void write_png(const Image& img, const std::filesystem::path& path) {
 }
 
 Image read_image(const std::filesystem::path& path, std::vector<uint8_t>* alpha) {
-  return decode_image(read_file(path), path.string(), alpha);
-}
-
-Image decode_image(std::string_view bytes, const std::string& what, std::vector<uint8_t>* alpha) {
-  if (bytes.empty()) throw Error(what + ": not a readable 8-bit image (no bytes)");
+  const std::string bytes = read_file(path);
   const cv::Mat raw(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));
   const cv::Mat any = cv::imdecode(raw, alpha ? cv::IMREAD_UNCHANGED : cv::IMREAD_COLOR);
-  if (any.empty() || any.depth() != CV_8U) throw Error(what + ": not a readable 8-bit image");
+  if (any.empty() || any.depth() != CV_8U) throw Error(path.string() + ": not a readable 8-bit image");
   if (!alpha) return from_bgr(any);
   cv::Mat bgr;
   alpha->assign(size_t(any.rows) * size_t(any.cols), 255);
@@ -62,6 +61,30 @@ Image decode_image(std::string_view bytes, const std::string& what, std::vector<
     bgr = any;
   }
   return from_bgr(bgr);
+}
+
+Image decode_texture(const std::string& bytes, const std::string& what) {
+  tinygltf::Image image;
+  std::string err, warn;
+  if (bytes.empty() || bytes.size() > size_t(std::numeric_limits<int>::max()) ||
+      !tinygltf::LoadImageData(&image, 0, &err, &warn, 0, 0, reinterpret_cast<const unsigned char*>(bytes.data()),
+                               static_cast<int>(bytes.size()), nullptr)) {
+    throw Error(what + ": not a readable PNG or JPEG image");
+  }
+  const size_t step = size_t(image.component) * size_t(image.bits / 8), n = size_t(image.width) * size_t(image.height);
+  if (image.component < 1 || (image.bits != 8 && image.bits != 16) || image.image.size() != n * step) {
+    throw Error(what + ": not a readable PNG or JPEG image");
+  }
+  Image out(image.width, image.height);
+  // A 16-bit channel is stored little-endian: its high byte is the second.
+  const size_t high = image.bits == 16 ? 1 : 0, channel = size_t(image.bits / 8);
+  for (size_t k = 0; k < n; ++k) {
+    for (size_t ch = 0; ch < 3; ++ch) {
+      const size_t from = image.component >= 3 ? ch : 0;  // grey (and grey + alpha) to RGB
+      out.rgb[3 * k + ch] = image.image[k * step + from * channel + high];
+    }
+  }
+  return out;
 }
 
 Image resized(const Image& img, int w, int h) {

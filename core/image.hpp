@@ -7,7 +7,6 @@
 #include <filesystem>
 #include <span>
 #include <string>
-#include <string_view>
 #include <vector>
 
 namespace fxr {
@@ -31,8 +30,11 @@ std::string encode_png(const Image& img);
 // 8-bit image (with `alpha` a 16-bit file is refused; without, OpenCV reduces
 // it to 8 bits). Ensures: *alpha holds width * height bytes, row-major.
 Image read_image(const std::filesystem::path& path, std::vector<uint8_t>* alpha = nullptr);
-// The same from encoded bytes in memory; `what` names them in the error.
-Image decode_image(std::string_view bytes, const std::string& what, std::vector<uint8_t>* alpha = nullptr);
+// A texture's PNG or JPEG bytes as 8-bit RGB (16-bit channels keep their
+// high byte, alpha is dropped), by the decoder glTF readers use (stb, through
+// tinygltf): a damaged image is one fxr::Error naming `what`, nothing printed
+// besides (OpenCV's libpng writes its own line to stderr).
+Image decode_texture(const std::string& bytes, const std::string& what);
 
 // Dots at points (green when visible, red when not), radius in pixels. Points
 // past the end of `visible` count as visible; dots off the image are clipped.

@@ -90,7 +90,9 @@ void FaceRenderer::load_textures() {
   for (size_t i = 0; i < c.textures.size(); ++i) {
     for (int kind = 0; kind < 2; ++kind) {
       if (!(used[i] & (1 << kind))) continue;
-      Image img = decode_image(c.textures[i].bytes, c.identity + ": texture " + std::to_string(i));
+      Image img = decode_texture(c.textures[i].bytes, "character " + c.identity + ", texture " + std::to_string(i) + " (" +
+                                                        c.textures[i].mime + ", " +
+                                                        std::to_string(c.textures[i].bytes.size()) + " bytes)");
       slot[i][size_t(kind)] = static_cast<int16_t>(textures_.size());
       textures_.push_back(TextureMap::build(img.width, img.height, kind == 0, std::move(img.rgb)));
     }

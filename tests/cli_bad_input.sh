@@ -66,6 +66,19 @@ expect_error "skin texture too small" "--width" "$s" -- "$fxr" character skin "$
 expect_error "negative mottling" "--mottling" "$s" -- "$fxr" character skin "$character" -o "$s" --mottling -1
 "$fxr" character skin "$character" -o "$work/painted.glb" --width 64 --height 64 >/dev/null 2>&1
 expect_error "skin over a textured character" "has textures of its own" "$s" -- "$fxr" character skin "$work/painted.glb" -o "$s"
+# The painted character's textures damaged: the signature, the size, the data after the header.
+python3 - "$work" <<'PY'
+import sys
+work = sys.argv[1]
+b = open(work + "/painted.glb", "rb").read()
+at = b.index(b"\x89PNG\r\n\x1a\n")
+open(work + "/tex_signature.glb", "wb").write(b[:at] + b"GARBAGE!" + b[at + 8:])
+open(work + "/tex_size.glb", "wb").write(b[:at + 16] + bytes(8) + b[at + 24:])
+open(work + "/tex_data.glb", "wb").write(b[:at + 33] + bytes(40) + b[at + 73:])
+PY
+expect_error "texture not an image" "texture image 0 is neither PNG nor JPEG" "$p" -- "$fxr" render --character "$work/tex_signature.glb" -o "$p"
+expect_error "texture of no size" "texture image 0 is 0 x 0 pixels" "$p" -- "$fxr" render --character "$work/tex_size.glb" -o "$p"
+expect_error "texture unreadable" "texture 0 (image/png, 5698 bytes): not a readable PNG or JPEG image" "$p" -- "$fxr" render --character "$work/tex_data.glb" -o "$p"
 expect_error "truncated character" "not a valid glTF" "$p" -- "$fxr" render --character "$work/truncated.glb" -o "$p"
 expect_error "garbage character" "not a valid glTF" "$p" -- "$fxr" render --character "$work/garbage.glb" -o "$p"
 expect_error "glTF without morph targets" "no morph targets" "$p" -- "$fxr" render --character "$work/plain.gltf" -o "$p"

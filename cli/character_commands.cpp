@@ -235,9 +235,9 @@ CharacterCommands::CharacterCommands(CLI::App& app) : args_(std::make_unique<Arg
       "skin", "Paint a skin texture and normal map on a character without textures (ICT): mottling, redness, pores, brow strands");
   skin->add_option("character", a.skin.character, "Character .glb")->required();
   skin->add_option("-o,--output", a.skin.out, "Write the painted character here")->required();
-  skin->add_option("--seed", a.skin.options.seed, "Seed of the skin's noise")->capture_default_str();
-  skin->add_option("--width", a.skin.options.width, "Texels around the head")->capture_default_str()->check(CLI::Range(64, 8192));
-  skin->add_option("--height", a.skin.options.height, "Texels from the head's top to the neck")->capture_default_str()->check(CLI::Range(64, 8192));
+  skin->add_option("--seed", a.skin.options.seed, "Seed of the skin's noise")->capture_default_str()->check(whole_number(0));
+  skin->add_option("--width", a.skin.options.width, "Texels around the head")->capture_default_str()->check(whole_number(64, 8192));
+  skin->add_option("--height", a.skin.options.height, "Texels from the head's top to the neck")->capture_default_str()->check(whole_number(64, 8192));
   skin->add_option("--mottling", a.skin.options.mottling, "Relative colour variation over ~2 cm and ~6 mm")
       ->capture_default_str()->check(number(0, 1));
   skin->add_option("--redness", a.skin.options.redness, "Extra red about the nose tip and cheeks")

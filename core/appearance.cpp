@@ -33,6 +33,8 @@ bool inside_polygon(const Vec2& p, const std::vector<Vec2>& poly) {
   return in;
 }
 
+}  // namespace
+
 Material part_material(const std::string& part) {
   if (part == "face" || part == "head_neck" || part.starts_with("skin")) return Material::Skin;
   if (part == "brows") return Material::Brow;  // an imported head's brow cards or mesh
@@ -44,8 +46,6 @@ Material part_material(const std::string& part) {
   if (part.starts_with("eyelashes")) return Material::Lashes;
   return Material::Hidden;  // lacrimal fluid, eye blend, eye occlusion: shading helpers
 }
-
-}  // namespace
 
 const char* material_name(Material m) {
   static const char* names[] = {"skin", "lips", "brow", "mouth_interior", "gums", "teeth",

@@ -4,6 +4,7 @@
 // detector made for photos needs them to find and read the face.
 #include <array>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "core/character.hpp"
@@ -16,6 +17,9 @@ enum class Material : uint8_t {
 };
 
 const char* material_name(Material m);
+// What a part is made of by its name (face, head_neck and skin* are skin;
+// before lips and brows are painted on them).
+Material part_material(const std::string& part);
 
 // Linear-RGB albedo and a specular strength per material.
 struct Palette {

@@ -48,7 +48,7 @@ float gauss(const Vec3& p, const Vec3& centre, float sigma) {
   return std::exp(-(p - centre).squaredNorm() / (2 * sigma * sigma));
 }
 
-bool is_skin(const std::string& part) { return part == "face" || part == "head_neck" || part.starts_with("skin"); }
+bool is_skin(const std::string& part) { return part_material(part) == Material::Skin; }
 
 }  // namespace
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Benchmarks (figures printed, never asserted). Usage: scripts/bench.sh render|datagen|train|infer|retarget|live|view|import|footage|eyes|realism|scale
+# Benchmarks (figures printed, never asserted). Usage: scripts/bench.sh render|datagen|train|infer|retarget|live|view|import|footage|eyes|realism|skin|scale
 #   render:  renders/s and Mrays/s at 256x256 and 512x512 on 1 and 2 threads,
 #            median of 300 frames, each a new expression and pose; then the
 #            Blender backend at 256x256 (40 frames, one Blender process) and
@@ -56,6 +56,11 @@
 #            dlib's lip gap, mouth width, brow height and lid opening follow
 #            the exact ones (r, slope); the eye bench through dlib; renders/s
 #            at 256 px on 2 threads (randomised, camera look included).
+#   skin:    fxr character skin against plain ICT (issue 27): COUNT (default
+#            2000) detector samples of each at SEEDS (default 44 45 46), the same
+#            poses, weights and identities; the conventions' held-out residual
+#            and how dlib's lip gap, mouth width, brow height and lid opening
+#            follow the exact ones (r, slope); renders/s at 256 px on 2 threads.
 #   scale:   what one more task or rank buys on this machine (issue 12). Datagen
 #            with detector landmarks, COUNT samples (default 2000): one process on
 #            one thread, then the two shards 0/2 and 1/2 as two concurrent
@@ -82,6 +87,25 @@ bench_model() {
   build/cli/fxr datagen --config configs/datagen.yaml --character "$character" --count 5000 -o "$1/d.h5" 2>/dev/null
   build/cli/fxr train --data "$1/d.h5" --epochs 15 --out "$1/run" --character "$character" >/dev/null 2>&1
   echo "$1/run"
+}
+# How dlib's points follow the exact ones in a detector dataset: LABEL FILE.h5.
+dlib_signals() {
+  /usr/bin/python3 - "$1" "$2" <<'PY'
+import sys
+import h5py
+import numpy as np
+look, data = sys.argv[1:]
+with h5py.File(data, "r") as f:
+    lm, pr = f["landmarks"][()], f["landmarks_projected"][()]
+signals = {
+    "lip gap": lambda x: np.linalg.norm(x[:, 66] - x[:, 62], axis=1),
+    "mouth width": lambda x: np.linalg.norm(x[:, 54] - x[:, 48], axis=1),
+    "brow height": lambda x: x[:, 36:48, 1].mean(1) - x[:, 17:27, 1].mean(1),
+    "lid opening": lambda x: np.linalg.norm(x[:, 41] - x[:, 37], axis=1) + np.linalg.norm(x[:, 40] - x[:, 38], axis=1),
+}
+print("%s: dlib against the exact points (r, slope): %s" % (look, ", ".join(
+    "%s %.3f / %.2f" % (k, np.corrcoef(f(lm), f(pr))[0, 1], np.polyfit(f(pr), f(lm), 1)[0]) for k, f in signals.items())))
+PY
 }
 case "$what" in
   view)
@@ -371,11 +395,10 @@ PY
       build/cli/fxr train --data "$tmp/$look.h5" --config configs/train.yaml --out "$tmp/$look.run" > /dev/null 2>&1
       /usr/bin/python3 scripts/reference_train.py mlp --data "$tmp/$look.h5" --split "$tmp/$look.run/split.json" \
         --out "$tmp/$look.mlp.json" > /dev/null 2>&1
-      /usr/bin/python3 - "$look" "$tmp/$look.run/metrics.json" "$tmp/$look.mlp.json" "$tmp/$look.h5" <<'PY'
+      /usr/bin/python3 - "$look" "$tmp/$look.run/metrics.json" "$tmp/$look.mlp.json" <<'PY'
 import json, sys
-import h5py
 import numpy as np
-look, fxr_metrics, mlp_metrics, data = sys.argv[1:]
+look, fxr_metrics, mlp_metrics = sys.argv[1:]
 def summary(path):
     m = json.load(open(path))
     r2 = np.array([-np.inf if v is None else v for v in m["per_target_r2"].values()])
@@ -383,19 +406,33 @@ def summary(path):
 for name, path in (("fxr recipe", fxr_metrics), ("plain MLP", mlp_metrics)):
     med, learned, k = summary(path)
     print("%s: %s on detector landmarks: median R2 %.3f, %d of %d targets above 0.5" % (look, name, med, learned, k))
-with h5py.File(data, "r") as f:
-    lm, pr = f["landmarks"][()], f["landmarks_projected"][()]
-signals = {
-    "lip gap": lambda x: np.linalg.norm(x[:, 66] - x[:, 62], axis=1),
-    "mouth width": lambda x: np.linalg.norm(x[:, 54] - x[:, 48], axis=1),
-    "brow height": lambda x: x[:, 36:48, 1].mean(1) - x[:, 17:27, 1].mean(1),
-    "lid opening": lambda x: np.linalg.norm(x[:, 41] - x[:, 37], axis=1) + np.linalg.norm(x[:, 40] - x[:, 38], axis=1),
-}
-print("%s: dlib against the exact points (r, slope): %s" % (look, ", ".join(
-    "%s %.3f / %.2f" % (k, np.corrcoef(f(lm), f(pr))[0, 1], np.polyfit(f(pr), f(lm), 1)[0]) for k, f in signals.items())))
 PY
+      dlib_signals "$look" "$tmp/$look.h5"
       FXR_RENDER_CONFIG="$tmp/$look.yaml" build/bench/fxr_eyes_bench "$character" 400 320 30 2>/dev/null | sed "s/^/$look: eyes /"
       FXR_RENDER_CONFIG="$tmp/$look.yaml" build/bench/fxr_bench "$character" 256 2 300 | sed "s/^/$look: /"
+    done
+    ;;
+  skin)
+    count=${COUNT:-2000}
+    tmp=$(mktemp -d)
+    trap 'rm -rf "$tmp"' EXIT
+    build/cli/fxr character skin "$character" -o "$tmp/skin.glb" | sed 's/^/skin: /'
+    echo "fxr character skin: $count detector samples a look and seed (configs/datagen.yaml), plain and painted ICT"
+    for seed in ${SEEDS:-44 45 46}; do
+      for look in plain skin; do
+        ch=$character
+        [ "$look" = skin ] && ch=$tmp/skin.glb
+        build/cli/fxr datagen --config configs/datagen.yaml --character "$ch" --count "$count" --seed "$seed" \
+          -o "$tmp/$look.h5" 2>&1 | grep -E "wrote" | sed "s/^/$look, seed $seed: /"
+        build/cli/fxr conventions fit --data "$tmp/$look.h5" --shape-modes 20 -o "$tmp/$look.json" 2>/dev/null |
+          grep "held out" | sed "s/^ */$look, seed $seed: conventions /"
+        dlib_signals "$look, seed $seed" "$tmp/$look.h5"
+        rm -f "$tmp/$look.h5"
+      done
+    done
+    for round in 1 2 3; do
+      build/bench/fxr_bench "$character" 256 2 300 | sed "s/^/plain: /"
+      build/bench/fxr_bench "$tmp/skin.glb" 256 2 300 | sed "s/^/skin: /"
     done
     ;;
   scale)
@@ -452,5 +489,5 @@ PY
       sed "s/^/all-reduce alone (loopback), run $run: /" "$tmp/sum.0.log"
     done
     ;;
-  *) echo "usage: scripts/bench.sh render|datagen|train|infer|retarget|footage|eyes|realism|scale [RUN...]" >&2; exit 2 ;;
+  *) echo "usage: scripts/bench.sh render|datagen|train|infer|retarget|live|view|import|footage|eyes|realism|skin|scale [RUN...]" >&2; exit 2 ;;
 esac

@@ -435,7 +435,10 @@ void run_evaluate(EvaluateArgs a) {
     const Track t = run_pipeline(a, model, cast.own, predictor, "evaluate", [&](const Image&, const FrameResult& r, size_t i) {
       if (a.every > 0 && r.found && with_face++ % static_cast<size_t>(a.every) == 0) scorer.add(r, i);
     });
-    retarget::VideoEvaluation e = scorer.result(retarget::rest_mask(t));
+    // A folder of images (without --fps) is photos of different people: no
+    // one resting face to measure an identity offset on.
+    const bool one_face = a.fps > 0 || image_files(input).empty();
+    retarget::VideoEvaluation e = scorer.result(retarget::rest_mask(t), one_face);
     if (a.every > 0 && e.frames == 0) throw Error(input + ": no frame could be scored (the character's renders had no face)");
     names.push_back(fs::path(input).filename().string());
     evals.push_back(std::move(e));

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <initializer_list>
+#include <limits>
 #include <string_view>
 #include <nlohmann/json.hpp>
 
@@ -272,10 +273,10 @@ struct SimilarityScorer::Impl {
   std::vector<size_t> target;  // model blendshape k -> character target
   std::vector<std::string> regions;
   std::vector<std::vector<int>> points;  // per region, then the jaw contour
-  std::vector<double> sums;              // [method * (1 + regions) + 0 | 1 + r]
-  size_t frames = 0, misses = 0;
-  // Scored frames: index, and the model's and least squares' weights (model order).
+  size_t misses = 0;
+  // Scored frames: index, the landmarks, and the model's and least squares' weights (model order).
   std::vector<size_t> scored;
+  std::vector<ScoredFrame> landmarks;
   std::vector<std::vector<float>> model_w, ls_w;
 
   Impl(const train::Model& m, const Character& c, const face::LandmarkPredictor& p)
@@ -290,7 +291,6 @@ struct SimilarityScorer::Impl {
     std::vector<int> jaw(17);
     for (int j = 0; j < 17; ++j) jaw[size_t(j)] = j;
     points.push_back(jaw);
-    sums.assign(3 * (1 + points.size()), 0.0);
   }
 
   std::optional<face::Points68> rendered(const Weights& w, const render::Pose& pose) {
@@ -308,34 +308,23 @@ struct SimilarityScorer::Impl {
     const Weights predicted = sparse_weights(r.weights.data(), target.size(), target);
     const std::vector<float> ls = least_squares.solve(flat);
     const Weights fitted = sparse_weights(ls.data(), ls.size());
-    std::array<face::Points68, 3> got;
+    ScoredFrame frame{real, {}, false};
     const Weights* methods[3] = {&predicted, nullptr, &fitted};
-    for (int m = 0; m < 3; ++m) {
+    for (const Weights* w : methods) {
       // The character as the camera sees the frame, whatever the avatar's straight ahead.
-      const auto p = rendered(methods[m] ? *methods[m] : Weights{}, r.camera_pose);
+      const auto p = rendered(w ? *w : Weights{}, r.camera_pose);
       if (!p) {
         ++misses;
         return;
       }
-      got[size_t(m)] = *p;
+      frame.rendered.push_back(*p);
     }
-    ++frames;
+    landmarks.push_back(std::move(frame));
     scored.push_back(index);
     model_w.push_back(r.weights);
     std::vector<float> ls_model(target.size());
     for (size_t k = 0; k < target.size(); ++k) ls_model[k] = ls[target[k]];
     ls_w.push_back(std::move(ls_model));
-    const size_t stride = 1 + points.size();
-    for (size_t m = 0; m < 3; ++m) {
-      double all = 0;
-      for (size_t j = 0; j < kNumLandmarks; ++j) all += static_cast<double>((got[m][j] - real[j]).squaredNorm());
-      sums[m * stride] += all / kNumLandmarks;
-      for (size_t g = 0; g < points.size(); ++g) {
-        double s = 0;
-        for (int j : points[g]) s += static_cast<double>((got[m][size_t(j)] - real[size_t(j)]).squaredNorm());
-        sums[m * stride + 1 + g] += s / static_cast<double>(points[g].size());
-      }
-    }
   }
 };
 
@@ -345,30 +334,84 @@ SimilarityScorer::SimilarityScorer(const train::Model& model, const Character& c
 SimilarityScorer::~SimilarityScorer() = default;
 void SimilarityScorer::add(const FrameResult& r, size_t index) { impl_->add(r, index); }
 
-VideoEvaluation SimilarityScorer::result(const std::vector<uint8_t>& rest) const {
+VideoEvaluation SimilarityScorer::result(const std::vector<uint8_t>& rest, bool one_face) const {
   VideoEvaluation e;
   e.regions = impl_->regions;
-  e.frames = impl_->frames;
+  e.frames = impl_->scored.size();
   e.render_misses = impl_->misses;
+  std::vector<ScoredFrame> frames = impl_->landmarks;
+  for (size_t i = 0; i < frames.size(); ++i) {
+    frames[i].rest = impl_->scored[i] < rest.size() && rest[impl_->scored[i]];
+  }
+  e.methods = score_similarity(frames, 3, impl_->points, 1);
   const char* names[3] = {"fxr (this model)", "neutral face", "least squares"};
-  const size_t stride = 1 + impl_->points.size();
-  const double n = static_cast<double>(std::max<size_t>(1, e.frames));
   for (size_t m = 0; m < 3; ++m) {
-    MethodSimilarity s;
-    s.method = names[m];
-    s.all = impl_->sums[m * stride] / n;
-    for (size_t g = 0; g < impl_->points.size(); ++g) s.per_region.push_back(impl_->sums[m * stride + 1 + g] / n);
-    e.methods.push_back(std::move(s));
+    e.methods[m].method = names[m];
+    if (!one_face) {  // the photos' rest frames are other people's
+      e.methods[m].identity_free_all = std::numeric_limits<double>::quiet_NaN();
+      for (double& v : e.methods[m].identity_free_per_region) v = std::numeric_limits<double>::quiet_NaN();
+    }
   }
   const auto& blendshapes = impl_->model.blendshape_names();
-  for (size_t i = 0; i < impl_->scored.size(); ++i) {
-    if (impl_->scored[i] >= rest.size() || !rest[impl_->scored[i]]) continue;
+  for (size_t i = 0; i < frames.size(); ++i) {
+    if (!frames[i].rest) continue;
     ++e.rest_frames;
     e.methods[0].rest_top5 += top5(blendshapes, impl_->model_w[i]);
     e.methods[2].rest_top5 += top5(blendshapes, impl_->ls_w[i]);
   }
   for (auto& m : e.methods) m.rest_top5 /= static_cast<double>(std::max<size_t>(1, e.rest_frames));
   return e;
+}
+
+std::vector<MethodSimilarity> score_similarity(const std::vector<ScoredFrame>& frames, size_t methods,
+                                               const std::vector<std::vector<int>>& groups, size_t neutral) {
+  if (neutral >= methods) throw Error("score_similarity: the neutral method is not one of the methods");
+  // The identity offset: the neutral face's mean difference from the video on
+  // the rest frames, per point.
+  std::array<Eigen::Vector2d, kNumLandmarks> offset;
+  offset.fill(Eigen::Vector2d::Zero());
+  size_t rest = 0;
+  for (const ScoredFrame& f : frames) {
+    if (f.rendered.size() != methods) throw Error("score_similarity: a frame without every method's render");
+    if (!f.rest) continue;
+    ++rest;
+    for (size_t j = 0; j < kNumLandmarks; ++j) offset[j] += (f.rendered[neutral][j] - f.real[j]).cast<double>();
+  }
+  for (auto& o : offset) o /= static_cast<double>(std::max<size_t>(1, rest));
+  // Mean over points (all 68, or a group) of the squared distance, less `off` or not.
+  auto distance = [](const face::Points68& got, const face::Points68& real, const auto& off, const auto& points) {
+    double s = 0;
+    for (const auto j : points) {
+      const size_t i = static_cast<size_t>(j);
+      s += ((got[i] - real[i]).template cast<double>() - off[i]).squaredNorm();
+    }
+    return s / static_cast<double>(points.size());
+  };
+  std::array<Eigen::Vector2d, kNumLandmarks> none;
+  none.fill(Eigen::Vector2d::Zero());
+  std::vector<size_t> every(kNumLandmarks);
+  for (size_t j = 0; j < kNumLandmarks; ++j) every[j] = j;
+  const double n = static_cast<double>(std::max<size_t>(1, frames.size()));
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  std::vector<MethodSimilarity> out(methods);
+  for (size_t m = 0; m < methods; ++m) {
+    MethodSimilarity& s = out[m];
+    s.per_region.assign(groups.size(), 0.0);
+    s.identity_free_per_region.assign(groups.size(), 0.0);
+    for (const ScoredFrame& f : frames) {
+      s.all += distance(f.rendered[m], f.real, none, every) / n;
+      s.identity_free_all += distance(f.rendered[m], f.real, offset, every) / n;
+      for (size_t g = 0; g < groups.size(); ++g) {
+        s.per_region[g] += distance(f.rendered[m], f.real, none, groups[g]) / n;
+        s.identity_free_per_region[g] += distance(f.rendered[m], f.real, offset, groups[g]) / n;
+      }
+    }
+    if (rest == 0) {
+      s.identity_free_all = nan;
+      s.identity_free_per_region.assign(groups.size(), nan);
+    }
+  }
+  return out;
 }
 
 namespace {
@@ -406,6 +449,28 @@ std::string similarity_markdown(const std::string& video, const VideoEvaluation&
     append(md, {"| ", m.method, " | ", fixed(m.all, 3), " |"});
     for (double v : m.per_region) append(md, {" ", fixed(v, 3), " |"});
     append(md, {" ", fixed(m.rest_top5, 3), " |\n"});
+  }
+  if (std::isnan(e.methods.front().identity_free_all)) {
+    md += "\nWith the identity taken off: not measured (no scored rest frame, or photos of different people).\n";
+    return md;
+  }
+  std::snprintf(buf, sizeof buf,
+                "\nThe same with the actor's identity taken off: each render's difference from the video less the "
+                "neutral face's mean difference on the %zu scored rest frames (where this face's points sit against "
+                "the character's at rest, whatever a method reads), so what remains is how the expression moved. A "
+                "reading that is quiet at rest and follows the face scores low; one that reads the actor's face as "
+                "expression does not.\n\n",
+                e.rest_frames);
+  md += buf;
+  md += "| method | all |";
+  for (const auto& r : e.regions) md.append(" ").append(r).append(" |");
+  md += "\n|---|---:|";
+  for (size_t i = 0; i < e.regions.size(); ++i) md += "---:|";
+  md += "\n";
+  for (const auto& m : e.methods) {
+    append(md, {"| ", m.method, " | ", fixed(m.identity_free_all, 3), " |"});
+    for (double v : m.identity_free_per_region) append(md, {" ", fixed(v, 3), " |"});
+    md += "\n";
   }
   return md;
 }
@@ -488,8 +553,16 @@ std::string evaluation_json(const std::vector<std::string>& videos, const std::v
     nlohmann::json methods = nlohmann::json::array();
     for (const auto& m : e.methods) {
       nlohmann::json per = nlohmann::json::object();
-      for (size_t r = 0; r < e.regions.size(); ++r) per[e.regions[r]] = m.per_region[r];
-      methods.push_back({{"method", m.method}, {"all", m.all}, {"per_region", per}, {"rest_top5", m.rest_top5}});
+      nlohmann::json free_per = nlohmann::json::object();
+      for (size_t r = 0; r < e.regions.size(); ++r) {
+        per[e.regions[r]] = m.per_region[r];
+        free_per[e.regions[r]] = number(m.identity_free_per_region[r]);
+      }
+      methods.push_back({{"method", m.method},
+                         {"all", m.all},
+                         {"per_region", per},
+                         {"identity_free", {{"all", number(m.identity_free_all)}, {"per_region", free_per}}},
+                         {"rest_top5", m.rest_top5}});
     }
     nlohmann::json top = nlohmann::json::object();
     for (const auto& [name, w] : s.rest_top) top[name] = w;

@@ -7,6 +7,7 @@
 
 #include "core/character.hpp"
 #include "core/image.hpp"
+#include "face/align.hpp"
 #include "retarget/outputs.hpp"
 
 namespace fxr::train {
@@ -78,8 +79,28 @@ struct MethodSimilarity {
   std::string method;
   double all = 0;
   std::vector<double> per_region;  // regions of the model, then the jaw contour
-  double rest_top5 = 0;            // top5() over the scored rest frames
+  // The same with the actor's identity taken off: every render's difference
+  // from the video less the neutral face's mean difference on the scored rest
+  // frames (where his mouth sits against the character's, whatever is read).
+  // On cap12 that offset is most of the lips' figure (the character's mouth
+  // 4 px of the 128 frame above his at rest); what remains is how the
+  // expression moved. NaN without scored rest frames, and for photos.
+  double identity_free_all = 0;
+  std::vector<double> identity_free_per_region;
+  double rest_top5 = 0;  // top5() over the scored rest frames
 };
+// One scored frame: the video's landmarks and each method's render's (aligned
+// to the model's template), and whether the frame is at rest.
+struct ScoredFrame {
+  face::Points68 real;
+  std::vector<face::Points68> rendered;  // per method
+  bool rest = false;
+};
+// The similarity figures (all, per point group, with and without the
+// identity offset that the `neutral` method's rest frames measure) of each
+// method of the frames; rest_top5 is left 0.
+std::vector<MethodSimilarity> score_similarity(const std::vector<ScoredFrame>& frames, size_t methods,
+                                               const std::vector<std::vector<int>>& groups, size_t neutral);
 struct VideoEvaluation {
   std::vector<std::string> regions;  // names of per_region
   std::vector<MethodSimilarity> methods;   // the model, neutral weights, least squares
@@ -95,7 +116,9 @@ class SimilarityScorer {
   // Scores frame `index` (with a face) of the track; misses are counted.
   void add(const FrameResult& r, size_t index);
   // The figures; `rest` (rest_mask of the whole track) picks the rest frames.
-  VideoEvaluation result(const std::vector<uint8_t>& rest) const;
+  // `one_face`: the frames are one person's (a video), so his rest frames
+  // measure the identity offset; independent photos have none (NaN).
+  VideoEvaluation result(const std::vector<uint8_t>& rest, bool one_face) const;
 
  private:
   struct Impl;

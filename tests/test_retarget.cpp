@@ -616,5 +616,58 @@ TEST(TrackFigures, FollowTheFaceAnalyticallyAndChartEachGroup) {
   EXPECT_THROW(track_chart(t, "test"), Error);  // none of the charted targets
 }
 
+// The landmark similarity's two readings, on a video whose face differs from
+// the character's by a fixed offset per point (its identity) and moves away
+// from rest on some frames: a method that renders the character's own rest
+// at rest and the motion on top scores the offset alone, and 0 once the
+// neutral face's rest frames take it off; a method that copies the video
+// (identity read as expression) scores 0, then the offset.
+TEST(Similarity, TheIdentityOffsetIsTheNeutralFacesMeanAtRest) {
+  std::vector<Vec2> identity(kNumLandmarks);
+  for (size_t j = 0; j < kNumLandmarks; ++j) identity[j] = Vec2(0.5f * static_cast<float>(j % 3), -2.0f);
+  std::vector<ScoredFrame> frames;
+  double offset_sq = 0;
+  for (const Vec2& o : identity) offset_sq += static_cast<double>(o.squaredNorm()) / kNumLandmarks;
+  for (int i = 0; i < 10; ++i) {
+    ScoredFrame f;
+    f.rest = i < 4;
+    const float move = f.rest ? 0.0f : static_cast<float>(i);  // the lips drop on the moving frames
+    Points68 character_rest, follows, copies;
+    for (size_t j = 0; j < kNumLandmarks; ++j) {
+      f.real[j] = Vec2(static_cast<float>(j), static_cast<float>(2 * j));
+      if (j >= 48) f.real[j].y() += move;
+      character_rest[j] = f.real[j] + identity[j];
+      if (j >= 48) character_rest[j].y() -= move;  // the neutral face stays at rest
+      follows[j] = f.real[j] + identity[j];
+      copies[j] = f.real[j];
+    }
+    f.rendered = {follows, character_rest, copies};
+    frames.push_back(f);
+  }
+  const std::vector<std::vector<int>> groups{{48, 49, 50}, {0, 1}};
+  const std::vector<MethodSimilarity> m = score_similarity(frames, 3, groups, 1);
+  ASSERT_EQ(m.size(), 3u);
+  EXPECT_NEAR(m[0].all, offset_sq, 1e-9);
+  EXPECT_NEAR(m[0].identity_free_all, 0.0, 1e-9);
+  EXPECT_NEAR(m[2].all, 0.0, 1e-9);
+  EXPECT_NEAR(m[2].identity_free_all, offset_sq, 1e-9);
+  // The neutral face: the motion of the six moving frames (4..9 px on the
+  // mouth's 20 points), on top of the offset or without it.
+  double motion = 0;
+  for (int i = 4; i < 10; ++i) motion += i * i * 20.0 / kNumLandmarks / 10.0;
+  EXPECT_NEAR(m[1].identity_free_all, motion, 1e-6);
+  // Per group: the mouth's points 48-50 (x offsets 0, 0.5, 1), the jaw's 0-1 still.
+  ASSERT_EQ(m[1].identity_free_per_region.size(), 2u);
+  EXPECT_NEAR(m[1].identity_free_per_region[1], 0.0, 1e-9);
+  EXPECT_NEAR(m[0].per_region[0], (4 + 4.25 + 5) / 3.0, 1e-6);
+  EXPECT_NEAR(m[0].per_region[1], (4 + 4.25) / 2.0, 1e-6);
+  // Without rest frames there is no offset to take off.
+  for (auto& f : frames) f.rest = false;
+  EXPECT_TRUE(std::isnan(score_similarity(frames, 3, groups, 1)[0].identity_free_all));
+  EXPECT_THROW(score_similarity(frames, 3, groups, 3), Error);
+  frames[0].rendered.pop_back();
+  EXPECT_THROW(score_similarity(frames, 3, groups, 1), Error);
+}
+
 }  // namespace
 }  // namespace fxr::retarget

@@ -4,11 +4,12 @@
 # Checked: no error on the page or its console, the morph weights and the
 # head rotation three.js shows at frame N equal the CSV's row N (to 1e-4),
 # a screenshot shows the character (and a different face at another frame),
-# and the page from an existing retarget's CSV and glb is the same page.
+# the page from an existing retarget's CSV and glb is the same page, and a
+# textured character's page draws its texture.
 # The load time is measured by scripts/bench.sh view, not here.
 # Usage: cli_view.sh FXR CHARACTER RUN VIDEO WORKDIR SCRIPTS_DIR
 set -u
-fxr=$1 model=$3 video=$4 work=$5 scripts=$6
+fxr=$1 character=$2 model=$3 video=$4 work=$5 scripts=$6
 source "$(dirname "$0")/cli_lib.sh"
 [ -f "$model/model.json" ] || fail "$model: no run (cli_retarget trains it)"
 command -v chromium >/dev/null || fail "no chromium (scripts/setup.sh installs it)"
@@ -76,6 +77,57 @@ PY
 cmp -s <(sed 's/"title":"[^"]*"//' "$work/view/data.js") <(sed 's/"title":"[^"]*"//' "$work/view2/data.js") ||
   fail "view from --csv/--glb differs from view --model"
 cmp -s "$work/view/index.html" "$work/view2/index.html" || fail "index.html differs"
+
+# A textured character (issue 24: an imported head keeps its look): fxr's
+# painted skin with its base colour swapped for a flat green one, driven
+# through retarget's --glb; three.js draws the skin green where the
+# untextured page drew it skin-coloured.
+"$fxr" character skin "$character" -o "$work/painted.glb" --width 256 --height 128 >/dev/null 2>&1 ||
+  fail "fxr character skin"
+/usr/bin/python3 - "$work/painted.glb" "$work/green.glb" <<'PY' || fail "could not make the green-skinned character"
+import json, struct, sys
+import cv2
+import numpy as np
+data = open(sys.argv[1], "rb").read()
+n = struct.unpack_from("<I", data, 12)[0]
+doc, binary = json.loads(data[20:20 + n]), data[20 + n + 8:]
+skin = next(m for m in doc["materials"] if "baseColorTexture" in m.get("pbrMetallicRoughness", {}))
+image = doc["textures"][skin["pbrMetallicRoughness"]["baseColorTexture"]["index"]]["source"]
+views = [binary[v.get("byteOffset", 0):v.get("byteOffset", 0) + v["byteLength"]] for v in doc["bufferViews"]]
+views[doc["images"][image]["bufferView"]] = cv2.imencode(".png", np.full((128, 256, 3), (40, 200, 40), np.uint8))[1].tobytes()
+out = b""
+for v, b in zip(doc["bufferViews"], views):
+    out += b"\0" * (-len(out) % 4)
+    v["byteOffset"], v["byteLength"] = len(out), len(b)
+    out += b
+out += b"\0" * (-len(out) % 4)
+doc["buffers"][0]["byteLength"] = len(out)
+j = json.dumps(doc).encode()
+j += b" " * (-len(j) % 4)
+glb = struct.pack("<4sII", b"glTF", 2, 12 + 8 + len(j) + 8 + len(out)) + struct.pack("<I4s", len(j), b"JSON") + j
+open(sys.argv[2], "wb").write(glb + struct.pack("<I4s", len(out), b"BIN\0") + out)
+PY
+"$fxr" retarget --model "$model" --input "$work/clip.mp4" --character "$work/green.glb" -o "$work/green.csv" \
+  --glb "$work/green_anim.glb" >/dev/null 2>&1 || fail "retarget driving the green-skinned character"
+"$fxr" view --csv "$work/green.csv" --glb "$work/green_anim.glb" --video "$work/clip.mp4" -o "$work/view_green" \
+  2>/dev/null || fail "fxr view of the green-skinned character"
+node "$scripts/page_check.js" "file://$work/view_green/index.html?frame=10" "$work/green.png" 120 >"$work/green.json" ||
+  fail "the green-skinned page: $(cat "$work/green.json")"
+/usr/bin/python3 - "$work" <<'PY' || fail "the page does not draw the character's texture"
+import json, sys
+import cv2
+import numpy as np
+w = sys.argv[1]
+def skin(name, state):  # mean colour (RGB) of the character's pixels, background 2b2e33 left out
+    s = json.load(open(f"{w}/{state}.json"))
+    assert s["errors"] == [], s["errors"]
+    x, y, cw, ch = (int(round(v)) for v in s["state"]["canvas"])
+    region = cv2.imread(f"{w}/{name}.png")[y:y + ch, x:x + cw, ::-1].reshape(-1, 3).astype(int)
+    return region[np.abs(region - np.array([0x2b, 0x2e, 0x33])).sum(axis=1) > 40].mean(axis=0)
+green, plain = skin("green", "green"), skin("f10", "f10")
+print("the character's mean colour: untextured %s, green-textured %s" % (plain.round(), green.round()))
+assert plain[0] > plain[1] + 15 and green[1] > green[0] + 40, (plain, green)
+PY
 
 out=$work/bad
 expect_error "view without input" "give --model and --input" "$out" "$fxr" view -o "$out"

@@ -7,6 +7,7 @@
 # prefix, one the import does not know), drops two, and exports GLB with the
 # shape keys as morph targets (export_morph). The tests' second character.
 # blender -b --factory-startup --python-exit-code 1 --python scripts/remesh_character.py -- IN.glb OUT.glb [RATIO]
+import math
 import sys
 
 import bpy
@@ -90,6 +91,32 @@ for name, deltas in keys:
         kb.data[i].co = v.co + deltas[nearest[i]]
 for m in new.data.materials:
     m.name = rename.get(m.name.split(".")[0], m.name)  # unused slots are not exported
+
+# The skin textured as a studio's head is: coordinates projected about the
+# head's vertical axis (u around, v up; the seam at the back), a base colour
+# image of two near skin tones (the character's right half, u < 0.5, a
+# little redder) in the Principled BSDF, packed so the GLB carries it.
+w, h = 128, 64
+img = bpy.data.images.new("SkinColour", w, h)
+px = numpy.empty((h, w, 4), numpy.float32)
+px[:, : w // 2] = (0.62, 0.36, 0.28, 1)
+px[:, w // 2:] = (0.55, 0.38, 0.30, 1)
+img.pixels = px.ravel()
+img.file_format = "PNG"
+img.pack()
+zs = [v.co.z for v in new.data.vertices]  # Blender's z is up after the import, the face towards -y
+lo, hi = min(zs), max(zs)
+uv = new.data.uv_layers.new(name="UVMap")
+for loop in new.data.loops:
+    c = new.data.vertices[loop.vertex_index].co
+    uv.data[loop.index].uv = (0.5 + math.atan2(c.x, -c.y) / (2 * math.pi), (c.z - lo) / (hi - lo))
+for skin in (m for m in new.data.materials if m.name.startswith("Skin")):  # Skin, Skin.001 (face, head_neck)
+    skin.use_nodes = True
+    nodes = skin.node_tree.nodes
+    bsdf = next(n for n in nodes if n.type == "BSDF_PRINCIPLED")
+    tex = nodes.new("ShaderNodeTexImage")
+    tex.image = img
+    skin.node_tree.links.new(tex.outputs["Color"], bsdf.inputs["Base Color"])
 
 bpy.data.objects.remove(orig)
 new.name = "Head"

@@ -2,10 +2,11 @@
 # A character fxr did not make: headless Blender re-meshes the test's ICT
 # character (scripts/remesh_character.py: another vertex count, order and
 # faces, helper meshes dropped, materials and some shape keys renamed, two
-# dropped), and
+# dropped, its skin textured), and
 # fxr imports it with --gltf, finds its landmarks on renders, trains on it and
 # drives it. Checked: what the import reports (parts, names, the unknown
-# target, a --names map), landmarks printed and overridden, ICT's model
+# target, a --names map, the texture as Blender wrote it and drawn),
+# landmarks printed and overridden, ICT's model
 # driving it by name (the reading is the same bytes whichever avatar is
 # driven, the glb animates the new character's targets, a missing shape is
 # dropped with one warning), and the chain on it: datagen, train, ONNX,
@@ -47,6 +48,34 @@ printf 'Brow_Angry_L: browDownLeft\nBrow_Sad_L: browInnerUpLeft\n' > "$work/name
 expect_error "names map naming no target" "--names: 'Brow_Sad_L' is no morph target of" "$work/bad.glb" \
   "$fxr" character import --gltf "$work/other.glb" --names "$work/names_bad.yaml" -o "$work/bad.glb"
 echo "ok: import --gltf: $vertices vertices, 51 targets, landmarks placed"
+
+# Its skin texture (two skin tones, the character's right half redder) comes
+# along as Blender wrote it, and the renderer draws it there.
+grep -qE "part face <- Head/head.001/Skin: [0-9]+ vertices, base colour texture 0" "$work/import.log" ||
+  fail "the import log does not name the skin's texture"
+"$fxr" character info "$work/other_c.glb" | grep -qF "0: image/png, " || fail "character info lists no texture"
+"$fxr" character info "$work/other_c.glb" | grep -qF "face (base colour) skin (base colour)" ||
+  fail "character info: the texture is not the skin's"
+"$fxr" render --character "$work/other_c.glb" --size 384 -o "$work/textured.png" 2>/dev/null || fail "render the textured head"
+/usr/bin/python3 - "$work/other.glb" "$work/other_c.glb" "$work/textured.png" <<'PY' || fail "the skin texture"
+import json, struct, sys
+import cv2
+def images(path):  # the bytes of each image in a GLB
+    d = open(path, "rb").read()
+    n = struct.unpack_from("<I", d, 12)[0]
+    doc, binary = json.loads(d[20:20 + n]), d[28 + n:]
+    views = [doc["bufferViews"][i["bufferView"]] for i in doc["images"]]
+    return [binary[v.get("byteOffset", 0):v.get("byteOffset", 0) + v["byteLength"]] for v in views]
+assert images(sys.argv[1]) == images(sys.argv[2]), "the texture's bytes changed on import"
+im = cv2.imread(sys.argv[3]).astype(float)
+h, w = im.shape[:2]
+def red_over_green(x0, x1):  # the cheeks' band, one side of the face
+    p = im[int(h * 0.45):int(h * 0.6), int(w * x0):int(w * x1)].reshape(-1, 3)
+    return p[:, 2].mean() / p[:, 1].mean()
+right, left = red_over_green(0.30, 0.45), red_over_green(0.55, 0.70)  # the character's right is the image's left
+print("textured skin: red / green %.2f on the character's right cheek, %.2f on the left" % (right, left))
+assert right > left + 0.15, (right, left)
+PY
 
 # Landmarks: 68 ids on the mesh, an override by vertex id, bad overrides.
 "$fxr" character landmarks "$work/other_c.glb" > "$work/ids.txt" || fail "character landmarks"

@@ -432,13 +432,25 @@ void run_evaluate(EvaluateArgs a) {
     a.input = input;
     retarget::SimilarityScorer scorer(model, cast.own, predictor);
     size_t with_face = 0;
-    const Track t = run_pipeline(a, model, cast.own, predictor, "evaluate", [&](const Image&, const FrameResult& r, size_t i) {
+    auto score = [&](const FrameResult& r, size_t i) {
       if (a.every > 0 && r.found && with_face++ % static_cast<size_t>(a.every) == 0) scorer.add(r, i);
-    });
-    // A folder of images (without --fps) is photos of different people: no
-    // one resting face to measure an identity offset on.
-    const bool one_face = a.fps > 0 || image_files(input).empty();
-    retarget::VideoEvaluation e = scorer.result(retarget::rest_mask(t), one_face);
+    };
+    // Photos (an image, or a folder of them without --fps) are read as
+    // retarget reads them: each alone, nothing tracked, smoothed or learnt
+    // across different people's faces, so no one resting face to measure an
+    // identity offset on either.
+    RetargetArgs photo_args;
+    static_cast<PipelineArgs&>(photo_args) = a;
+    const std::vector<fs::path> photos = photo_files(photo_args);
+    if (!photos.empty() && a.calibrate) throw Error("--calibrate: for a sequence (a video, or a folder of frames with --fps), not photos");
+    Track t;
+    if (photos.empty()) {
+      t = run_pipeline(a, model, cast.own, predictor, "evaluate", [&](const Image&, const FrameResult& r, size_t i) { score(r, i); });
+    } else {
+      t = photo_pass(photo_args, photos, model, cast.own, predictor, nullptr);
+      for (size_t i = 0; i < t.frames.size(); ++i) score(t.frames[i], i);
+    }
+    retarget::VideoEvaluation e = scorer.result(retarget::rest_mask(t), photos.empty());
     if (a.every > 0 && e.frames == 0) throw Error(input + ": no frame could be scored (the character's renders had no face)");
     names.push_back(fs::path(input).filename().string());
     evals.push_back(std::move(e));

@@ -73,7 +73,7 @@ std::vector<Mat4> world_matrices(const tinygltf::Model& m, std::vector<int>& ord
   return world;
 }
 
-enum class Kind { Skin, Eye, Iris, Lashes, Brows, Teeth, Tongue, Mouth, Hidden };
+enum class Kind { Skin, Eye, Iris, Lashes, Brows, Teeth, Tongue, Mouth, EyeSocket, Hidden };
 
 // fxr's own part names (a character fxr wrote, imported again) keep their meaning.
 bool own_part_name(const std::string& n) {
@@ -93,6 +93,10 @@ Kind classify(const std::string& names, bool transparent) {
   if (has("brow")) return Kind::Brows;
   if (has("teeth") || has("tooth")) return Kind::Teeth;
   if (has("tongue") || has("gum")) return Kind::Tongue;
+  // An eye socket is drawn as a cavity too, but keeps its name: the renderer
+  // leaves the eye sockets out of the ambient occlusion (shaded, the lid rims
+  // became dark corners the iris module took for the iris).
+  if (has("socket") && has("eye")) return Kind::EyeSocket;
   if (has("mouth") || has("cavity") || has("socket")) return Kind::Mouth;
   if (has("iris") || has("pupil")) return Kind::Iris;
   if (has("eye") && !has("lid")) return Kind::Eye;  // an eyelid mesh is skin
@@ -101,7 +105,7 @@ Kind classify(const std::string& names, bool transparent) {
   return transparent ? Kind::Hidden : Kind::Skin;
 }
 
-bool sided(Kind k) { return k == Kind::Eye || k == Kind::Iris || k == Kind::Lashes; }
+bool sided(Kind k) { return k == Kind::Eye || k == Kind::Iris || k == Kind::Lashes || k == Kind::EyeSocket; }
 
 // One primitive's triangles over its own vertices, in the file's frame.
 struct Piece {
@@ -551,7 +555,10 @@ Character import_gltf(const std::filesystem::path& path, const GltfImportOptions
         for (uint32_t v : p.triangles[t]) x += place(p.positions[v]).x();
         side[x >= 0 ? 0 : 1].push_back(t);
       }
-      const char* base = p.kind == Kind::Eye ? "sclera" : p.kind == Kind::Iris ? "iris" : "eyelashes";
+      const char* base = p.kind == Kind::Eye         ? "sclera"
+                         : p.kind == Kind::Iris      ? "iris"
+                         : p.kind == Kind::EyeSocket ? "eye_socket"
+                                                     : "eyelashes";
       for (int s = 0; s < 2; ++s) {
         if (!side[s].empty()) outs.push_back({unique(std::string(base) + (s == 0 ? "_left" : "_right")), &p, side[s]});
       }

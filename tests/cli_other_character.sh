@@ -27,6 +27,7 @@ grep -q "^remeshed: " "$work/blender.log" || fail "blender made no character"
 "$fxr" character import --gltf "$work/other.glb" -o "$work/plain.glb" --no-identity-modes 2>"$work/import.log" ||
   { cat "$work/import.log"; fail "import --gltf"; }
 for want in "part face <- Head/" "part sclera_left <- Head/head.001/Eyeball" "part iris_right <- " \
+    "part eye_socket_left <- Head/head.001/EyeSocket:" "part eye_socket_right <- " \
     "part eyelashes_left <- " "50 targets fxr drives:" "eyeBlink_L->eyeBlinkLeft" "ARKit_jawOpen->jawOpen" \
     "MouthSmileLeft->mouthSmileLeft" "1 targets left out (no fxr name; map them with --names): Brow_Angry_L" \
     "4 ARKit shapes the character lacks: browDownLeft, mouthDimpleLeft, mouthDimpleRight, tongueOut" "dlib found the face in 21 of 21 renders"; do

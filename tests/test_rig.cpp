@@ -101,7 +101,7 @@ TEST(GltfImport, AnotherToolsHeadComesBackInFxrsFrame) {
   // Parts by their names: the eyes split by side, helpers hidden.
   std::vector<std::string> parts;
   for (const auto& p : c.parts) parts.push_back(p.name);
-  EXPECT_EQ(parts, (std::vector<std::string>{"face", "skin", "mouth_socket", "mouth_socket_2", "mouth_socket_3",
+  EXPECT_EQ(parts, (std::vector<std::string>{"face", "skin", "mouth_socket", "eye_socket_left", "eye_socket_right",
                                              "gums_tongue", "teeth", "sclera_left", "iris_left", "sclera_right",
                                              "iris_right", "helper", "helper_2", "helper_3", "helper_4", "helper_5",
                                              "helper_6", "eyelashes_left", "eyelashes_right"}));

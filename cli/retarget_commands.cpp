@@ -442,10 +442,13 @@ void run_evaluate(EvaluateArgs a) {
     RetargetArgs photo_args;
     static_cast<PipelineArgs&>(photo_args) = a;
     const std::vector<fs::path> photos = photo_files(photo_args);
-    if (!photos.empty() && a.calibrate) throw Error("--calibrate: for a sequence (a video, or a folder of frames with --fps), not photos");
+    if (!photos.empty() && a.calibrate) {
+      throw Error("--calibrate: for a sequence (a video, or a folder of frames with --fps), not photos");
+    }
     Track t;
     if (photos.empty()) {
-      t = run_pipeline(a, model, cast.own, predictor, "evaluate", [&](const Image&, const FrameResult& r, size_t i) { score(r, i); });
+      t = run_pipeline(a, model, cast.own, predictor, "evaluate",
+                       [&](const Image&, const FrameResult& r, size_t i) { score(r, i); });
     } else {
       t = photo_pass(photo_args, photos, model, cast.own, predictor, nullptr);
       for (size_t i = 0; i < t.frames.size(); ++i) score(t.frames[i], i);

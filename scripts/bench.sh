@@ -113,6 +113,18 @@ print("%s: dlib against the exact points (r, slope): %s" % (look, ", ".join(
     "%s %.3f / %.2f" % (k, np.corrcoef(f(lm), f(pr))[0, 1], np.polyfit(f(pr), f(lm), 1)[0]) for k, f in signals.items())))
 PY
 }
+# The set-up of a section that reads trained runs on the footage: the media, a
+# temporary folder $tmp (removed on exit), and $runs: the section's own
+# arguments, else the defaults after "--". reading_runs ARG... -- DEFAULT...
+reading_runs() {
+  scripts/fetch_media.sh >/dev/null
+  tmp=$(mktemp -d)
+  trap 'rm -rf "$tmp"' EXIT
+  runs=()
+  while [ $# -gt 0 ] && [ "$1" != -- ]; do runs+=("$1"); shift; done
+  shift
+  [ ${#runs[@]} -gt 0 ] || runs=("$@")
+}
 case "$what" in
   view)
     rounds=${ROUNDS:-5}
@@ -218,12 +230,7 @@ print("%d %.0f %.0f %.0f" % (d["wall_ms"], m["script"], m["decoded"], m["rendere
     # (--refine none), refined keeping what the quiet frames read (map-kept:
     # --no-rest-offset) and refined (--refine map, the default): RUNS default
     # to runs/full and the ablations'.
-    scripts/fetch_media.sh >/dev/null
-    tmp=$(mktemp -d)
-    trap 'rm -rf "$tmp"' EXIT
-    shift || true
-    runs=("$@")
-    [ ${#runs[@]} -gt 0 ] || runs=(runs/full runs/ablation*/none runs/ablation*/conv runs/ablation*/full)
+    reading_runs "${@:2}" -- runs/full runs/ablation*/none runs/ablation*/conv runs/ablation*/full
     i=0
     for run in "${runs[@]}"; do
       [ -f "$run/best.pt" ] || { echo "skip $run (no best.pt)" >&2; continue; }
@@ -273,12 +280,7 @@ for i in range(n):
 PY
     ;;
   similarity)
-    scripts/fetch_media.sh >/dev/null
-    tmp=$(mktemp -d)
-    trap 'rm -rf "$tmp"' EXIT
-    shift || true
-    runs=("$@")
-    [ ${#runs[@]} -gt 0 ] || runs=(runs/full)
+    reading_runs "${@:2}" -- runs/full
     i=0
     for run in "${runs[@]}"; do
       [ -f "$run/best.pt" ] || { echo "skip $run (no best.pt)" >&2; continue; }

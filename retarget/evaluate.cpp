@@ -339,22 +339,20 @@ VideoEvaluation SimilarityScorer::result(const std::vector<uint8_t>& rest, bool 
   e.regions = impl_->regions;
   e.frames = impl_->scored.size();
   e.render_misses = impl_->misses;
+  // Which scored frames are at rest; only one face's rest frames (a video's)
+  // measure its identity offset: photos' are other people's, so none do.
   std::vector<ScoredFrame> frames = impl_->landmarks;
+  std::vector<uint8_t> at_rest(frames.size());
   for (size_t i = 0; i < frames.size(); ++i) {
-    frames[i].rest = impl_->scored[i] < rest.size() && rest[impl_->scored[i]];
+    at_rest[i] = impl_->scored[i] < rest.size() && rest[impl_->scored[i]];
+    frames[i].rest = one_face && at_rest[i];
   }
   e.methods = score_similarity(frames, 3, impl_->points, 1);
   const char* names[3] = {"fxr (this model)", "neutral face", "least squares"};
-  for (size_t m = 0; m < 3; ++m) {
-    e.methods[m].method = names[m];
-    if (!one_face) {  // the photos' rest frames are other people's
-      e.methods[m].identity_free_all = std::numeric_limits<double>::quiet_NaN();
-      for (double& v : e.methods[m].identity_free_per_region) v = std::numeric_limits<double>::quiet_NaN();
-    }
-  }
+  for (size_t m = 0; m < 3; ++m) e.methods[m].method = names[m];
   const auto& blendshapes = impl_->model.blendshape_names();
   for (size_t i = 0; i < frames.size(); ++i) {
-    if (!frames[i].rest) continue;
+    if (!at_rest[i]) continue;
     ++e.rest_frames;
     e.methods[0].rest_top5 += top5(blendshapes, impl_->model_w[i]);
     e.methods[2].rest_top5 += top5(blendshapes, impl_->ls_w[i]);

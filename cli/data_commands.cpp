@@ -28,7 +28,7 @@ namespace {
 namespace fs = std::filesystem;
 
 struct DatagenArgs {
-  std::string config, character = kDefaultCharacter, out = "data/ds.h5", shard, landmarks, save_images;
+  std::string config, character = kDefaultCharacter, out = "data/ds.h5", shard, landmarks, save_images, crops;
   int count = 0;
   int64_t seed = -1;
   bool resume = false;
@@ -48,6 +48,7 @@ datagen::DatagenConfig effective_config(const DatagenArgs& a) {
       throw Error("--landmarks: '" + a.landmarks + "' is not detector, projected or both");
     }
   }
+  if (!a.crops.empty()) cfg.crops = a.crops;
   datagen::validate(cfg);
   return cfg;
 }
@@ -203,6 +204,8 @@ DataCommands::DataCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
   dg->add_option("--landmarks", a.datagen.landmarks,
                  "detector (dlib on the render, the default) | projected (mesh landmarks, no render) | both\n"
                  "(= detector; the projected set is always stored beside)");
+  dg->add_option("--crops", a.datagen.crops,
+                 "Also store grey image crops for the image modules: eyes,cheeks,nose (any of them; overrides the config)");
   dg->add_option("--save-images", a.datagen.save_images, "Also write every render as PNG into this folder");
   dg->add_option("--threads", a.datagen.threads, "Worker threads (default: all cores)")->check(whole_number(0, 1024));
   auto* merge = dg->add_subcommand("merge", "Join shard files into the dataset one run would write");

@@ -22,6 +22,7 @@
 #include "retarget/preview.hpp"
 #include "retarget/passes.hpp"
 #include "retarget/vmc.hpp"
+#include "train/image_module.hpp"
 #include "train/trainer.hpp"
 #include "view/view.hpp"
 
@@ -47,7 +48,7 @@ using retarget::Track;
 // What retarget and evaluate share: the model, the input and the pipeline.
 struct PipelineArgs {
   std::string model, input, reasonable = "configs/reasonable.yaml", blink = "modules", gaze = "modules",
-              refine = "map";
+              refine = "map", puff = "auto", sneer = "auto";
   std::vector<std::string> inputs, characters;  // input: the one being processed
   double ema = 0.5, fps = 0, focal = 0, refine_strength = retarget::RefineOptions{}.strength;
   bool no_post = false, calibrate = false, no_pose_calibration = false, no_rest_offset = false;
@@ -75,6 +76,14 @@ struct PipelineArgs {
     c->add_option("--gaze", gaze, "modules (iris position) | network")
         ->capture_default_str()
         ->check(CLI::IsMember({"modules", "network"}));
+    for (auto [flag, value, what] : {std::tuple{"--puff", &puff, "cheekPuffLeft/Right"}, {"--sneer", &sneer, "noseSneerLeft/Right"}}) {
+      c->add_option(flag, *value,
+                    std::string("module: ") + what + " from the image module's crop (module_" + (flag + 2) +
+                        ".onnx in --model; fxr train-module) | network: from the landmarks | auto: the module "
+                        "when the model folder has one")
+          ->capture_default_str()
+          ->check(CLI::IsMember({"auto", "module", "network"}));
+    }
     c->add_option("--refine", refine,
                   "map: the network's weights refined by a fit of the character's landmark model to each frame, "
                   "pulled towards them, against the actor's neutral learnt from the quiet frames (expressions at "
@@ -112,6 +121,13 @@ struct PipelineArgs {
     o.gaze = gaze == "network" ? retarget::EyeSource::Network : retarget::EyeSource::Modules;
     o.focal = focal;
     if (no_pose_calibration) o.photo_straight_ahead.reset();
+    for (const auto& [name, use] : {std::pair{"puff", puff}, {"sneer", sneer}}) {
+      const fs::path file = train::module_file(model, name);
+      if (use == "module" || (use == "auto" && fs::exists(file))) {
+        o.image_modules.emplace_back(name, file);
+        spdlog::info("{} module: {}", name, file.string());
+      }
+    }
     if (refine == "map") {
       o.refine = retarget::RefineOptions{};
       o.refine->strength = refine_strength;

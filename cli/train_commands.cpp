@@ -13,6 +13,7 @@
 #include "datagen/reasonable.hpp"
 #include "train/ablation.hpp"
 #include "train/conventions.hpp"
+#include "train/image_module.hpp"
 #include "train/onnx_export.hpp"
 #include "train/trainer.hpp"
 
@@ -213,6 +214,20 @@ void run_conventions_fit(const ConventionsArgs& a) {
   spdlog::info("wrote {}", a.out);
 }
 
+void run_train_module(const train::ModuleTrainOptions& o) {
+  const train::ModuleReport r = train::train_module(o);
+  const train::ModuleSpec& spec = train::module_spec(o.module);
+  std::printf("%s module: %lld parameters, %zu training crops, best epoch %d of %zu, %.0f s\n", spec.name.c_str(),
+              static_cast<long long>(r.parameters), r.train_samples, r.best_epoch, r.train_loss.size(), r.seconds);
+  std::printf("  test split (%zu samples of unseen identities), R2 through the exported file:", r.test_samples);
+  size_t i = 0;
+  for (const auto& crop : spec.targets) {
+    for (const auto& t : crop) std::printf(" %s %.3f", t.c_str(), r.test_r2[i++]);
+  }
+  std::printf("\n");
+  spdlog::info("wrote {} (and its .json report and .png loss curves)", train::module_file(o.model_dir, spec.name).string());
+}
+
 }  // namespace
 
 struct TrainCommands::Args {
@@ -221,6 +236,7 @@ struct TrainCommands::Args {
   ExportArgs export_onnx;
   AblateArgs ablate;
   ConventionsArgs conventions;
+  train::ModuleTrainOptions module;
 };
 
 TrainCommands::~TrainCommands() = default;
@@ -241,6 +257,19 @@ TrainCommands::TrainCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
       ->capture_default_str()
       ->check(whole_number(1, 86400));
   tr->callback([&a] { run_train(a.train); });
+
+  auto* tm = app.add_subcommand("train-module", "Train an image module (puff, sneer) on datagen --crops crops, into a model folder");
+  tm->add_option("--data", a.module.data, "Dataset .h5 with crops (fxr datagen --crops cheeks,nose)")->required();
+  tm->add_option("--module", a.module.module, "puff (each cheek's crop: its cheekPuff) | sneer (the nose crop: noseSneerLeft/Right)")
+      ->required();
+  tm->add_option("--model", a.module.model_dir, "The landmark model's run directory the module joins (module_NAME.onnx)")
+      ->required();
+  tm->add_option("--epochs", a.module.epochs, "Epochs")->capture_default_str()->check(whole_number(1, 1000));
+  tm->add_option("--batch", a.module.batch, "Batch size")->capture_default_str()->check(whole_number(1, 4096));
+  tm->add_option("--width", a.module.width, "Channels of the first conv (then x2, x4, x4)")->capture_default_str()->check(whole_number(2, 256));
+  tm->add_option("--lr", a.module.lr, "Adam learning rate (cosine to 0)")->capture_default_str()->check(number(1e-6, 1));
+  tm->add_option("--seed", a.module.seed, "Seed for init, split, shuffle and augmentation")->capture_default_str()->check(whole_number(0));
+  tm->callback([&a] { run_train_module(a.module); });
 
   auto* pr = app.add_subcommand("predict", "Predict blendshape weights for a dataset with a trained model");
   pr->add_option("--model", a.predict.model, "Run directory made by fxr train (libtorch), or an .onnx file (OpenCV dnn)")

@@ -247,6 +247,7 @@ void Dataset::resize(size_t n, size_t k) {
 
 void Dataset::append(const Dataset& o) {
   if (o.targets != targets) throw Error("cannot merge datasets with different blendshape counts");
+  if (o.crop_names != crop_names || o.crop_size != crop_size) throw Error("cannot merge datasets with different crops");
   zip_fields(*this, o, [](auto& a, const auto& b, const std::vector<size_t>&) { a.insert(a.end(), b.begin(), b.end()); });
   count += o.count;
 }
@@ -255,6 +256,7 @@ void write_dataset(const Dataset& d, const fs::path& path) {
   write_h5_atomic(path, [&](hid_t file, const std::string& p) {
     const hsize_t n = d.count;
     d.for_each_field([&](const char* name, const auto& v, const std::vector<size_t>& shape) {
+      if (per_sample(shape) == 0) return;  // no crops: no /crops, as before they existed
       std::vector<hsize_t> dims{n};
       dims.insert(dims.end(), shape.begin(), shape.end());
       write_array(file, name, v, dims, p);
@@ -278,6 +280,10 @@ void write_dataset(const Dataset& d, const fs::path& path) {
       keys.push_back(key);
     }
     write_strings_attr(file, "settings", keys, p);
+    if (!d.crop_names.empty()) {
+      write_strings_attr(file, "crop_names", d.crop_names, p);
+      write_number_attr<int64_t>(file, "crop_size", d.crop_size, H5T_NATIVE_INT64, p);
+    }
   });
 }
 
@@ -321,8 +327,14 @@ Dataset read_dataset(const fs::path& path, Seal seal_check) {
     H5Sget_simple_extent_dims(space, dims, nullptr);
     d.count = dims[0];
   }
+  if (H5Aexists(file, "crop_names") > 0) {
+    d.crop_names = read_strings_attr(file, "crop_names", p);
+    d.crop_size = read_number_attr<int64_t>(file, "crop_size", H5T_NATIVE_INT64, p);
+    if (d.crop_names.empty() || d.crop_size < 8 || d.crop_size > 512) throw Error(p + ": bad crop_names / crop_size");
+  }
   const hsize_t n = d.count;
   d.for_each_field([&](const char* name, auto& v, const std::vector<size_t>& shape) {
+    if (per_sample(shape) == 0) return;
     std::vector<hsize_t> dims{n};
     dims.insert(dims.end(), shape.begin(), shape.end());
     v = read_array<typename std::decay_t<decltype(v)>::value_type>(file, name, dims, p);

@@ -11,6 +11,8 @@
 //   /face_box                   float32 [N,4]    left, top, right, bottom (pixels)
 //   /attempts                   uint8   [N]      draws until the detector found the face
 //   /identity                   uint32  [N]      identity block (new face every `every`)
+//   /crops                      uint8   [N,C,S,S] grey image crops (datagen --crops; absent
+//                                                 without), kinds in attribute crop_names
 //   /template                   float32 [68,2]   the alignment template
 // Attributes: blendshape_names, landmark_source, face_box_source, character,
 // config (the YAML used), config_dir, seed, format_version, image_size, align_size,
@@ -38,7 +40,13 @@ struct Dataset {
   std::vector<float> weights, pose, face_box;
   std::vector<uint8_t> attempts;
   std::vector<uint32_t> identity;
+  std::vector<uint8_t> crops;          // [N, crop_names.size(), crop_size, crop_size]
   std::vector<float> template_points;  // 68*2
+
+  // The image crops' kinds (face/crops.hpp names, in /crops order) and side;
+  // set before resize(). None: no /crops in the file.
+  std::vector<std::string> crop_names;
+  int64_t crop_size = 0;
 
   std::vector<std::string> blendshape_names;
   std::string landmark_source, face_box_source, character, config;
@@ -55,21 +63,26 @@ struct Dataset {
   // order; the one list that resizing, merging, HDF5 and part files share.
   template <typename F>
   void for_each_field(F&& f) {
-    members(targets, [&](const char* name, auto m, const std::vector<size_t>& shape) { f(name, this->*m, shape); });
+    members(targets, crop_shape(), [&](const char* name, auto m, const std::vector<size_t>& shape) { f(name, this->*m, shape); });
   }
   template <typename F>
   void for_each_field(F&& f) const {
-    members(targets, [&](const char* name, auto m, const std::vector<size_t>& shape) { f(name, this->*m, shape); });
+    members(targets, crop_shape(), [&](const char* name, auto m, const std::vector<size_t>& shape) { f(name, this->*m, shape); });
   }
   // Calls f(dst_array, src_array, per_sample_shape) for each field of both.
   template <typename F>
   static void zip_fields(Dataset& dst, const Dataset& src, F&& f) {
-    members(dst.targets, [&](const char*, auto m, const std::vector<size_t>& shape) { f(dst.*m, src.*m, shape); });
+    members(dst.targets, dst.crop_shape(), [&](const char*, auto m, const std::vector<size_t>& shape) { f(dst.*m, src.*m, shape); });
+  }
+  // [C, S, S] per sample (C = 0 without crops).
+  std::vector<size_t> crop_shape() const {
+    const auto s = static_cast<size_t>(crop_size);
+    return {crop_names.size(), s, s};
   }
 
  private:
   template <typename F>
-  static void members(size_t targets, F&& f) {
+  static void members(size_t targets, const std::vector<size_t>& crops, F&& f) {
     f("landmarks", &Dataset::landmarks, {68, 2});
     f("landmarks_projected", &Dataset::landmarks_projected, {68, 2});
     f("image_landmarks", &Dataset::image_landmarks, {68, 2});
@@ -80,6 +93,7 @@ struct Dataset {
     f("face_box", &Dataset::face_box, {4});
     f("attempts", &Dataset::attempts, {});
     f("identity", &Dataset::identity, {});
+    f("crops", &Dataset::crops, crops);
   }
 };
 

@@ -5,6 +5,7 @@
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/yaml_util.hpp"
+#include "face/crops.hpp"
 
 namespace fxr::datagen {
 namespace {
@@ -68,6 +69,17 @@ void validate(const DatagenConfig& c) {
       throw Error(std::string("datagen: pose.") + name + ": need sigma >= 0 and 0 <= limit <= 90");
     }
   }
+  if (e.boost_fraction < 0 || e.boost_fraction > 1) throw Error("datagen: expression.boost_fraction must be in [0,1]");
+  if (e.boost_fraction > 0 && e.boost.empty()) throw Error("datagen: expression.boost_fraction > 0 needs expression.boost");
+  try {
+    face::parse_crop_list(c.crops);
+  } catch (const Error& err) {
+    throw Error(std::string("datagen: crops: ") + err.what());
+  }
+  if (c.crop_size < 16 || c.crop_size > 256) throw Error("datagen: crop_size must be in [16, 256]");
+  if (!c.crops.empty() && c.crops != "none" && c.landmarks != PointSource::Detector) {
+    throw Error("datagen: crops are cut by the detector's landmarks, as retarget cuts them: they need landmarks: detector");
+  }
   if (c.identity.sigma < 0 || c.identity.every < 1 || c.identity.generic_scale < 0 || c.identity.generic_offset < 0) {
     throw Error("datagen: identity: sigma, generic_scale, generic_offset >= 0 and every >= 1");
   }
@@ -81,7 +93,8 @@ DatagenConfig load_datagen_config(const std::filesystem::path& file) {
 
 std::string recorded_config_text(const DatagenConfig& c) {
   return c.source_text + kOverrides + "count: " + std::to_string(c.count) + "\nseed: " + std::to_string(c.seed) +
-         "\nlandmarks: " + point_source_name(c.landmarks) + "\nface_box: " + point_source_name(c.face_box) + "\n";
+         "\nlandmarks: " + point_source_name(c.landmarks) + "\nface_box: " + point_source_name(c.face_box) + "\n" +
+         (c.crops.empty() ? "" : "crops: \"" + c.crops + "\"\n");
 }
 
 DatagenConfig parse_datagen_config(const std::string& text, const std::string& name,
@@ -113,6 +126,7 @@ DatagenConfig parse_datagen_config(const std::string& text, const std::string& n
     o.get("seed", c.seed);
     o.get_enum("landmarks", c.landmarks, parse_point_source);
     o.get_enum("face_box", c.face_box, parse_point_source);
+    o.get("crops", c.crops);
     o.finish();
   }
   try {

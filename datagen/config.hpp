@@ -40,6 +40,11 @@ struct ExpressionSpec {
   std::vector<double> count_weights{1, 1, 1, 1, 1};  // P(n active), n = 1..max_active
   double min_value = 0.05;                 // weights uniform in [min_value, 1]
   std::filesystem::path reasonable = "configs/reasonable.yaml";
+  // Targets made common for the image modules: in boost_fraction of the
+  // samples one of them (comma-separated names, drawn uniformly) is active
+  // at a uniform weight, the others drawn around it as usual.
+  std::string boost;
+  double boost_fraction = 0;
 };
 
 struct IdentitySampling {
@@ -63,6 +68,8 @@ struct DatagenConfig {
   PoseSpec pose;
   ExpressionSpec expression;
   IdentitySampling identity;
+  std::string crops;                   // image crops per sample (face/crops.hpp list: eyes,cheeks,nose)
+  int crop_size = 48;                  // their side, pixels
   render::RenderConfig render;         // randomize.enabled defaults to true here
   std::string source_text;             // the YAML as given ("" for defaults)
   std::filesystem::path base_dir;      // relative paths in the YAML are relative to this
@@ -84,6 +91,8 @@ void for_each_setting(C& c, F&& f) {
   f("alignment.size", c.align_size, nullptr);
   f("alignment.margin", c.align_margin, nullptr);
   f("alignment.all_points", c.align_all_points, "align_all_points");
+  f("crops", c.crops, nullptr);
+  f("crop_size", c.crop_size, nullptr);  // the dataset's crop_size attribute
   f("pose.source", c.pose.source, nullptr);
   f("pose.yaw.mean", c.pose.yaw.mean, nullptr);
   f("pose.yaw.sigma", c.pose.yaw.sigma, "pose_yaw_sigma");
@@ -101,6 +110,8 @@ void for_each_setting(C& c, F&& f) {
   f("expression.count_weights", c.expression.count_weights, nullptr);
   f("expression.min_value", c.expression.min_value, "min_value");
   f("expression.reasonable", c.expression.reasonable, nullptr);
+  f("expression.boost", c.expression.boost, nullptr);
+  f("expression.boost_fraction", c.expression.boost_fraction, "boost_fraction");
   f("identity.sigma", c.identity.sigma, "identity_sigma");
   f("identity.every", c.identity.every, "identity_every");
   f("identity.generic_scale", c.identity.generic_scale, "generic_scale");
@@ -111,7 +122,7 @@ DatagenConfig default_datagen_config();
 // Unknown keys and bad values are errors naming the file and key.
 DatagenConfig load_datagen_config(const std::filesystem::path& file);
 // The config text a dataset records: the YAML as given, then the command
-// line's overrides (count, seed, landmarks, face_box) in a section of their
+// line's overrides (count, seed, landmarks, face_box, crops) in a section of their
 // own, which parse_datagen_config applies over the YAML's own values (the
 // same keys twice in one YAML document would keep the first).
 std::string recorded_config_text(const DatagenConfig& c);

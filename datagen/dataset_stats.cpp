@@ -81,7 +81,13 @@ std::string dataset_report(const Dataset& d, const std::string& name) {
   appendf(s, "landmarks: %s, face box: %s, image %lld px, alignment %lld px, seed %llu, character ",
           d.landmark_source.c_str(), d.face_box_source.c_str(), static_cast<long long>(d.image_size),
           static_cast<long long>(d.align_size), static_cast<unsigned long long>(d.seed));
-  s += d.character + "\nsettings:";
+  s += d.character + "\n";
+  if (!d.crop_names.empty()) {
+    s += "crops:";
+    for (const auto& c : d.crop_names) s += " " + c;
+    appendf(s, " (%lld x %lld grey, /crops)\n", static_cast<long long>(d.crop_size), static_cast<long long>(d.crop_size));
+  }
+  s += "settings:";
   for (const auto& [key, value] : d.settings) appendf(s, " %s=%g", key.c_str(), value);
   s += "\n";
   if (n == 0) return s;

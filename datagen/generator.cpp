@@ -18,6 +18,7 @@
 #include "core/random.hpp"
 #include "datagen/samplers.hpp"
 #include "face/align.hpp"
+#include "face/crops.hpp"
 #include "face/detector.hpp"
 #include "render/blender_backend.hpp"
 #include "render/face_renderer.hpp"
@@ -64,6 +65,18 @@ struct Timings {
   }
 };
 
+// "a,b,c" -> {a, b, c} ("" -> none).
+std::vector<std::string> split_names(const std::string& list) {
+  std::vector<std::string> out;
+  size_t start = 0;
+  while (start < list.size()) {
+    const size_t comma = std::min(list.find(',', start), list.size());
+    if (comma > start) out.push_back(list.substr(start, comma - start));
+    start = comma + 1;
+  }
+  return out;
+}
+
 double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
 // Part files: a header, then the block's arrays in Dataset order.
@@ -95,10 +108,10 @@ std::string encode_part(const Dataset& d, uint64_t hash, uint64_t block, uint64_
   return out;
 }
 
-Dataset decode_part(const fs::path& file, uint64_t hash, uint64_t block, uint64_t first, size_t n, size_t k) {
+// `d` comes sized (count n, k targets, its crops).
+Dataset decode_part(const fs::path& file, uint64_t hash, uint64_t block, uint64_t first, Dataset d) {
   const std::string in = read_file(file);
-  Dataset d;
-  d.resize(n, k);
+  const size_t n = d.count, k = d.targets;
   PartHeader h{};
   const bool sized = in.size() == part_size(d);
   if (in.size() >= sizeof h) std::memcpy(&h, in.data(), sizeof h);
@@ -137,9 +150,22 @@ struct Generator::Impl {
   std::unique_ptr<ExpressionSampler> expressions;
   face::AlignmentTemplate tmpl;
   std::unique_ptr<face::LandmarkPredictor> predictor;
+  std::vector<face::CropKind> crop_kinds;
+  std::vector<face::CropRegion> crop_regions;  // in tmpl's frame
   uint64_t hash = 0;
 
-  bool needs_image() const { return cfg.landmarks == PointSource::Detector || cfg.face_box == PointSource::Detector; }
+  // n empty samples with this run's targets and crops.
+  Dataset empty(size_t n) const {
+    Dataset d;
+    for (face::CropKind k : crop_kinds) d.crop_names.push_back(face::crop_name(k));
+    if (!crop_kinds.empty()) d.crop_size = cfg.crop_size;
+    d.resize(n, character.targets.size());
+    return d;
+  }
+
+  bool needs_image() const {
+    return cfg.landmarks == PointSource::Detector || cfg.face_box == PointSource::Detector || !crop_kinds.empty();
+  }
 
   struct Worker {
     render::FaceRenderer renderer;
@@ -280,6 +306,13 @@ struct Generator::Impl {
           }
         }
       }
+      // The crops by the source points' alignment, as retarget cuts a frame's
+      // (before the generic variation, which moves points, not the image).
+      const size_t per_crop = size_t(cfg.crop_size) * size_t(cfg.crop_size);
+      for (size_t c = 0; c < crop_kinds.size(); ++c) {
+        face::cut_crop(image, s, crop_regions[c], cfg.crop_size,
+                       d.crops.data() + (slot * crop_kinds.size() + c) * per_crop);
+      }
       t.align += since(t0);
 
       for (size_t j = 0; j < kNumLandmarks; ++j) {
@@ -356,15 +389,23 @@ std::vector<double> identity_coefficients(const DatagenConfig& cfg, uint64_t blo
 
 Generator::Generator(const Character& c, const fs::path& character_file, DatagenConfig cfg)
     : impl_(std::make_unique<Impl>(Impl{c, "", {}, std::move(cfg), ReasonableArray(c.targets.size()),
-                                        PoseSampler(PoseSpec{}), nullptr, {}, nullptr, 0})) {
+                                        PoseSampler(PoseSpec{}), nullptr, {}, nullptr, {}, {}, 0})) {
   Impl& m = *impl_;
   validate(m.cfg);
   m.character_name = character_record(character_file);
   m.character_file = character_file;
   m.reasonable = ReasonableArray::load(m.cfg.expression.reasonable, c);
   m.poses = PoseSampler(m.cfg.pose);
-  m.expressions = std::make_unique<ExpressionSampler>(m.cfg.expression, m.reasonable);
+  std::vector<size_t> boost;
+  for (const std::string& name : split_names(m.cfg.expression.boost)) {
+    const auto it = std::find_if(c.targets.begin(), c.targets.end(), [&](const auto& t) { return t.name == name; });
+    if (it == c.targets.end()) throw Error("datagen: expression.boost: the character has no blendshape '" + name + "'");
+    boost.push_back(static_cast<size_t>(it - c.targets.begin()));
+  }
+  m.expressions = std::make_unique<ExpressionSampler>(m.cfg.expression, m.reasonable, std::move(boost));
   m.tmpl = face::make_template(c, m.cfg.align_size, m.cfg.align_margin, m.cfg.align_all_points);
+  m.crop_kinds = face::parse_crop_list(m.cfg.crops);
+  for (face::CropKind k : m.crop_kinds) m.crop_regions.push_back(face::crop_region(k, m.tmpl));
   if (m.cfg.identity.sigma > 0 && c.identity_modes.empty()) {
     // Imported without identity modes: every sample is the character's own
     // face, and the dataset's settings say so (identity_sigma 0).
@@ -375,7 +416,7 @@ Generator::Generator(const Character& c, const fs::path& character_file, Datagen
   if (m.cfg.landmarks == PointSource::Detector) m.predictor = std::make_unique<face::LandmarkPredictor>();
   std::string key = m.cfg.source_text + "|" + std::to_string(m.cfg.count) + "|" + std::to_string(m.cfg.seed) + "|" +
                     point_source_name(m.cfg.landmarks) + "|" + point_source_name(m.cfg.face_box) + "|" +
-                    std::to_string(m.cfg.image_size) + "|" +
+                    std::to_string(m.cfg.image_size) + "|" + m.cfg.crops + "|" +
                     record_hash(m.character_name) + "|" + std::to_string(kDatasetFormatVersion);
   m.hash = fnv1a(key);
 }
@@ -390,7 +431,7 @@ size_t Generator::blocks() const {
 Generator::Sample Generator::sample(uint64_t index) {
   auto w = impl_->make_worker();
   Sample s;
-  s.data.resize(1, impl_->character.targets.size());
+  s.data = impl_->empty(1);
   impl_->fill_attributes(s.data);
   Timings t;
   impl_->make_sample(*w, index, s.data, 0, t, &s.image);
@@ -430,7 +471,7 @@ RunReport Generator::run(const RunOptions& o) {
   for (size_t b = b0; b < b1; ++b) {
     if (o.resume && fs::exists(part_file(b))) {
       const auto [lo, hi] = block_range(b);
-      decode_part(part_file(b), m.hash, b, lo, hi - lo, m.character.targets.size());  // validates
+      decode_part(part_file(b), m.hash, b, lo, m.empty(hi - lo));  // validates
       report.resumed += hi - lo;
     } else {
       todo.push_back(b);
@@ -451,8 +492,7 @@ RunReport Generator::run(const RunOptions& o) {
     Timings& t = timings[worker];
     const size_t b = todo[job];
     const auto [lo, hi] = block_range(b);
-    Dataset d;
-    d.resize(hi - lo, m.character.targets.size());
+    Dataset d = m.empty(hi - lo);
     m.prerender(*w, lo, hi, t, !o.save_images.empty());
     for (size_t i = lo; i < hi; ++i) {
       Image img;
@@ -474,13 +514,12 @@ RunReport Generator::run(const RunOptions& o) {
 
   // Assemble the shard (or the whole set) from the part files, in order.
   const auto t0 = Clock::now();
-  Dataset out;
-  out.resize(last - first, m.character.targets.size());
+  Dataset out = m.empty(last - first);
   m.fill_attributes(out);
   out.first_sample = first;
   for (size_t b = b0; b < b1; ++b) {
     const auto [lo, hi] = block_range(b);
-    const Dataset part = decode_part(part_file(b), m.hash, b, lo, hi - lo, m.character.targets.size());
+    const Dataset part = decode_part(part_file(b), m.hash, b, lo, m.empty(hi - lo));
     for (size_t i = 0; i < part.count; ++i) copy_sample(part, i, out, lo - first + i);
   }
   write_dataset(out, o.out);

@@ -37,8 +37,9 @@ render::Pose PoseSampler::sample(Rng& rng) const {
           clamp_axis(b.roll_deg + rng.normal(0, j), spec_.roll)};
 }
 
-ExpressionSampler::ExpressionSampler(const ExpressionSpec& spec, const ReasonableArray& reasonable)
-    : spec_(spec), reasonable_(reasonable) {
+ExpressionSampler::ExpressionSampler(const ExpressionSpec& spec, const ReasonableArray& reasonable,
+                                     std::vector<size_t> boost)
+    : spec_(spec), reasonable_(reasonable), boost_(std::move(boost)) {
   double total = 0;
   for (double w : spec.count_weights) count_cdf_.push_back(total += w);
   for (double& c : count_cdf_) c /= total;
@@ -55,14 +56,18 @@ ExpressionSampler::ExpressionSampler(const ExpressionSpec& spec, const Reasonabl
 }
 
 Weights ExpressionSampler::sample(Rng& rng) const {
-  if (rng.uniform() < spec_.neutral_fraction) return {};
+  std::vector<size_t> chosen;
+  // No draw without a boost: datasets made before it keep their bytes.
+  if (!boost_.empty() && spec_.boost_fraction > 0 && rng.uniform() < spec_.boost_fraction) {
+    chosen.push_back(boost_[std::min(boost_.size() - 1, static_cast<size_t>(rng.uniform() * double(boost_.size())))]);
+  }
+  if (chosen.empty() && rng.uniform() < spec_.neutral_fraction) return {};
   const double u = rng.uniform();
   int n = 1;
   while (n < spec_.max_active && u >= count_cdf_[size_t(n - 1)]) ++n;
   const size_t k = reasonable_.size();
-  std::vector<size_t> chosen;
   std::vector<size_t> candidates;
-  for (int j = 0; j < n; ++j) {
+  for (int j = static_cast<int>(chosen.size()); j < n; ++j) {
     candidates.clear();
     for (size_t t = 0; t < k; ++t) {
       if (std::find(chosen.begin(), chosen.end(), t) != chosen.end()) continue;

@@ -26,7 +26,9 @@ class PoseSampler {
 class ExpressionSampler {
  public:
   // Throws when the Reasonable Array cannot give max_active compatible targets.
-  ExpressionSampler(const ExpressionSpec& spec, const ReasonableArray& reasonable);
+  // `boost`: spec.boost's target indices (boost_fraction of the samples start
+  // from one of them).
+  ExpressionSampler(const ExpressionSpec& spec, const ReasonableArray& reasonable, std::vector<size_t> boost = {});
   // Active targets with weights in (0, 1], at most max_active, pairwise
   // reasonable, dependencies satisfied; sorted by target index.
   Weights sample(Rng& rng) const;
@@ -35,6 +37,7 @@ class ExpressionSampler {
   ExpressionSpec spec_;
   const ReasonableArray& reasonable_;
   std::vector<double> count_cdf_;
+  std::vector<size_t> boost_;
 };
 
 }  // namespace fxr::datagen

@@ -221,7 +221,8 @@ TrackSummary summarise(const Track& t) {
     s.rest_top5 /= static_cast<double>(s.rest_frames);
     std::vector<std::pair<std::string, double>> all;
     for (size_t k = 0; k < t.names.size(); ++k) {
-      if (!eye_module_target(t.names[k])) all.emplace_back(t.names[k], mean_w[k] / static_cast<double>(s.rest_frames));
+      s.rest_mean.emplace_back(t.names[k], mean_w[k] / static_cast<double>(s.rest_frames));
+      if (!eye_module_target(t.names[k])) all.push_back(s.rest_mean.back());
     }
     std::sort(all.begin(), all.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
     all.resize(std::min<size_t>(5, all.size()));
@@ -564,6 +565,8 @@ std::string evaluation_json(const std::vector<std::string>& videos, const std::v
     }
     nlohmann::json top = nlohmann::json::object();
     for (const auto& [name, w] : s.rest_top) top[name] = w;
+    nlohmann::json rest_mean = nlohmann::json::object();
+    for (const auto& [name, w] : s.rest_mean) rest_mean[name] = w;
     nlohmann::json stds = nlohmann::json::object();
     for (const auto& [name, sd] : s.target_std) stds[name] = sd;
     out.push_back({{"video", videos[v]},
@@ -590,7 +593,8 @@ std::string evaluation_json(const std::vector<std::string>& videos, const std::v
                      {"mean_change", s.mean_change},
                      {"rest_frames", s.rest_frames},
                      {"rest_top5", s.rest_top5},
-                     {"rest_top", top}}}});
+                     {"rest_top", top},
+                     {"rest_mean", rest_mean}}}});
   }
   return out.dump(1) + "\n";
 }

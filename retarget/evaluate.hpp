@@ -54,6 +54,7 @@ struct TrackSummary {
   size_t rest_frames = 0;
   double rest_top5 = 0;
   std::vector<std::pair<std::string, double>> rest_top;
+  std::vector<std::pair<std::string, double>> rest_mean;  // every target's mean on the rest frames
 };
 TrackSummary summarise(const Track& t);
 // The track's checks as a picture: per target group (jawOpen, smile, brows,

@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "face/crops.hpp"
+
 namespace fxr::retarget {
 namespace {
 
@@ -34,19 +36,6 @@ bool inside(const std::array<Vec2, 6>& poly, float x, float y) {
   return in;
 }
 
-// Bilinear grey value (0-255) at a sub-pixel position, clamped to the image.
-float grey_at(const Image& img, float x, float y) {
-  x = std::clamp(x, 0.0f, static_cast<float>(img.width - 1));
-  y = std::clamp(y, 0.0f, static_cast<float>(img.height - 1));
-  const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
-  const int x1 = std::min(x0 + 1, img.width - 1), y1 = std::min(y0 + 1, img.height - 1);
-  const float fx = x - static_cast<float>(x0), fy = y - static_cast<float>(y0);
-  auto g = [&img](int px, int py) {
-    const uint8_t* c = img.at(px, py);
-    return 0.299f * c[0] + 0.587f * c[1] + 0.114f * c[2];
-  };
-  return (1 - fy) * ((1 - fx) * g(x0, y0) + fx * g(x1, y0)) + fy * ((1 - fx) * g(x0, y1) + fx * g(x1, y1));
-}
 
 }  // namespace
 
@@ -108,7 +97,7 @@ std::optional<Vec2> locate_iris(const Image& img, const face::Points68& p, Side 
   std::vector<float> grey(size_t(cw) * size_t(ch));
   for (int y = 0; y < ch; ++y) {
     for (int x = 0; x < cw; ++x) {
-      grey[size_t(y) * size_t(cw) + size_t(x)] = grey_at(img, origin.x() + step * float(x), origin.y() + step * float(y));
+      grey[size_t(y) * size_t(cw) + size_t(x)] = face::grey_at(img, origin.x() + step * float(x), origin.y() + step * float(y));
     }
   }
   // The eye's inside, its polygon pulled 15% towards its centre: the lash

@@ -5,8 +5,10 @@
 
 #include "core/error.hpp"
 #include "datagen/reasonable.hpp"
+#include "face/crops.hpp"
 #include "face/detector.hpp"
 #include "face/head_pose.hpp"
+#include "train/image_module.hpp"
 #include "train/trainer.hpp"
 
 namespace fxr::retarget {
@@ -144,6 +146,17 @@ struct Retargeter::Impl {
   std::array<std::optional<size_t>, 2> blink_index;
   // kEyeLookNames' targets in the model, [side][direction].
   std::array<std::array<std::optional<size_t>, 4>, 2> look_index;
+  struct CropReader {
+    train::ImageModule module;
+    std::vector<face::CropRegion> regions;  // the module's crops, in the model's template frame
+    std::vector<size_t> targets;   // per crop its outputs' targets in the model's order, crop-major
+    std::vector<uint8_t> crops;
+    // The actor's resting reading, as the refinement's rest offset (refine.hpp):
+    // the module's outputs summed over the frames the refinement took as quiet.
+    std::vector<double> rest_sum;
+    double quiet = 0;
+  };
+  std::vector<CropReader> crop_readers;
   std::optional<Points68> previous;  // landmarks of the last frame with a face
   Thumb previous_thumb{};            // its face box's thumbnail
   BoxModel box_model;
@@ -163,6 +176,23 @@ struct Retargeter::Impl {
     const auto& names = m.blendshape_names();
     target_indices(c, names);  // throws unless the character has every one
     if (opt.refine) refiner.emplace(c, names, refine_conventions(m.conventions_file(), "the model"), *opt.refine);
+    for (const auto& [name, file] : opt.image_modules) {
+      train::ImageModule module(file, name, m.character_record(), "--" + name + " network");
+      std::vector<size_t> targets;
+      for (const auto& crop : module.spec().targets) {
+        for (const auto& t : crop) {
+          const auto i = index_of(names, t);
+          if (!i) throw Error(file.string() + ": the model has no " + t + " for the " + name + " module");
+          targets.push_back(*i);
+        }
+      }
+      std::vector<face::CropRegion> regions;
+      for (face::CropKind k : module.spec().crops) regions.push_back(face::crop_region(k, m.alignment()));
+      const auto px = size_t(module.crop_size()) * size_t(module.crop_size());
+      const size_t n = targets.size();
+      crop_readers.push_back({std::move(module), std::move(regions), std::move(targets),
+                              std::vector<uint8_t>(px * n), std::vector<double>(n, 0.0), 0});
+    }
     for (size_t s = 0; s < 2; ++s) {
       blink_index[s] = index_of(names, kEyeBlinkNames[s]);
       for (size_t l = 0; l < 4; ++l) look_index[s][l] = index_of(names, kEyeLookNames[s][l]);
@@ -245,6 +275,33 @@ struct Retargeter::Impl {
     // alone the fit takes identity for expression (refine.hpp): the network's
     // reading stands.
     if (refiner && !photo) r.quiet = refiner->refine(aligned, pose.value_or(render::Pose{}), r.weights, true);
+
+    // The image modules read their targets from this frame's crops, cut by
+    // the landmarks' alignment as datagen cut the renders'. In a video their
+    // reading on the refinement's quiet frames is this face at rest (a round
+    // face reads as a slight puff), taken off as the refinement takes its own.
+    if (!crop_readers.empty()) {
+      const face::AlignmentTemplate& t = model.alignment();
+      const face::Similarity s = face::fit_similarity(r.landmarks, t.points, t.fit_indices);
+      const bool offset = refiner && !photo && o.refine->rest_offset;
+      for (CropReader& c : crop_readers) {
+        const auto size = c.module.crop_size();
+        for (size_t k = 0; k < c.regions.size(); ++k) {
+          face::cut_crop(img, s, c.regions[k], size, c.crops.data() + k * size_t(size) * size_t(size));
+        }
+        const std::vector<float> w = c.module.read(c.crops.data(), c.regions.size());
+        if (offset && r.quiet) c.quiet += 1;
+        for (size_t k = 0; k < c.targets.size(); ++k) {
+          double v = static_cast<double>(w[k]);
+          if (offset) {
+            if (r.quiet) c.rest_sum[k] += v;
+            const double rest = std::min(0.9, c.rest_sum[k] / (c.quiet + o.refine->prior_frames));
+            v = std::max(0.0, (v - rest) / (1 - rest));
+          }
+          r.weights[c.targets[k]] = static_cast<float>(v);
+        }
+      }
+    }
 
     std::array<EyeModule::Reading, 2> read;
     for (size_t s = 0; s < 2; ++s) read[s] = (photo ? photo_eyes : eyes)[s].read(img, r.landmarks, pose.value_or(render::Pose{}));

@@ -77,6 +77,10 @@ struct RetargetOptions {
   // eye corners than the character's). A portrait then drives the avatar
   // facing forward; nullopt: the camera-relative pose (--no-pose-calibration).
   std::optional<render::Pose> photo_straight_ahead = render::Pose{0.3, -16.6, 2.9};
+  // Image modules (train/image_module.hpp) by name, their files: each
+  // frame's crop of theirs replaces the network's reading of their targets
+  // (--puff / --sneer module). Empty: the network reads every target.
+  std::vector<std::pair<std::string, std::filesystem::path>> image_modules;
   // Independent photos: the detector on every image, no tracking, no
   // smoothing, no learning across images; blink and gaze from each face alone
   // against the priors in blink_options / gaze_options.

@@ -1,7 +1,9 @@
 // Runs an .onnx file with onnxruntime (npm onnxruntime-node): the independent
 // check of fxr's exports (tests/cli_onnx.sh) and the benchmark.
 // Usage: node onnxruntime_predict.js MODEL.onnx IN.f32 OUT.f32 BATCH [REPEAT]
-//   IN: N x 68 x 2 float32 little-endian, OUT: N x K float32 (the weights).
+//   IN: N x 68 x 2 float32 little-endian (an image module's: N x 1 x S x S,
+//   with FXR_ORT_DIMS=1,S,S), OUT: N x K float32 (the weights). The model's
+//   first input and output are fed and read, whatever their names.
 //   With REPEAT, times REPEAT passes over the input and prints samples/s.
 const ort = require('onnxruntime-node');
 const fs = require('fs');
@@ -11,14 +13,17 @@ async function main() {
   const batch = parseInt(batchArg, 10);
   const bytes = fs.readFileSync(input);
   const x = new Float32Array(bytes.buffer, bytes.byteOffset, bytes.length / 4);
-  const n = x.length / 136;
+  const dims = (process.env.FXR_ORT_DIMS || '68,2').split(',').map((d) => parseInt(d, 10));
+  const per = dims.reduce((a, b) => a * b, 1);
+  const n = x.length / per;
   const session = await ort.InferenceSession.create(model, { intraOpNumThreads: 1, interOpNumThreads: 1 });
+  const [inputName] = session.inputNames, [outputName] = session.outputNames;
   const run = async () => {
     const parts = [];
     for (let i = 0; i < n; i += batch) {
       const m = Math.min(batch, n - i);
-      const feed = { landmarks: new ort.Tensor('float32', x.slice(i * 136, (i + m) * 136), [m, 68, 2]) };
-      parts.push((await session.run(feed)).weights.data);
+      const feed = { [inputName]: new ort.Tensor('float32', x.slice(i * per, (i + m) * per), [m, ...dims]) };
+      parts.push((await session.run(feed))[outputName].data);
     }
     return parts;
   };

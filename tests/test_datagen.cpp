@@ -14,6 +14,7 @@
 #include "datagen/generator.hpp"
 #include "datagen/reasonable.hpp"
 #include "datagen/samplers.hpp"
+#include "face/crops.hpp"
 #include "render/face_renderer.hpp"
 #include "test_util.hpp"
 
@@ -100,6 +101,35 @@ TEST(Samplers, ExpressionsObeyEveryConstraintOver100kDraws) {
   EXPECT_NEAR(double(counts[0]) / 1e5, 0.05, 0.005) << "neutral_fraction";
   for (size_t n = 1; n <= 5; ++n) EXPECT_GT(counts[n], 15000u) << "count " << n;
   EXPECT_GT(with_close, 1000u) << "mouthClose still occurs (with jawOpen)";
+}
+
+TEST(Samplers, ABoostMakesItsTargetsCommonAndNoBoostDrawsAsBefore) {
+  const Character& c = test::ict();
+  const ReasonableArray r = ReasonableArray::load(kConfigs / "reasonable.yaml", c);
+  ExpressionSpec spec;
+  const ExpressionSampler plain(spec, r);
+  const size_t puff = *c.find_target("cheekPuffLeft"), sneer = *c.find_target("noseSneerRight");
+  spec.boost_fraction = 0.5;
+  const ExpressionSampler boosted(spec, r, {puff, sneer});
+  spec.boost_fraction = 0;
+  const ExpressionSampler off(spec, r, {puff, sneer});
+  size_t with = 0, with_plain = 0;
+  for (uint64_t i = 0; i < 20000; ++i) {
+    Rng a(3, i), b(3, i), d(3, i);
+    const Weights w = boosted.sample(a);
+    auto has = [&](const Weights& x) {
+      return std::any_of(x.begin(), x.end(), [&](const auto& p) { return p.first == puff || p.first == sneer; });
+    };
+    with += has(w);
+    with_plain += has(plain.sample(b));
+    ASSERT_EQ(off.sample(d), plain.sample(b = Rng(3, i))) << "boost_fraction 0 takes no extra draw";
+    for (size_t x = 0; x < w.size(); ++x) {
+      for (size_t y = x + 1; y < w.size(); ++y) ASSERT_TRUE(r.allowed(w[x].first, w[y].first));
+    }
+  }
+  EXPECT_GT(double(with) / 20000, 0.5) << "half start from a boosted target, some others draw one anyway";
+  EXPECT_LT(double(with) / 20000, 0.6);
+  EXPECT_LT(double(with_plain) / 20000, 0.15);
 }
 
 TEST(Samplers, ImpossibleDistributionsAreErrors) {
@@ -423,6 +453,46 @@ TEST(Generator, DetectorRunsRecordMissesAndAgreeWithTheMesh) {
   err /= double(d.count * 68);
   EXPECT_LT(err, 5.0) << "mean detector-vs-projected distance in the 128 frame";
   EXPECT_GT(err, 0.2) << "detector points are not the projected ones";
+}
+
+TEST(Generator, CropsAreCutByTheDetectorsAlignmentAndSurviveTheFile) {
+  const Character& c = test::ict();
+  DatagenConfig cfg = small_config(12, "detector");
+  cfg.image_size = cfg.render.width = cfg.render.height = 256;
+  cfg.crops = "nose,cheeks";
+  cfg.crop_size = 32;
+  Generator g(c, test::kCharacterFile, cfg);
+  const fs::path out = test::tmp_dir() / "crops.h5";
+  g.run(options(out));
+  const Dataset d = read_dataset(out);
+  ASSERT_EQ(d.crop_names, (std::vector<std::string>{"nose", "cheek_right", "cheek_left"}));
+  ASSERT_EQ(d.crop_size, 32);
+  ASSERT_EQ(d.crops.size(), 12u * 3 * 32 * 32);
+  // Sample 5 again on its own: its image, cut here by its stored detector
+  // points, gives the stored crops byte for byte.
+  const Generator::Sample s = g.sample(5);
+  const face::AlignmentTemplate t = face::make_template(c, cfg.align_size, cfg.align_margin);
+  face::Points68 p{};
+  for (size_t j = 0; j < 68; ++j) p[j] = landmark(d.image_landmarks, 5, j);
+  const face::Similarity sim = face::fit_similarity(p, t.points, t.fit_indices);
+  std::vector<uint8_t> nose(32 * 32);
+  face::cut_crop(s.image, sim, face::crop_region(face::CropKind::Nose, t), 32, nose.data());
+  EXPECT_TRUE(std::equal(nose.begin(), nose.end(), d.crops.begin() + 5 * 3 * 1024));
+  // A face, not a flat patch.
+  const auto [lo, hi] = std::minmax_element(nose.begin(), nose.end());
+  EXPECT_GT(*hi - *lo, 40);
+  // Without crops the file has no /crops, as before they existed.
+  cfg.crops = "";
+  Generator plain(c, test::kCharacterFile, cfg);
+  const fs::path out2 = test::tmp_dir() / "nocrops.h5";
+  plain.run(options(out2));
+  EXPECT_TRUE(read_dataset(out2).crop_names.empty());
+  EXPECT_TRUE(read_dataset(out2).crops.empty());
+  cfg.crops = "nose,ears";
+  EXPECT_NE(error_of([&] { validate(cfg); }).find("'ears'"), std::string::npos);
+  cfg.crops = "nose";
+  cfg.landmarks = PointSource::Projected;
+  EXPECT_NE(error_of([&] { validate(cfg); }).find("landmarks: detector"), std::string::npos);
 }
 
 TEST(Generator, GenericIdentityVariationMovesOnlyTheAlignedShape) {

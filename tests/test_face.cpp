@@ -8,6 +8,7 @@
 #include "core/error.hpp"
 #include "core/random.hpp"
 #include "face/align.hpp"
+#include "face/crops.hpp"
 #include "face/detector.hpp"
 #include "face/head_pose.hpp"
 #include "render/face_renderer.hpp"
@@ -15,6 +16,99 @@
 
 namespace fxr::face {
 namespace {
+
+// An image whose grey level is x + 2y (mod 256 kept away: small images).
+Image ramp(int w, int h) {
+  Image img(w, h);
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      uint8_t* c = img.at(x, y);
+      c[0] = c[1] = c[2] = static_cast<uint8_t>(std::min(255, x + 2 * y));
+    }
+  }
+  return img;
+}
+
+TEST(Crops, ACropSamplesTheImageThroughTheInverseAlignment) {
+  // Template = image / 2 (scale 0.5): a region centred at template (20, 10)
+  // of side 16 is the image square centred at (40, 20) of side 32.
+  const Image img = ramp(100, 60);
+  Similarity s;
+  s.scale = 0.5;
+  CropRegion r{Vec2(20, 10), 16, false};
+  std::vector<uint8_t> crop(16 * 16);
+  cut_crop(img, s, r, 16, crop.data());
+  for (int v = 0; v < 16; ++v) {
+    for (int u = 0; u < 16; ++u) {
+      // Crop pixel (u, v) averages 2x2 samples about image point (25 + 2u, 5 + 2v).
+      const double x = 25 + 2 * u, y = 5 + 2 * v;
+      ASSERT_NEAR(crop[size_t(v * 16 + u)], x + 2 * y, 0.51) << u << "," << v;
+    }
+  }
+  // Mirrored: the same square read right to left.
+  std::vector<uint8_t> mirrored(16 * 16);
+  r.mirror = true;
+  cut_crop(img, s, r, 16, mirrored.data());
+  for (int v = 0; v < 16; ++v) {
+    for (int u = 0; u < 16; ++u) ASSERT_NEAR(mirrored[size_t(v * 16 + u)], crop[size_t(v * 16 + 15 - u)], 1);
+  }
+}
+
+TEST(Crops, AFaceAtTheBorderIsPaddedWithTheEdgeNeverReadOutside) {
+  // A region half off every side of a 20x20 image: the pixels off it read
+  // the nearest edge pixel (ASan would catch a read past the buffer).
+  const Image img = ramp(20, 20);
+  std::vector<uint8_t> crop(32 * 32);
+  cut_crop(img, Similarity{}, CropRegion{Vec2(10, 10), 60, false}, 32, crop.data());
+  EXPECT_EQ(crop[0], 0) << "top left: pixel (0,0)";
+  EXPECT_EQ(crop[31], 19) << "top right: pixel (19,0)";
+  EXPECT_EQ(crop[31 * 32], 38) << "bottom left: pixel (0,19)";
+  EXPECT_EQ(crop[32 * 32 - 1], 57) << "bottom right: pixel (19,19)";
+}
+
+TEST(Crops, StandardisedCropsHaveZeroMeanAndUnitDeviation) {
+  std::vector<uint8_t> c(100);
+  for (size_t i = 0; i < c.size(); ++i) c[i] = static_cast<uint8_t>(50 + (i * 37) % 101);
+  std::vector<float> x(100);
+  standardise_crop(c.data(), c.size(), x.data());
+  double m = 0, sq = 0;
+  for (float v : x) m += double(v) / 100;
+  for (float v : x) sq += (double(v) - m) * (double(v) - m) / 100;
+  EXPECT_NEAR(m, 0, 1e-5);
+  EXPECT_NEAR(sq, 1, 1e-4);
+  // A flat crop is zeros, not NaN.
+  std::fill(c.begin(), c.end(), uint8_t{77});
+  standardise_crop(c.data(), c.size(), x.data());
+  for (float v : x) ASSERT_EQ(v, 0.0f);
+}
+
+TEST(Crops, ListsParseAndUnknownKindsAreNamed) {
+  EXPECT_EQ(parse_crop_list("eyes,nose"), (std::vector<CropKind>{CropKind::EyeRight, CropKind::EyeLeft, CropKind::Nose}));
+  EXPECT_EQ(parse_crop_list("nose,cheeks,nose"), (std::vector<CropKind>{CropKind::Nose, CropKind::CheekRight, CropKind::CheekLeft}));
+  EXPECT_TRUE(parse_crop_list("none").empty());
+  EXPECT_NE(test::error_of([] { parse_crop_list("cheeks,ears"); }).find("'ears'"), std::string::npos);
+}
+
+TEST(Crops, RegionsSitOnTheirFeaturesAndTheMirroredOnesOnTheAxis) {
+  const AlignmentTemplate t = make_template(test::ict());
+  const float axis = 0.5f * (t.points[36].x() + t.points[45].x());
+  const CropRegion nose = crop_region(CropKind::Nose, t);
+  EXPECT_NEAR(nose.centre.x(), axis, 0.05f);
+  EXPECT_GT(nose.centre.y(), t.points[27].y()) << "below the bridge's top";
+  EXPECT_LT(nose.centre.y(), t.points[51].y()) << "above the upper lip";
+  for (auto [r, l] : {std::pair{CropKind::EyeRight, CropKind::EyeLeft}, {CropKind::CheekRight, CropKind::CheekLeft}}) {
+    const CropRegion right = crop_region(r, t), left = crop_region(l, t);
+    EXPECT_FALSE(right.mirror);
+    EXPECT_TRUE(left.mirror);
+    EXPECT_NEAR(right.centre.x() + left.centre.x(), 2 * axis, 0.05f) << "the sides' regions mirror each other";
+    EXPECT_NEAR(right.centre.y(), left.centre.y(), 0.05f);
+    EXPECT_NEAR(right.side, left.side, 0.01f);  // ICT is symmetric to ~0.1 mm
+  }
+  // The right cheek (iBUG 0-8's side, the image's left) between the jaw line and the nostril.
+  const CropRegion cheek = crop_region(CropKind::CheekRight, t);
+  EXPECT_GT(cheek.centre.x(), t.points[2].x());
+  EXPECT_LT(cheek.centre.x(), t.points[31].x());
+}
 
 TEST(Align, RecoversAKnownSimilarityTo1e5) {
   Rng r(9);

@@ -1,8 +1,8 @@
 # train: landmarks-to-weights networks (libtorch), trainer, metrics, ablation.
-# Torch is private and only network.cpp, trainer.cpp, run_dir.cpp and distributed.cpp include
+# Torch is private and only network.cpp, trainer.cpp, run_dir.cpp, distributed.cpp and module_trainer.cpp include
 # all of it (~30 s each); checkpoint.cpp its serialization.
-set(torch_sources distributed.cpp network.cpp run_dir.cpp trainer.cpp)
-set(other_sources ablation.cpp checkpoint.cpp conventions.cpp inputs.cpp metrics.cpp onnx_export.cpp regions.cpp
+set(torch_sources distributed.cpp module_trainer.cpp network.cpp run_dir.cpp trainer.cpp)
+set(other_sources ablation.cpp checkpoint.cpp conventions.cpp image_module.cpp inputs.cpp metrics.cpp onnx_export.cpp regions.cpp
     run_meta.cpp train_config.cpp variant.cpp)
 if(FXR_FUZZ)
   # clang cannot compile libtorch 1.13's headers as C++20 (libstdc++ 12's

@@ -1,0 +1,140 @@
+#include "face/crops.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/error.hpp"
+
+namespace fxr::face {
+namespace {
+
+constexpr const char* kNames[] = {"eye_right", "eye_left", "cheek_right", "cheek_left", "nose"};
+
+Vec2 mean_of(const Points68& p, int lo, int hi) {
+  Vec2 m = Vec2::Zero();
+  for (int i = lo; i < hi; ++i) m += p[size_t(i)];
+  return m / static_cast<float>(hi - lo);
+}
+
+}  // namespace
+
+float grey_at(const Image& img, float x, float y) {
+  x = std::clamp(x, 0.0f, static_cast<float>(img.width - 1));
+  y = std::clamp(y, 0.0f, static_cast<float>(img.height - 1));
+  const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
+  const int x1 = std::min(x0 + 1, img.width - 1), y1 = std::min(y0 + 1, img.height - 1);
+  const float fx = x - static_cast<float>(x0), fy = y - static_cast<float>(y0);
+  auto lum = [&](int px, int py) {
+    const uint8_t* c = img.at(px, py);
+    return 0.299f * c[0] + 0.587f * c[1] + 0.114f * c[2];
+  };
+  return (1 - fy) * ((1 - fx) * lum(x0, y0) + fx * lum(x1, y0)) + fy * ((1 - fx) * lum(x0, y1) + fx * lum(x1, y1));
+}
+
+std::string crop_name(CropKind k) { return kNames[static_cast<int>(k)]; }
+
+CropKind parse_crop_name(const std::string& name) {
+  for (int k = 0; k < 5; ++k) {
+    if (name == kNames[k]) return static_cast<CropKind>(k);
+  }
+  throw Error("crop '" + name + "': not one of eye_right, eye_left, cheek_right, cheek_left, nose");
+}
+
+std::vector<CropKind> parse_crop_list(const std::string& list) {
+  std::vector<CropKind> out;
+  if (list.empty() || list == "none") return out;
+  auto add = [&](CropKind k) {
+    if (std::find(out.begin(), out.end(), k) == out.end()) out.push_back(k);
+  };
+  size_t start = 0;
+  while (start <= list.size()) {
+    const size_t comma = std::min(list.find(',', start), list.size());
+    const std::string item = list.substr(start, comma - start);
+    if (item == "eyes") {
+      add(CropKind::EyeRight);
+      add(CropKind::EyeLeft);
+    } else if (item == "cheeks") {
+      add(CropKind::CheekRight);
+      add(CropKind::CheekLeft);
+    } else if (std::find(std::begin(kNames), std::end(kNames), item) != std::end(kNames)) {
+      add(parse_crop_name(item));
+    } else {
+      throw Error("--crops: '" + item + "' is not one of eyes, cheeks, nose (or one side: eye_right, cheek_left, ...)");
+    }
+    start = comma + 1;
+  }
+  return out;
+}
+
+CropRegion crop_region(CropKind k, const AlignmentTemplate& t) {
+  const Points68& p = t.points;
+  const float eyes = eye_corner_distance(p);
+  CropRegion r;
+  switch (k) {
+    case CropKind::EyeRight:
+    case CropKind::EyeLeft: {
+      const bool left = k == CropKind::EyeLeft;
+      r.centre = mean_of(p, left ? 42 : 36, left ? 48 : 42);
+      // An eye with its lids and the brow's lower edge: 1.6 eye widths.
+      r.side = 1.6f * (p[left ? 45 : 39] - p[left ? 42 : 36]).norm();
+      r.mirror = left;
+      break;
+    }
+    case CropKind::CheekRight:
+    case CropKind::CheekLeft: {
+      // Centred between the jaw line (at the nostrils' height) and the
+      // nostril, at the height between the lower lid and the mouth corner;
+      // wide enough for the outline's bulge.
+      const bool left = k == CropKind::CheekLeft;
+      const Vec2 outline = 0.5f * (p[left ? 13 : 3] + p[left ? 14 : 2]), nostril = p[left ? 35 : 31];
+      const Vec2 lid = mean_of(p, left ? 46 : 40, left ? 48 : 42), corner = p[left ? 54 : 48];
+      r.centre = Vec2(0.5f * (outline.x() + nostril.x()), 0.5f * (lid.y() + corner.y()));
+      r.side = 0.8f * eyes;
+      r.mirror = left;
+      break;
+    }
+    case CropKind::Nose:
+      // Bridge to upper lip.
+      r.centre = 0.5f * (p[28] + p[51]);
+      r.side = 0.9f * eyes;
+      break;
+  }
+  return r;
+}
+
+void cut_crop(const Image& img, const Similarity& to_template, const CropRegion& region, int size, uint8_t* out) {
+  // Template -> image: x = R^T (q - t) / s.
+  const Eigen::Matrix2d back = to_template.rotation.transpose() / to_template.scale;
+  const double side = static_cast<double>(region.side), step = side / size;  // template units a crop pixel
+  const Eigen::Vector2d centre = region.centre.cast<double>();
+  // Image pixels a crop pixel spans; that many samples a side, up to 8.
+  const int n = std::clamp(static_cast<int>(std::ceil(step / to_template.scale)), 1, 8);
+  const double mx = region.mirror ? -1.0 : 1.0;
+  for (int v = 0; v < size; ++v) {
+    for (int u = 0; u < size; ++u) {
+      float sum = 0;
+      for (int j = 0; j < n; ++j) {
+        for (int i = 0; i < n; ++i) {
+          const double du = (u + (i + 0.5) / n) * step - 0.5 * side;
+          const double dv = (v + (j + 0.5) / n) * step - 0.5 * side;
+          const Eigen::Vector2d q(centre.x() + mx * du, centre.y() + dv);
+          const Eigen::Vector2d x = back * (q - to_template.translation);
+          sum += grey_at(img, static_cast<float>(x.x()), static_cast<float>(x.y()));
+        }
+      }
+      out[size_t(v) * size_t(size) + size_t(u)] =
+          static_cast<uint8_t>(std::clamp(std::lround(sum / static_cast<float>(n * n)), 0L, 255L));
+    }
+  }
+}
+
+void standardise_crop(const uint8_t* crop, size_t n, float* out) {
+  double mean = 0, sq = 0;
+  for (size_t i = 0; i < n; ++i) mean += crop[i];
+  mean /= static_cast<double>(n);
+  for (size_t i = 0; i < n; ++i) sq += (crop[i] - mean) * (crop[i] - mean);
+  const double sd = std::max(1.0, std::sqrt(sq / static_cast<double>(n)));
+  for (size_t i = 0; i < n; ++i) out[i] = static_cast<float>((crop[i] - mean) / sd);
+}
+
+}  // namespace fxr::face

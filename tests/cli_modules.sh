@@ -1,0 +1,106 @@
+#!/usr/bin/env bash
+# The image modules end to end on the model cli_retarget.sh trained (a copy):
+# datagen's crops, fxr train-module for puff and sneer (deterministic by
+# seed), the module files run by OpenCV dnn and onnxruntime alike, retarget
+# reading cheekPuff / noseSneer from them on real footage (--puff / --sneer
+# module, and auto when the folder has them), and bad input: a folder without
+# a module, a module of another character, a dataset without crops.
+# Usage: cli_modules.sh FXR CHARACTER.glb MODEL VIDEO WORKDIR CONFIGS_DIR SCRIPTS_DIR NODE_DIR
+set -u
+fxr=$1 character=$2 model=$3 video=$4 work=$5 configs=$6 scripts=$7 node_dir=$8
+source "$(dirname "$0")/cli_lib.sh"
+[ -f "$node_dir/node_modules/onnxruntime-node/package.json" ] || fail "onnxruntime-node missing: run scripts/fetch_onnxruntime.sh"
+rm -rf "$work" && mkdir -p "$work"
+cp -r "$model" "$work/run"
+rm -f "$work/run"/module_*
+
+# 300 renders with detector points and crops (~8 s).
+"$fxr" datagen --config "$configs/modules.yaml" --character "$character" --count 300 --seed 5 -o "$work/crops.h5" \
+  >/dev/null 2>"$work/datagen.log" || { tail -3 "$work/datagen.log"; fail "datagen --crops"; }
+"$fxr" dataset info "$work/crops.h5" | grep -q "^crops: cheek_right cheek_left nose (48 x 48 grey" || fail "dataset info names the crops"
+"$fxr" datagen --config "$configs/datagen.yaml" --character "$character" --count 20 --crops nose --landmarks projected \
+  -o "$work/bad.h5" 2>&1 | grep -q "need landmarks: detector" || fail "crops refused without detector points"
+
+for m in puff sneer; do
+  "$fxr" train-module --data "$work/crops.h5" --module "$m" --model "$work/run" --epochs 2 >"$work/$m.out" 2>&1 ||
+    { cat "$work/$m.out"; fail "train-module $m"; }
+  for f in onnx json png; do [ -s "$work/run/module_$m.$f" ] || fail "no module_$m.$f"; done
+  grep "R2 through the exported file" "$work/$m.out" || fail "$m: no test figures"
+done
+mkdir -p "$work/again"
+cp "$work/run/model.json" "$work/run/best.pt" "$work/again/"
+"$fxr" train-module --data "$work/crops.h5" --module sneer --model "$work/again" --epochs 2 >/dev/null 2>&1 || fail "train-module again"
+cmp -s "$work/run/module_sneer.onnx" "$work/again/module_sneer.onnx" || fail "same seed, different module bytes"
+echo "ok: the same seed gives the same module file"
+
+# OpenCV dnn (python3-opencv, the runtime fxr links) and onnxruntime on the
+# dataset's crops, standardised as face::standardise_crop does.
+/usr/bin/python3 - "$work" <<'PY' || fail "crops file"
+import sys, h5py, numpy as np
+w = sys.argv[1]
+c = h5py.File(f"{w}/crops.h5")["crops"][:, 2].astype(np.float64)  # nose
+m = c.mean(axis=(1, 2), keepdims=True)
+s = np.maximum(1.0, c.std(axis=(1, 2), keepdims=True))
+((c - m) / s).astype("<f4")[:, None].tofile(f"{w}/nose.f32")
+PY
+FXR_ORT_DIMS=1,48,48 NODE_PATH="$node_dir/node_modules" node "$scripts/onnxruntime_predict.js" \
+  "$work/run/module_sneer.onnx" "$work/nose.f32" "$work/nose.ort.f32" 64 || fail "onnxruntime"
+/usr/bin/python3 - "$work" <<'PY' || fail "runtimes differ"
+import sys, numpy as np, cv2
+w = sys.argv[1]
+x = np.fromfile(f"{w}/nose.f32", "<f4").reshape(-1, 1, 48, 48)
+net = cv2.dnn.readNetFromONNX(f"{w}/run/module_sneer.onnx")
+net.setInput(x)
+cv = net.forward().reshape(-1, 2)
+ort = np.fromfile(f"{w}/nose.ort.f32", "<f4").reshape(-1, 2)
+d = np.abs(cv - ort).max()
+print(f"ok: sneer module on {len(x)} crops: max |opencv - onnxruntime| {d:.1e}, outputs in [{cv.min():.3f}, {cv.max():.3f}]")
+assert d < 1e-5 and cv.min() > 0 and cv.max() < 1
+PY
+
+# Retarget reads the modules' targets from their crops; the rest is the network's.
+run=("$fxr" retarget --model "$work/run" --character "$character" --reasonable "$configs/reasonable.yaml" --input "$video")
+"${run[@]}" -o "$work/m.csv" --puff module --sneer module 2>"$work/m.log" || { cat "$work/m.log"; fail "retarget --puff module"; }
+"${run[@]}" -o "$work/n.csv" --puff network --sneer network 2>/dev/null || fail "retarget --puff network"
+"${run[@]}" -o "$work/auto.csv" 2>/dev/null || fail "retarget (auto)"
+cmp -s "$work/m.csv" "$work/auto.csv" || fail "auto does not use the folder's modules"
+/usr/bin/python3 - "$work" <<'PY' || fail "module columns"
+import sys, csv, numpy as np
+w = sys.argv[1]
+def read(f):
+    rows = list(csv.DictReader(open(f"{w}/{f}")))
+    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0] if k not in ("frame", "time", "found")}
+m, n = read("m.csv"), read("n.csv")
+mods = ["cheekPuffLeft", "cheekPuffRight", "noseSneerLeft", "noseSneerRight"]
+for k in mods:
+    assert np.abs(m[k] - n[k]).max() > 1e-3, f"{k}: the module changed nothing"
+    assert 0 <= m[k].min() and m[k].max() <= 1, k
+same = [k for k in m if k not in mods and np.abs(m[k] - n[k]).max() < 1e-6]
+print(f"ok: retarget: the modules' 4 columns differ from the network's (cheekPuffLeft mean {m['cheekPuffLeft'].mean():.3f} "
+      f"vs {n['cheekPuffLeft'].mean():.3f}), {len(same)} of {len(m) - 4} other columns identical")
+assert len(same) >= 0.8 * (len(m) - 4)
+PY
+
+# Bad input: the fixture's folder has no modules; a module of another character.
+expect_error "--puff module without one" "or pass --puff network" "$work/x.csv" \
+  "$fxr" retarget --model "$model" --character "$character" --input "$video" --puff module -o "$work/x.csv"
+mkdir -p "$work/other"
+cp "$work/run/model.json" "$work/run/best.pt" "$work/run/conventions.json" "$work/other/" 2>/dev/null
+/usr/bin/python3 - "$work" <<'PY' || fail "forge"
+import sys
+w = sys.argv[1]
+b = open(f"{w}/run/module_puff.onnx", "rb").read()
+key = b.index(b"character")  # the metadata value follows its key: change its first letter
+i = key + len(b"character") + 2
+open(f"{w}/other/module_puff.onnx", "wb").write(b[:i] + bytes([b[i] ^ 1]) + b[i + 1:])
+PY
+expect_error "a module of another character" "was trained on character" "$work/x.csv" \
+  "$fxr" retarget --model "$work/other" --character "$character" --input "$video" -o "$work/x.csv"
+printf 'regions: %s/regions.yaml\n' "$configs" > /dev/null
+"$fxr" datagen --config "$configs/datagen.yaml" --character "$character" --count 50 --landmarks projected \
+  -o "$work/plain.h5" >/dev/null 2>&1 || fail "datagen plain"
+expect_error "train-module on a dataset without crops" "no cheek_right crops" "" \
+  "$fxr" train-module --data "$work/plain.h5" --module puff --model "$work/run"
+expect_error "an unknown module" "not one of puff, sneer" "" \
+  "$fxr" train-module --data "$work/crops.h5" --module ears --model "$work/run"
+echo "PASS"

@@ -1,0 +1,184 @@
+#include "train/image_module.hpp"
+
+#include <onnx/onnx_pb.h>
+
+#include <algorithm>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <opencv2/core/utils/logger.hpp>
+#include <opencv2/dnn.hpp>
+
+#include "core/atomic_file.hpp"
+#include "core/error.hpp"
+#include "train/onnx_export.hpp"
+#include "train/onnx_graph.hpp"
+
+namespace fxr::train {
+
+namespace fs = std::filesystem;
+
+const std::vector<ModuleSpec>& module_specs() {
+  static const std::vector<ModuleSpec> specs{
+      {"puff", "cheeks", {face::CropKind::CheekRight, face::CropKind::CheekLeft}, {{"cheekPuffRight"}, {"cheekPuffLeft"}}, {}},
+      {"sneer", "nose", {face::CropKind::Nose}, {{"noseSneerLeft", "noseSneerRight"}}, {1, 0}},
+  };
+  return specs;
+}
+
+const ModuleSpec& module_spec(const std::string& name) {
+  for (const auto& s : module_specs()) {
+    if (s.name == name) return s;
+  }
+  throw Error("module '" + name + "': not one of puff, sneer");
+}
+
+namespace {
+
+std::string crops_text(const ModuleSpec& s) {
+  std::string out;
+  for (face::CropKind k : s.crops) {
+    if (!out.empty()) out += ',';
+    out += face::crop_name(k);
+  }
+  return out;
+}
+
+}  // namespace
+
+fs::path module_file(const fs::path& model_dir, const std::string& name) { return model_dir / ("module_" + name + ".onnx"); }
+
+std::string module_onnx_bytes(const ModuleSpec& spec, int crop_size, int width, const std::vector<std::vector<float>>& a,
+                              const std::vector<std::pair<std::string, std::string>>& metadata) {
+  if (a.size() != 12) throw Error("module export: 12 arrays expected");
+  onnx::ModelProto m;
+  onnx::GraphProto* gp = start_model(m, 13, "fxr_module_" + spec.name);
+  Graph g(gp);
+  const auto t = static_cast<int64_t>(spec.outputs());
+  tensor_io(gp->add_input(), "crop", {1, crop_size, crop_size});
+  tensor_io(gp->add_output(), "weights", {t});
+  const int64_t w = width;
+  const int64_t channels[5] = {1, w, 2 * w, 4 * w, 4 * w};
+  std::string x = "crop";
+  int64_t side = crop_size;
+  for (int l = 0; l < 4; ++l) {
+    const std::string id = std::to_string(l + 1);
+    const auto& wt = a[size_t(2 * l)];
+    if (wt.size() != size_t(channels[l + 1] * channels[l] * 9)) throw Error("module export: conv" + id + " size");
+    onnx::NodeProto* n = g.op("Conv", {x, g.constant("conv" + id + "_w", {channels[l + 1], channels[l], 3, 3}, wt),
+                                       g.constant("conv" + id + "_b", {channels[l + 1]}, a[size_t(2 * l + 1)])});
+    Graph::attr(n, "kernel_shape", std::vector<int64_t>{3, 3});
+    Graph::attr(n, "strides", std::vector<int64_t>{2, 2});
+    Graph::attr(n, "pads", std::vector<int64_t>{1, 1, 1, 1});
+    x = g.leaky(n->output(0));
+    side = (side - 1) / 2 + 1;
+  }
+  onnx::NodeProto* flat = g.op("Flatten", {x});
+  Graph::attr(flat, "axis", int64_t{1});
+  const int64_t features = channels[4] * side * side, hidden = static_cast<int64_t>(a[9].size());
+  if (a[8].size() != size_t(hidden * features) || a[10].size() != size_t(t * hidden) || a[11].size() != size_t(t)) {
+    throw Error("module export: fully connected sizes");
+  }
+  x = g.leaky(g.gemm(flat->output(0), g.constant("fc1_w", {hidden, features}, a[8]), g.constant("fc1_b", {hidden}, a[9])));
+  x = g.gemm(x, g.constant("fc2_w", {t, hidden}, a[10]), g.constant("fc2_b", {t}, a[11]));
+  g.apply("Sigmoid", {x}, "weights");
+  auto meta = [&](const std::string& key, const std::string& value) { add_meta(m, key, value); };
+  meta("fxr_module", spec.name);
+  meta("crops", crops_text(spec));
+  meta("crop_size", std::to_string(crop_size));
+  meta("targets", nlohmann::json(spec.targets).dump());
+  meta("input", "crop [N,1,S,S]: the crop's grey bytes less their mean over their standard deviation "
+                "(face::standardise_crop)");
+  for (const auto& [k, v] : metadata) meta(k, v);
+  std::string bytes;
+  if (!m.SerializeToString(&bytes)) throw Error("module export: cannot serialise the model");
+  check_onnx(bytes, "module " + spec.name);
+  return bytes;
+}
+
+struct ImageModule::Impl {
+  ModuleSpec spec;
+  int size = 0;
+  mutable cv::dnn::Net net;
+};
+
+ImageModule::ImageModule(const fs::path& file, const std::string& name, const std::string& character,
+                         const std::string& flag)
+    : impl_(std::make_unique<Impl>()) {
+  const std::string f = file.string();
+  if (!fs::exists(file)) {
+    throw Error(f + ": no " + name + " module (train it: fxr train-module --module " + name + "; or pass " + flag + ")");
+  }
+  cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);
+  const std::string bytes = read_file(file);
+  onnx::ModelProto m;
+  if (!m.ParseFromString(bytes)) throw Error(f + ": not an ONNX model");
+  std::map<std::string, std::string> meta;
+  for (const auto& p : m.metadata_props()) meta[p.key()] = p.value();
+  if (meta["fxr_module"] != name) {
+    throw Error(f + ": not fxr's " + name + " module (its fxr_module metadata: '" + meta["fxr_module"] + "')");
+  }
+  impl_->spec = module_spec(name);
+  if (meta["crops"] != crops_text(impl_->spec) || meta["targets"] != nlohmann::json(impl_->spec.targets).dump()) {
+    throw Error(f + ": made for another crop or targets than this fxr's " + name + " module (retrain it)");
+  }
+  if (!character.empty() && meta["character"] != character) {
+    throw Error(f + ": the " + name + " module was trained on character '" + meta["character"] + "', not '" +
+                character + "' (retrain it, or pass " + flag + ")");
+  }
+  try {
+    impl_->size = std::stoi(meta.at("crop_size"));
+  } catch (const std::exception&) {
+    throw Error(f + ": no crop_size metadata");
+  }
+  if (impl_->size < 16 || impl_->size > 256) throw Error(f + ": crop_size out of range");
+  try {
+    impl_->net = cv::dnn::readNetFromONNX(bytes.data(), bytes.size());
+  } catch (const cv::Exception& e) {
+    std::string msg = e.msg;  // OpenCV's messages span lines: keep the first
+    if (const auto nl = msg.find('\n'); nl != std::string::npos) msg = msg.substr(0, nl);
+    throw Error(f + ": OpenCV dnn cannot load it: " + msg);
+  }
+}
+
+ImageModule::~ImageModule() = default;
+ImageModule::ImageModule(ImageModule&&) noexcept = default;
+const ModuleSpec& ImageModule::spec() const { return impl_->spec; }
+int ImageModule::crop_size() const { return impl_->size; }
+
+std::vector<float> ImageModule::forward(const float* x, size_t n) const {
+  const size_t t = impl_->spec.outputs();
+  const int dims[4] = {static_cast<int>(n), 1, impl_->size, impl_->size};
+  const cv::Mat in(4, dims, CV_32F, const_cast<float*>(x));
+  impl_->net.setInput(in, "crop");
+  const cv::Mat y = impl_->net.forward("weights");
+  if (y.total() != n * t) throw Error("module " + impl_->spec.name + ": the output is not [N,T]");
+  return std::vector<float>(y.ptr<float>(), y.ptr<float>() + n * t);
+}
+
+std::vector<float> ImageModule::read(const uint8_t* crops, size_t n) const {
+  const ModuleSpec& s = impl_->spec;
+  const size_t px = size_t(impl_->size) * size_t(impl_->size), t = s.outputs();
+  const bool mirrored = !s.mirror.empty();
+  const size_t views = mirrored ? 2 : 1;
+  std::vector<float> x(n * views * px);
+  for (size_t i = 0; i < n; ++i) {
+    float* a = x.data() + i * views * px;
+    face::standardise_crop(crops + i * px, px, a);
+    if (!mirrored) continue;
+    float* b = a + px;
+    for (int v = 0; v < impl_->size; ++v) {
+      for (int u = 0; u < impl_->size; ++u) b[size_t(v * impl_->size + u)] = a[size_t(v * impl_->size + impl_->size - 1 - u)];
+    }
+  }
+  const std::vector<float> y = forward(x.data(), n * views);
+  if (!mirrored) return y;
+  std::vector<float> out(n * t);
+  for (size_t i = 0; i < n; ++i) {
+    for (size_t k = 0; k < t; ++k) {
+      out[i * t + k] = 0.5f * (y[(2 * i) * t + k] + y[(2 * i + 1) * t + size_t(s.mirror[k])]);
+    }
+  }
+  return out;
+}
+
+}  // namespace fxr::train

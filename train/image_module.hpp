@@ -7,8 +7,9 @@
 //   sneer: the nose crop -> noseSneerLeft, noseSneerRight
 // A module file is <model>/module_<name>.onnx: input `crop` float32
 // [N,1,S,S] (face::standardise_crop of the crop's bytes), output `weights`
-// [N,T] in (0,1); metadata names the module, its crop kind and size, its
-// targets, the character and dataset it was trained on and its test figures.
+// [N,T] in (0,1); metadata names the module, its crops and their size, its
+// targets, and the character and dataset it was trained on (the test
+// figures are in module_<name>.json).
 // No torch in this header.
 #include <filesystem>
 #include <memory>

@@ -103,7 +103,7 @@ std::string encode_part(const Dataset& d, uint64_t hash, uint64_t block, uint64_
   h.targets = d.targets;
   std::string out(reinterpret_cast<const char*>(&h), sizeof h);
   d.for_each_field([&](const char*, const auto& v, const std::vector<size_t>&) {
-    out.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(v[0]));
+    if (!v.empty()) out.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(v[0]));
   });
   return out;
 }
@@ -124,6 +124,7 @@ Dataset decode_part(const fs::path& file, uint64_t hash, uint64_t block, uint64_
   }
   size_t pos = sizeof h;
   d.for_each_field([&](const char*, auto& v, const std::vector<size_t>&) {
+    if (v.empty()) return;  // no crops: no bytes (and memcpy must not see its null data())
     std::memcpy(v.data(), in.data() + pos, v.size() * sizeof(v[0]));
     pos += v.size() * sizeof(v[0]);
   });

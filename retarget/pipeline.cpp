@@ -253,7 +253,10 @@ struct Retargeter::Impl {
     r.found = true;
     r.box = box;
     r.landmarks = predictor.predict(img, box);
-    r.network_input = face::align(r.landmarks, model.alignment());
+    // One alignment serves the network's input and the image modules' crops.
+    const face::AlignmentTemplate& tmpl = model.alignment();
+    const face::Similarity to_template = face::fit_similarity(r.landmarks, tmpl.points, tmpl.fit_indices);
+    for (size_t j = 0; j < kNumLandmarks; ++j) r.network_input[j] = to_template.apply(r.landmarks[j]);
     if (o.landmark_offset) {
       for (size_t j = 0; j < kNumLandmarks; ++j) r.network_input[j] += (*o.landmark_offset)[j];
     }
@@ -281,13 +284,11 @@ struct Retargeter::Impl {
     // reading on the refinement's quiet frames is this face at rest (a round
     // face reads as a slight puff), taken off as the refinement takes its own.
     if (!crop_readers.empty()) {
-      const face::AlignmentTemplate& t = model.alignment();
-      const face::Similarity s = face::fit_similarity(r.landmarks, t.points, t.fit_indices);
       const bool offset = refiner && !photo && o.refine->rest_offset;
       for (CropReader& c : crop_readers) {
         const auto size = c.module.crop_size();
         for (size_t k = 0; k < c.regions.size(); ++k) {
-          face::cut_crop(img, s, c.regions[k], size, c.crops.data() + k * size_t(size) * size_t(size));
+          face::cut_crop(img, to_template, c.regions[k], size, c.crops.data() + k * size_t(size) * size_t(size));
         }
         const std::vector<float> w = c.module.read(c.crops.data(), c.regions.size());
         if (offset && r.quiet) c.quiet += 1;
@@ -295,8 +296,7 @@ struct Retargeter::Impl {
           double v = static_cast<double>(w[k]);
           if (offset) {
             if (r.quiet) c.rest_sum[k] += v;
-            const double rest = std::min(0.9, c.rest_sum[k] / (c.quiet + o.refine->prior_frames));
-            v = std::max(0.0, (v - rest) / (1 - rest));
+            v = off_rest(v, c.rest_sum[k], c.quiet, *o.refine);
           }
           r.weights[c.targets[k]] = static_cast<float>(v);
         }

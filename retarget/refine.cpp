@@ -91,12 +91,15 @@ bool Refiner::refine(const float* aligned, const render::Pose& pose, std::vector
     for (size_t m = 0; m < weights.size(); ++m) {
       if (quiet) rest_sum_[m] += static_cast<double>(weights[m]);
       if (eye_module_target(names_[m])) continue;
-      // Capped so a target this face always shows still has a range to move in.
-      const double rest = std::min(0.9, rest_sum_[m] / (quiet_ + o_.prior_frames));
-      weights[m] = static_cast<float>(std::max(0.0, (static_cast<double>(weights[m]) - rest) / (1 - rest)));
+      weights[m] = static_cast<float>(off_rest(static_cast<double>(weights[m]), rest_sum_[m], quiet_, o_));
     }
   }
   return quiet;
+}
+
+double off_rest(double w, double rest_sum, double quiet_frames, const RefineOptions& o) {
+  const double rest = std::min(0.9, rest_sum / (quiet_frames + o.prior_frames));
+  return std::max(0.0, (w - rest) / (1 - rest));
 }
 
 train::Conventions refine_conventions(const std::filesystem::path& conventions_file, const std::string& run) {

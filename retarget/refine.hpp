@@ -49,6 +49,13 @@ struct RefineOptions {
   bool rest_offset = true;
 };
 
+// A weight with the actor's resting reading taken off: rest is the sum of
+// the quiet frames' readings over (their count + prior_frames), capped at
+// 0.9 so a target this face always shows still has a range to move in; w
+// reads max(0, (w - rest) / (1 - rest)). The refinement's rest offset, and
+// the image modules' (pipeline.cpp).
+double off_rest(double w, double rest_sum, double quiet_frames, const RefineOptions& o);
+
 class Refiner {
  public:
   // `names`: the model's targets (all the character's; target_indices throws

@@ -27,7 +27,6 @@ namespace F = torch::nn::functional;
 constexpr uint64_t kShuffleStream = 0x6d6f64756c65ULL;  // + epoch
 constexpr uint64_t kAugmentStream = 0x61756730000ULL;   // + epoch
 constexpr int kHidden = 64;
-constexpr double kSlope = 0.01;  // LeakyReLU (onnx_graph.hpp's)
 
 // Four stride-2 3x3 convs (width, 2, 4, 4 x width channels) and two fully
 // connected layers: ~1.7 M multiply-adds a 48 px crop at width 16, a
@@ -49,8 +48,8 @@ struct CropNetImpl : torch::nn::Module {
   // LeakyReLU as the landmark network: with plain ReLU a small set's first
   // steps could silence every hidden unit and leave a constant.
   torch::Tensor forward(torch::Tensor x) {
-    for (auto* c : {&c1, &c2, &c3, &c4}) x = torch::leaky_relu((*c)->forward(x), kSlope);
-    return torch::sigmoid(f2->forward(torch::leaky_relu(f1->forward(x.flatten(1)), kSlope)));
+    for (auto* c : {&c1, &c2, &c3, &c4}) x = torch::leaky_relu((*c)->forward(x), kLeakySlope);
+    return torch::sigmoid(f2->forward(torch::leaky_relu(f1->forward(x.flatten(1)), kLeakySlope)));
   }
   // In module_onnx_bytes's order.
   std::vector<torch::Tensor> arrays() const { return {c1->weight, c1->bias, c2->weight, c2->bias, c3->weight, c3->bias,

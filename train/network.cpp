@@ -10,9 +10,8 @@
 namespace fxr::train {
 namespace {
 
-constexpr double kSlope = 0.01;  // LeakyReLU, paper
 
-torch::Tensor leaky(const torch::Tensor& x) { return torch::leaky_relu(x, kSlope); }
+torch::Tensor leaky(const torch::Tensor& x) { return torch::leaky_relu(x, kLeakySlope); }
 
 // prefix + name, appended (GCC 12 warns falsely on "literal" + string).
 std::string joined(const char* prefix, const std::string& name) {

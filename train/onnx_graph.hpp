@@ -7,6 +7,8 @@
 #include <string>
 #include <vector>
 
+#include "train/variant.hpp"
+
 namespace fxr::train {
 
 // An fxr model at `opset` (the default domain) with an empty graph named `name`.
@@ -39,7 +41,6 @@ inline void add_meta(onnx::ModelProto& m, const std::string& key, const std::str
   p->set_value(value);
 }
 
-constexpr float kSlope = 0.01f;  // LeakyReLU, as the network
 
 // Nodes and initialisers, each output named after its node.
 class Graph {
@@ -98,7 +99,7 @@ class Graph {
 
   std::string leaky(const std::string& x) {
     onnx::NodeProto* n = op("LeakyRelu", {x});
-    attr(n, "alpha", kSlope);
+    attr(n, "alpha", static_cast<float>(kLeakySlope));
     return n->output(0);
   }
   // Reshape keeping the batch (0 = copy the input's dimension).

@@ -6,6 +6,10 @@ namespace fxr::train {
 
 enum class Variant { None, Conv, Full };
 
+// LeakyReLU's negative slope (the paper's), in every network fxr trains and
+// in their ONNX graphs.
+inline constexpr double kLeakySlope = 0.01;
+
 // Throws fxr::Error for anything but none, conv, full.
 Variant parse_variant(const std::string& name);
 std::string variant_name(Variant v);

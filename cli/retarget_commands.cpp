@@ -45,9 +45,15 @@ namespace fs = std::filesystem;
 using retarget::FrameResult;
 using retarget::Track;
 
+retarget::EyeSource eye_source(const std::string& use) {
+  if (use == "module") return retarget::EyeSource::Module;
+  if (use == "network") return retarget::EyeSource::Network;
+  return retarget::EyeSource::Geometric;
+}
+
 // What retarget and evaluate share: the model, the input and the pipeline.
 struct PipelineArgs {
-  std::string model, input, reasonable = "configs/reasonable.yaml", blink = "modules", gaze = "modules",
+  std::string model, input, reasonable = "configs/reasonable.yaml", eyes = "geometric", blink, gaze,
               refine = "map", puff = "auto", sneer = "auto";
   std::vector<std::string> inputs, characters;  // input: the one being processed
   double ema = 0.5, fps = 0, focal = 0, refine_strength = retarget::RefineOptions{}.strength;
@@ -70,12 +76,16 @@ struct PipelineArgs {
     c->add_flag("--no-post", no_post, "Skip the Reasonable-Array post-processing");
     c->add_option("--reasonable", reasonable, "Reasonable Array for post-processing (" + resource_search_text() + ")")
         ->capture_default_str();
-    c->add_option("--blink", blink, "modules (per-actor eyelid calibration) | network")
+    c->add_option("--eyes", eyes,
+                  "Blink and gaze: geometric: the lid opening with a per-actor calibration, the iris position | "
+                  "module: the eyes image module on each eye's crop (module_eyes.onnx in --model; fxr train-module; "
+                  "on real footage it reads worse than geometric: docs/modules.md) | network: from the landmarks")
         ->capture_default_str()
-        ->check(CLI::IsMember({"modules", "network"}));
-    c->add_option("--gaze", gaze, "modules (iris position) | network")
-        ->capture_default_str()
-        ->check(CLI::IsMember({"modules", "network"}));
+        ->check(CLI::IsMember({"module", "geometric", "network"}));
+    c->add_option("--blink", blink, "Blink alone: module | geometric | network (default: as --eyes)")
+        ->check(CLI::IsMember({"module", "geometric", "network"}));
+    c->add_option("--gaze", gaze, "Gaze alone: module | geometric | network (default: as --eyes)")
+        ->check(CLI::IsMember({"module", "geometric", "network"}));
     for (auto [flag, value, what] : {std::tuple{"--puff", &puff, "cheekPuffLeft/Right"}, {"--sneer", &sneer, "noseSneerLeft/Right"}}) {
       c->add_option(flag, *value,
                     std::string("module: ") + what + " from the image module's crop (module_" + (flag + 2) +
@@ -117,11 +127,12 @@ struct PipelineArgs {
     o.ema = ema;
     o.postprocess = !no_post;
     o.reasonable = reasonable;
-    o.blink = blink == "network" ? retarget::EyeSource::Network : retarget::EyeSource::Modules;
-    o.gaze = gaze == "network" ? retarget::EyeSource::Network : retarget::EyeSource::Modules;
+    o.blink = eye_source(blink.empty() ? eyes : blink);
+    o.gaze = eye_source(gaze.empty() ? eyes : gaze);
     o.focal = focal;
     if (no_pose_calibration) o.photo_straight_ahead.reset();
-    for (const auto& [name, use] : {std::pair{"puff", puff}, {"sneer", sneer}}) {
+    const bool eye_crops = o.blink == retarget::EyeSource::Module || o.gaze == retarget::EyeSource::Module;
+    for (const auto& [name, use] : {std::pair{"puff", puff}, {"sneer", sneer}, {"eyes", eye_crops ? "module" : "network"}}) {
       const fs::path file = train::module_file(model, name);
       if (use == "module" || (use == "auto" && fs::exists(file))) {
         o.image_modules.emplace_back(name, file);

@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "core/error.hpp"
+#include "core/text.hpp"
 
 namespace fxr {
 
@@ -173,19 +174,13 @@ Weights sparse_weights(const float* w, size_t n, const std::vector<size_t>& targ
 
 Weights parse_weights(const Character& c, std::string_view text) {
   Weights out;
-  size_t pos = 0;
-  while (pos < text.size()) {
-    size_t end = text.find(',', pos);
-    if (end == std::string_view::npos) end = text.size();
-    const std::string_view item = text.substr(pos, end - pos);
-    pos = end + 1;
-    if (item.empty()) continue;
+  for (const std::string& item : split_commas(text)) {
     const size_t eq = item.find('=');
     if (eq == std::string_view::npos) {
-      throw Error("--weights: '" + std::string(item) + "' is not NAME=VALUE");
+      throw Error("--weights: '" + item + "' is not NAME=VALUE");
     }
     const std::string name(item.substr(0, eq));
-    const std::string_view value = item.substr(eq + 1);
+    const std::string_view value = std::string_view(item).substr(eq + 1);
     const auto k = c.find_target(name);
     if (!k) throw Error("--weights: unknown blendshape '" + name + "'");
     float w = 0;

@@ -16,6 +16,7 @@
 #include "core/parallel.hpp"
 #include "core/progress.hpp"
 #include "core/random.hpp"
+#include "core/text.hpp"
 #include "datagen/samplers.hpp"
 #include "face/align.hpp"
 #include "face/crops.hpp"
@@ -64,18 +65,6 @@ struct Timings {
     failures += o.failures;
   }
 };
-
-// "a,b,c" -> {a, b, c} ("" -> none).
-std::vector<std::string> split_names(const std::string& list) {
-  std::vector<std::string> out;
-  size_t start = 0;
-  while (start < list.size()) {
-    const size_t comma = std::min(list.find(',', start), list.size());
-    if (comma > start) out.push_back(list.substr(start, comma - start));
-    start = comma + 1;
-  }
-  return out;
-}
 
 double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
@@ -398,7 +387,7 @@ Generator::Generator(const Character& c, const fs::path& character_file, Datagen
   m.reasonable = ReasonableArray::load(m.cfg.expression.reasonable, c);
   m.poses = PoseSampler(m.cfg.pose);
   std::vector<size_t> boost;
-  for (const std::string& name : split_names(m.cfg.expression.boost)) {
+  for (const std::string& name : split_commas(m.cfg.expression.boost)) {
     const auto it = std::find_if(c.targets.begin(), c.targets.end(), [&](const auto& t) { return t.name == name; });
     if (it == c.targets.end()) throw Error("datagen: expression.boost: the character has no blendshape '" + name + "'");
     boost.push_back(static_cast<size_t>(it - c.targets.begin()));

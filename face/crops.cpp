@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "core/error.hpp"
+#include "core/text.hpp"
 
 namespace fxr::face {
 namespace {
@@ -46,10 +47,7 @@ std::vector<CropKind> parse_crop_list(const std::string& list) {
   auto add = [&](CropKind k) {
     if (std::find(out.begin(), out.end(), k) == out.end()) out.push_back(k);
   };
-  size_t start = 0;
-  while (start <= list.size()) {
-    const size_t comma = std::min(list.find(',', start), list.size());
-    const std::string item = list.substr(start, comma - start);
+  for (const std::string& item : split_commas(list)) {
     if (item == "eyes") {
       add(CropKind::EyeRight);
       add(CropKind::EyeLeft);
@@ -61,7 +59,6 @@ std::vector<CropKind> parse_crop_list(const std::string& list) {
     } else {
       throw Error("--crops: '" + item + "' is not one of eyes, cheeks, nose (or one side: eye_right, cheek_left, ...)");
     }
-    start = comma + 1;
   }
   return out;
 }

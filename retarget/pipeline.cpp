@@ -97,7 +97,10 @@ double correlation(const Thumb& a, const Thumb& b) {
 // One eye's modules: a video's learn the actor (the gaze zero fixed when
 // --calibrate measured it), a photo's read the face alone.
 EyeModule eye_module(const RetargetOptions& o, Side side, bool photo) {
-  EyeModule::Options m{o.blink_options, o.gaze_options, photo, o.gaze == EyeSource::Modules};
+  // The iris also serves the lids' blink (a look down lowers the lid), so it
+  // is read with the eyes module's gaze too: on cap13 the blink follows the
+  // lid closure at r 0.88 with it, 0.71 without.
+  EyeModule::Options m{o.blink_options, o.gaze_options, photo, o.gaze != EyeSource::Network};
   if (!photo && o.gaze_zero) {
     m.gaze.calibrate = false;
     m.gaze.zero = (*o.gaze_zero)[size_t(side)];
@@ -150,6 +153,7 @@ struct Retargeter::Impl {
     train::ImageModule module;
     std::vector<face::CropRegion> regions;  // the module's crops, in the model's template frame
     std::vector<size_t> targets;   // per crop its outputs' targets in the model's order, crop-major
+    std::vector<char> used;        // per target: its reading replaces the network's
     std::vector<uint8_t> crops;
     // The actor's resting reading, as the refinement's rest offset (refine.hpp):
     // the module's outputs summed over the frames the refinement took as quiet.
@@ -175,23 +179,32 @@ struct Retargeter::Impl {
         photo_eyes{eye_module(opt, kLeft, true), eye_module(opt, kRight, true)} {
     const auto& names = m.blendshape_names();
     target_indices(c, names);  // throws unless the character has every one
+    const bool eyes_module = std::any_of(opt.image_modules.begin(), opt.image_modules.end(),
+                                         [](const auto& entry) { return entry.first == "eyes"; });
+    if ((opt.blink == EyeSource::Module || opt.gaze == EyeSource::Module) && !eyes_module) {
+      throw Error("blink or gaze from the eyes module, but no eyes module is given (--eyes module needs module_eyes.onnx)");
+    }
     if (opt.refine) refiner.emplace(c, names, refine_conventions(m.conventions_file(), "the model"), *opt.refine);
     for (const auto& [name, file] : opt.image_modules) {
-      train::ImageModule module(file, name, m.character_record(), "--" + name + " network");
+      train::ImageModule module(file, name, m.character_record(), "--" + name + (name == "eyes" ? " geometric" : " network"));
       std::vector<size_t> targets;
+      std::vector<char> used;
       for (const auto& crop : module.spec().targets) {
         for (const auto& t : crop) {
           const auto i = index_of(names, t);
           if (!i) throw Error(file.string() + ": the model has no " + t + " for the " + name + " module");
           targets.push_back(*i);
+          // The eyes module's blink and looks stand where their source is it.
+          const bool blink = t.starts_with("eyeBlink"), look = t.starts_with("eyeLook");
+          used.push_back(!(blink && opt.blink != EyeSource::Module) && !(look && opt.gaze != EyeSource::Module));
         }
       }
       std::vector<face::CropRegion> regions;
       for (face::CropKind k : module.spec().crops) regions.push_back(face::crop_region(k, m.alignment()));
       const auto px = size_t(module.crop_size()) * size_t(module.crop_size());
-      const size_t n = targets.size();
-      crop_readers.push_back({std::move(module), std::move(regions), std::move(targets),
-                              std::vector<uint8_t>(px * n), std::vector<double>(n, 0.0), 0});
+      const size_t crops = regions.size(), n = targets.size();
+      crop_readers.push_back({std::move(module), std::move(regions), std::move(targets), std::move(used),
+                              std::vector<uint8_t>(px * crops), std::vector<double>(n, 0.0), 0});
     }
     for (size_t s = 0; s < 2; ++s) {
       blink_index[s] = index_of(names, kEyeBlinkNames[s]);
@@ -293,6 +306,7 @@ struct Retargeter::Impl {
         const std::vector<float> w = c.module.read(c.crops.data(), c.regions.size());
         if (offset && r.quiet) c.quiet += 1;
         for (size_t k = 0; k < c.targets.size(); ++k) {
+          if (!c.used[k]) continue;
           double v = static_cast<double>(w[k]);
           if (offset) {
             if (r.quiet) c.rest_sum[k] += v;
@@ -313,13 +327,13 @@ struct Retargeter::Impl {
       r.iris[size_t(s)] = e.iris;
       r.gaze[size_t(s)] = e.offset;
       if (const auto bi = blink_index[size_t(s)]) {
-        if (o.blink == EyeSource::Modules) {
+        if (o.blink == EyeSource::Geometric) {
           r.weights[*bi] = static_cast<float>(e.blink);
         } else {
-          r.blink[size_t(s)] = r.weights[*bi];
+          r.blink[size_t(s)] = r.weights[*bi];  // the network's or the eyes module's
         }
       }
-      if (o.gaze == EyeSource::Network) continue;
+      if (o.gaze != EyeSource::Geometric) continue;
       const float values[4] = {e.gaze.in, e.gaze.out, e.gaze.up, e.gaze.down};
       for (int l = 0; l < 4; ++l) {
         if (const auto li = look_index[size_t(s)][size_t(l)]) r.weights[*li] = values[l];

@@ -42,13 +42,16 @@ class Ema {
 // gives at 30 frames/s, so --ema means the same for any frame rate.
 double ema_alpha_at(double alpha, double fps);
 
-enum class EyeSource { Modules, Network };
+// Where blink and gaze come from: the geometric modules (eyes.hpp: lid
+// opening, iris position), the eyes image module's crops (image_modules must
+// hold "eyes"), or the landmark network's outputs.
+enum class EyeSource { Geometric, Module, Network };
 
 struct RetargetOptions {
   double ema = 0.5;         // at 30 frames/s; 1 = no smoothing
   bool postprocess = true;  // Reasonable-Array zeroing
   std::filesystem::path reasonable = "configs/reasonable.yaml";
-  EyeSource blink = EyeSource::Modules, gaze = EyeSource::Modules;
+  EyeSource blink = EyeSource::Geometric, gaze = EyeSource::Geometric;
   BlinkCalibrator::Options blink_options;
   GazeCalibrator::Options gaze_options;
   // The MAP refinement of the network's weights on the character's landmark
@@ -79,7 +82,8 @@ struct RetargetOptions {
   std::optional<render::Pose> photo_straight_ahead = render::Pose{0.3, -16.6, 2.9};
   // Image modules (train/image_module.hpp) by name, their files: each
   // frame's crop of theirs replaces the network's reading of their targets
-  // (--puff / --sneer module). Empty: the network reads every target.
+  // (--puff / --sneer / --eyes module; blink and gaze then stand unless their
+  // EyeSource is Geometric). Empty: the network reads every target.
   std::vector<std::pair<std::string, std::filesystem::path>> image_modules;
   // Independent photos: the detector on every image, no tracking, no
   // smoothing, no learning across images; blink and gaze from each face alone

@@ -29,11 +29,14 @@
 #            and with the actor's identity taken off (each render's difference
 #            less the neutral face's mean on the rest frames), with the
 #            neutral-face and least-squares rows, and rest top-5.
-#   modules: the image modules (puff, sneer) of RUN (default runs/full) against
-#            the landmark network on the same targets: R2 on the synthetic test
-#            split of their crops set (default data/crops.h5), the mean at rest
-#            and std on the three videos, the clmtrackr photos, and retarget's
-#            frames/s on cap12 on one core with the modules on and off.
+#   modules: the image modules (puff, sneer, eyes) of RUN (default runs/full)
+#            against the landmark network on the same targets: R2 on the
+#            synthetic test split of their crops sets (default data/crops.h5,
+#            data/eye_crops.h5); on the three videos the mean at rest, the std
+#            and blink's r with the lid closure, against the network and the
+#            geometric eye modules; the clmtrackr photos (open-eyed portraits'
+#            gaze, shut eyes' blink); retarget's frames/s on cap12 on one core
+#            with the modules on and off.
 #   retarget: end-to-end frames/s of `fxr retarget` on cap12_edit.mp4 (decode,
 #            face, landmarks, network, eye modules, post-processing, pose,
 #            CSV) pinned to one core, without preview and with a one-character
@@ -285,39 +288,62 @@ for i in range(n):
 PY
     ;;
   modules)
-    # The image modules (train/image_module.hpp) against the landmark network
-    # reading the same targets: RUN (default runs/full, with module_*.onnx
-    # from scripts/run.sh) and its crops set DATA (default data/crops.h5).
-    run=${2:-runs/full} data=${3:-data/crops.h5}
+    # The image modules (train/image_module.hpp) against what reads their
+    # targets without them: RUN (default runs/full, with module_*.onnx from
+    # scripts/run.sh), its crops sets DATA (default data/crops.h5: puff,
+    # sneer) and EYES (default data/eye_crops.h5). "on": every module;
+    # "off": the landmark network for puff and sneer, the geometric eye
+    # modules for blink and gaze (fxr's readings before the modules).
+    # The eyes are measured where RUN has module_eyes.onnx and EYES exists
+    # (docs/modules.md makes both; scripts/run.sh does not).
+    run=${2:-runs/full} data=${3:-data/crops.h5} eyes=${4:-data/eye_crops.h5}
     reading_runs -- "$run"
-    build/cli/fxr predict --model "$run" --data "$data" -o "$tmp/pred.h5" >/dev/null 2>&1 || { echo "predict failed" >&2; exit 1; }
+    sets=("$data")
+    declare -A flags=([on]="--puff module --sneer module" [off]="--puff network --sneer network")
+    if [ -f "$run/module_eyes.onnx" ] && [ -f "$eyes" ]; then
+      sets+=("$eyes")
+      flags[on]+=" --eyes module"
+    fi
+    for d in "${sets[@]}"; do
+      build/cli/fxr predict --model "$run" --data "$d" -o "$tmp/pred.$(basename "$d")" >/dev/null 2>&1 || { echo "predict $d failed" >&2; exit 1; }
+    done
     for v in cap12_edit cap13_edit2 franck; do
-      for use in module network; do
-        build/cli/fxr evaluate --model "$run" --input "data/media/$v.mp4" --every 0 --puff "$use" --sneer "$use" \
-          --json "$tmp/$v.$use.json" >/dev/null 2>&1 || { echo "evaluate $v --puff $use failed" >&2; exit 1; }
+      for use in on off; do
+        # shellcheck disable=SC2086
+        build/cli/fxr evaluate --model "$run" --input "data/media/$v.mp4" --every 0 ${flags[$use]} \
+          --json "$tmp/$v.$use.json" >/dev/null 2>&1 || { echo "evaluate $v ($use) failed" >&2; exit 1; }
+        # Per frame, for the eyes' agreement with each other.
+        # shellcheck disable=SC2086
+        build/cli/fxr retarget --model "$run" --input "data/media/$v.mp4" ${flags[$use]} -o "$tmp/$v.$use.csv" \
+          --json "$tmp/$v.$use.frames.json" >/dev/null 2>&1 || { echo "retarget $v ($use) failed" >&2; exit 1; }
       done
     done
-    for use in module network; do
-      build/cli/fxr retarget --model "$run" --input data/media/photos --puff "$use" --sneer "$use" \
-        -o "$tmp/photos.$use.csv" >/dev/null 2>&1 || { echo "retarget photos failed" >&2; exit 1; }
+    for use in on off; do
+      # shellcheck disable=SC2086
+      build/cli/fxr retarget --model "$run" --input data/media/photos ${flags[$use]} \
+        -o "$tmp/photos.$use.csv" --json "$tmp/photos.$use.json" >/dev/null 2>&1 || { echo "retarget photos failed" >&2; exit 1; }
       for r in 1 2 3; do
         # One thread for real: pinned to one core.
-        taskset -c 0 build/cli/fxr retarget --model "$run" --input data/media/cap12_edit.mp4 --puff "$use" --sneer "$use" \
+        # shellcheck disable=SC2086
+        taskset -c 0 build/cli/fxr retarget --model "$run" --input data/media/cap12_edit.mp4 ${flags[$use]} \
           -o "$tmp/a.csv" 2>&1 | sed -n 's/.* \([0-9.]*\) frames\/s$/\1/p' >> "$tmp/$use.rate"
       done
     done
-    /usr/bin/python3 - "$tmp" "$run" "$data" <<'PY'
-import csv, json, sys
+    /usr/bin/python3 - "$tmp" "$run" "$data" "$eyes" <<'PY'
+import csv, json, os, sys
 import h5py, numpy as np
-tmp, run, data = sys.argv[1:]
-pred = h5py.File(f"{tmp}/pred.h5")
-names = list(pred.attrs["blendshape_names"])
-w, truth = pred["weights"][()], pred["truth"][()]
-print(f"Synthetic test split of {data} (identities unseen in training), R2 per target:")
+tmp, run, data, eyes = sys.argv[1:]
+print("Synthetic test split of each module's crops set (identities unseen in training), R2 per target:")
 print("| module | target | module (its crop) | landmark network (dlib on the same renders) |")
 print("|---|---|---:|---:|")
 targets = []
-for m in ("puff", "sneer"):
+modules = [("puff", data), ("sneer", data)]
+if os.path.exists(f"{tmp}/pred.{os.path.basename(eyes)}"):
+    modules.append(("eyes", eyes))
+for m, d in modules:
+    pred = h5py.File(f"{tmp}/pred.{os.path.basename(d)}")
+    names = list(pred.attrs["blendshape_names"])
+    w, truth = pred["weights"][()], pred["truth"][()]
     rep = json.load(open(f"{run}/module_{m}.json"))
     idx = np.array(rep["test_index"])
     for t, r2 in rep["test_r2"].items():
@@ -326,22 +352,55 @@ for m in ("puff", "sneer"):
         net = 1 - ((w[idx, k] - y) ** 2).sum() / ((y - y.mean()) ** 2).sum()
         print(f"| {m} | {t} | {r2:.3f} | {net:.3f} |")
         targets.append(t)
-print("\nReal footage (fxr evaluate --every 0): each target's mean on the rest frames (lips closed, brows and mouth")
-print("width at the median) / its std over the video:")
-print("| video | rest frames | reading | " + " | ".join(targets) + " |")
-print("|---|---:|---|" + "---:|" * len(targets))
+print("(the geometric eye modules on renders with known gaze and blink: scripts/bench.sh eyes)")
+print("\nReal footage (fxr evaluate --every 0), modules on / off: r of the mean eyeBlink with the lid closure, each")
+print("target's mean on the rest frames (lips closed, brows and mouth width at the median) / its std over the video:")
+print("| video | rest frames | modules | r blink | " + " | ".join(targets) + " |")
+print("|---|---:|---|---:|" + "---:|" * len(targets))
 for v in ("cap12_edit", "cap13_edit2", "franck"):
-    for u in ("module", "network"):
+    for u in ("on", "off"):
         tr = json.load(open(f"{tmp}/{v}.{u}.json"))[0]["track"]
-        print(f"| {v} | {tr['rest_frames']} | {u} | " +
+        print(f"| {v} | {tr['rest_frames']} | {u} | {tr['blink_lid_r']:.3f} | " +
               " | ".join(f"{tr['rest_mean'][t]:.3f} / {tr['target_std'][t]:.3f}" for t in targets) + " |")
-for u in ("module", "network"):
+if len(modules) == 3:
+    # No gaze truth on real footage, but two eyes look the same way: how far
+    # do the two eyes' readings agree over the frames? The module reads each
+    # eye's crop alone (its weights); the geometric module's weights are one
+    # gaze for both (conjugate_gaze), so its per-eye iris offsets are compared.
+    print("\nThe two eyes' gaze against each other over the frames (r; horizontal: towards the subject's left):")
+    print("| video | module (each eye's crop) h / v | geometric (each eye's iris offset) h / v |")
+    print("|---|---:|---:|")
+    for v in ("cap12_edit", "cap13_edit2", "franck"):
+        rows = [r for r in csv.DictReader(open(f"{tmp}/{v}.on.csv")) if r["face_found"] == "1"]
+        g = lambda k: np.array([float(r[k]) for r in rows])
+        hm = np.corrcoef(g("eyeLookOutLeft") - g("eyeLookInLeft"), g("eyeLookInRight") - g("eyeLookOutRight"))[0, 1]
+        vm = np.corrcoef(g("eyeLookUpLeft") - g("eyeLookDownLeft"), g("eyeLookUpRight") - g("eyeLookDownRight"))[0, 1]
+        fr = [f for f in json.load(open(f"{tmp}/{v}.off.frames.json")) if f["face_found"] and f["gaze_offset"]
+              and all(x is not None for x in f["gaze_offset"])]
+        o = np.array([f["gaze_offset"] for f in fr], float)  # [frame, side (Left, Right), (h: outward, v: up)]
+        hg, vg = np.corrcoef(o[:, 0, 0], -o[:, 1, 0])[0, 1], np.corrcoef(o[:, 0, 1], o[:, 1, 1])[0, 1]
+        print(f"| {v} | {hm:.3f} / {vm:.3f} | {hg:.3f} / {vg:.3f} |")
+def ear(p, o, uo, ui, i, li, lo):
+    return 0.5 * (np.linalg.norm(p[uo] - p[lo]) + np.linalg.norm(p[ui] - p[li])) / np.linalg.norm(p[o] - p[i])
+for u in ("on", "off"):
     rows = [r for r in csv.DictReader(open(f"{tmp}/photos.{u}.csv")) if r["face_found"] == "1"]
-    print(f"clmtrackr photos ({len(rows)} faces), {u}: " + ", ".join(
-        f"{t} mean {np.mean([float(r[t]) for r in rows]):.3f} max {max(float(r[t]) for r in rows):.3f}" for t in targets))
+    print(f"clmtrackr photos ({len(rows)} faces), modules {u}: " + ", ".join(
+        f"{t} mean {np.mean([float(r[t]) for r in rows]):.3f} max {max(float(r[t]) for r in rows):.3f}"
+        for t in targets if not t.startswith("eye")))
+    # Open-eyed portraits (both lids open on dlib's points) should look ahead;
+    # shut-eyed faces should blink.
+    js = [j for j in json.load(open(f"{tmp}/photos.{u}.json")) if j["face_found"]]
+    lid = [max(ear(np.array(j["landmarks"]), 45, 44, 43, 42, 47, 46), ear(np.array(j["landmarks"]), 36, 37, 38, 39, 40, 41)) for j in js]
+    looks = [k for k in rows[0] if k.startswith("eyeLook")]
+    blink = lambda r: 0.5 * (float(r["eyeBlinkLeft"]) + float(r["eyeBlinkRight"]))
+    op = [r for r, e in zip(rows, lid) if e >= 0.16]
+    sh = [r for r, e in zip(rows, lid) if e < 0.16]
+    print(f"  open-eyed ({len(op)}): eyeLook* mean {np.mean([[float(r[k]) for k in looks] for r in op]):.3f}, "
+          f"eyeBlink mean {np.mean([blink(r) for r in op]):.3f}; shut-eyed ({len(sh)}): eyeBlink mean "
+          f"{np.mean([blink(r) for r in sh]) if sh else float('nan'):.3f}")
 med = lambda f: float(np.median([float(x) for x in open(f).read().split()]))
-print(f"\nretarget cap12 on one core (median of 3): modules on {med(f'{tmp}/module.rate'):.0f} frames/s, "
-      f"off {med(f'{tmp}/network.rate'):.0f} frames/s")
+print(f"\nretarget cap12 on one core (median of 3): modules on {med(f'{tmp}/on.rate'):.0f} frames/s, "
+      f"off {med(f'{tmp}/off.rate'):.0f} frames/s")
 PY
     ;;
   similarity)
@@ -462,6 +521,24 @@ PY
 import json, sys
 import numpy as np
 rows = [j for j in json.load(open(sys.argv[1])) if j["face_found"]]
+if len(modules) == 3:
+    # No gaze truth on real footage, but two eyes look the same way: how far
+    # do the two eyes' readings agree over the frames? The module reads each
+    # eye's crop alone (its weights); the geometric module's weights are one
+    # gaze for both (conjugate_gaze), so its per-eye iris offsets are compared.
+    print("\nThe two eyes' gaze against each other over the frames (r; horizontal: towards the subject's left):")
+    print("| video | module (each eye's crop) h / v | geometric (each eye's iris offset) h / v |")
+    print("|---|---:|---:|")
+    for v in ("cap12_edit", "cap13_edit2", "franck"):
+        rows = [r for r in csv.DictReader(open(f"{tmp}/{v}.on.csv")) if r["face_found"] == "1"]
+        g = lambda k: np.array([float(r[k]) for r in rows])
+        hm = np.corrcoef(g("eyeLookOutLeft") - g("eyeLookInLeft"), g("eyeLookInRight") - g("eyeLookOutRight"))[0, 1]
+        vm = np.corrcoef(g("eyeLookUpLeft") - g("eyeLookDownLeft"), g("eyeLookUpRight") - g("eyeLookDownRight"))[0, 1]
+        fr = [f for f in json.load(open(f"{tmp}/{v}.off.frames.json")) if f["face_found"] and f["gaze_offset"]
+              and all(x is not None for x in f["gaze_offset"])]
+        o = np.array([f["gaze_offset"] for f in fr], float)  # [frame, side (Left, Right), (h: outward, v: up)]
+        hg, vg = np.corrcoef(o[:, 0, 0], -o[:, 1, 0])[0, 1], np.corrcoef(o[:, 0, 1], o[:, 1, 1])[0, 1]
+        print(f"| {v} | {hm:.3f} / {vm:.3f} | {hg:.3f} / {vg:.3f} |")
 def ear(p, o, uo, ui, i, li, lo):
     return 0.5 * (np.linalg.norm(p[uo] - p[lo]) + np.linalg.norm(p[ui] - p[li])) / np.linalg.norm(p[o] - p[i])
 lids, shut, gaze = [], [], []

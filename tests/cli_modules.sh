@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # The image modules end to end on the model cli_retarget.sh trained (a copy):
-# datagen's crops, fxr train-module for puff and sneer (deterministic by
+# datagen's crops, fxr train-module for puff, sneer and eyes (deterministic by
 # seed), the module files run by OpenCV dnn and onnxruntime alike, retarget
 # reading cheekPuff / noseSneer from them on real footage (--puff / --sneer
-# module, and auto when the folder has them), and bad input: a folder without
+# module, and auto when the folder has them; blink and gaze from the eyes
+# module, --eyes / --blink / --gaze), and bad input: a folder without
 # a module, a module of another character, a dataset without crops.
 # Usage: cli_modules.sh FXR CHARACTER.glb MODEL VIDEO WORKDIR CONFIGS_DIR SCRIPTS_DIR NODE_DIR
 set -u
@@ -99,8 +100,44 @@ expect_error "a module of another character" "was trained on character" "$work/x
 printf 'regions: %s/regions.yaml\n' "$configs" > /dev/null
 "$fxr" datagen --config "$configs/datagen.yaml" --character "$character" --count 50 --landmarks projected \
   -o "$work/plain.h5" >/dev/null 2>&1 || fail "datagen plain"
+# The eyes module: crops of both eyes, blink and gaze read from them
+# (--eyes module) instead of the lids and the iris (--eyes geometric).
+expect_error "--eyes module without one" "or pass --eyes geometric" "$work/x.csv" \
+  "$fxr" retarget --model "$model" --character "$character" --input "$video" --eyes module -o "$work/x.csv"
+"$fxr" datagen --config "$configs/eyes.yaml" --character "$character" --count 200 --seed 5 -o "$work/eyes.h5" \
+  >/dev/null 2>"$work/datagen.log" || { tail -3 "$work/datagen.log"; fail "datagen eyes"; }
+"$fxr" train-module --data "$work/eyes.h5" --module eyes --model "$work/run" --epochs 2 >"$work/eyes.out" 2>&1 ||
+  { cat "$work/eyes.out"; fail "train-module eyes"; }
+grep -q "eyeBlinkLeft" "$work/eyes.out" || fail "eyes: no test figures"
+"${run[@]}" -o "$work/em.csv" --eyes module 2>"$work/em.log" || { cat "$work/em.log"; fail "retarget --eyes module"; }
+grep -q "eyes module: $work/run/module_eyes.onnx" "$work/em.log" || fail "the log names the eyes module"
+"${run[@]}" -o "$work/eg.csv" --eyes geometric 2>/dev/null || fail "retarget --eyes geometric"
+"${run[@]}" -o "$work/en.csv" --eyes network 2>/dev/null || fail "retarget --eyes network"
+"${run[@]}" -o "$work/ebn.csv" --blink module --gaze network 2>/dev/null || fail "retarget --blink module --gaze network"
+/usr/bin/python3 - "$work" <<'PY' || fail "eye columns"
+import sys, csv, numpy as np
+w = sys.argv[1]
+def read(f):
+    rows = list(csv.DictReader(open(f"{w}/{f}")))
+    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0] if k not in ("frame", "time", "found")}
+m, g, n, bn = read("em.csv"), read("eg.csv"), read("en.csv"), read("ebn.csv")
+blinks = ["eyeBlinkLeft", "eyeBlinkRight"]
+looks = [f"eyeLook{d}{s}" for d in ("In", "Out", "Up", "Down") for s in ("Left", "Right")]
+for k in blinks + looks:
+    assert 0 <= m[k].min() and m[k].max() <= 1, k
+for k in blinks:
+    assert np.abs(m[k] - g[k]).max() > 1e-3, f"{k}: the module changed nothing"
+    assert np.abs(bn[k] - m[k]).max() < 1e-6, f"{k}: --blink module is not the module's blink"
+assert max(np.abs(m[k] - g[k]).max() for k in looks) > 1e-3, "the module's gaze is the geometric one"
+assert max(np.abs(n[k] - g[k]).max() for k in looks) > 1e-3, "the network's gaze is the geometric one"
+for k in looks:
+    assert np.abs(bn[k] - n[k]).max() < 1e-6, f"{k}: --gaze network is not the network's gaze"
+print(f"ok: --eyes module: blink and gaze from the crops (eyeBlinkLeft mean {m['eyeBlinkLeft'].mean():.3f} vs "
+      f"geometric {g['eyeBlinkLeft'].mean():.3f}); --blink module --gaze network takes each from its own")
+PY
+
 expect_error "train-module on a dataset without crops" "no cheek_right crops" "" \
   "$fxr" train-module --data "$work/plain.h5" --module puff --model "$work/run"
-expect_error "an unknown module" "not one of puff, sneer" "" \
+expect_error "an unknown module" "not one of puff, sneer, eyes" "" \
   "$fxr" train-module --data "$work/crops.h5" --module ears --model "$work/run"
 echo "PASS"

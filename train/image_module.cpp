@@ -21,6 +21,15 @@ const std::vector<ModuleSpec>& module_specs() {
   static const std::vector<ModuleSpec> specs{
       {"puff", "cheeks", {face::CropKind::CheekRight, face::CropKind::CheekLeft}, {{"cheekPuffRight"}, {"cheekPuffLeft"}}, {}},
       {"sneer", "nose", {face::CropKind::Nose}, {{"noseSneerLeft", "noseSneerRight"}}, {1, 0}},
+      // The left eye's crop is cut mirrored: a right eye whose "in" is
+      // towards the nose as well, read by the same network. Squint and wide
+      // are left to the landmarks: on the crops they read R2 0.1-0.4.
+      {"eyes",
+       "eyes",
+       {face::CropKind::EyeRight, face::CropKind::EyeLeft},
+       {{"eyeBlinkRight", "eyeLookInRight", "eyeLookOutRight", "eyeLookUpRight", "eyeLookDownRight"},
+        {"eyeBlinkLeft", "eyeLookInLeft", "eyeLookOutLeft", "eyeLookUpLeft", "eyeLookDownLeft"}},
+       {}},
   };
   return specs;
 }
@@ -29,7 +38,9 @@ const ModuleSpec& module_spec(const std::string& name) {
   for (const auto& s : module_specs()) {
     if (s.name == name) return s;
   }
-  throw Error("module '" + name + "': not one of puff, sneer");
+  std::string known;
+  for (const auto& s : module_specs()) known += (known.empty() ? "" : ", ") + s.name;
+  throw Error("module '" + name + "': not one of " + known);
 }
 
 namespace {

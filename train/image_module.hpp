@@ -5,6 +5,8 @@
 //   puff:  each cheek's crop -> that side's cheekPuff (one network, the left
 //          cheek cut mirrored)
 //   sneer: the nose crop -> noseSneerLeft, noseSneerRight
+//   eyes:  each eye's crop -> that eye's blink and looks in / out / up /
+//          down (one network, the left eye cut mirrored)
 // A module file is <model>/module_<name>.onnx: input `crop` float32
 // [N,1,S,S] (face::standardise_crop of the crop's bytes), output `weights`
 // [N,T] in (0,1); metadata names the module, its crops and their size, its
@@ -21,7 +23,7 @@
 namespace fxr::train {
 
 struct ModuleSpec {
-  std::string name;                  // puff | sneer
+  std::string name;                  // puff | sneer | eyes
   std::string crop_list;             // what datagen --crops needs for it
   std::vector<face::CropKind> crops; // each read by the one network
   // Per crop, the targets of the network's outputs (T each).

@@ -35,34 +35,38 @@ std::vector<double> mean_weights(const Dataset& d, const std::vector<size_t>& sa
   return mean;
 }
 
-Metrics weight_errors(const Dataset& d, const std::vector<size_t>& samples, const std::vector<float>& pred) {
-  const size_t k = d.targets;
-  if (pred.size() != samples.size() * k) throw Error("evaluate: prediction count does not match the samples");
+Metrics weight_errors(const std::vector<float>& truth, const std::vector<float>& pred, size_t k) {
+  if (k == 0 || pred.size() != truth.size() || truth.size() % k) {
+    throw Error("evaluate: prediction count does not match the samples");
+  }
+  const size_t count = truth.size() / k;
   Metrics e;
-  e.samples = samples.size();
+  e.samples = count;
   e.per_target.assign(k, 0.0);
   double all = 0, active = 0;
   size_t n_active = 0;
-  for (size_t s = 0; s < samples.size(); ++s) {
-    const float* truth = &d.weights[samples[s] * k];
+  std::vector<double> mean(k, 0.0);
+  for (size_t s = 0; s < count; ++s) {
     for (size_t t = 0; t < k; ++t) {
-      const double err = static_cast<double>(pred[s * k + t]) - static_cast<double>(truth[t]);
+      const double y = static_cast<double>(truth[s * k + t]);
+      const double err = static_cast<double>(pred[s * k + t]) - y;
       all += err * err;
       e.per_target[t] += err * err;
-      if (truth[t] > 0) {
+      mean[t] += y;
+      if (y > 0) {
         active += err * err;
         ++n_active;
       }
     }
   }
-  const double n = static_cast<double>(std::max<size_t>(1, samples.size()));
+  const double n = static_cast<double>(std::max<size_t>(1, count));
   e.mse_all = all / (n * static_cast<double>(k));
   e.mse_active = n_active ? active / static_cast<double>(n_active) : 0.0;
   for (double& x : e.per_target) x /= n;
-  const std::vector<double> mean = mean_weights(d, samples);
+  for (double& x : mean) x /= n;
   std::vector<double> var(k, 0.0);
-  for (size_t s : samples)
-    for (size_t t = 0; t < k; ++t) var[t] += std::pow(static_cast<double>(d.weights[s * k + t]) - mean[t], 2) / n;
+  for (size_t s = 0; s < count; ++s)
+    for (size_t t = 0; t < k; ++t) var[t] += std::pow(static_cast<double>(truth[s * k + t]) - mean[t], 2) / n;
   std::vector<double> finite;
   for (size_t t = 0; t < k; ++t) {
     e.per_target_r2.push_back(var[t] > 0 ? 1.0 - e.per_target[t] / var[t] : std::nan(""));
@@ -75,6 +79,14 @@ Metrics weight_errors(const Dataset& d, const std::vector<size_t>& samples, cons
     e.median_r2 = finite.size() % 2 ? finite[m] : 0.5 * (finite[m - 1] + finite[m]);
   }
   return e;
+}
+
+Metrics weight_errors(const Dataset& d, const std::vector<size_t>& samples, const std::vector<float>& pred) {
+  const size_t k = d.targets;
+  if (pred.size() != samples.size() * k) throw Error("evaluate: prediction count does not match the samples");
+  std::vector<float> truth(samples.size() * k);
+  for (size_t s = 0; s < samples.size(); ++s) std::copy_n(&d.weights[samples[s] * k], k, &truth[s * k]);
+  return weight_errors(truth, pred, k);
 }
 
 void add_reprojection(Metrics& e, const Dataset& d, const std::vector<size_t>& samples,

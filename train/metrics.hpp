@@ -45,6 +45,9 @@ face::AlignmentTemplate dataset_template(const Dataset& d);
 // Throws fxr::Error when pred has another size. The median R2 skips NaN targets
 // (0 when all are).
 Metrics weight_errors(const Dataset& d, const std::vector<size_t>& samples, const std::vector<float>& pred);
+// The same for any weights: `truth` and `pred` both samples x k, row-major
+// (the reprojection is not computed). Throws fxr::Error when their sizes differ.
+Metrics weight_errors(const std::vector<float>& truth, const std::vector<float>& pred, size_t k);
 
 // Adds the reprojection error to `e`. `character` must be the one the
 // dataset was made with (its identity modes rebuild each sample's face).

@@ -143,17 +143,6 @@ std::pair<torch::Tensor, torch::Tensor> augment(torch::Tensor x, torch::Tensor y
   return {x, y};
 }
 
-double r2(const std::vector<float>& pred, const std::vector<float>& truth, size_t t, size_t k) {
-  double mean = 0, sse = 0, sst = 0;
-  const size_t n = truth.size() / k;
-  for (size_t i = 0; i < n; ++i) mean += static_cast<double>(truth[i * k + t]) / static_cast<double>(n);
-  for (size_t i = 0; i < n; ++i) {
-    sse += std::pow(pred[i * k + t] - truth[i * k + t], 2);
-    sst += std::pow(static_cast<double>(truth[i * k + t]) - mean, 2);
-  }
-  return sst > 0 ? 1 - sse / sst : std::nan("");
-}
-
 }  // namespace
 
 ModuleReport train_module(const ModuleTrainOptions& o) {
@@ -286,8 +275,9 @@ ModuleReport train_module(const ModuleTrainOptions& o) {
       for (size_t k = 0; k < size_t(t); ++k) truth[i * size_t(t) + k] = d.weights[split.test[i] * d.targets + target_index[c][k]];
     }
     const std::vector<float> pred = m.read(test_crops.data(), split.test.size());
+    const std::vector<double> r2 = weight_errors(truth, pred, size_t(t)).per_target_r2;
     for (size_t k = 0; k < size_t(t); ++k) {
-      report.test_r2.push_back(r2(pred, truth, k, size_t(t)));
+      report.test_r2.push_back(r2[k]);
       r2s[spec.targets[c][k]] = std::isfinite(report.test_r2.back()) ? nlohmann::json(report.test_r2.back()) : nlohmann::json();
     }
   }

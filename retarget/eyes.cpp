@@ -276,7 +276,11 @@ EyeModule::Reading EyeModule::read(const Image& img, const face::Points68& p, co
   const double open = o_.photo || blink_.open_centre() <= 0 ? o_.blink.prior_open : blink_.open_centre();
   const double trust = std::clamp((r.openness / open - 0.35) / 0.2, 0.0, 1.0);
   const double down = r.iris ? trust * static_cast<double>(gaze_.peek(r.offset).down) : 0.0;
-  const double opening = r.openness / (1.0 - o_.blink.lid_follows_down * down);
+  // The look explains a lowered lid, never a lid wider than this eye's open
+  // centre: uncapped, an iris reading down on wide-open frames raised the
+  // open centre, and an eye open as usual then read as half shut (cap13:
+  // eyeBlink 0.2-0.3 on its rest frames).
+  const double opening = std::min(r.openness / (1.0 - o_.blink.lid_follows_down * down), std::max(r.openness, open));
   r.blink = o_.photo ? BlinkCalibrator::from_priors(opening, o_.blink) : blink_.update(opening);
   // No iris (shut or tiny): looking ahead.
   if (r.iris) {

@@ -97,10 +97,7 @@ double correlation(const Thumb& a, const Thumb& b) {
 // One eye's modules: a video's learn the actor (the gaze zero fixed when
 // --calibrate measured it), a photo's read the face alone.
 EyeModule eye_module(const RetargetOptions& o, Side side, bool photo) {
-  // The iris also serves the lids' blink (a look down lowers the lid), so it
-  // is read with the eyes module's gaze too: on cap13 the blink follows the
-  // lid closure at r 0.88 with it, 0.71 without.
-  EyeModule::Options m{o.blink_options, o.gaze_options, photo, o.gaze != EyeSource::Network};
+  EyeModule::Options m{o.blink_options, o.gaze_options, photo, o.gaze == EyeSource::Geometric};
   if (!photo && o.gaze_zero) {
     m.gaze.calibrate = false;
     m.gaze.zero = (*o.gaze_zero)[size_t(side)];

@@ -255,6 +255,26 @@ TEST(Gaze, IrisIsFoundWhereItWasDrawn) {
   EXPECT_FALSE(locate_iris(eye_image(p, {165, 100}, {115, 100}), face_with_eyes(0.36, 0.03), kRight));
 }
 
+// The look-down correction lets a lowered lid read as open, but never makes
+// a lid wider than the eye's open centre: wide-open frames whose iris sits
+// low (as cap13's brows-up frames) must not raise that centre, or the eye
+// open as usual afterwards reads as half shut.
+TEST(Blink, ALookDownNeverWidensTheOpenCentre) {
+  EyeModule eye(kRight, EyeModule::Options{});
+  const Points68 usual = face_with_eyes(0.3, 0.3), wide = face_with_eyes(0.36, 0.36);
+  const Image centred = eye_image(usual, {165, 100}, {115, 100});
+  const Image low = eye_image(wide, {165, 103}, {115, 103});  // a full look down (0.1 eye widths)
+  for (int i = 0; i < 60; ++i) EXPECT_EQ(eye.read(centred, usual, {}).blink, 0.0);  // the median: centred
+  double wide_blink = 1;
+  for (int i = 0; i < 20; ++i) wide_blink = eye.read(low, wide, {}).blink;
+  EXPECT_EQ(wide_blink, 0.0);
+  // Uncapped, 0.36 / (1 - 0.48) = 0.69 fed the open centre and these read 1.
+  for (int i = 0; i < 10; ++i) EXPECT_LT(eye.read(centred, usual, {}).blink, 0.05) << "frame " << i;
+  // A real blink still reads.
+  const Points68 shut = face_with_eyes(0.3, 0.08);
+  EXPECT_GT(eye.read(eye_image(shut, {165, 100}, {115, 100}), shut, {}).blink, 0.9);
+}
+
 TEST(PostProcess, ZeroesExactlyTheSmallerWeightOfEachUnreasonablePair) {
   const Character& c = test::ict();
   const auto ra = datagen::ReasonableArray::load(FXR_CONFIGS_DIR "/reasonable.yaml", c);

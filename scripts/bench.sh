@@ -521,24 +521,6 @@ PY
 import json, sys
 import numpy as np
 rows = [j for j in json.load(open(sys.argv[1])) if j["face_found"]]
-if len(modules) == 3:
-    # No gaze truth on real footage, but two eyes look the same way: how far
-    # do the two eyes' readings agree over the frames? The module reads each
-    # eye's crop alone (its weights); the geometric module's weights are one
-    # gaze for both (conjugate_gaze), so its per-eye iris offsets are compared.
-    print("\nThe two eyes' gaze against each other over the frames (r; horizontal: towards the subject's left):")
-    print("| video | module (each eye's crop) h / v | geometric (each eye's iris offset) h / v |")
-    print("|---|---:|---:|")
-    for v in ("cap12_edit", "cap13_edit2", "franck"):
-        rows = [r for r in csv.DictReader(open(f"{tmp}/{v}.on.csv")) if r["face_found"] == "1"]
-        g = lambda k: np.array([float(r[k]) for r in rows])
-        hm = np.corrcoef(g("eyeLookOutLeft") - g("eyeLookInLeft"), g("eyeLookInRight") - g("eyeLookOutRight"))[0, 1]
-        vm = np.corrcoef(g("eyeLookUpLeft") - g("eyeLookDownLeft"), g("eyeLookUpRight") - g("eyeLookDownRight"))[0, 1]
-        fr = [f for f in json.load(open(f"{tmp}/{v}.off.frames.json")) if f["face_found"] and f["gaze_offset"]
-              and all(x is not None for x in f["gaze_offset"])]
-        o = np.array([f["gaze_offset"] for f in fr], float)  # [frame, side (Left, Right), (h: outward, v: up)]
-        hg, vg = np.corrcoef(o[:, 0, 0], -o[:, 1, 0])[0, 1], np.corrcoef(o[:, 0, 1], o[:, 1, 1])[0, 1]
-        print(f"| {v} | {hm:.3f} / {vm:.3f} | {hg:.3f} / {vg:.3f} |")
 def ear(p, o, uo, ui, i, li, lo):
     return 0.5 * (np.linalg.norm(p[uo] - p[lo]) + np.linalg.norm(p[ui] - p[li])) / np.linalg.norm(p[o] - p[i])
 lids, shut, gaze = [], [], []

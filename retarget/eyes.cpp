@@ -279,7 +279,7 @@ EyeModule::Reading EyeModule::read(const Image& img, const face::Points68& p, co
   // The look explains a lowered lid, never a lid wider than this eye's open
   // centre: uncapped, an iris reading down on wide-open frames raised the
   // open centre, and an eye open as usual then read as half shut (cap13:
-  // eyeBlink 0.2-0.3 on its rest frames).
+  // eyeBlink 0.25 / 0.36 on its rest frames).
   const double opening = std::min(r.openness / (1.0 - o_.blink.lid_follows_down * down), std::max(r.openness, open));
   r.blink = o_.photo ? BlinkCalibrator::from_priors(opening, o_.blink) : blink_.update(opening);
   // No iris (shut or tiny): looking ahead.

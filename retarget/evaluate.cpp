@@ -227,6 +227,12 @@ TrackSummary summarise(const Track& t) {
     std::sort(all.begin(), all.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
     all.resize(std::min<size_t>(5, all.size()));
     s.rest_top = std::move(all);
+    const TargetMean blink(t.names, {kEyeBlinkNames[0], kEyeBlinkNames[1]});
+    if (blink.ok) {
+      double sum = 0;
+      for (size_t k : blink.index) sum += mean_w[k];
+      s.rest_blink = sum / static_cast<double>(blink.index.size() * s.rest_frames);
+    }
   }
   return s;
 }
@@ -505,16 +511,18 @@ std::string evaluation_markdown(const std::vector<std::string>& videos, const st
         "closure; over the eye-corner distance, relative to the actor's rest). Amplitude: the std over frames of "
         "(smile L + R) / 2 and of the brow raise. 'smile p95 wide': the 95th percentile of (smile L + R) / 2 on "
         "the frames whose mouth is >= 8% wider than at rest (a full smile reads high). 'rest top-5': the mean of "
-        "the five largest weights the network drives on rest frames (near 0 is faithful).\n\n"
+        "the five largest weights the network drives on rest frames (near 0 is faithful); 'rest blink': the mean "
+        "eyeBlink there (an open eye at rest reads near 0).\n\n"
         "| video | frames (face) | r jaw | r smile | r brow | r blink | smile std | brow std | smile p95 wide "
-        "(frames) | rest top-5 (frames) | mean change |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+        "(frames) | rest top-5 (frames) | rest blink | mean change |\n"
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
   for (size_t v = 0; v < videos.size(); ++v) {
     const TrackSummary& s = tracks[v];
     append(md, {"| ", videos[v], " | ", std::to_string(s.frames), " (", std::to_string(s.with_face), ") | ",
                 fixed(s.jaw_lip_r, 3), " | ", fixed(s.smile_width_r, 3), " | ", fixed(s.brow_height_r, 3), " | ",
                 fixed(s.blink_lid_r, 3), " | ", fixed(s.smile_std, 3), " | ", fixed(s.brow_std, 3), " | ",
                 fixed(s.smile_p95_wide, 3), " (", std::to_string(s.wide_frames), ") | ", fixed(s.rest_top5, 3), " (",
-                std::to_string(s.rest_frames), ") | ", fixed(s.mean_change, 4), " |\n"});
+                std::to_string(s.rest_frames), ") | ", fixed(s.rest_blink, 3), " | ", fixed(s.mean_change, 4), " |\n"});
   }
   md += "\nAmplitude: how far a weight moves while its signal moves through its 1st-99th percentile range (the "
         "least-squares slope of the weight on the signal times that range; the charts' scaling), and the std over "
@@ -593,6 +601,7 @@ std::string evaluation_json(const std::vector<std::string>& videos, const std::v
                      {"mean_change", s.mean_change},
                      {"rest_frames", s.rest_frames},
                      {"rest_top5", s.rest_top5},
+                     {"rest_blink", number(s.rest_blink)},
                      {"rest_top", top},
                      {"rest_mean", rest_mean}}}});
   }

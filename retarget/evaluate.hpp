@@ -55,6 +55,10 @@ struct TrackSummary {
   double rest_top5 = 0;
   std::vector<std::pair<std::string, double>> rest_top;
   std::vector<std::pair<std::string, double>> rest_mean;  // every target's mean on the rest frames
+  // The mean eyeBlink (left and right) there: the top-5 leaves the eyes out,
+  // and an open eye at rest must read near 0 too. NaN without blink targets
+  // or rest frames.
+  double rest_blink = std::nan("");
 };
 TrackSummary summarise(const Track& t);
 // The track's checks as a picture: per target group (jawOpen, smile, brows,

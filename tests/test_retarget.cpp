@@ -629,11 +629,21 @@ TEST(TrackFigures, FollowTheFaceAnalyticallyAndChartEachGroup) {
   EXPECT_EQ(s.wide_frames, 8u);              // only the 6-px widening is >= 8% of the mouth
   EXPECT_FLOAT_EQ(static_cast<float>(s.smile_p95_wide), 1.0f);
   EXPECT_NEAR(s.rest_top5, 0.0, 1e-12);
+  EXPECT_TRUE(std::isnan(s.rest_blink));  // no blink targets
   const Image chart = track_chart(t, "test");
   EXPECT_EQ(chart.width, 1000);
   EXPECT_EQ(chart.height, 36 + 2 * (300 + 30));  // jaw and smile panels, each with its caption
   t.names = {"cheekPuff", "noseSneerLeft", "noseSneerRight"};
   EXPECT_THROW(track_chart(t, "test"), Error);  // none of the charted targets
+  // Eyes half shut on every rest frame (0.2 and 0.4) read 0.3 at rest; the
+  // top-5 leaves the eye targets out.
+  t.names = {"jawOpen", "eyeBlinkLeft", "eyeBlinkRight"};
+  for (FrameResult& f : t.frames) {
+    if (f.found) f.weights = {f.weights[0], 0.2f, 0.4f};
+  }
+  const TrackSummary eyes = summarise(t);
+  EXPECT_NEAR(eyes.rest_blink, 0.3, 1e-6);
+  EXPECT_NEAR(eyes.rest_top5, 0.0, 1e-12);
 }
 
 // The landmark similarity's two readings, on a video whose face differs from

@@ -181,6 +181,17 @@ struct Retargeter::Impl {
     if ((opt.blink == EyeSource::Module || opt.gaze == EyeSource::Module) && !eyes_module) {
       throw Error("blink or gaze from the eyes module, but no eyes module is given (--eyes module needs module_eyes.onnx)");
     }
+    for (size_t s = 0; s < 2; ++s) {
+      blink_index[s] = index_of(names, kEyeBlinkNames[s]);
+      for (size_t l = 0; l < 4; ++l) look_index[s][l] = index_of(names, kEyeLookNames[s][l]);
+    }
+    auto is_blink = [&](size_t i) { return blink_index[0] == i || blink_index[1] == i; };
+    auto is_look = [&](size_t i) {
+      for (const auto& side : look_index) {
+        if (std::find(side.begin(), side.end(), i) != side.end()) return true;
+      }
+      return false;
+    };
     if (opt.refine) refiner.emplace(c, names, refine_conventions(m.conventions_file(), "the model"), *opt.refine);
     for (const auto& [name, file] : opt.image_modules) {
       train::ImageModule module(file, name, m.character_record(), "--" + name + (name == "eyes" ? " geometric" : " network"));
@@ -192,8 +203,7 @@ struct Retargeter::Impl {
           if (!i) throw Error(file.string() + ": the model has no " + t + " for the " + name + " module");
           targets.push_back(*i);
           // The eyes module's blink and looks stand where their source is it.
-          const bool blink = t.starts_with("eyeBlink"), look = t.starts_with("eyeLook");
-          used.push_back(!(blink && opt.blink != EyeSource::Module) && !(look && opt.gaze != EyeSource::Module));
+          used.push_back(!(is_blink(*i) && opt.blink != EyeSource::Module) && !(is_look(*i) && opt.gaze != EyeSource::Module));
         }
       }
       std::vector<face::CropRegion> regions;
@@ -202,10 +212,6 @@ struct Retargeter::Impl {
       const size_t crops = regions.size(), n = targets.size();
       crop_readers.push_back({std::move(module), std::move(regions), std::move(targets), std::move(used),
                               std::vector<uint8_t>(px * crops), std::vector<double>(n, 0.0), 0});
-    }
-    for (size_t s = 0; s < 2; ++s) {
-      blink_index[s] = index_of(names, kEyeBlinkNames[s]);
-      for (size_t l = 0; l < 4; ++l) look_index[s][l] = index_of(names, kEyeLookNames[s][l]);
     }
   }
 

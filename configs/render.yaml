@@ -23,8 +23,9 @@ lighting:
   occlusion:            # ambient occlusion: the ambient (and the shadowless fill) reaching each vertex,
     samples: 16         # rays a vertex (0: off); traced once per renderer on the first picture
     distance: 0.1       # metres a blocker counts within
-  lights:               # directional; azimuth 0 = from the camera, > 0 from the image's right
-    - {azimuth_deg: -30, elevation_deg: 25, intensity: 0.7, shadows: true}   # key
+  lights:               # directional; azimuth 0 = from the camera, > 0 from the image's right;
+                        # angle_deg: the light's angular diameter (0: hard shadows)
+    - {azimuth_deg: -30, elevation_deg: 25, intensity: 0.7, shadows: true, angle_deg: 12}  # key (a window: soft shadows)
     - {azimuth_deg: 40, elevation_deg: 5, intensity: 0.4, shadows: false}    # fill (soft: no shadow)
 
 palette:                # albedo per material (lips and brows are painted from the landmarks)
@@ -39,7 +40,7 @@ palette:                # albedo per material (lips and brows are painted from t
   iris: [0.1, 0.05, 0.025]
   pupil: [0.01, 0.01, 0.01]
   lashes: [0.02, 0.015, 0.01]
-  lash_opacity: 1.0     # share of the pixels a lash strand covers (1: solid strips, 0: no lashes)
+  lash_opacity: 1.0     # scales the lashes' strands, dense at the lid and sparse at the tips (0: no lashes)
 
 randomize:              # per render, from --seed (datagen: from the sample index)
   enabled: false

@@ -117,6 +117,7 @@ std::vector<Frame> BlenderRenderer::render(const std::vector<RenderRequest>& req
   std::vector<float> hidden;
   for (uint8_t h : geometry_.hidden_vertices()) hidden.push_back(h ? 1.0f : 0.0f);
   batch["hidden"] = put(hidden.data(), n);
+  batch["cover"] = put(geometry_.cover().data(), n);
 
   std::vector<SceneState> states;
   nlohmann::json frames = nlohmann::json::array();
@@ -129,7 +130,8 @@ std::vector<Frame> BlenderRenderer::render(const std::vector<RenderRequest>& req
     for (const Light& l : s.lighting.lights) {
       lights.push_back({{"direction", {l.direction.x(), l.direction.y(), l.direction.z()}},
                         {"intensity", l.intensity},
-                        {"shadows", l.shadows}});
+                        {"shadows", l.shadows},
+                        {"angle", l.angle}});
     }
     std::vector<double> rot;
     for (int row = 0; row < 3; ++row)

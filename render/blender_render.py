@@ -4,7 +4,8 @@
 #   blender -b --factory-startup --python-exit-code 1 -P script.py -- batch.json
 # batch.json names the character .glb, the image size and field of view, a
 # binary file of float32 arrays, and per frame: the posed vertex positions and
-# per-vertex albedo (offsets into the binary file), the camera, the lights and
+# per-vertex albedo (offsets into the binary file; the lashes' cover once for
+# the batch), the camera, the lights (their angular size too) and
 # the output PNG (RGBA: fxr puts the background under it). Everything is in
 # the character's (glTF) frame, +Y up; Blender's importer turns that into +Z
 # up, so every point and direction goes through to_blender().
@@ -148,7 +149,14 @@ def fxr_material(base, normal):
         links.new(tex.outputs["Color"], bend.inputs["Color"])
         links.new(bend.outputs["Normal"], diffuse.inputs["Normal"])
     links.new(colour, diffuse.inputs["Color"])
-    links.new(diffuse.outputs["BSDF"], out.inputs["Surface"])
+    # The lashes' cover (the attribute's alpha, 1 elsewhere) blends them over
+    # what lies behind, as fxr's tracer does.
+    clear = nodes.new("ShaderNodeBsdfTransparent")
+    blend = nodes.new("ShaderNodeMixShader")
+    links.new(attr.outputs["Alpha"], blend.inputs["Fac"])
+    links.new(clear.outputs["BSDF"], blend.inputs[1])
+    links.new(diffuse.outputs["BSDF"], blend.inputs[2])
+    links.new(blend.outputs["Shader"], out.inputs["Surface"])
     return mat
 
 
@@ -199,12 +207,13 @@ scene.camera = camera
 flip = Matrix(((1, 0, 0), (0, -1, 0), (0, 0, -1)))
 axes = Matrix(((1, 0, 0), (0, 0, -1), (0, 1, 0)))  # glTF -> Blender world
 
+cover = array(batch["cover"], n)[fxr_id].astype(numpy.float32)
 suns = []
 for i, frame in enumerate(batch["frames"]):
     p = array(frame["positions"], 3 * n).reshape(n, 3)[fxr_id]
     mesh.vertices.foreach_set("co", numpy.stack([p[:, 0], -p[:, 2], p[:, 1]], axis=1).ravel())
     a = array(frame["albedo"], 3 * n).reshape(n, 3)[fxr_id]
-    albedo.data.foreach_set("color", numpy.concatenate([a, numpy.ones((count, 1), numpy.float32)], axis=1).ravel())
+    albedo.data.foreach_set("color", numpy.concatenate([a, cover[:, None]], axis=1).ravel())
     mesh.update()
 
     c = frame["camera"]
@@ -228,7 +237,7 @@ for i, frame in enumerate(batch["frames"]):
         # A sun of strength pi x I lights a Lambert surface as fxr's light of
         # intensity I (albedo x I x cos); it shines along its local -z.
         o.data.energy = math.pi * spec["intensity"]
-        o.data.angle = 0
+        o.data.angle = spec["angle"]  # angular diameter, as fxr's disk lights
         o.data.cycles.cast_shadow = bool(spec["shadows"])
         o.rotation_euler = Vector((0, 0, 1)).rotation_difference(to_blender(spec["direction"])).to_euler()
 

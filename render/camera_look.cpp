@@ -9,6 +9,7 @@ Vec3 Backdrop::at(float u, float v) const {
   Vec3 c = base * (1.0f + gradient * (v - 0.5f));
   for (const Shape& s : shapes) {
     const float dx = (u - s.cx) / s.rx, dy = (v - s.cy) / s.ry;
+    if (std::abs(dx) >= 1 || std::abs(dy) >= 1) continue;  // outside: a = 0 (most pixels, most shapes)
     // Soft edges (a tenth of the size) as an out-of-focus background has.
     const float d = s.bar ? std::max(std::abs(dx), std::abs(dy)) : std::sqrt(dx * dx + dy * dy);
     const float a = std::clamp((1.0f - d) * 10.0f, 0.0f, 1.0f);
@@ -60,7 +61,8 @@ void apply_camera_look(Image& img, const CameraLook& look, uint64_t seed) {
       const uint64_t u = rng.next_u64();
       const float sum = float(u & 0xFFFF) + float((u >> 16) & 0xFFFF) + float((u >> 32) & 0xFFFF) + float(u >> 48);
       const float v = float(px) + (sum - 2.0f * 65535.0f) * scale;
-      px = static_cast<uint8_t>(std::clamp(std::lround(v), 0L, 255L));
+      // Rounds as lround does on [0, 255] (halves up), without its libm call.
+      px = static_cast<uint8_t>(std::clamp(v, 0.0f, 255.0f) + 0.5f);
     }
   }
   if (look.jpeg_quality < 100) jpeg_roundtrip(img, look.jpeg_quality);

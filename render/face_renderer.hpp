@@ -60,6 +60,9 @@ class FaceRenderer {
   // frame's per-vertex colours (skin tone included).
   SceneState prepare(const Weights& weights, const Pose& pose, uint64_t seed = 0);
   const std::vector<Vec3>& albedo() const { return albedo_; }
+  // Per vertex, the share of a pixel it covers: below 1 on the lashes (their
+  // strands, times palette.lash_opacity), 1 elsewhere.
+  std::vector<float> cover() const;
   // Vertices of triangles that are not drawn (ICT's transparent eye helpers):
   // one flag per vertex.
   std::vector<uint8_t> hidden_vertices() const;
@@ -125,6 +128,7 @@ class FaceRenderer {
   std::vector<TextureMap> textures_;
   std::vector<int16_t> base_texture_, normal_texture_;
   std::vector<uint8_t> lash_triangle_;  // per tracer triangle
+  std::vector<float> lash_cover_;       // per vertex (lash_cover)
   std::vector<Vec3> albedo_;
   std::vector<float> specular_;
   Vec3 albedo_skin_;  // skin colour albedo_ was computed for

@@ -34,6 +34,96 @@ inline float radical_inverse(uint32_t k) {
   return float(k) * 2.3283064e-10f;
 }
 
+// A point of the unit disk for pixel (px, py): the 4x4 block of pixels around
+// it takes the 16 strata of the square in Bayer order (neighbours far apart),
+// jittered within each by a hash, then the square's elliptical grid mapping to
+// the disk (two square roots, no trigonometry: this runs once a pixel).
+// Deterministic per pixel, and any 4x4 window sees the whole disk.
+inline Eigen::Vector2f disk_sample(uint32_t px, uint32_t py, uint32_t salt) {
+  static constexpr uint8_t kBayer[16] = {0, 8, 2, 10, 12, 4, 14, 6, 3, 11, 1, 9, 15, 7, 13, 5};
+  const uint32_t k = kBayer[(py & 3u) * 4u + (px & 3u)];
+  const uint32_t h = mix_hash(px * 0x9E3779B1u ^ mix_hash(py * 0x85EBCA77u ^ salt));
+  const float a = (float(k & 3u) + float(h & 0xFFFFu) * (1.0f / 65536.0f)) * 0.5f - 1.0f;
+  const float b = (float(k >> 2) + float(h >> 16) * (1.0f / 65536.0f)) * 0.5f - 1.0f;
+  return {a * std::sqrt(1.0f - 0.5f * b * b), b * std::sqrt(1.0f - 0.5f * a * a)};
+}
+
+// A disk light's penumbra, drawn with one jittered shadow ray a pixel: each
+// pixel's 0/1 visibility is averaged over a window about as wide as the
+// penumbra a blocker 4 cm away casts (the jaw on the neck, the nose on the
+// cheek), over the pixels at nearly the same depth, so that a shadow does not
+// bleed across a silhouette (the chin over the neck). Separable: rows, then
+// columns. `depth` is +inf where no surface was hit.
+constexpr float kBlockerDistance = 0.04f;  // metres
+constexpr float kDepthTolerance = 0.01f;   // metres
+void smooth_visibility(std::vector<float>& vis, const std::vector<float>& depth, int w, int h, float angle,
+                       float focal, WorkerPool& pool) {
+  const size_t n = vis.size(), W = size_t(w);
+  std::vector<float> radius(n), tmp(n);
+  for (size_t p = 0; p < n; ++p) {
+    radius[p] = std::isfinite(depth[p]) ? std::min(24.0f, 0.5f * angle * kBlockerDistance * focal / depth[p]) : 0.0f;
+  }
+  // Counts of the values below 1 and above 0 before each pixel along its
+  // line: a window wholly lit (or wholly dark), most of a face, keeps its
+  // value without a weighted sum.
+  std::vector<uint32_t> below(n + W), above(n + W);
+  auto one_pass = [&](const std::vector<float>& in, std::vector<float>& out, bool rows) {
+    // Prefix counts: along each row (offset by the row's index, so that
+    // counts[p + y + 1] follows pixel p), or down each column (row y + 1 of
+    // the arrays follows row y).
+    if (rows) {
+      pool.parallel_for(size_t(h), [&](size_t y) {
+        uint32_t b = 0, a = 0;
+        for (size_t x = 0; x <= W; ++x) {
+          const size_t c = y * (W + 1) + x;
+          below[c] = b; above[c] = a;
+          if (x < W) { b += in[y * W + x] < 1.0f; a += in[y * W + x] > 0.0f; }
+        }
+      });
+    } else {
+      for (size_t x = 0; x < W; ++x) below[x] = above[x] = 0;
+      for (size_t y = 0; y < size_t(h); ++y) {
+        for (size_t x = 0; x < W; ++x) {
+          below[(y + 1) * W + x] = below[y * W + x] + (in[y * W + x] < 1.0f);
+          above[(y + 1) * W + x] = above[y * W + x] + (in[y * W + x] > 0.0f);
+        }
+      }
+    }
+    pool.parallel_for(size_t(h), [&](size_t y) {
+      for (size_t x = 0; x < W; ++x) {
+        const size_t p = y * W + x;
+        const float r = radius[p];
+        if (r < 1.0f) {
+          out[p] = in[p];
+          continue;
+        }
+        const int i = rows ? int(x) : int(y), len = rows ? w : h, reach = static_cast<int>(r);
+        const int lo = std::max(0, i - reach), hi = std::min(len - 1, i + reach);
+        auto count = [&](const std::vector<uint32_t>& c) {
+          return rows ? c[y * (W + 1) + size_t(hi) + 1] - c[y * (W + 1) + size_t(lo)]
+                      : c[size_t(hi + 1) * W + x] - c[size_t(lo) * W + x];
+        };
+        if (count(below) == 0 || count(above) == 0) {
+          out[p] = in[p];
+          continue;
+        }
+        float sum = 0, weight = 0;
+        for (int k = lo; k <= hi; ++k) {
+          const size_t q = rows ? y * W + size_t(k) : size_t(k) * W + x;
+          const float dz = std::abs(depth[q] - depth[p]);
+          if (!(dz < kDepthTolerance)) continue;
+          const float wk = (1.0f - float(std::abs(k - i)) / (r + 1.0f)) * (1.0f - dz / kDepthTolerance);
+          sum += wk * in[q];
+          weight += wk;
+        }
+        out[p] = sum / weight;  // weight > 0: the pixel itself counts
+      }
+    });
+  };
+  one_pass(vis, tmp, true);
+  one_pass(tmp, vis, false);
+}
+
 // Embree's own text for the last error (it calls this from inside its API;
 // check() turns it into an fxr::Error after each call that can fail).
 void on_embree_error(void* message_out, RTCError, const char* message) {
@@ -257,6 +347,26 @@ void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surfac
     return flat ? lighting.background : backdrop.at((static_cast<float>(px) + 0.5f) * inv_w,
                                                     (static_cast<float>(py) + 0.5f) * inv_h);
   };
+  // Disk lights' shadows: each pixel's unshadowed light and 0/1 visibility are
+  // kept, the visibility smoothed once every tile is traced.
+  struct SoftShadow {
+    Eigen::Vector3f across1, across2;  // the disk's axes, scaled to its radius
+    std::vector<float> light, visible;
+  };
+  std::vector<std::optional<SoftShadow>> soft(lighting.lights.size());
+  std::vector<float> depth;
+  for (size_t j = 0; j < lighting.lights.size(); ++j) {
+    const Light& l = lighting.lights[j];
+    if (!l.shadows || !(l.angle > 0)) continue;
+    SoftShadow& ss = soft[j].emplace();
+    const Eigen::Vector3f helper = std::abs(l.direction.x()) < 0.9f ? Eigen::Vector3f::UnitX() : Eigen::Vector3f::UnitY();
+    const float radius = std::tan(0.5f * std::min(l.angle, 3.0f));
+    ss.across1 = radius * l.direction.cross(helper).normalized();
+    ss.across2 = radius * l.direction.cross(ss.across1.normalized());
+    ss.light.assign(out.size(), 0.0f);
+    ss.visible.assign(out.size() / 3, 1.0f);
+    depth.assign(out.size() / 3, std::numeric_limits<float>::infinity());
+  }
   pool.parallel_for(size_t(tiles_x) * size_t(tiles_y), [&](size_t tile) {
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
@@ -292,15 +402,31 @@ void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surfac
           rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
         }
         rtcIntersect16(valid, impl_->scene, &ctx, &rh);
-        for (int pass = 0; !s.hair.empty() && s.hair_opacity < 1.0f && pass < 4; ++pass) {
+        // Lashes in front of a pixel cover part of it (a strand is far
+        // thinner than a pixel): their cover blends their colour over what
+        // lies behind, as a camera integrates it. A strand's own shading is
+        // taken as the ambient plus half of each light (it is nearly black).
+        std::array<float, 16> through;
+        through.fill(1.0f);
+        std::array<Eigen::Vector3f, 16> lashes;
+        lashes.fill(Eigen::Vector3f::Zero());
+        float strand_light = lighting.ambient;
+        for (const Light& l : lighting.lights) strand_light += 0.5f * l.intensity;
+        const bool see_through = !s.hair.empty() && (s.hair_opacity < 1.0f || !s.hair_cover.empty());
+        for (int pass = 0; see_through && pass < 12; ++pass) {
           alignas(64) int again[16];
           bool any = false;
           for (int i = 0; i < 16; ++i) {
             again[i] = 0;
             if (!valid[i] || rh.hit.geomID[i] == RTC_INVALID_GEOMETRY_ID || !s.hair[rh.hit.primID[i]]) continue;
-            const uint32_t px = uint32_t(px0 + i % kPacket), py = uint32_t(py0 + i / kPacket);
-            const uint32_t hsh = mix_hash(px * 0x9E3779B1u ^ mix_hash(py * 0x85EBCA77u ^ rh.hit.primID[i]));
-            if (float(hsh >> 8) * (1.0f / 16777216.0f) < s.hair_opacity) continue;
+            const Triangle& t = triangles_[rh.hit.primID[i]];
+            const float u = rh.hit.u[i], v = rh.hit.v[i], w0 = 1 - u - v;
+            float cover = s.hair_opacity;
+            if (!s.hair_cover.empty()) cover *= w0 * s.hair_cover[t[0]] + u * s.hair_cover[t[1]] + v * s.hair_cover[t[2]];
+            if (cover >= 1.0f) continue;  // solid: shaded as any surface
+            const Eigen::Vector3f a = w0 * s.albedo[t[0]] + u * s.albedo[t[1]] + v * s.albedo[t[2]];
+            lashes[size_t(i)] += (through[size_t(i)] * cover * strand_light) * a;
+            through[size_t(i)] *= 1.0f - cover;
             again[i] = -1;
             any = true;
             rh.ray.tnear[i] = rh.ray.tfar[i] + 1e-5f;
@@ -358,7 +484,14 @@ void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surfac
           ambient_open[size_t(i)] = amb;
           colour[size_t(i)] = lighting.ambient * amb * alb[size_t(i)];
         }
-        for (const Light& light : lighting.lights) {
+        if (!depth.empty()) {
+          for (int i = 0; i < 16; ++i) {
+            if (hit[i]) depth[size_t(py0 + i / kPacket) * size_t(w) + size_t(px0 + i % kPacket)] = rh.ray.tfar[i];
+          }
+        }
+        for (size_t j = 0; j < lighting.lights.size(); ++j) {
+          const Light& light = lighting.lights[j];
+          SoftShadow* disk = soft[j] ? &*soft[j] : nullptr;
           alignas(64) int svalid[16];
           alignas(64) RTCRay16 sr;
           float ndotl[16];
@@ -369,8 +502,13 @@ void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surfac
             any |= svalid[i] != 0;
             if (!light.shadows) continue;  // no packet to fill
             const Eigen::Vector3f o = hit[i] ? Eigen::Vector3f(pos[size_t(i)] + kShadowBias * nrm[size_t(i)]) : origin;
+            Eigen::Vector3f to = light.direction;
+            if (disk) {
+              const Eigen::Vector2f e = disk_sample(uint32_t(px0 + i % kPacket), uint32_t(py0 + i / kPacket), uint32_t(j));
+              to += e.x() * disk->across1 + e.y() * disk->across2;
+            }
             sr.org_x[i] = o.x(); sr.org_y[i] = o.y(); sr.org_z[i] = o.z();
-            sr.dir_x[i] = light.direction.x(); sr.dir_y[i] = light.direction.y(); sr.dir_z[i] = light.direction.z();
+            sr.dir_x[i] = to.x(); sr.dir_y[i] = to.y(); sr.dir_z[i] = to.z();
             sr.tnear[i] = 0; sr.tfar[i] = std::numeric_limits<float>::infinity();
             sr.mask[i] = 0xFFFFFFFF; sr.time[i] = 0; sr.flags[i] = 0;
           }
@@ -382,30 +520,48 @@ void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surfac
           }
           for (int i = 0; i < 16; ++i) {
             if (ndotl[i] <= 0) continue;
-            if (light.shadows && sr.tfar[i] < 0) continue;  // in shadow
+            const bool shadowed = light.shadows && sr.tfar[i] < 0;
+            if (shadowed && !disk) continue;
             const size_t k = size_t(i);
             // A light without shadows stands for a soft one (a fill): what
             // hides a point from the ambient hides it from that light too.
             const float seen = light.shadows ? 1.0f : ambient_open[k];
-            colour[k] += seen * light.intensity * ndotl[i] * alb[k];
+            Eigen::Vector3f lit = seen * light.intensity * ndotl[i] * alb[k];
             if (spec[k] > 0) {
               Eigen::Vector3f hv = light.direction - dirs[k];
               hv *= 1.0f / std::sqrt(hv.squaredNorm());
               float nh = std::max(0.0f, nrm[k].dot(hv));
               for (int p = 0; p < 5; ++p) nh *= nh;  // Blinn-Phong exponent 32, no pow()
-              colour[k] += Eigen::Vector3f::Constant(seen * light.intensity * spec[k] * nh);
+              lit += Eigen::Vector3f::Constant(seen * light.intensity * spec[k] * nh);
             }
+            if (!disk) {
+              colour[k] += lit;
+              continue;
+            }
+            const size_t px = size_t(py0 + i / kPacket) * size_t(w) + size_t(px0 + i % kPacket);
+            lit *= through[k];  // the lashes in front take their share now
+            disk->light[3 * px] = lit.x(); disk->light[3 * px + 1] = lit.y(); disk->light[3 * px + 2] = lit.z();
+            disk->visible[px] = shadowed ? 0.0f : 1.0f;
           }
         }
         for (int i = 0; i < 16; ++i) {
           if (!valid[i]) continue;
           const int px = px0 + i % kPacket, py = py0 + i / kPacket;
           float* o = out.data() + (size_t(py) * size_t(w) + size_t(px)) * 3;
-          o[0] = colour[size_t(i)].x(); o[1] = colour[size_t(i)].y(); o[2] = colour[size_t(i)].z();
+          const Eigen::Vector3f c = through[size_t(i)] * colour[size_t(i)] + lashes[size_t(i)];
+          o[0] = c.x(); o[1] = c.y(); o[2] = c.z();
         }
       }
     }
   });
+  for (size_t j = 0; j < soft.size(); ++j) {
+    if (!soft[j]) continue;
+    SoftShadow& disk = *soft[j];
+    smooth_visibility(disk.visible, depth, w, h, lighting.lights[j].angle, 1.0f / inv_f, pool);
+    for (size_t p = 0; p < disk.visible.size(); ++p) {
+      for (size_t ch = 0; ch < 3; ++ch) out[3 * p + ch] += disk.visible[p] * disk.light[3 * p + ch];
+    }
+  }
 }
 
 void RayTracer::vertex_occlusion(std::span<const Vec3> positions, std::span<const Vec3> normals,
@@ -491,3 +647,4 @@ void encode_srgb(std::span<const float> linear, uint8_t* out) {
 }
 
 }  // namespace fxr::render
+

@@ -18,6 +18,11 @@ struct Light {
   Vec3 direction = Vec3(0, 0, 1);  // unit, from the surface towards the light
   float intensity = 1.0f;
   bool shadows = true;
+  // Angular diameter of the light (radians, as Blender's sun angle). 0: a
+  // point at infinity and hard shadows; > 0: a disk whose penumbra the tracer
+  // draws with one jittered shadow ray a pixel, smoothed over the neighbours
+  // at the same depth (a window or a softbox, not the sun).
+  float angle = 0.0f;
 };
 
 struct Lighting {
@@ -57,9 +62,11 @@ struct Surface {
   // empty: all of it.
   std::span<const float> ambient{};
   // Per tracer triangle, 1 where it is hair (lashes): such a triangle covers
-  // `hair_opacity` of the pixels it crosses (a hashed alpha test: thin strands
-  // with the background between them), the rest see what lies behind it.
+  // `hair_opacity` times the interpolated per-vertex `hair_cover` (empty: 1)
+  // of the pixels it crosses (a hashed alpha test: thin strands with the
+  // background between them), the rest see what lies behind it.
   std::span<const uint8_t> hair{};
+  std::span<const float> hair_cover{};
   float hair_opacity = 1.0f;
   // Textures (an imported head's): per tracer triangle the texture its
   // albedo is multiplied by and the normal map that bends its normal (-1:

@@ -69,8 +69,10 @@ void read_render_config(YamlMap& root, RenderConfig& c) {
       l.get("elevation_deg", s.elevation_deg);
       l.get("intensity", s.intensity);
       l.get("shadows", s.shadows);
+      l.get("angle_deg", s.angle_deg);
       l.finish();
       if (s.intensity < 0) throw Error(l.where() + ".intensity: must be >= 0");
+      if (!(s.angle_deg >= 0 && s.angle_deg <= 90)) throw Error(l.where() + ".angle_deg: must be in [0, 90]");
       c.lights.push_back(s);
     }
   }

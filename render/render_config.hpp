@@ -19,6 +19,7 @@ struct LightSpec {
   double elevation_deg = 0;  // above the horizon
   double intensity = 1;
   bool shadows = true;
+  double angle_deg = 0;      // angular diameter of the light: 0 hard shadows, larger softer
 };
 
 struct RandomizeSpec {
@@ -55,11 +56,11 @@ struct RenderConfig {
   float ambient = 0.28f;
   int occlusion_samples = 16;       // ambient occlusion rays a vertex (0: off)
   float occlusion_distance = 0.1f;  // metres
-  std::vector<LightSpec> lights{{-30, 25, 0.7, true}, {40, 5, 0.4, false}};  // key, fill
+  std::vector<LightSpec> lights{{-30, 25, 0.7, true, 12}, {40, 5, 0.4, false, 0}};  // key, fill
   Vec3 background = Vec3(0.18f, 0.19f, 0.2f);
   Palette palette = default_palette();
   Vec3 skin_dark = Vec3(0.16f, 0.085f, 0.055f);
-  double lash_opacity = 1.0;  // share of the pixels a lash covers (strands)
+  double lash_opacity = 1.0;  // scales the lashes' cover (their strands; 0: no lashes)
   RandomizeSpec randomize;
   GazeSpec gaze;
 };
@@ -71,7 +72,8 @@ RenderConfig load_render_config(const std::filesystem::path& file);
 // more). Throws fxr::Error, naming where, for width/height outside [16, 8192],
 // supersample outside 1-4, a backend not embree|blender, blender samples outside
 // 1-4096, fov_y_deg outside (1, 120), distance <= 0.2, an intensity or the
-// ambient < 0, occlusion samples outside 0-256 or distance <= 0, lash_opacity
+// ambient < 0, a light's angle_deg outside [0, 90], occlusion samples outside
+// 0-256 or distance <= 0, lash_opacity
 // outside [0, 1], randomize jitters or camera ranges out of their bounds, gaze
 // angles outside [0, 60], or a colour/vector not of 3 numbers.
 void read_render_config(YamlMap& root, RenderConfig& cfg);

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Benchmarks (figures printed, never asserted). Usage: scripts/bench.sh render|datagen|train|infer|retarget|live|view|import|footage|similarity|modules|eyes|realism|skin|scale
+# Benchmarks (figures printed, never asserted). Usage: scripts/bench.sh render|datagen|train|infer|retarget|live|view|import|footage|similarity|modules|eyes|realism|looks|skin|scale
 #   render:  renders/s and Mrays/s at 256x256 and 512x512 on 1 and 2 threads,
 #            median of 300 frames, each a new expression and pose; then the
 #            Blender backend at 256x256 (40 frames, one Blender process) and
@@ -70,6 +70,13 @@
 #            dlib's lip gap, mouth width, brow height and lid opening follow
 #            the exact ones (r, slope); the eye bench through dlib; renders/s
 #            at 256 px on 2 threads (randomised, camera look included).
+#   looks:   render looks side by side (issue 27): `looks NAME=FILE ...`, each
+#            FILE a render section over configs/datagen.yaml's (default: the
+#            key light's hard shadows against its soft ones); per look and seed
+#            (SEEDS, default 44 45) COUNT (default 2000) detector samples,
+#            conventions fit's held-out residual (20 shape modes) and dlib's
+#            signals against the exact ones; the eye bench through dlib on
+#            randomised renders; CPU seconds of 600 renders, three rounds.
 #   skin:    fxr character skin against plain ICT (issue 27): COUNT (default
 #            2000) detector samples of each at SEEDS (default 44 45 46), the same
 #            poses, weights and identities; the conventions' held-out residual
@@ -582,6 +589,51 @@ PY
       dlib_signals "$look" "$tmp/$look.h5"
       FXR_RENDER_CONFIG="$tmp/$look.yaml" build/bench/fxr_eyes_bench "$character" 400 320 30 2>/dev/null | sed "s/^/$look: eyes /"
       FXR_RENDER_CONFIG="$tmp/$look.yaml" build/bench/fxr_bench "$character" 256 2 300 | sed "s/^/$look: /"
+    done
+    ;;
+  looks)
+    # Render looks side by side on the same samples: each argument NAME=FILE is
+    # a render section (configs/render.yaml's keys) over datagen's own; by
+    # default the key light's hard shadows against the soft ones it casts now.
+    count=${COUNT:-2000}
+    tmp=$(mktemp -d)
+    trap 'rm -rf "$tmp"' EXIT
+    looks=("${@:2}")
+    if [ ${#looks[@]} -eq 0 ]; then
+      printf 'lighting:\n  lights:\n    - {azimuth_deg: -30, elevation_deg: 25, intensity: 0.7, shadows: true, angle_deg: 0}\n    - {azimuth_deg: 40, elevation_deg: 5, intensity: 0.4, shadows: false}\n' > "$tmp/hard.yaml"
+      : > "$tmp/soft.yaml"
+      looks=("hard=$tmp/hard.yaml" "soft=$tmp/soft.yaml")
+    fi
+    echo "fxr render looks: $count detector samples a look and seed (configs/datagen.yaml with each look's render keys)"
+    for seed in ${SEEDS:-44 45}; do
+      for entry in "${looks[@]}"; do
+        name=${entry%%=*} file=${entry#*=}
+        { sed -e "s#reasonable: reasonable.yaml#reasonable: $PWD/configs/reasonable.yaml#" -e '/^render:/,$d' configs/datagen.yaml
+          echo "render:"; echo "  randomize: {enabled: true}"; sed 's/^/  /' "$file"; } > "$tmp/$name.datagen.yaml"
+        build/cli/fxr datagen --config "$tmp/$name.datagen.yaml" --character "$character" --count "$count" --seed "$seed" \
+          -o "$tmp/$name.h5" 2>&1 | grep -E "wrote" | sed "s/^/$name, seed $seed: /"
+        build/cli/fxr conventions fit --data "$tmp/$name.h5" --shape-modes 20 -o "$tmp/$name.json" 2>/dev/null |
+          grep "held out" | sed "s/^ */$name, seed $seed: conventions /"
+        dlib_signals "$name, seed $seed" "$tmp/$name.h5"
+        rm -f "$tmp/$name.h5"
+      done
+    done
+    # Gaze and blink through dlib on randomised renders (the eye bench), then
+    # render speed: CPU seconds of 600 randomised renders (256 px, 2 threads),
+    # three rounds side by side.
+    for entry in "${looks[@]}"; do
+      name=${entry%%=*} file=${entry#*=}
+      { echo "randomize: {enabled: true}"; cat "$file"; } > "$tmp/$name.render.yaml"
+      FXR_RENDER_CONFIG="$tmp/$name.render.yaml" build/bench/fxr_eyes_bench "$character" 400 320 30 2>/dev/null |
+        grep -E "^\| eye" | awk '{printf "%s%s %s / %s", sep, $2, $4, $12; sep = ", "} END {print ""}' |
+        sed "s/^/$name: eyes through dlib, r shipped \/ with blinks, fitted: /"
+    done
+    for round in 1 2 3; do
+      for entry in "${looks[@]}"; do
+        name=${entry%%=*}
+        /usr/bin/time -f "$name: 600 renders in %U s of CPU (%e s wall)" env FXR_RENDER_CONFIG="$tmp/$name.render.yaml" \
+          build/bench/fxr_bench "$character" 256 2 600 2>&1 >/dev/null | tail -1
+      done
     done
     ;;
   skin)

@@ -32,6 +32,8 @@ TEST(RenderConfig, JitterAmbientAndGazeOutOfRangeAreNamed) {
   EXPECT_EQ(error_for("lighting: {ambient: -0.1}\n"), "render_bad.yaml.lighting.ambient: must be >= 0");
   EXPECT_EQ(error_for("gaze: {max_up_deg: .nan}\n"),
             "render_bad.yaml.gaze: the maximum gaze angles must be in [0, 60] degrees");
+  EXPECT_EQ(error_for("lighting: {lights: [{angle_deg: -1}]}\n"),
+            "render_bad.yaml.lighting.lights[0].angle_deg: must be in [0, 90]");
   EXPECT_EQ(error_for("randomize: {intensity: 1}\n"), "no error");
 }
 
@@ -152,6 +154,69 @@ TEST(RayTracer, AnOccluderCastsAShadow) {
   rt.render(cam, lighting, {m.normals, m.albedo, m.specular}, pool, rad);
   const Vec3 lit = pixel(rad, 65, static_cast<int>(std::lround(pole.x())), static_cast<int>(std::lround(pole.y())));
   EXPECT_GT(lit.x(), 0.4f);
+}
+
+TEST(RayTracer, ADiskLightsShadowHasThePenumbraItsSizeCasts) {
+  // A floor (z = 0) and a wall along x = 0 standing H tall, seen from straight
+  // above (edge-on). A light 45 degrees off the vertical, from +x: the wall's
+  // top edge casts the shadow's far edge at x = -H, from 1.41 H away, onto a
+  // floor the light meets at 45 degrees, so a disk of angular diameter a blurs
+  // it over a * 1.41 H / cos(45) = 2 a H of floor.
+  const float H = 0.04f;
+  Mesh m;
+  m.positions = {{-1, -1, 0}, {1, -1, 0}, {1, 1, 0}, {-1, 1, 0}, {0, -1, 0}, {0, 1, 0}, {0, 1, H}, {0, -1, H}};
+  m.normals = {{0, 0, 1}, {0, 0, 1}, {0, 0, 1}, {0, 0, 1}, {1, 0, 0}, {1, 0, 0}, {1, 0, 0}, {1, 0, 0}};
+  m.triangles = {{0, 1, 2}, {0, 2, 3}, {4, 5, 6}, {4, 6, 7}};
+  m.albedo.assign(m.positions.size(), Vec3::Constant(0.5f));
+  m.specular.assign(m.positions.size(), 0.0f);
+  RayTracer rt(m.triangles, m.positions, 2);
+  WorkerPool pool(2);
+  const int w = 257;
+  const Camera cam = Camera::looking_at(w, w, 20, {0, 0, 1}, {0, 0, 0});
+  Lighting lighting;
+  lighting.ambient = 0.1f;
+  lighting.lights = {{Vec3(std::sqrt(0.5f), 0, std::sqrt(0.5f)), 0.8f, true}};
+  // Radiance along the row through the floor's centre, and the floor's x there.
+  auto row = [&](float angle) {
+    lighting.lights[0].angle = angle;
+    std::vector<float> rad;
+    rt.render(cam, lighting, {m.normals, m.albedo, m.specular}, pool, rad);
+    std::vector<float> out;
+    for (int x = 0; x < w; ++x) out.push_back(pixel(rad, w, x, w / 2).x());
+    return out;
+  };
+  auto floor_x = [&](int px) { return float(cam.direction(px, w / 2).x() / -cam.direction(px, w / 2).z()); };
+  const float lit = 0.5f * (0.1f + 0.8f * std::sqrt(0.5f)), dark = 0.5f * 0.1f;
+  // The floor's extent between the 10% and 90% points of the shadow's far edge
+  // (empty, from > to, when no pixel lies between).
+  auto edge = [&](const std::vector<float>& r) {
+    float from = 1, to = -1;
+    for (int x = 0; x < w; ++x) {
+      const float fx = floor_x(x), level = (r[size_t(x)] - dark) / (lit - dark);
+      if (fx > -2.5f * H && fx < -0.4f * H && level > 0.1f && level < 0.9f) {
+        from = std::min(from, fx);
+        to = std::max(to, fx);
+      }
+    }
+    return std::pair{from, to};
+  };
+  const auto hard = row(0), soft = row(0.2f);
+  const float px = floor_x(w / 2 + 1) - floor_x(w / 2);
+  const auto [h0, h1] = edge(hard);
+  EXPECT_LE(std::max(0.0f, h1 - h0), 1.5f * px) << "a point light's edge is a pixel";
+  const auto [s0, s1] = edge(soft);
+  const float width = 2 * 0.2f * H;  // 16 mm, about 11 pixels
+  EXPECT_GT(s1 - s0, 0.5f * width) << s0 << " .. " << s1;
+  EXPECT_LT(s1 - s0, 1.2f * width) << s0 << " .. " << s1;
+  EXPECT_NEAR(0.5f * (s0 + s1), -H, 2 * px) << "the penumbra centres on the hard edge";
+  // Inside the umbra and out in the light, the disk changes nothing.
+  for (int x = 0; x < w; ++x) {
+    const float fx = floor_x(x);
+    if (fx < -H - width || (fx > -H + width && fx < -0.005f) || fx > 0.005f) {
+      EXPECT_NEAR(soft[size_t(x)], hard[size_t(x)], 1e-5f) << fx;
+    }
+  }
+  EXPECT_EQ(row(0.2f), soft) << "deterministic";
 }
 
 TEST(RayTracer, VertexOcclusionIsTheCoveredShareOfTheHemisphere) {
@@ -282,24 +347,52 @@ TEST_F(FaceRender, OcclusionDarkensTheOpenMouthNotTheForeheadInAnyFrameOrder) {
   EXPECT_EQ(c2.render(open, {}).image.rgb, fa.image.rgb);
 }
 
-TEST_F(FaceRender, LashOpacityShowsTheLidBetweenTheStrands) {
-  RenderConfig solid = config(192), none = config(192);
+TEST_F(FaceRender, LashesAreStrandsDarkAtTheLidAndSeenThrough) {
+  RenderConfig dense = config(192), half = config(192), none = config(192);
+  half.lash_opacity = 0.5;
   none.lash_opacity = 0.0;
-  FaceRenderer a(c, solid), b(c, none);
-  const Frame fa = a.render({}, {}), fb = b.render({}, {});
-  // Along the upper lid (landmarks 37, 38, 43, 44, a pixel or two above), where ICT's lashes lie.
-  double dark_a = 0, dark_b = 0;
-  for (int i : {37, 38, 43, 44}) {
-    for (int dy = 1; dy <= 3; ++dy) {
+  FaceRenderer a(c, dense), h(c, half), b(c, none);
+  const Frame fa = a.render({}, {}), fh = h.render({}, {}), fb = b.render({}, {});
+  // Just above the upper lid (landmarks 37, 38, 43, 44), where ICT's lashes root,
+  // and two pixels higher, where only their sparse tips pass.
+  auto grey_at = [&](const Frame& f, int dy) {
+    double sum = 0;
+    for (int i : {37, 38, 43, 44}) {
       const auto& p = fa.landmarks.points[size_t(i)];
-      const uint8_t* pa = fa.image.at(int(std::lround(p.x())), int(std::lround(p.y())) - dy);
-      const uint8_t* pb = fb.image.at(int(std::lround(p.x())), int(std::lround(p.y())) - dy);
-      dark_a += pa[0] + pa[1] + pa[2];
-      dark_b += pb[0] + pb[1] + pb[2];
+      const uint8_t* px = f.image.at(int(std::lround(p.x())), int(std::lround(p.y())) - dy);
+      sum += px[0] + px[1] + px[2];
     }
-  }
-  EXPECT_GT(dark_b, 1.3 * dark_a) << "without lashes the lid shows through";
+    return sum;
+  };
+  EXPECT_GT(grey_at(fb, 1), 1.3 * grey_at(fa, 1)) << "the lashes' roots darken the lid line";
+  EXPECT_GT(grey_at(fh, 1), grey_at(fa, 1)) << "half the strands, less dark";
+  EXPECT_LT(grey_at(fh, 1), grey_at(fb, 1));
+  EXPECT_LT(std::abs(grey_at(fb, 3) - grey_at(fa, 3)), 0.05 * grey_at(fb, 3)) << "their tips barely show";
   EXPECT_EQ(fa.landmarks.points, fb.landmarks.points) << "lashes never moved the landmarks";
+
+  // The strands' cover: 1 off the lashes; on them below 1, denser at the root
+  // than at the tips, and the upper lid's denser than the lower.
+  const std::vector<float> cover = a.cover();
+  const Appearance look = compute_appearance(c);
+  std::array<float, 2> most{0, 0}, least{1, 1};  // [0] lower lids, [1] upper
+  for (size_t v = 0; v < cover.size(); ++v) {
+    if (look.material[v] != Material::Lashes) {
+      ASSERT_EQ(cover[v], 1.0f) << v;
+      continue;
+    }
+    ASSERT_GE(cover[v], 0.0f);
+    ASSERT_LT(cover[v], 1.0f);
+    const Eyeball& eye = c.neutral[v].x() > 0 ? c.eyes[0] : c.eyes[1];
+    // Above the eye's centre only upper lashes reach, 9 mm below it only lower ones.
+    const float above = c.neutral[v].y() - eye.centre.y();
+    if (above < 0.002f && above > -0.009f) continue;
+    const size_t upper = above > 0 ? 1 : 0;
+    most[upper] = std::max(most[upper], cover[v]);
+    least[upper] = std::min(least[upper], cover[v]);
+  }
+  EXPECT_GT(most[1], 2.0f * least[1]) << "upper lashes: dense roots, sparse tips";
+  EXPECT_GT(most[1], 1.5f * most[0]) << "the lower lashes are sparser";
+  EXPECT_EQ(h.cover()[c.find_part("eyelashes_left")->first], 0.5f * cover[c.find_part("eyelashes_left")->first]);
 }
 
 TEST(CameraLook, NoiseBlurAndJpegActAsACameraAndRepeatBySeed) {

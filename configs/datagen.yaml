@@ -42,3 +42,5 @@ identity:                # closing the synthetic-to-real gap (design brief)
 render:                  # as configs/render.yaml (image size comes from image_size)
   randomize:
     enabled: true        # light, skin tone and background vary per sample
+  # lighting.lights: render.yaml's, with hard shadows (angle_deg 0) here: soft ones
+  # read franck's jaw worse once calibrated on them (docs/datasets.md)

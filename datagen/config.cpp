@@ -29,6 +29,11 @@ DatagenConfig default_datagen_config() {
   DatagenConfig c;
   c.render.width = c.render.height = c.image_size;
   c.render.randomize.enabled = true;
+  // Datasets keep hard shadows, though the renderer's key light casts soft
+  // ones: calibrated on soft-shadowed renders, runs/full read franck's jaw at
+  // r 0.92-0.93 and amplitude 0.71-0.72, against 0.945-0.949 and 0.80-0.85 on
+  // hard ones (two calibration seeds each; docs/datasets.md, "Soft shadows").
+  for (render::LightSpec& l : c.render.lights) l.angle_deg = 0;
   return c;
 }
 

@@ -70,7 +70,7 @@ struct DatagenConfig {
   IdentitySampling identity;
   std::string crops;                   // image crops per sample (face/crops.hpp list: eyes,cheeks,nose)
   int crop_size = 48;                  // their side, pixels
-  render::RenderConfig render;         // randomize.enabled defaults to true here
+  render::RenderConfig render;         // randomize.enabled defaults to true here, lights' angle_deg to 0
   std::string source_text;             // the YAML as given ("" for defaults)
   std::filesystem::path base_dir;      // relative paths in the YAML are relative to this
 };

@@ -66,11 +66,11 @@ void smooth_visibility(std::vector<float>& vis, const std::vector<float>& depth,
   // Counts of the values below 1 and above 0 before each pixel along its
   // line: a window wholly lit (or wholly dark), most of a face, keeps its
   // value without a weighted sum.
-  std::vector<uint32_t> below(n + W), above(n + W);
+  std::vector<uint32_t> below(n + std::max(W, size_t(h))), above(below.size());
   auto one_pass = [&](const std::vector<float>& in, std::vector<float>& out, bool rows) {
-    // Prefix counts: along each row (offset by the row's index, so that
-    // counts[p + y + 1] follows pixel p), or down each column (row y + 1 of
-    // the arrays follows row y).
+    // Prefix counts: along each row (W + 1 entries a row: entry x counts the
+    // row's first x pixels), or down each column (entry (y, x) counts the
+    // column's first y pixels).
     if (rows) {
       pool.parallel_for(size_t(h), [&](size_t y) {
         uint32_t b = 0, a = 0;
@@ -367,6 +367,9 @@ void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surfac
     ss.visible.assign(out.size() / 3, 1.0f);
     depth.assign(out.size() / 3, std::numeric_limits<float>::infinity());
   }
+  const bool see_through = !s.hair.empty() && (s.hair_opacity < 1.0f || !s.hair_cover.empty());
+  float strand_light = lighting.ambient;
+  for (const Light& l : lighting.lights) strand_light += 0.5f * l.intensity;
   pool.parallel_for(size_t(tiles_x) * size_t(tiles_y), [&](size_t tile) {
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
@@ -410,9 +413,8 @@ void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surfac
         through.fill(1.0f);
         std::array<Eigen::Vector3f, 16> lashes;
         lashes.fill(Eigen::Vector3f::Zero());
-        float strand_light = lighting.ambient;
-        for (const Light& l : lighting.lights) strand_light += 0.5f * l.intensity;
-        const bool see_through = !s.hair.empty() && (s.hair_opacity < 1.0f || !s.hair_cover.empty());
+        // Up to 12 strips in turn: ICT stacks three a lid, and a grazing ray
+        // crosses a curled one twice.
         for (int pass = 0; see_through && pass < 12; ++pass) {
           alignas(64) int again[16];
           bool any = false;
@@ -647,4 +649,3 @@ void encode_srgb(std::span<const float> linear, uint8_t* out) {
 }
 
 }  // namespace fxr::render
-

@@ -1,6 +1,7 @@
 #pragma once
 // An Embree scene for one deforming triangle mesh and a direct-lighting shader
-// (ambient + directional lights with shadow rays + Blinn-Phong highlight).
+// (ambient + directional lights with hard or soft shadows + Blinn-Phong
+// highlight; hair strands blended over what lies behind them).
 // Rays are traced in coherent 4x4 packets over 16x16 tiles on a worker pool.
 #include <memory>
 #include <optional>

@@ -184,6 +184,14 @@ TEST(Config, DefaultsFileMatchesBuiltInsAndBadKeysAreNamed) {
   EXPECT_EQ(file.expression.count_weights, def.expression.count_weights);
   EXPECT_EQ(file.pose.yaw.sigma, def.pose.yaw.sigma);
   EXPECT_EQ(file.render.randomize.enabled, def.render.randomize.enabled);
+  // Datasets render the key light with hard shadows, though the renderer's own is soft.
+  const std::vector<render::LightSpec> renderers = render::RenderConfig().lights;
+  ASSERT_EQ(def.render.lights.size(), renderers.size());
+  EXPECT_GT(renderers.at(0).angle_deg, 0);
+  for (size_t i = 0; i < def.render.lights.size(); ++i) {
+    EXPECT_EQ(def.render.lights[i].angle_deg, 0) << i;
+    EXPECT_EQ(file.render.lights[i].angle_deg, 0) << i;
+  }
   EXPECT_EQ(file.detect_face_px, def.detect_face_px);
   EXPECT_EQ(file.expression.reasonable, kConfigs / "reasonable.yaml");
 

@@ -464,7 +464,7 @@ FaceRenderer::Scene FaceRenderer::scene_for(uint64_t seed) const {
       in *= rng.uniform(1 - r.intensity, 1 + r.intensity);
     }
     s.lighting.lights.push_back({light_direction(az, el), static_cast<float>(in), l.shadows,
-                                 static_cast<float>(l.angle_deg * std::numbers::pi / 180.0)});
+                                 static_cast<float>(l.angle_deg * kDeg)});
   }
   if (r.enabled) {
     s.lighting.ambient *= static_cast<float>(rng.uniform(1 - r.intensity, 1 + r.intensity));

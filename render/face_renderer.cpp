@@ -138,6 +138,9 @@ FaceRenderer::FaceRenderer(const Character& character, const RenderConfig& confi
     lash_triangle_.push_back(appearance_.material[t[0]] == Material::Lashes ? 1 : 0);
   }
   lash_cover_ = lash_cover(character, appearance_, tracer_.triangles());
+  for (size_t v = 0; v < lash_cover_.size(); ++v) {
+    if (appearance_.material[v] == Material::Lashes) lash_cover_[v] *= static_cast<float>(config_.lash_opacity);
+  }
   albedo_skin_ = config_.palette[Material::Skin];
   albedo_ = vertex_albedo(appearance_, config_.palette);
   specular_ = vertex_specular(appearance_, config_.palette);
@@ -516,14 +519,6 @@ SceneState FaceRenderer::prepare(const Weights& weights, const Pose& pose, uint6
   return {plain, std::move(lighting), landmarks(cam), scene.look, seed};
 }
 
-std::vector<float> FaceRenderer::cover() const {
-  std::vector<float> c = lash_cover_;
-  for (size_t v = 0; v < c.size(); ++v) {
-    if (appearance_.material[v] == Material::Lashes) c[v] *= static_cast<float>(config_.lash_opacity);
-  }
-  return c;
-}
-
 std::vector<uint8_t> FaceRenderer::hidden_vertices() const {
   std::vector<uint8_t> h(character_.vertex_count(), 0);
   for (size_t v = 0; v < h.size(); ++v) h[v] = appearance_.material[v] == Material::Hidden ? 1 : 0;
@@ -533,7 +528,7 @@ std::vector<uint8_t> FaceRenderer::hidden_vertices() const {
 Frame FaceRenderer::render(const Weights& weights, const Pose& pose, uint64_t seed) {
   SceneState state = prepare(weights, pose, seed);
   const Surface surface{normals_,       albedo_,         specular_,  ambient_,  lash_triangle_,
-                        lash_cover_, static_cast<float>(config_.lash_opacity), base_texture_, normal_texture_,
+                        lash_cover_,    base_texture_,   normal_texture_,
                         character_.uvs, positions_,      textures_};
   tracer_.render(camera(pose), state.lighting, surface, pool_, radiance_);
   // Exposure and white balance act on the light, before the sRGB curve.

@@ -62,7 +62,7 @@ class FaceRenderer {
   const std::vector<Vec3>& albedo() const { return albedo_; }
   // Per vertex, the share of a pixel it covers: below 1 on the lashes (their
   // strands, times palette.lash_opacity), 1 elsewhere.
-  std::vector<float> cover() const;
+  const std::vector<float>& cover() const { return lash_cover_; }
   // Vertices of triangles that are not drawn (ICT's transparent eye helpers):
   // one flag per vertex.
   std::vector<uint8_t> hidden_vertices() const;
@@ -128,7 +128,7 @@ class FaceRenderer {
   std::vector<TextureMap> textures_;
   std::vector<int16_t> base_texture_, normal_texture_;
   std::vector<uint8_t> lash_triangle_;  // per tracer triangle
-  std::vector<float> lash_cover_;       // per vertex (lash_cover)
+  std::vector<float> lash_cover_;       // per vertex: lash_cover() times palette.lash_opacity
   std::vector<Vec3> albedo_;
   std::vector<float> specular_;
   Vec3 albedo_skin_;  // skin colour albedo_ was computed for

@@ -365,9 +365,11 @@ void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surfac
     ss.across2 = radius * l.direction.cross(ss.across1.normalized());
     ss.light.assign(out.size(), 0.0f);
     ss.visible.assign(out.size() / 3, 1.0f);
+  }
+  if (std::any_of(soft.begin(), soft.end(), [](const auto& d) { return d.has_value(); })) {
     depth.assign(out.size() / 3, std::numeric_limits<float>::infinity());
   }
-  const bool see_through = !s.hair.empty() && (s.hair_opacity < 1.0f || !s.hair_cover.empty());
+  const bool see_through = !s.hair.empty() && !s.hair_cover.empty();
   float strand_light = lighting.ambient;
   for (const Light& l : lighting.lights) strand_light += 0.5f * l.intensity;
   pool.parallel_for(size_t(tiles_x) * size_t(tiles_y), [&](size_t tile) {
@@ -423,8 +425,7 @@ void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surfac
             if (!valid[i] || rh.hit.geomID[i] == RTC_INVALID_GEOMETRY_ID || !s.hair[rh.hit.primID[i]]) continue;
             const Triangle& t = triangles_[rh.hit.primID[i]];
             const float u = rh.hit.u[i], v = rh.hit.v[i], w0 = 1 - u - v;
-            float cover = s.hair_opacity;
-            if (!s.hair_cover.empty()) cover *= w0 * s.hair_cover[t[0]] + u * s.hair_cover[t[1]] + v * s.hair_cover[t[2]];
+            const float cover = w0 * s.hair_cover[t[0]] + u * s.hair_cover[t[1]] + v * s.hair_cover[t[2]];
             if (cover >= 1.0f) continue;  // solid: shaded as any surface
             const Eigen::Vector3f a = w0 * s.albedo[t[0]] + u * s.albedo[t[1]] + v * s.albedo[t[2]];
             lashes[size_t(i)] += (through[size_t(i)] * cover * strand_light) * a;

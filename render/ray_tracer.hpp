@@ -63,12 +63,11 @@ struct Surface {
   // empty: all of it.
   std::span<const float> ambient{};
   // Per tracer triangle, 1 where it is hair (lashes): such a triangle covers
-  // `hair_opacity` times the interpolated per-vertex `hair_cover` (empty: 1)
-  // of the pixels it crosses (a hashed alpha test: thin strands with the
-  // background between them), the rest see what lies behind it.
+  // the interpolated per-vertex `hair_cover` of each pixel it crosses (strands
+  // thinner than a pixel), blended over what lies behind it. Empty cover:
+  // hair is drawn as any surface.
   std::span<const uint8_t> hair{};
   std::span<const float> hair_cover{};
-  float hair_opacity = 1.0f;
   // Textures (an imported head's): per tracer triangle the texture its
   // albedo is multiplied by and the normal map that bends its normal (-1:
   // none), sampled at the interpolated uvs. Empty spans: untextured.

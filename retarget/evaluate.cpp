@@ -127,6 +127,7 @@ double lid_opening(const face::Points68& p) {
 struct Signals {
   std::vector<double> time, gap, width, brow_h, closure;
   std::vector<double> jaw_w, smile_w, brow_w, blink_w, wide_smile;
+  double lid0 = 0;  // the rest frames' median lid opening
 };
 
 Signals signals_of(const Track& t, const std::vector<uint8_t>& rest) {
@@ -144,6 +145,7 @@ Signals signals_of(const Track& t, const std::vector<uint8_t>& rest) {
   const TargetMean brow(t.names, {"browInnerUpLeft", "browInnerUpRight", "browOuterUpLeft", "browOuterUpRight"});
   const TargetMean blink(t.names, {kEyeBlinkNames[0], kEyeBlinkNames[1]});
   Signals g;
+  g.lid0 = lid0;
   for (size_t i = 0; i < t.frames.size(); ++i) {
     const FrameResult& f = t.frames[i];
     if (!f.found) continue;
@@ -196,6 +198,23 @@ TrackSummary summarise(const Track& t) {
   s.smile_width_r = r(g.smile_w, g.width);
   s.brow_height_r = r(g.brow_w, g.brow_h);
   s.blink_lid_r = r(g.blink_w, g.closure);
+  if (!g.blink_w.empty()) {
+    std::vector<double> peaks;
+    const size_t n = g.closure.size();
+    for (size_t i = 0; i < n;) {
+      if (!(g.closure[i] > 0.25 * g.lid0)) {
+        ++i;
+        continue;
+      }
+      size_t end = i;
+      while (end < n && g.closure[end] > 0.25 * g.lid0) ++end;
+      peaks.push_back(*std::max_element(g.blink_w.begin() + long(i > 0 ? i - 1 : 0),
+                                        g.blink_w.begin() + long(std::min(n, end + 2))));
+      i = end;
+    }
+    s.blinks = peaks.size();
+    if (!peaks.empty()) s.blink_peak = median(peaks);
+  }
   s.smile_std = std_dev(g.smile_w);
   s.brow_std = std_dev(g.brow_w);
   s.wide_frames = g.wide_smile.size();
@@ -512,15 +531,18 @@ std::string evaluation_markdown(const std::vector<std::string>& videos, const st
         "(smile L + R) / 2 and of the brow raise. 'smile p95 wide': the 95th percentile of (smile L + R) / 2 on "
         "the frames whose mouth is >= 8% wider than at rest (a full smile reads high). 'rest top-5': the mean of "
         "the five largest weights the network drives on rest frames (near 0 is faithful); 'rest blink': the mean "
-        "eyeBlink there (an open eye at rest reads near 0).\n\n"
-        "| video | frames (face) | r jaw | r smile | r brow | r blink | smile std | brow std | smile p95 wide "
-        "(frames) | rest top-5 (frames) | rest blink | mean change |\n"
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+        "eyeBlink there (an open eye at rest reads near 0). 'blink peak': the actor's blinks (runs of frames whose lid "
+        "opening is under 0.75 of its rest), the median of the largest eyeBlink each reads (1: the avatar's eyes "
+        "shut with the actor's).\n\n"
+        "| video | frames (face) | r jaw | r smile | r brow | r blink | blink peak (blinks) | smile std | brow std | "
+        "smile p95 wide (frames) | rest top-5 (frames) | rest blink | mean change |\n"
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
   for (size_t v = 0; v < videos.size(); ++v) {
     const TrackSummary& s = tracks[v];
     append(md, {"| ", videos[v], " | ", std::to_string(s.frames), " (", std::to_string(s.with_face), ") | ",
                 fixed(s.jaw_lip_r, 3), " | ", fixed(s.smile_width_r, 3), " | ", fixed(s.brow_height_r, 3), " | ",
-                fixed(s.blink_lid_r, 3), " | ", fixed(s.smile_std, 3), " | ", fixed(s.brow_std, 3), " | ",
+                fixed(s.blink_lid_r, 3), " | ", fixed(s.blink_peak, 2), " (", std::to_string(s.blinks), ") | ",
+                fixed(s.smile_std, 3), " | ", fixed(s.brow_std, 3), " | ",
                 fixed(s.smile_p95_wide, 3), " (", std::to_string(s.wide_frames), ") | ", fixed(s.rest_top5, 3), " (",
                 std::to_string(s.rest_frames), ") | ", fixed(s.rest_blink, 3), " | ", fixed(s.mean_change, 4), " |\n"});
   }
@@ -590,6 +612,8 @@ std::string evaluation_json(const std::vector<std::string>& videos, const std::v
                      {"smile_width_r", number(s.smile_width_r)},
                      {"brow_height_r", number(s.brow_height_r)},
                      {"blink_lid_r", number(s.blink_lid_r)},
+                     {"blinks", s.blinks},
+                     {"blink_peak", number(s.blink_peak)},
                      {"smile_std", s.smile_std},
                      {"brow_std", s.brow_std},
                      {"wide_frames", s.wide_frames},

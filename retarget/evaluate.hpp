@@ -59,6 +59,12 @@ struct TrackSummary {
   // and an open eye at rest must read near 0 too. NaN without blink targets
   // or rest frames.
   double rest_blink = std::nan("");
+  // The actor's blinks: runs of frames whose lid opening (both eyes' mean) is
+  // under 0.75 of its rest median, and the median over them of the largest
+  // mean eyeBlink from a frame before a run to two after it (1: the avatar's
+  // eyes shut with the actor's). NaN without blinks or blink targets.
+  size_t blinks = 0;
+  double blink_peak = std::nan("");
 };
 TrackSummary summarise(const Track& t);
 // The track's checks as a picture: per target group (jawOpen, smile, brows,

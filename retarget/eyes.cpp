@@ -275,7 +275,14 @@ EyeModule::Reading EyeModule::read(const Image& img, const face::Points68& p, co
   // fully from 0.55 of the open opening, not at all under 0.35).
   const double open = o_.photo || blink_.open_centre() <= 0 ? o_.blink.prior_open : blink_.open_centre();
   const double trust = std::clamp((r.openness / open - 0.35) / 0.2, 0.0, 1.0);
-  const double down = r.iris ? trust * static_cast<double>(gaze_.peek(r.offset).down) : 0.0;
+  const double down_now = r.iris ? static_cast<double>(gaze_.peek(r.offset).down) : 0.0;
+  double down = down_now;
+  if (!o_.photo && o_.down_hold > 1) {
+    if (downs_.size() == size_t(o_.down_hold)) downs_.erase(downs_.begin());
+    downs_.push_back(down_now);
+    down = downs_.size() < size_t(o_.down_hold) ? 0.0 : *std::min_element(downs_.begin(), downs_.end());
+  }
+  down *= trust;
   // The look explains a lowered lid, never a lid wider than this eye's open
   // centre: uncapped, an iris reading down on wide-open frames raised the
   // open centre, and an eye open as usual then read as half shut (cap13:

@@ -149,6 +149,12 @@ class EyeModule {
     GazeCalibrator::Options gaze;
     bool photo = false;  // a face alone: blink against the priors, gaze against its fixed zero
     bool iris = true;    // false: no gaze (the network's eyeLook outputs are kept)
+    // Frames a look down must have held before it explains a lowered lid (a
+    // video's: 0.25 s). A closing lid covers the iris' top and the iris finder
+    // reads a look down on the frames of a blink itself; taken at once, that
+    // look explained the blink away (franck: half of its 75 blinks read under
+    // 0.5). The smallest down over these frames is the one used. Photos: 1.
+    int down_hold = 1;
   };
   struct Reading {
     double openness = 0, blink = 0;
@@ -167,6 +173,7 @@ class EyeModule {
   Options o_;
   BlinkCalibrator blink_;
   GazeCalibrator gaze_;
+  std::vector<double> downs_;  // the last down_hold frames' look down, oldest first
 };
 
 // Eyes move together: one gaze for both ([kLeft], [kRight]), each eye's

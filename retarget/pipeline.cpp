@@ -96,8 +96,9 @@ double correlation(const Thumb& a, const Thumb& b) {
 
 // One eye's modules: a video's learn the actor (the gaze zero fixed when
 // --calibrate measured it), a photo's read the face alone.
-EyeModule eye_module(const RetargetOptions& o, Side side, bool photo) {
+EyeModule eye_module(const RetargetOptions& o, Side side, bool photo, double fps) {
   EyeModule::Options m{o.blink_options, o.gaze_options, photo, o.gaze == EyeSource::Geometric};
+  m.down_hold = photo ? 1 : std::max(1, static_cast<int>(std::lround(0.25 * fps)));
   if (!photo && o.gaze_zero) {
     m.gaze.calibrate = false;
     m.gaze.zero = (*o.gaze_zero)[size_t(side)];
@@ -105,9 +106,19 @@ EyeModule eye_module(const RetargetOptions& o, Side side, bool photo) {
   return EyeModule(side, m);
 }
 
+// The model's eyeBlink outputs (smoothed on their fall only: Ema).
+std::vector<size_t> blink_targets(const std::vector<std::string>& names) {
+  std::vector<size_t> out;
+  for (const char* name : kEyeBlinkNames) {
+    if (const auto i = index_of(names, name)) out.push_back(*i);
+  }
+  return out;
+}
+
 }  // namespace
 
-Ema::Ema(double alpha) : alpha_(static_cast<float>(alpha)) {
+Ema::Ema(double alpha, std::vector<size_t> rise_at_once)
+    : alpha_(static_cast<float>(alpha)), rise_at_once_(std::move(rise_at_once)) {
   if (!(alpha > 0 && alpha <= 1)) throw Error("--ema: alpha must be in (0, 1]");
 }
 
@@ -116,10 +127,11 @@ void Ema::apply(std::span<float> x) {
     state_.assign(x.begin(), x.end());
     return;
   }
-  for (size_t i = 0; i < x.size(); ++i) {
-    state_[i] += alpha_ * (x[i] - state_[i]);
-    x[i] = state_[i];
+  for (size_t i = 0; i < x.size(); ++i) state_[i] += alpha_ * (x[i] - state_[i]);
+  for (size_t i : rise_at_once_) {
+    if (i < x.size()) state_[i] = std::max(state_[i], x[i]);
   }
+  std::copy(state_.begin(), state_.end(), x.begin());
 }
 
 double ema_alpha_at(double alpha, double fps) {
@@ -170,10 +182,10 @@ struct Retargeter::Impl {
         predictor(p),
         model68(face::detector_landmarks(c, detector, predictor)),
         reasonable(datagen::ReasonableArray::load(opt.reasonable, m.blendshape_names())),
-        ema(ema_alpha_at(opt.ema, fps)),
+        ema(ema_alpha_at(opt.ema, fps), blink_targets(m.blendshape_names())),
         pose_ema(ema_alpha_at(opt.ema, fps)),
-        eyes{eye_module(opt, kLeft, false), eye_module(opt, kRight, false)},
-        photo_eyes{eye_module(opt, kLeft, true), eye_module(opt, kRight, true)} {
+        eyes{eye_module(opt, kLeft, false, fps), eye_module(opt, kRight, false, fps)},
+        photo_eyes{eye_module(opt, kLeft, true, fps), eye_module(opt, kRight, true, fps)} {
     const auto& names = m.blendshape_names();
     target_indices(c, names);  // throws unless the character has every one
     const bool eyes_module = std::any_of(opt.image_modules.begin(), opt.image_modules.end(),

@@ -26,15 +26,19 @@ class Model;
 namespace fxr::retarget {
 
 // Exponential moving average y = a x + (1 - a) y_prev. The first value after
-// construction or reset() passes through (a gap restarts smoothing).
+// construction or reset() passes through (a gap restarts smoothing). The
+// components in `rise_at_once` follow a rise at once and smooth only the fall:
+// the eyeBlinks, as a lid shuts within a frame or two and reopens slower
+// (smoothed both ways, franck's blinks peaked at 0.83 of what they read).
 class Ema {
  public:
-  explicit Ema(double alpha);
+  explicit Ema(double alpha, std::vector<size_t> rise_at_once = {});
   void apply(std::span<float> x);
   void reset() { state_.clear(); }
 
  private:
   float alpha_;
+  std::vector<size_t> rise_at_once_;
   std::vector<float> state_;
 };
 

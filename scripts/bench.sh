@@ -71,6 +71,7 @@
 #            dlib's lip gap, mouth width, brow height and lid opening follow
 #            the exact ones (r, slope); the eye bench through dlib; renders/s
 #            at 256 px on 2 threads (randomised, camera look included).
+#            LOOKS=new measures the current look alone.
 #   looks:   render looks side by side (issue 27): `looks NAME=FILE ...`, each
 #            FILE a render section over configs/datagen.yaml's (default: the
 #            key light's hard shadows against its soft ones); per look and seed
@@ -575,8 +576,9 @@ PY
     trap 'rm -rf "$tmp"' EXIT
     printf 'lighting:\n  occlusion: {samples: 0}\nrandomize:\n  enabled: true\n  camera: {enabled: false}\n' > "$tmp/landed.yaml"
     printf 'randomize:\n  enabled: true\n' > "$tmp/new.yaml"
-    echo "fxr render realism: $count detector samples a look (seed $seed), the landed look and the new one"
-    for look in landed new; do
+    looks=${LOOKS:-landed new}  # LOOKS=new: the new look alone
+    echo "fxr render realism: $count detector samples a look (seed $seed), looks: $looks"
+    for look in $looks; do
       # configs/datagen.yaml with the look as its render section.
       { sed -e "s#reasonable: reasonable.yaml#reasonable: $PWD/configs/reasonable.yaml#" -e '/^render:/,$d' configs/datagen.yaml
         echo "render:"; sed 's/^/  /' "$tmp/$look.yaml"; } > "$tmp/$look.datagen.yaml"

@@ -275,6 +275,30 @@ TEST(Blink, ALookDownNeverWidensTheOpenCentre) {
   EXPECT_GT(eye.read(eye_image(shut, {165, 100}, {115, 100}), shut, {}).blink, 0.9);
 }
 
+// On video a look down explains a lowered lid only once it has held
+// (down_hold frames): a closing lid covers the iris' top, and the iris finder
+// reads a look down on the blink's own frames, which must still read as a
+// blink; a look down that holds lowers the lid and reads open again.
+TEST(Blink, ALookDownExplainsALowerLidOnlyOnceItHasHeld) {
+  const Points68 usual = face_with_eyes(0.3, 0.3), lowered = face_with_eyes(0.2, 0.2);
+  const Image centred = eye_image(usual, {165, 100}, {115, 100});
+  const Image low = eye_image(lowered, {165, 103}, {115, 103});  // the iris low, the lid at 0.67 of open
+  for (int hold : {1, 8}) {
+    EyeModule::Options o;
+    o.down_hold = hold;
+    EyeModule eye(kRight, o);
+    for (int i = 0; i < 60; ++i) eye.read(centred, usual, {});
+    std::vector<double> blink;
+    for (int i = 0; i < 20; ++i) blink.push_back(eye.read(low, lowered, {}).blink);
+    if (hold == 1) {
+      EXPECT_EQ(blink[0], 0.0) << "taken at once, the look explains the closing lid away";
+    } else {
+      for (int i = 0; i < 7; ++i) EXPECT_GT(blink[size_t(i)], 0.7) << "frame " << i << " of a blink";
+      for (int i = 7; i < 20; ++i) EXPECT_EQ(blink[size_t(i)], 0.0) << "frame " << i << " of a held look down";
+    }
+  }
+}
+
 TEST(PostProcess, ZeroesExactlyTheSmallerWeightOfEachUnreasonablePair) {
   const Character& c = test::ict();
   const auto ra = datagen::ReasonableArray::load(FXR_CONFIGS_DIR "/reasonable.yaml", c);
@@ -329,6 +353,22 @@ TEST(Ema, StepHasTheAnalyticResponseAndAGapRestartsIt) {
   EXPECT_NEAR(1 - std::pow(1 - ema_alpha_at(0.5, 60), 2), 0.5, 1e-12);
   EXPECT_EQ(ema_alpha_at(1.0, 60), 1.0);
   EXPECT_THROW(Ema(0.0), Error);
+}
+
+// A blink's component follows a rise at once and smooths its fall; the
+// others smooth both ways.
+TEST(Ema, ABlinkRisesAtOnceAndFallsSmoothly) {
+  Ema ema(0.3, {1});
+  float x[2] = {0, 0};
+  ema.apply(x);
+  x[0] = x[1] = 1;
+  ema.apply(x);
+  EXPECT_NEAR(x[0], 0.3f, 1e-6);
+  EXPECT_EQ(x[1], 1.0f);
+  x[0] = x[1] = 0;
+  ema.apply(x);
+  EXPECT_NEAR(x[0], 0.21f, 1e-6);
+  EXPECT_NEAR(x[1], 0.7f, 1e-6);
 }
 
 TEST(Pipeline, LipGapIsTheInnerLipOpeningOverTheEyeDistance) {
@@ -644,6 +684,43 @@ TEST(TrackFigures, FollowTheFaceAnalyticallyAndChartEachGroup) {
   const TrackSummary eyes = summarise(t);
   EXPECT_NEAR(eyes.rest_blink, 0.3, 1e-6);
   EXPECT_NEAR(eyes.rest_top5, 0.0, 1e-12);
+  EXPECT_EQ(eyes.blinks, 0u);  // the lids never move
+  EXPECT_TRUE(std::isnan(eyes.blink_peak));
+}
+
+// The actor's blinks: runs of frames whose lids close under 0.75 of their
+// rest opening, each scored by the largest eyeBlink from a frame before it to
+// two after; a lid lowered to 0.8 is no blink, and a reading three frames
+// after a run is not its.
+TEST(TrackFigures, BlinkPeaksAreTheLargestBlinkReadAtEachOfTheActorsBlinks) {
+  const face::AlignmentTemplate tmpl = face::make_template(test::ict());
+  Track t;
+  t.names = {"jawOpen", "eyeBlinkLeft", "eyeBlinkRight"};
+  auto frame = [&](float lids, float blink) {
+    FrameResult f;
+    f.found = true;
+    f.weights = {0.0f, blink, blink};
+    for (size_t j = 0; j < kNumLandmarks; ++j) f.landmarks[j] = 2.0f * tmpl.points[j] + Vec2(30, 20);
+    for (const auto& [corner_a, corner_b, lids_first] : {std::tuple{36, 39, 37}, std::tuple{42, 45, 43}}) {
+      const float mid = 0.5f * (f.landmarks[size_t(corner_a)].y() + f.landmarks[size_t(corner_b)].y());
+      for (int j : {lids_first, lids_first + 1, lids_first + 3, lids_first + 4}) {
+        float& y = f.landmarks[size_t(j)].y();
+        y = mid + lids * (y - mid);
+      }
+    }
+    return f;
+  };
+  for (int i = 0; i < 30; ++i) t.frames.push_back(frame(1.0f, 0.0f));
+  t.frames[5] = frame(0.5f, 0.7f);  // first blink: 0.7
+  t.frames[10] = frame(0.3f, 0.2f);
+  t.frames[11] = frame(0.3f, 0.9f);  // second: 0.9
+  t.frames[20] = frame(0.6f, 0.1f);
+  t.frames[22] = frame(1.0f, 0.5f);  // two frames after the third: 0.5
+  t.frames[23] = frame(1.0f, 0.95f);  // three after: not the blink's
+  for (int i = 25; i < 28; ++i) t.frames[size_t(i)] = frame(0.8f, 0.3f);  // lowered, not shut
+  const TrackSummary s = summarise(t);
+  EXPECT_EQ(s.blinks, 3u);
+  EXPECT_NEAR(s.blink_peak, 0.7, 1e-6);  // the median of 0.7, 0.9 and 0.5
 }
 
 // The landmark similarity's two readings, on a video whose face differs from

@@ -127,8 +127,16 @@ double lid_opening(const face::Points68& p) {
 struct Signals {
   std::vector<double> time, gap, width, brow_h, closure;
   std::vector<double> jaw_w, smile_w, brow_w, blink_w, wide_smile;
+  // The brows on the frames whose lids are open (the opening at least
+  // kShutLid of its rest): a closing lid drags dlib's brow points up with it
+  // (franck: 0.028 eye widths at his blinks), so on shut frames the brow
+  // height reads a raise the face does not make.
+  std::vector<double> brow_w_open, brow_h_open;
   double lid0 = 0;  // the rest frames' median lid opening
 };
+
+// A lid opening under this part of its rest is shut (a blink's frames).
+constexpr double kShutLid = 0.75;
 
 Signals signals_of(const Track& t, const std::vector<uint8_t>& rest) {
   // The actor's rest: medians over the rest frames (all frames if none).
@@ -154,11 +162,16 @@ Signals signals_of(const Track& t, const std::vector<uint8_t>& rest) {
     const double wd = mouth_width(f.landmarks) - width0;
     g.width.push_back(wd);
     g.brow_h.push_back(brow_height(f.landmarks));
-    g.closure.push_back(lid0 - lid_opening(f.landmarks));
+    const double lid = lid_opening(f.landmarks);
+    g.closure.push_back(lid0 - lid);
     if (jaw) g.jaw_w.push_back(f.weights[*jaw]);
     if (smile.ok) g.smile_w.push_back(smile(f.weights));
     if (brow.ok) g.brow_w.push_back(brow(f.weights));
     if (blink.ok) g.blink_w.push_back(blink(f.weights));
+    if (brow.ok && lid >= kShutLid * lid0) {
+      g.brow_w_open.push_back(brow(f.weights));
+      g.brow_h_open.push_back(g.brow_h.back());
+    }
     if (smile.ok && wd >= 0.08 * width0) g.wide_smile.push_back(smile(f.weights));
   }
   return g;
@@ -196,18 +209,19 @@ TrackSummary summarise(const Track& t) {
   };
   s.jaw_lip_r = r(g.jaw_w, g.gap);
   s.smile_width_r = r(g.smile_w, g.width);
-  s.brow_height_r = r(g.brow_w, g.brow_h);
+  s.brow_height_r = r(g.brow_w_open, g.brow_h_open);
   s.blink_lid_r = r(g.blink_w, g.closure);
   if (!g.blink_w.empty()) {
     std::vector<double> peaks;
     const size_t n = g.closure.size();
     for (size_t i = 0; i < n;) {
-      if (!(g.closure[i] > 0.25 * g.lid0)) {
+      auto shut = [&](size_t k) { return g.closure[k] > (1 - kShutLid) * g.lid0; };
+      if (!shut(i)) {
         ++i;
         continue;
       }
       size_t end = i;
-      while (end < n && g.closure[end] > 0.25 * g.lid0) ++end;
+      while (end < n && shut(end)) ++end;
       peaks.push_back(*std::max_element(g.blink_w.begin() + long(i > 0 ? i - 1 : 0),
                                         g.blink_w.begin() + long(std::min(n, end + 2))));
       i = end;
@@ -221,7 +235,7 @@ TrackSummary summarise(const Track& t) {
   s.smile_p95_wide = percentile(g.wide_smile, 0.95);
   s.jaw_amplitude = amplitude(g.jaw_w, g.gap);
   s.smile_amplitude = amplitude(g.smile_w, g.width);
-  s.brow_amplitude = amplitude(g.brow_w, g.brow_h);
+  s.brow_amplitude = amplitude(g.brow_w_open, g.brow_h_open);
   for (size_t k = 0; k < t.names.size(); ++k) {
     std::vector<double> v;
     for (const FrameResult& f : t.frames) {
@@ -526,7 +540,8 @@ std::string evaluation_markdown(const std::vector<std::string>& videos, const st
   append(md, {"# How the model reads real footage\n\n`", command, "`\n\n"});
   md += "Per video, from its own detector landmarks (no ground truth): r = Pearson correlation of a weight with "
         "the geometric signal it should follow (jawOpen with the inner-lip gap, (mouthSmileLeft + Right) with the "
-        "mouth width, the mean of browInnerUp and browOuterUp with the brow height, the eyeBlinks with the lid "
+        "mouth width, the mean of browInnerUp and browOuterUp with the brow height (on the frames whose lids are "
+        "open: a closing lid drags dlib's brow points up), the eyeBlinks with the lid "
         "closure; over the eye-corner distance, relative to the actor's rest). Amplitude: the std over frames of "
         "(smile L + R) / 2 and of the brow raise. 'smile p95 wide': the 95th percentile of (smile L + R) / 2 on "
         "the frames whose mouth is >= 8% wider than at rest (a full smile reads high). 'rest top-5': the mean of "
@@ -657,7 +672,9 @@ Image track_chart(const Track& t, const std::string& title) {
     for (double x : p.x) signal.y.push_back((x - lo) / span);
     tiles.push_back(line_chart({signal, weight}, p.weight + " against the " + p.signal +
                                    " (its 1st-99th percentile drawn as 0-1)", "time (s)", "", false, 1000, 300));
-    const double r = pearson(p.w, p.x);
+    // The brows' r as the summary's, over the open-eyed frames.
+    const bool brows = &p.w == &g.brow_w;
+    const double r = brows ? pearson(g.brow_w_open, g.brow_h_open) : pearson(p.w, p.x);
     captions.push_back("r " + (std::isnan(r) ? std::string("-") : fixed(r, 2)) + ", weight std " + fixed(std_dev(p.w), 3));
   }
   if (tiles.empty()) throw Error("track chart: no frame with a face, or the model has none of the charted targets");

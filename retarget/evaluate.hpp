@@ -30,8 +30,11 @@ struct TrackSummary {
   double jaw_lip_r = 0;
   // r of (mouthSmileLeft + Right) against the mouth width; of the mean of
   // browInnerUp and browOuterUp (both sides) against the brow height above
-  // the eye-corner line; of the eyeBlinks' mean against the lid closure (rest
-  // opening minus opening). NaN when the targets are missing or constant.
+  // the eye-corner line (over the frames whose lid opening is at least 0.75
+  // of its rest: a closing lid drags dlib's brow points up, and the brow
+  // height spikes at every blink); of the eyeBlinks' mean against the lid
+  // closure (rest opening minus opening). NaN when the targets are missing or
+  // constant.
   double smile_width_r = 0, brow_height_r = 0, blink_lid_r = 0;
   // Amplitude: the std over frames of (smile L + R) / 2 and of the brow mean,
   // and expressiveness: the 95th percentile of (smile L + R) / 2 on frames
@@ -41,7 +44,8 @@ struct TrackSummary {
   // Amplitude against the signal: the least-squares slope of the weight on
   // its signal times the signal's 1st-99th percentile range, i.e. how far the
   // weight moves while the face moves through its range (the chart's
-  // scaling; under-acting is a small number). NaN as r.
+  // scaling; under-acting is a small number). NaN as r; the brows' over
+  // the same open-eyed frames as their r.
   double jaw_amplitude = 0, smile_amplitude = 0, brow_amplitude = 0;
   // The std over the frames with a face of every target's weight (model order).
   std::vector<std::pair<std::string, double>> target_std;

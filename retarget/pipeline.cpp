@@ -115,7 +115,25 @@ std::vector<size_t> blink_targets(const std::vector<std::string>& names) {
   return out;
 }
 
+// The model's brow targets (held through blinks: BrowHold).
+std::vector<size_t> brow_targets(const std::vector<std::string>& names) {
+  std::vector<size_t> out;
+  for (size_t i = 0; i < names.size(); ++i) {
+    if (names[i].starts_with("brow")) out.push_back(i);
+  }
+  return out;
+}
+
 }  // namespace
+
+void BrowHold::apply(std::span<float> weights, double blink) {
+  if (blink > kShut && open_.size() == brows_.size()) {
+    for (size_t k = 0; k < brows_.size(); ++k) weights[brows_[k]] = open_[k];
+    return;
+  }
+  open_.resize(brows_.size());
+  for (size_t k = 0; k < brows_.size(); ++k) open_[k] = weights[brows_[k]];
+}
 
 Ema::Ema(double alpha, std::vector<size_t> rise_at_once)
     : alpha_(static_cast<float>(alpha)), rise_at_once_(std::move(rise_at_once)) {
@@ -154,6 +172,7 @@ struct Retargeter::Impl {
   datagen::ReasonableArray reasonable;
   std::optional<Refiner> refiner;
   Ema ema, pose_ema;
+  BrowHold brow_hold;
   std::array<EyeModule, 2> eyes, photo_eyes;  // [kLeft], [kRight]
   std::array<std::optional<size_t>, 2> blink_index;
   // kEyeLookNames' targets in the model, [side][direction].
@@ -184,6 +203,7 @@ struct Retargeter::Impl {
         reasonable(datagen::ReasonableArray::load(opt.reasonable, m.blendshape_names())),
         ema(ema_alpha_at(opt.ema, fps), blink_targets(m.blendshape_names())),
         pose_ema(ema_alpha_at(opt.ema, fps)),
+        brow_hold(brow_targets(m.blendshape_names())),
         eyes{eye_module(opt, kLeft, false, fps), eye_module(opt, kRight, false, fps)},
         photo_eyes{eye_module(opt, kLeft, true, fps), eye_module(opt, kRight, true, fps)} {
     const auto& names = m.blendshape_names();
@@ -197,6 +217,7 @@ struct Retargeter::Impl {
       blink_index[s] = index_of(names, kEyeBlinkNames[s]);
       for (size_t l = 0; l < 4; ++l) look_index[s][l] = index_of(names, kEyeLookNames[s][l]);
     }
+
     auto is_blink = [&](size_t i) { return blink_index[0] == i || blink_index[1] == i; };
     auto is_look = [&](size_t i) {
       for (const auto& side : look_index) {
@@ -354,6 +375,7 @@ struct Retargeter::Impl {
         if (const auto li = look_index[size_t(s)][size_t(l)]) r.weights[*li] = values[l];
       }
     }
+    if (!photo) brow_hold.apply(r.weights, std::max(r.blink[0], r.blink[1]));
     if (o.postprocess) reasonable.apply(r.weights);
 
     if (pose) {
@@ -374,6 +396,7 @@ struct Retargeter::Impl {
     const auto box = face_box(img, detected);
     if (!box) {
       previous.reset();
+      brow_hold.reset();
       ema.reset();
       pose_ema.reset();
       FrameResult r;

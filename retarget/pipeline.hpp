@@ -42,6 +42,24 @@ class Ema {
   std::vector<float> state_;
 };
 
+// A closing lid drags dlib's brow points up with it (franck: 0.028 eye
+// widths at his blinks), and the brows read a raise they do not make
+// (browOuterUp 0.08 at his blinks, 0.01 just before): on video the brows
+// keep their last open-eyed reading while an eye reads shut (blink > 0.3).
+class BrowHold {
+ public:
+  static constexpr double kShut = 0.3;
+  explicit BrowHold(std::vector<size_t> brows) : brows_(std::move(brows)) {}
+  // `blink`: the larger eye's. Sets the brows to their last reading with
+  // blink <= kShut (none yet: left alone), or remembers these.
+  void apply(std::span<float> weights, double blink);
+  void reset() { open_.clear(); }
+
+ private:
+  std::vector<size_t> brows_;
+  std::vector<float> open_;
+};
+
 // The per-frame factor giving the same time constant at `fps` as `alpha`
 // gives at 30 frames/s, so --ema means the same for any frame rate.
 double ema_alpha_at(double alpha, double fps);

@@ -371,6 +371,25 @@ TEST(Ema, ABlinkRisesAtOnceAndFallsSmoothly) {
   EXPECT_NEAR(x[1], 0.7f, 1e-6);
 }
 
+// The brows hold their last open-eyed reading while an eye reads shut,
+// and only the brows; a gap forgets it.
+TEST(BrowHold, BrowsKeepTheirOpenEyedReadingThroughABlink) {
+  BrowHold hold({0, 2});
+  std::vector<float> w = {0.1f, 0.4f, 0.2f};
+  hold.apply(w, 0.0);
+  EXPECT_EQ(w, (std::vector<float>{0.1f, 0.4f, 0.2f}));
+  w = {0.6f, 0.5f, 0.7f};
+  hold.apply(w, 0.9);  // shut: the brows read 0.6 / 0.7, they keep 0.1 / 0.2
+  EXPECT_EQ(w, (std::vector<float>{0.1f, 0.5f, 0.2f}));
+  w = {0.3f, 0.5f, 0.3f};
+  hold.apply(w, 0.2);  // open again: read as they are, and remembered
+  EXPECT_EQ(w, (std::vector<float>{0.3f, 0.5f, 0.3f}));
+  hold.reset();
+  w = {0.8f, 0.0f, 0.8f};
+  hold.apply(w, 1.0);  // shut with nothing remembered: left alone
+  EXPECT_EQ(w, (std::vector<float>{0.8f, 0.0f, 0.8f}));
+}
+
 TEST(Pipeline, LipGapIsTheInnerLipOpeningOverTheEyeDistance) {
   Points68 p = face_with_eyes(0.3, 0.3);  // outer corners 80 px apart
   for (int i = 61; i <= 63; ++i) p[size_t(i)] = {130.0f + float(i), 150};
@@ -721,6 +740,23 @@ TEST(TrackFigures, BlinkPeaksAreTheLargestBlinkReadAtEachOfTheActorsBlinks) {
   const TrackSummary s = summarise(t);
   EXPECT_EQ(s.blinks, 3u);
   EXPECT_NEAR(s.blink_peak, 0.7, 1e-6);  // the median of 0.7, 0.9 and 0.5
+
+  // The brows: raised (their points 2 px up, the weights 0.5) on six
+  // open-eyed frames; on a blink's shut frames dlib's brow points rise too
+  // while the brow weights stay 0. The brows' r counts the open frames only,
+  // so it reads the raise alone.
+  t.names = {"browInnerUpLeft", "browInnerUpRight", "browOuterUpLeft", "browOuterUpRight", "eyeBlinkLeft", "eyeBlinkRight"};
+  auto brow_frame = [&](float lids, float raise, float weight) {
+    FrameResult f = frame(lids, 0.0f);
+    f.weights = {weight, weight, weight, weight, 0.0f, 0.0f};
+    for (size_t j = 17; j <= 26; ++j) f.landmarks[j].y() -= raise;
+    return f;
+  };
+  t.frames.assign(40, brow_frame(1.0f, 0.0f, 0.0f));
+  for (int i = 10; i < 16; ++i) t.frames[size_t(i)] = brow_frame(1.0f, 2.0f, 0.5f);
+  for (int i = 25; i < 28; ++i) t.frames[size_t(i)] = brow_frame(0.3f, 2.0f, 0.0f);
+  const TrackSummary b = summarise(t);
+  EXPECT_NEAR(b.brow_height_r, 1.0, 1e-6);
 }
 
 // The landmark similarity's two readings, on a video whose face differs from

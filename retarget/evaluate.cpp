@@ -214,8 +214,8 @@ TrackSummary summarise(const Track& t) {
   if (!g.blink_w.empty()) {
     std::vector<double> peaks;
     const size_t n = g.closure.size();
+    auto shut = [&](size_t k) { return g.closure[k] > (1 - kShutLid) * g.lid0; };
     for (size_t i = 0; i < n;) {
-      auto shut = [&](size_t k) { return g.closure[k] > (1 - kShutLid) * g.lid0; };
       if (!shut(i)) {
         ++i;
         continue;

@@ -374,14 +374,16 @@ for m, d in modules:
         print(f"| {m} | {t} | {r2:.3f} | {net:.3f} |")
         targets.append(t)
 print("(the geometric eye modules on renders with known gaze and blink: scripts/bench.sh eyes)")
-print("\nReal footage (fxr evaluate --every 0), modules on / off: r of the mean eyeBlink with the lid closure, each")
-print("target's mean on the rest frames (lips closed, brows and mouth width at the median) / its std over the video:")
-print("| video | rest frames | modules | r blink | " + " | ".join(targets) + " |")
-print("|---|---:|---|---:|" + "---:|" * len(targets))
+print("\nReal footage (fxr evaluate --every 0), modules on / off: r of the mean eyeBlink with the lid closure, the")
+print("median peak it reads at the actor's blinks (their count), each target's mean on the rest frames (lips")
+print("closed, brows and mouth width at the median) / its std over the video:")
+print("| video | rest frames | modules | r blink | blink peak (blinks) | " + " | ".join(targets) + " |")
+print("|---|---:|---|---:|---:|" + "---:|" * len(targets))
 for v in ("cap12_edit", "cap13_edit2", "franck"):
     for u in ("on", "off"):
         tr = json.load(open(f"{tmp}/{v}.{u}.json"))[0]["track"]
-        print(f"| {v} | {tr['rest_frames']} | {u} | {tr['blink_lid_r']:.3f} | " +
+        peak = "-" if tr["blink_peak"] is None else f"{tr['blink_peak']:.2f}"
+        print(f"| {v} | {tr['rest_frames']} | {u} | {tr['blink_lid_r']:.3f} | {peak} ({tr['blinks']}) | " +
               " | ".join(f"{tr['rest_mean'][t]:.3f} / {tr['target_std'][t]:.3f}" for t in targets) + " |")
 if len(modules) == 3:
     # No gaze truth on real footage, but two eyes look the same way: how far

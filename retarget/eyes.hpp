@@ -152,8 +152,8 @@ class EyeModule {
     // Frames a look down must have held before it explains a lowered lid (a
     // video's: 0.25 s). A closing lid covers the iris' top and the iris finder
     // reads a look down on the frames of a blink itself; taken at once, that
-    // look explained the blink away (franck: half of its 75 blinks read under
-    // 0.5). The smallest down over these frames is the one used. Photos: 1.
+    // look explained the blink away (franck's 89 blinks peaked at a median
+    // 0.36, now 1.00). The smallest down over these frames is the one used. Photos: 1.
     int down_hold = 1;
   };
   struct Reading {

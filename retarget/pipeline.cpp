@@ -217,7 +217,6 @@ struct Retargeter::Impl {
       blink_index[s] = index_of(names, kEyeBlinkNames[s]);
       for (size_t l = 0; l < 4; ++l) look_index[s][l] = index_of(names, kEyeLookNames[s][l]);
     }
-
     auto is_blink = [&](size_t i) { return blink_index[0] == i || blink_index[1] == i; };
     auto is_look = [&](size_t i) {
       for (const auto& side : look_index) {

@@ -169,7 +169,7 @@ Signals signals_of(const Track& t, const std::vector<uint8_t>& rest) {
     if (brow.ok) g.brow_w.push_back(brow(f.weights));
     if (blink.ok) g.blink_w.push_back(blink(f.weights));
     if (brow.ok && lid >= kShutLid * lid0) {
-      g.brow_w_open.push_back(brow(f.weights));
+      g.brow_w_open.push_back(g.brow_w.back());
       g.brow_h_open.push_back(g.brow_h.back());
     }
     if (smile.ok && wd >= 0.08 * width0) g.wide_smile.push_back(smile(f.weights));
@@ -649,16 +649,21 @@ std::string evaluation_json(const std::vector<std::string>& videos, const std::v
 
 Image track_chart(const Track& t, const std::string& title) {
   const Signals g = signals_of(t, rest_mask(t));
+  // Each panel draws every frame; its r is the summary's, over r_w / r_x
+  // (the brows': the open-eyed frames).
   struct Panel {
     std::string weight;
     const std::vector<double>& w;
     std::string signal;
     const std::vector<double>& x;
+    const std::vector<double>& r_w;
+    const std::vector<double>& r_x;
   };
-  const std::vector<Panel> panels{{"jawOpen", g.jaw_w, "inner-lip gap", g.gap},
-                                  {"mouthSmile (L + R) / 2", g.smile_w, "mouth width", g.width},
-                                  {"browInnerUp + browOuterUp, mean", g.brow_w, "brow height", g.brow_h},
-                                  {"eyeBlink, mean", g.blink_w, "lid closure", g.closure}};
+  const std::vector<Panel> panels{
+      {"jawOpen", g.jaw_w, "inner-lip gap", g.gap, g.jaw_w, g.gap},
+      {"mouthSmile (L + R) / 2", g.smile_w, "mouth width", g.width, g.smile_w, g.width},
+      {"browInnerUp + browOuterUp, mean", g.brow_w, "brow height", g.brow_h, g.brow_w_open, g.brow_h_open},
+      {"eyeBlink, mean", g.blink_w, "lid closure", g.closure, g.blink_w, g.closure}};
   std::vector<Image> tiles;
   std::vector<std::string> captions;
   for (const Panel& p : panels) {
@@ -672,9 +677,7 @@ Image track_chart(const Track& t, const std::string& title) {
     for (double x : p.x) signal.y.push_back((x - lo) / span);
     tiles.push_back(line_chart({signal, weight}, p.weight + " against the " + p.signal +
                                    " (its 1st-99th percentile drawn as 0-1)", "time (s)", "", false, 1000, 300));
-    // The brows' r as the summary's, over the open-eyed frames.
-    const bool brows = &p.w == &g.brow_w;
-    const double r = brows ? pearson(g.brow_w_open, g.brow_h_open) : pearson(p.w, p.x);
+    const double r = pearson(p.r_w, p.r_x);
     captions.push_back("r " + (std::isnan(r) ? std::string("-") : fixed(r, 2)) + ", weight std " + fixed(std_dev(p.w), 3));
   }
   if (tiles.empty()) throw Error("track chart: no frame with a face, or the model has none of the charted targets");

@@ -653,6 +653,16 @@ TEST(Calibration, ActorNeutralIsTheMedianOfTheRestFrames) {
   EXPECT_LT(worst, 1e-3);  // the median ignores the open mouths and the jitter
 }
 
+// A found face: the template at twice its size, moved into the image, with
+// these weights (the track-figure tests move its points from there).
+FrameResult template_face(const face::AlignmentTemplate& tmpl, std::vector<float> weights) {
+  FrameResult f;
+  f.found = true;
+  f.weights = std::move(weights);
+  for (size_t j = 0; j < kNumLandmarks; ++j) f.landmarks[j] = 2.0f * tmpl.points[j] + Vec2(30, 20);
+  return f;
+}
+
 // The track figures on a face whose lips part and widen by known amounts and
 // whose weights follow them: r = 1 where a weight tracks its signal, NaN for
 // targets the model lacks, the smile percentile from the wide frames only,
@@ -662,16 +672,10 @@ TEST(TrackFigures, FollowTheFaceAnalyticallyAndChartEachGroup) {
   Track t;
   t.names = {"jawOpen", "mouthSmileLeft", "mouthSmileRight"};
   auto frame = [&](float gap, float widen) {
-    FrameResult f;
-    f.found = true;
-    f.weights = {gap / 10.0f, widen / 6.0f, widen / 6.0f};
-    for (size_t j = 0; j < kNumLandmarks; ++j) {
-      Vec2 p = 2.0f * tmpl.points[j] + Vec2(30, 20);
-      if (j >= 65 && j <= 67) p.y() += gap;  // the inner lower lip drops
-      if (j == 48) p.x() -= widen;           // the mouth corners move apart
-      if (j == 54) p.x() += widen;
-      f.landmarks[j] = p;
-    }
+    FrameResult f = template_face(tmpl, {gap / 10.0f, widen / 6.0f, widen / 6.0f});
+    for (size_t j = 65; j <= 67; ++j) f.landmarks[j].y() += gap;  // the inner lower lip drops
+    f.landmarks[48].x() -= widen;                                  // the mouth corners move apart
+    f.landmarks[54].x() += widen;
     return f;
   };
   for (int i = 0; i < 12; ++i) t.frames.push_back(frame(0, 0));  // rest
@@ -716,10 +720,7 @@ TEST(TrackFigures, BlinkPeaksAreTheLargestBlinkReadAtEachOfTheActorsBlinks) {
   Track t;
   t.names = {"jawOpen", "eyeBlinkLeft", "eyeBlinkRight"};
   auto frame = [&](float lids, float blink) {
-    FrameResult f;
-    f.found = true;
-    f.weights = {0.0f, blink, blink};
-    for (size_t j = 0; j < kNumLandmarks; ++j) f.landmarks[j] = 2.0f * tmpl.points[j] + Vec2(30, 20);
+    FrameResult f = template_face(tmpl, {0.0f, blink, blink});
     for (const auto& [corner_a, corner_b, lids_first] : {std::tuple{36, 39, 37}, std::tuple{42, 45, 43}}) {
       const float mid = 0.5f * (f.landmarks[size_t(corner_a)].y() + f.landmarks[size_t(corner_b)].y());
       for (int j : {lids_first, lids_first + 1, lids_first + 3, lids_first + 4}) {

@@ -2,6 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Geometry>
 
 #include "core/error.hpp"
 #include "core/text.hpp"
@@ -99,6 +103,47 @@ CropRegion crop_region(CropKind k, const AlignmentTemplate& t) {
   return r;
 }
 
+namespace {
+
+// The luma of an image's window, computed once: cut_crop's bilinear samples
+// read four luma values each, n^2 samples a crop pixel, so converting each
+// pixel once was a fifth of what they cost. Sampling is grey_at's exactly
+// (the same clamps, the same float expressions): the same crops.
+class GreyWindow {
+ public:
+  // The pixels grey_at reads for any point in [x_lo, x_hi] x [y_lo, y_hi].
+  GreyWindow(const Image& img, double x_lo, double y_lo, double x_hi, double y_hi) : img_(img) {
+    auto lo = [](double v, int size) { return std::clamp(static_cast<int>(std::floor(v)), 0, size - 1); };
+    auto hi = [](double v, int size) { return std::clamp(static_cast<int>(std::ceil(v)) + 1, 0, size - 1); };
+    x0_ = lo(x_lo, img.width), y0_ = lo(y_lo, img.height);
+    const int x1 = hi(x_hi, img.width), y1 = hi(y_hi, img.height);
+    w_ = x1 - x0_ + 1;
+    luma_.resize(size_t(w_) * size_t(y1 - y0_ + 1));
+    for (int y = y0_; y <= y1; ++y) {
+      for (int x = x0_; x <= x1; ++x) {
+        const uint8_t* c = img.at(x, y);
+        luma_[size_t(y - y0_) * size_t(w_) + size_t(x - x0_)] = 0.299f * c[0] + 0.587f * c[1] + 0.114f * c[2];
+      }
+    }
+  }
+  float at(float x, float y) const {
+    x = std::clamp(x, 0.0f, static_cast<float>(img_.width - 1));
+    y = std::clamp(y, 0.0f, static_cast<float>(img_.height - 1));
+    const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
+    const int x1 = std::min(x0 + 1, img_.width - 1), y1 = std::min(y0 + 1, img_.height - 1);
+    const float fx = x - static_cast<float>(x0), fy = y - static_cast<float>(y0);
+    auto lum = [&](int px, int py) { return luma_[size_t(py - y0_) * size_t(w_) + size_t(px - x0_)]; };
+    return (1 - fy) * ((1 - fx) * lum(x0, y0) + fx * lum(x1, y0)) + fy * ((1 - fx) * lum(x0, y1) + fx * lum(x1, y1));
+  }
+
+ private:
+  const Image& img_;
+  int x0_ = 0, y0_ = 0, w_ = 0;
+  std::vector<float> luma_;
+};
+
+}  // namespace
+
 void cut_crop(const Image& img, const Similarity& to_template, const CropRegion& region, int size, uint8_t* out) {
   // Template -> image: x = R^T (q - t) / s.
   const Eigen::Matrix2d back = to_template.rotation.transpose() / to_template.scale;
@@ -107,16 +152,36 @@ void cut_crop(const Image& img, const Similarity& to_template, const CropRegion&
   // Image pixels a crop pixel spans; that many samples a side, up to 8.
   const int n = std::clamp(static_cast<int>(std::ceil(step / to_template.scale)), 1, 8);
   const double mx = region.mirror ? -1.0 : 1.0;
+  // A sample's template point less the translation, per column (u, i) and
+  // per row (v, j): computed once, not per sample (the divisions were half
+  // the cost), in the same expressions as before: the same crops.
+  const auto count = size_t(size) * size_t(n);
+  std::vector<double> col(count), row(count);
+  for (int u = 0; u < size; ++u) {
+    for (int i = 0; i < n; ++i) {
+      const double du = (u + (i + 0.5) / n) * step - 0.5 * side;
+      const double dv = (u + (i + 0.5) / n) * step - 0.5 * side;
+      col[size_t(u) * size_t(n) + size_t(i)] = centre.x() + mx * du - to_template.translation.x();
+      row[size_t(u) * size_t(n) + size_t(i)] = centre.y() + dv - to_template.translation.y();
+    }
+  }
+  auto sample_at = [&](size_t c, size_t r) {
+    const Eigen::Vector2d x = back * Eigen::Vector2d(col[c], row[r]);
+    return Eigen::Vector2f(static_cast<float>(x.x()), static_cast<float>(x.y()));
+  };
+  // The samples' extent: the map is affine, so the corner samples bound it.
+  Eigen::AlignedBox2f extent;
+  for (const size_t c : {size_t(0), count - 1}) {
+    for (const size_t r : {size_t(0), count - 1}) extent.extend(sample_at(c, r));
+  }
+  const GreyWindow grey(img, extent.min().x(), extent.min().y(), extent.max().x(), extent.max().y());
   for (int v = 0; v < size; ++v) {
     for (int u = 0; u < size; ++u) {
       float sum = 0;
       for (int j = 0; j < n; ++j) {
         for (int i = 0; i < n; ++i) {
-          const double du = (u + (i + 0.5) / n) * step - 0.5 * side;
-          const double dv = (v + (j + 0.5) / n) * step - 0.5 * side;
-          const Eigen::Vector2d q(centre.x() + mx * du, centre.y() + dv);
-          const Eigen::Vector2d x = back * (q - to_template.translation);
-          sum += grey_at(img, static_cast<float>(x.x()), static_cast<float>(x.y()));
+          const Eigen::Vector2f x = sample_at(size_t(u) * size_t(n) + size_t(i), size_t(v) * size_t(n) + size_t(j));
+          sum += grey.at(x.x(), x.y());
         }
       }
       out[size_t(v) * size_t(size) + size_t(u)] =

@@ -67,14 +67,55 @@ std::optional<FaceBox> FaceDetector::detect(const Image& img, double scale) cons
 // the same file) without its last step: dlib rounds the 68 points to whole
 // pixels (full_object_detection holds integer points), which on a face 150
 // px wide is ~0.2 px of noise in the network's 128 frame, the size of many
-// expressions' motion. The cascade is dlib's own code (impl::); only the
-// conversion keeps the fractions.
+// expressions' motion. The features are dlib's own code (impl::); the trees
+// are laid out flat (below), and the points keep their fractions.
+//
+// Why flat: the 68-point model is 15 levels of 500 trees with 32 leaves of
+// 136 floats, 130 MB, each leaf its own heap block in dlib's layout. A frame
+// adds one leaf of every tree, 4 MB read from all over that, and dlib's loop
+// waits on each leaf in turn: it was a third of retarget's time (3 ms a
+// frame). Here each level's leaves sit in one array, every tree's leaf is
+// found first (the features are fixed for the level), and the sum fetches a
+// few leaves ahead. Same additions in the same order: the same points.
 struct LandmarkPredictor::Impl {
+  struct Split {
+    uint32_t idx1, idx2;  // feature indices
+    float thresh;
+  };
+  struct Level {
+    std::vector<Split> splits;                       // every tree's, tree after tree
+    std::vector<float> leaves;                       // every tree's leaves, kDims floats each
+    std::vector<uint32_t> split_begin, leaf_begin;   // per tree (split_begin: one more, the end)
+  };
+  static constexpr size_t kDims = 2 * kNumLandmarks;
   dlib::matrix<float, 0, 1> initial_shape;
-  std::vector<std::vector<dlib::impl::regression_tree>> forests;
+  std::vector<Level> levels;
   std::vector<std::vector<unsigned long>> anchor_idx;
   std::vector<std::vector<dlib::vector<float, 2>>> deltas;
   unsigned long num_parts() const { return initial_shape.size() / 2; }
+
+  // dlib's trees into the flat arrays, checking what the walk relies on.
+  void flatten(const std::vector<std::vector<dlib::impl::regression_tree>>& forests) {
+    levels.resize(forests.size());
+    for (size_t l = 0; l < forests.size(); ++l) {
+      Level& level = levels[l];
+      const size_t features = deltas[l].size();
+      for (const dlib::impl::regression_tree& t : forests[l]) {
+        if (t.leaf_values.size() != t.splits.size() + 1) throw dlib::serialization_error("a tree is not full");
+        level.split_begin.push_back(static_cast<uint32_t>(level.splits.size()));
+        level.leaf_begin.push_back(static_cast<uint32_t>(level.leaves.size() / kDims));
+        for (const dlib::impl::split_feature& s : t.splits) {
+          if (s.idx1 >= features || s.idx2 >= features) throw dlib::serialization_error("a split's feature is out of range");
+          level.splits.push_back({static_cast<uint32_t>(s.idx1), static_cast<uint32_t>(s.idx2), s.thresh});
+        }
+        for (const dlib::matrix<float, 0, 1>& v : t.leaf_values) {
+          if (static_cast<size_t>(v.size()) != kDims) throw dlib::serialization_error("a leaf is not 68 points");
+          level.leaves.insert(level.leaves.end(), &v(0), &v(0) + kDims);
+        }
+      }
+      level.split_begin.push_back(static_cast<uint32_t>(level.splits.size()));
+    }
+  }
 };
 
 LandmarkPredictor::LandmarkPredictor(const std::filesystem::path& model) : impl_(std::make_unique<Impl>()) {
@@ -88,12 +129,14 @@ LandmarkPredictor::LandmarkPredictor(const std::filesystem::path& model) : impl_
     dlib::deserialize(version, in);
     if (version != 1) throw dlib::serialization_error("unexpected shape_predictor version " + std::to_string(version));
     dlib::deserialize(impl_->initial_shape, in);
-    dlib::deserialize(impl_->forests, in);
+    std::vector<std::vector<dlib::impl::regression_tree>> forests;
+    dlib::deserialize(forests, in);
     dlib::deserialize(impl_->anchor_idx, in);
     dlib::deserialize(impl_->deltas, in);
-    if (impl_->forests.size() != impl_->anchor_idx.size() || impl_->forests.size() != impl_->deltas.size()) {
+    if (forests.size() != impl_->anchor_idx.size() || forests.size() != impl_->deltas.size()) {
       throw dlib::serialization_error("cascade sizes differ");
     }
+    if (impl_->initial_shape.size() == static_cast<long>(Impl::kDims)) impl_->flatten(forests);
   } catch (const std::exception& e) {
     throw Error(model.string() + ": not a dlib shape predictor (" + e.what() + ")");
   }
@@ -110,11 +153,30 @@ Points68 LandmarkPredictor::predict(const Image& img, const FaceBox& b) const {
   // dlib::shape_predictor::operator(), as in dlib 19.24.
   dlib::matrix<float, 0, 1> shape = m.initial_shape;
   std::vector<float> features;
-  for (size_t level = 0; level < m.forests.size(); ++level) {
-    dlib::impl::extract_feature_pixel_values(RgbView{&img}, rect, shape, m.initial_shape, m.anchor_idx[level],
-                                             m.deltas[level], features);
-    unsigned long leaf = 0;
-    for (const auto& tree : m.forests[level]) shape += tree(features, leaf);
+  std::vector<const float*> leaf;
+  constexpr size_t kAhead = 16;  // leaves fetched ahead of the sum
+  for (size_t l = 0; l < m.levels.size(); ++l) {
+    const Impl::Level& level = m.levels[l];
+    dlib::impl::extract_feature_pixel_values(RgbView{&img}, rect, shape, m.initial_shape, m.anchor_idx[l], m.deltas[l],
+                                             features);
+    // Each tree's leaf: dlib's walk (left when f[idx1] - f[idx2] > thresh).
+    const size_t trees = level.leaf_begin.size();
+    leaf.resize(trees);
+    for (size_t t = 0; t < trees; ++t) {
+      const Impl::Split* s = level.splits.data() + level.split_begin[t];
+      const size_t n = level.split_begin[t + 1] - level.split_begin[t];
+      size_t i = 0;
+      while (i < n) i = features[s[i].idx1] - features[s[i].idx2] > s[i].thresh ? 2 * i + 1 : 2 * i + 2;
+      leaf[t] = level.leaves.data() + (level.leaf_begin[t] + (i - n)) * Impl::kDims;
+    }
+    float* out = &shape(0);
+    for (size_t t = 0; t < trees; ++t) {
+      if (t + kAhead < trees) {
+        for (size_t c = 0; c < Impl::kDims; c += 16) __builtin_prefetch(leaf[t + kAhead] + c, 0, 2);
+      }
+      const float* v = leaf[t];
+      for (size_t j = 0; j < Impl::kDims; ++j) out[j] += v[j];
+    }
   }
   const dlib::point_transform_affine to_image = dlib::impl::unnormalizing_tform(rect);
   Points68 out{};

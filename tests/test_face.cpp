@@ -66,6 +66,44 @@ TEST(Crops, AFaceAtTheBorderIsPaddedWithTheEdgeNeverReadOutside) {
   EXPECT_EQ(crop[32 * 32 - 1], 57) << "bottom right: pixel (19,19)";
 }
 
+TEST(Crops, ACropIsTheMeanOfItsSamplesAsGreyAtReadsThem) {
+  // cut_crop converts each pixel's luma once; the crop must still be the
+  // rounded mean of grey_at at each sample (rotated, scaled, mirrored, off
+  // the image's edge), on a noise image where any misread pixel shows.
+  Image img(90, 70);
+  Rng rng(7);
+  for (uint8_t& c : img.rgb) c = static_cast<uint8_t>(rng.next_u64() & 0xff);
+  Similarity s;
+  s.scale = 0.37;
+  const double a = 0.3;
+  s.rotation << std::cos(a), -std::sin(a), std::sin(a), std::cos(a);
+  s.translation = Eigen::Vector2d(-3, 4);
+  for (const bool mirror : {false, true}) {
+    const CropRegion r{Vec2(9, 14), 19, mirror};
+    constexpr int kSize = 12;
+    std::vector<uint8_t> crop(kSize * kSize);
+    cut_crop(img, s, r, kSize, crop.data());
+    const Eigen::Matrix2d back = s.rotation.transpose() / s.scale;
+    const double step = 19.0 / kSize;
+    const int n = static_cast<int>(std::ceil(step / s.scale));
+    ASSERT_EQ(n, 5);
+    for (int v = 0; v < kSize; ++v) {
+      for (int u = 0; u < kSize; ++u) {
+        float sum = 0;
+        for (int j = 0; j < n; ++j) {
+          for (int i = 0; i < n; ++i) {
+            const double du = (u + (i + 0.5) / n) * step - 9.5, dv = (v + (j + 0.5) / n) * step - 9.5;
+            const Eigen::Vector2d x = back * (Eigen::Vector2d(9 + (mirror ? -du : du), 14 + dv) - s.translation);
+            sum += grey_at(img, static_cast<float>(x.x()), static_cast<float>(x.y()));
+          }
+        }
+        ASSERT_EQ(crop[size_t(v * kSize + u)], std::clamp(std::lround(sum / float(n * n)), 0L, 255L))
+            << u << "," << v << (mirror ? " mirrored" : "");
+      }
+    }
+  }
+}
+
 TEST(Crops, StandardisedCropsHaveZeroMeanAndUnitDeviation) {
   std::vector<uint8_t> c(100);
   for (size_t i = 0; i < c.size(); ++i) c[i] = static_cast<uint8_t>(50 + (i * 37) % 101);

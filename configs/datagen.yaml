@@ -32,6 +32,15 @@ expression:
   count_weights: [1, 1, 1, 1, 1]    # relative P(n active), n = 1..max_active
   min_value: 0.05                   # active weights uniform in [min_value, 1]
   reasonable: reasonable.yaml       # the Reasonable Array (exclusions, dependencies)
+  # Shapes a face moves together, drawn as one (built-in default: none): a brow
+  # raise lifts the brows' inner and outer parts on both sides, where one draw at
+  # a time makes "outer alone" the network's reading of a whole brow rising
+  # (cap12's browInnerUp std 0.02 against 0.05-0.07 with this set; docs/datasets.md).
+  # Comma-separated sets of '+'-joined names; names the character lacks are left out
+  # with a warning.
+  together: browInnerUpLeft+browInnerUpRight+browOuterUpLeft+browOuterUpRight
+  together_fraction: 0.25           # samples drawn from a set (0: none)
+  together_spread: 0.4              # each member: the set's weight times U(spread, 1)
 
 identity:                # closing the synthetic-to-real gap (design brief)
   sigma: 1.0             # random ICT identities c_i ~ N(0, sigma); 0 keeps the character's face

@@ -76,6 +76,11 @@ void validate(const DatagenConfig& c) {
   }
   if (e.boost_fraction < 0 || e.boost_fraction > 1) throw Error("datagen: expression.boost_fraction must be in [0,1]");
   if (e.boost_fraction > 0 && e.boost.empty()) throw Error("datagen: expression.boost_fraction > 0 needs expression.boost");
+  if (e.together_fraction < 0 || e.together_fraction > 1) throw Error("datagen: expression.together_fraction must be in [0,1]");
+  if (e.together_fraction > 0 && e.together.empty()) {
+    throw Error("datagen: expression.together_fraction > 0 needs expression.together");
+  }
+  if (e.together_spread < 0 || e.together_spread > 1) throw Error("datagen: expression.together_spread must be in [0,1]");
   try {
     face::parse_crop_list(c.crops);
   } catch (const Error& err) {

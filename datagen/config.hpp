@@ -45,6 +45,14 @@ struct ExpressionSpec {
   // at a uniform weight, the others drawn around it as usual.
   std::string boost;
   double boost_fraction = 0;
+  // Shapes a face moves together (a brow raise lifts the brows' inner and
+  // outer parts on both sides): comma-separated sets of '+'-joined names.
+  // In together_fraction of the samples one set (drawn uniformly) is active,
+  // each member at the set's weight times a uniform factor in
+  // [together_spread, 1], the rest drawn as usual up to max_active.
+  std::string together;
+  double together_fraction = 0;
+  double together_spread = 0.4;
 };
 
 struct IdentitySampling {
@@ -112,6 +120,9 @@ void for_each_setting(C& c, F&& f) {
   f("expression.reasonable", c.expression.reasonable, nullptr);
   f("expression.boost", c.expression.boost, nullptr);
   f("expression.boost_fraction", c.expression.boost_fraction, "boost_fraction");
+  f("expression.together", c.expression.together, nullptr);
+  f("expression.together_fraction", c.expression.together_fraction, "together_fraction");
+  f("expression.together_spread", c.expression.together_spread, "together_spread");
   f("identity.sigma", c.identity.sigma, "identity_sigma");
   f("identity.every", c.identity.every, "identity_every");
   f("identity.generic_scale", c.identity.generic_scale, "generic_scale");

@@ -392,7 +392,31 @@ Generator::Generator(const Character& c, const fs::path& character_file, Datagen
     if (it == c.targets.end()) throw Error("datagen: expression.boost: the character has no blendshape '" + name + "'");
     boost.push_back(static_cast<size_t>(it - c.targets.begin()));
   }
-  m.expressions = std::make_unique<ExpressionSampler>(m.cfg.expression, m.reasonable, std::move(boost));
+  // A set's targets the character lacks are left out (the shipped config names
+  // ARKit's brows; another character may have other shapes), with a warning.
+  std::vector<std::vector<size_t>> together;
+  std::string lacking;
+  for (const std::string& set : split_commas(m.cfg.expression.together)) {
+    std::vector<size_t> members;
+    size_t from = 0;
+    while (from <= set.size()) {
+      const size_t plus = std::min(set.find('+', from), set.size());
+      const std::string name = set.substr(from, plus - from);
+      if (const auto t = c.find_target(name)) {
+        members.push_back(*t);
+      } else {
+        lacking += (lacking.empty() ? "" : ", ") + name;
+      }
+      from = plus + 1;
+    }
+    if (members.size() > 1) together.push_back(std::move(members));
+  }
+  if (!lacking.empty()) {
+    spdlog::warn("datagen: expression.together: the character has no {}; left out of their sets ({} set{} left)",
+                 lacking, together.size(), together.size() == 1 ? "" : "s");
+  }
+  m.expressions =
+      std::make_unique<ExpressionSampler>(m.cfg.expression, m.reasonable, std::move(boost), std::move(together));
   m.tmpl = face::make_template(c, m.cfg.align_size, m.cfg.align_margin, m.cfg.align_all_points);
   m.crop_kinds = face::parse_crop_list(m.cfg.crops);
   for (face::CropKind k : m.crop_kinds) m.crop_regions.push_back(face::crop_region(k, m.tmpl));

@@ -38,8 +38,20 @@ render::Pose PoseSampler::sample(Rng& rng) const {
 }
 
 ExpressionSampler::ExpressionSampler(const ExpressionSpec& spec, const ReasonableArray& reasonable,
-                                     std::vector<size_t> boost)
-    : spec_(spec), reasonable_(reasonable), boost_(std::move(boost)) {
+                                     std::vector<size_t> boost, std::vector<std::vector<size_t>> together)
+    : spec_(spec), reasonable_(reasonable), boost_(std::move(boost)), together_(std::move(together)) {
+  for (const std::vector<size_t>& set : together_) {
+    if (set.size() > static_cast<size_t>(spec.max_active)) {
+      throw Error("datagen: expression.together: a set of " + std::to_string(set.size()) + " is more than max_active");
+    }
+    for (size_t a = 0; a < set.size(); ++a) {
+      for (size_t b = a + 1; b < set.size(); ++b) {
+        if (set[a] == set[b] || !reasonable.allowed(set[a], set[b])) {
+          throw Error("datagen: expression.together: a set names a target twice or a pair the Reasonable Array forbids");
+        }
+      }
+    }
+  }
   double total = 0;
   for (double w : spec.count_weights) count_cdf_.push_back(total += w);
   for (double& c : count_cdf_) c /= total;
@@ -56,16 +68,25 @@ ExpressionSampler::ExpressionSampler(const ExpressionSpec& spec, const Reasonabl
 }
 
 Weights ExpressionSampler::sample(Rng& rng) const {
+  const size_t k = reasonable_.size();
   std::vector<size_t> chosen;
-  // No draw without a boost: datasets made before it keep their bytes.
-  if (!boost_.empty() && spec_.boost_fraction > 0 && rng.uniform() < spec_.boost_fraction) {
+  std::vector<float> w(k, 0.0f);
+  // No draw without a boost or a set: datasets made before them keep their bytes.
+  if (!together_.empty() && spec_.together_fraction > 0 && rng.uniform() < spec_.together_fraction) {
+    const auto& set = together_[std::min(together_.size() - 1, static_cast<size_t>(rng.uniform() * double(together_.size())))];
+    const double base = rng.uniform(spec_.min_value, 1.0);
+    for (size_t t : set) {
+      chosen.push_back(t);
+      w[t] = static_cast<float>(std::max(spec_.min_value, base * rng.uniform(spec_.together_spread, 1.0)));
+    }
+  }
+  if (chosen.empty() && !boost_.empty() && spec_.boost_fraction > 0 && rng.uniform() < spec_.boost_fraction) {
     chosen.push_back(boost_[std::min(boost_.size() - 1, static_cast<size_t>(rng.uniform() * double(boost_.size())))]);
   }
   if (chosen.empty() && rng.uniform() < spec_.neutral_fraction) return {};
   const double u = rng.uniform();
   int n = 1;
   while (n < spec_.max_active && u >= count_cdf_[size_t(n - 1)]) ++n;
-  const size_t k = reasonable_.size();
   std::vector<size_t> candidates;
   for (int j = static_cast<int>(chosen.size()); j < n; ++j) {
     candidates.clear();
@@ -78,8 +99,9 @@ Weights ExpressionSampler::sample(Rng& rng) const {
     if (candidates.empty()) break;
     chosen.push_back(candidates[std::min(candidates.size() - 1, static_cast<size_t>(rng.uniform() * double(candidates.size())))]);
   }
-  std::vector<float> w(k, 0.0f);
-  for (size_t t : chosen) w[t] = static_cast<float>(rng.uniform(spec_.min_value, 1.0));
+  for (size_t t : chosen) {
+    if (w[t] == 0) w[t] = static_cast<float>(rng.uniform(spec_.min_value, 1.0));
+  }
   // Dependencies: weight(dep) <= weight(req). A missing requirement is added
   // (if it fits and is reasonable with the rest), else the dependent goes.
   for (const auto& [dep, req] : reasonable_.requires_rules()) {

@@ -28,7 +28,10 @@ class ExpressionSampler {
   // Throws when the Reasonable Array cannot give max_active compatible targets.
   // `boost`: spec.boost's target indices (boost_fraction of the samples start
   // from one of them).
-  ExpressionSampler(const ExpressionSpec& spec, const ReasonableArray& reasonable, std::vector<size_t> boost = {});
+  // `together`: spec.together's sets as target indices (each pairwise
+  // reasonable and at most max_active; throws otherwise).
+  ExpressionSampler(const ExpressionSpec& spec, const ReasonableArray& reasonable, std::vector<size_t> boost = {},
+                    std::vector<std::vector<size_t>> together = {});
   // Active targets with weights in (0, 1], at most max_active, pairwise
   // reasonable, dependencies satisfied; sorted by target index.
   Weights sample(Rng& rng) const;
@@ -38,6 +41,7 @@ class ExpressionSampler {
   const ReasonableArray& reasonable_;
   std::vector<double> count_cdf_;
   std::vector<size_t> boost_;
+  std::vector<std::vector<size_t>> together_;
 };
 
 }  // namespace fxr::datagen

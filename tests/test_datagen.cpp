@@ -132,6 +132,52 @@ TEST(Samplers, ABoostMakesItsTargetsCommonAndNoBoostDrawsAsBefore) {
   EXPECT_LT(double(with_plain) / 20000, 0.15);
 }
 
+TEST(Samplers, ASetIsDrawnTogetherAtOneWeightWithinItsSpread) {
+  const Character& c = test::ict();
+  const ReasonableArray r = ReasonableArray::load(kConfigs / "reasonable.yaml", c);
+  ExpressionSpec spec;
+  const ExpressionSampler plain(spec, r);
+  const std::vector<size_t> brows{*c.find_target("browInnerUpLeft"), *c.find_target("browInnerUpRight"),
+                                  *c.find_target("browOuterUpLeft"), *c.find_target("browOuterUpRight")};
+  spec.together_fraction = 0.3;
+  spec.together_spread = 0.5;
+  const ExpressionSampler together(spec, r, {}, {brows});
+  size_t all_four = 0;
+  for (uint64_t i = 0; i < 20000; ++i) {
+    Rng a(5, i);
+    const Weights w = together.sample(a);
+    std::vector<float> set;
+    for (const auto& [t, v] : w) {
+      if (std::find(brows.begin(), brows.end(), t) != brows.end()) set.push_back(v);
+    }
+    ASSERT_LE(w.size(), 5u);
+    for (size_t x = 0; x < w.size(); ++x) {
+      for (size_t y = x + 1; y < w.size(); ++y) ASSERT_TRUE(r.allowed(w[x].first, w[y].first));
+    }
+    if (set.size() == 4) {
+      ++all_four;
+      // One weight times a factor in [0.5, 1] each: no member under half another.
+      const auto [lo, hi] = std::minmax_element(set.begin(), set.end());
+      ASSERT_GE(*lo, 0.5f * *hi - 1e-6f);
+    }
+  }
+  EXPECT_NEAR(double(all_four) / 20000, 0.3, 0.015) << "three in ten samples raise the whole brow";
+  // Without sets the sampler takes no extra draw: datasets keep their bytes.
+  spec.together_fraction = 0;
+  const ExpressionSampler off(spec, r, {}, {brows});
+  for (uint64_t i = 0; i < 1000; ++i) {
+    Rng a(5, i), b(5, i);
+    ASSERT_EQ(off.sample(a), plain.sample(b));
+  }
+  // A set the Reasonable Array forbids, or larger than max_active, is refused.
+  spec.together_fraction = 0.3;
+  const size_t down = *c.find_target("browDownLeft");
+  EXPECT_NE(error_of([&] { ExpressionSampler(spec, r, {}, {{brows[0], down}}); }).find("forbids"), std::string::npos);
+  spec.max_active = 3;
+  spec.count_weights = {1, 1, 1};
+  EXPECT_NE(error_of([&] { ExpressionSampler(spec, r, {}, {brows}); }).find("more than max_active"), std::string::npos);
+}
+
 TEST(Samplers, ImpossibleDistributionsAreErrors) {
   ReasonableArray all_exclusive(6);
   for (size_t a = 0; a < 6; ++a)
@@ -201,6 +247,29 @@ TEST(Config, DefaultsFileMatchesBuiltInsAndBadKeysAreNamed) {
   EXPECT_EQ(error_of([&] { load_datagen_config(type); }), "d2.yaml.count (line 1): wrong type or value");
   const auto zero = write_tmp("d3.yaml", "expression:\n  max_active: 0\n  count_weights: []\n");
   EXPECT_NE(error_of([&] { load_datagen_config(zero); }).find("max_active must be >= 1"), std::string::npos);
+  // The shipped file draws the brow raise as one set; the built-in draws none.
+  EXPECT_EQ(def.expression.together, "");
+  EXPECT_EQ(def.expression.together_fraction, 0);
+  EXPECT_EQ(file.expression.together, "browInnerUpLeft+browInnerUpRight+browOuterUpLeft+browOuterUpRight");
+  EXPECT_EQ(file.expression.together_fraction, 0.25);
+  const auto share = write_tmp("d4.yaml", "expression:\n  together: a+b\n  together_fraction: 2\n");
+  EXPECT_NE(error_of([&] { load_datagen_config(share); }).find("together_fraction must be in [0,1]"), std::string::npos);
+  // A set naming a target the character lacks keeps the others (a warning
+  // names it); one left with a single member is no set.
+  DatagenConfig lacking = default_datagen_config();
+  lacking.count = 40;
+  lacking.image_size = 128;
+  lacking.landmarks = lacking.face_box = PointSource::Projected;
+  lacking.expression.together = "browInnerUpLeft+browRaise,browInnerUpRight+browOuterUpRight+browFrown";
+  lacking.expression.together_fraction = 1;
+  lacking.expression.reasonable = kConfigs / "reasonable.yaml";
+  Generator g(test::ict(), test::kCharacterFile, lacking);
+  const size_t inner = *test::ict().find_target("browInnerUpRight"), outer = *test::ict().find_target("browOuterUpRight");
+  for (uint64_t i = 0; i < 3; ++i) {
+    const std::vector<float>& w = g.sample(i).data.weights;
+    EXPECT_GT(w.at(inner), 0) << "sample " << i << ": every sample draws the one set left";
+    EXPECT_GT(w.at(outer), 0) << "sample " << i;
+  }
 }
 
 TEST(Config, TheRecordedOverridesWinOverTheYamlsOwnKeys) {

@@ -3,7 +3,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <numbers>
+#include <sstream>
 
 #include "core/error.hpp"
 #include "core/random.hpp"
@@ -301,6 +304,36 @@ TEST(Dlib, MissingOrWrongModelIsAClearError) {
   // No face in a flat grey picture.
   const FaceDetector det;
   EXPECT_FALSE(det.detect(Image(200, 200, 128)));
+}
+
+TEST(Dlib, AModelWhoseTreesDoNotFitIsNamedNotWalked) {
+  // dlib's own format with one level of one tree: the predictor walks its
+  // trees without bounds checks, so a split reading a feature the level does
+  // not have, or a leaf that is not 68 points, must be refused at load.
+  auto model = [](unsigned long feature, long leaf_size) {
+    dlib::matrix<float, 0, 1> initial(136);
+    initial = 0.5f;
+    dlib::impl::regression_tree tree;
+    tree.splits.push_back({0, feature, 0.0f});
+    tree.leaf_values.assign(2, dlib::matrix<float, 0, 1>(leaf_size));
+    for (auto& v : tree.leaf_values) v = 0.0f;
+    const std::vector<std::vector<dlib::impl::regression_tree>> forests{{tree}};
+    const std::vector<std::vector<unsigned long>> anchors{{0, 1}};
+    const std::vector<std::vector<dlib::vector<float, 2>>> deltas{{dlib::vector<float, 2>(0, 0), dlib::vector<float, 2>(0.1f, 0)}};
+    std::ostringstream out;
+    dlib::serialize(1, out);
+    dlib::serialize(initial, out);
+    dlib::serialize(forests, out);
+    dlib::serialize(anchors, out);
+    dlib::serialize(deltas, out);
+    const std::filesystem::path file = test::tmp_dir() / "model.dat";
+    std::ofstream(file, std::ios::binary) << out.str();
+    return file;
+  };
+  EXPECT_NO_THROW(LandmarkPredictor(model(1, 136)));
+  EXPECT_NE(test::error_of([&] { LandmarkPredictor(model(2, 136)); }).find("a split's feature is out of range"),
+            std::string::npos);
+  EXPECT_NE(test::error_of([&] { LandmarkPredictor(model(1, 10)); }).find("a leaf is not 68 points"), std::string::npos);
 }
 
 }  // namespace

@@ -113,8 +113,14 @@ class GreyWindow {
  public:
   // The pixels grey_at reads for any point in [x_lo, x_hi] x [y_lo, y_hi].
   GreyWindow(const Image& img, double x_lo, double y_lo, double x_hi, double y_hi) : img_(img) {
-    auto lo = [](double v, int size) { return std::clamp(static_cast<int>(std::floor(v)), 0, size - 1); };
-    auto hi = [](double v, int size) { return std::clamp(static_cast<int>(std::ceil(v)) + 1, 0, size - 1); };
+    // Clamped before the cast: a degenerate alignment may put samples far off
+    // the image (or at NaN: then the whole image).
+    auto lo = [](double v, int size) {
+      return std::isfinite(v) ? static_cast<int>(std::clamp(std::floor(v), 0.0, size - 1.0)) : 0;
+    };
+    auto hi = [](double v, int size) {
+      return std::isfinite(v) ? static_cast<int>(std::clamp(std::ceil(v) + 1, 0.0, size - 1.0)) : size - 1;
+    };
     x0_ = lo(x_lo, img.width), y0_ = lo(y_lo, img.height);
     const int x1 = hi(x_hi, img.width), y1 = hi(y_hi, img.height);
     w_ = x1 - x0_ + 1;

@@ -398,16 +398,12 @@ Generator::Generator(const Character& c, const fs::path& character_file, Datagen
   std::string lacking;
   for (const std::string& set : split_commas(m.cfg.expression.together)) {
     std::vector<size_t> members;
-    size_t from = 0;
-    while (from <= set.size()) {
-      const size_t plus = std::min(set.find('+', from), set.size());
-      const std::string name = set.substr(from, plus - from);
+    for (const std::string& name : split_on(set, '+')) {
       if (const auto t = c.find_target(name)) {
         members.push_back(*t);
       } else {
         lacking += (lacking.empty() ? "" : ", ") + name;
       }
-      from = plus + 1;
     }
     if (members.size() > 1) together.push_back(std::move(members));
   }

@@ -21,19 +21,24 @@ Vec2 mean_of(const Points68& p, int lo, int hi) {
   return m / static_cast<float>(hi - lo);
 }
 
+float luma(const uint8_t* c) { return 0.299f * c[0] + 0.587f * c[1] + 0.114f * c[2]; }
+
+// Bilinear at (x, y) clamped to a width x height image, its pixels' luma
+// from lum(px, py): grey_at's, and the crops' window's.
+template <class Lum>
+float bilinear(int width, int height, float x, float y, const Lum& lum) {
+  x = std::clamp(x, 0.0f, static_cast<float>(width - 1));
+  y = std::clamp(y, 0.0f, static_cast<float>(height - 1));
+  const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
+  const int x1 = std::min(x0 + 1, width - 1), y1 = std::min(y0 + 1, height - 1);
+  const float fx = x - static_cast<float>(x0), fy = y - static_cast<float>(y0);
+  return (1 - fy) * ((1 - fx) * lum(x0, y0) + fx * lum(x1, y0)) + fy * ((1 - fx) * lum(x0, y1) + fx * lum(x1, y1));
+}
+
 }  // namespace
 
 float grey_at(const Image& img, float x, float y) {
-  x = std::clamp(x, 0.0f, static_cast<float>(img.width - 1));
-  y = std::clamp(y, 0.0f, static_cast<float>(img.height - 1));
-  const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
-  const int x1 = std::min(x0 + 1, img.width - 1), y1 = std::min(y0 + 1, img.height - 1);
-  const float fx = x - static_cast<float>(x0), fy = y - static_cast<float>(y0);
-  auto lum = [&](int px, int py) {
-    const uint8_t* c = img.at(px, py);
-    return 0.299f * c[0] + 0.587f * c[1] + 0.114f * c[2];
-  };
-  return (1 - fy) * ((1 - fx) * lum(x0, y0) + fx * lum(x1, y0)) + fy * ((1 - fx) * lum(x0, y1) + fx * lum(x1, y1));
+  return bilinear(img.width, img.height, x, y, [&](int px, int py) { return luma(img.at(px, py)); });
 }
 
 std::string crop_name(CropKind k) { return kNames[static_cast<int>(k)]; }
@@ -112,7 +117,8 @@ namespace {
 class GreyWindow {
  public:
   // The pixels grey_at reads for any point in [x_lo, x_hi] x [y_lo, y_hi].
-  GreyWindow(const Image& img, double x_lo, double y_lo, double x_hi, double y_hi) : img_(img) {
+  GreyWindow(const Image& img, double x_lo, double y_lo, double x_hi, double y_hi)
+      : width_(img.width), height_(img.height) {
     // Clamped before the cast: a degenerate alignment may put samples far off
     // the image (or at NaN: then the whole image).
     auto lo = [](double v, int size) {
@@ -127,23 +133,17 @@ class GreyWindow {
     luma_.resize(size_t(w_) * size_t(y1 - y0_ + 1));
     for (int y = y0_; y <= y1; ++y) {
       for (int x = x0_; x <= x1; ++x) {
-        const uint8_t* c = img.at(x, y);
-        luma_[size_t(y - y0_) * size_t(w_) + size_t(x - x0_)] = 0.299f * c[0] + 0.587f * c[1] + 0.114f * c[2];
+        luma_[size_t(y - y0_) * size_t(w_) + size_t(x - x0_)] = luma(img.at(x, y));
       }
     }
   }
   float at(float x, float y) const {
-    x = std::clamp(x, 0.0f, static_cast<float>(img_.width - 1));
-    y = std::clamp(y, 0.0f, static_cast<float>(img_.height - 1));
-    const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
-    const int x1 = std::min(x0 + 1, img_.width - 1), y1 = std::min(y0 + 1, img_.height - 1);
-    const float fx = x - static_cast<float>(x0), fy = y - static_cast<float>(y0);
-    auto lum = [&](int px, int py) { return luma_[size_t(py - y0_) * size_t(w_) + size_t(px - x0_)]; };
-    return (1 - fy) * ((1 - fx) * lum(x0, y0) + fx * lum(x1, y0)) + fy * ((1 - fx) * lum(x0, y1) + fx * lum(x1, y1));
+    return bilinear(width_, height_, x, y,
+                    [&](int px, int py) { return luma_[size_t(py - y0_) * size_t(w_) + size_t(px - x0_)]; });
   }
 
  private:
-  const Image& img_;
+  int width_, height_;  // the image's: grey_at's clamps
   int x0_ = 0, y0_ = 0, w_ = 0;
   std::vector<float> luma_;
 };
@@ -165,10 +165,9 @@ void cut_crop(const Image& img, const Similarity& to_template, const CropRegion&
   std::vector<double> col(count), row(count);
   for (int u = 0; u < size; ++u) {
     for (int i = 0; i < n; ++i) {
-      const double du = (u + (i + 0.5) / n) * step - 0.5 * side;
-      const double dv = (u + (i + 0.5) / n) * step - 0.5 * side;
-      col[size_t(u) * size_t(n) + size_t(i)] = centre.x() + mx * du - to_template.translation.x();
-      row[size_t(u) * size_t(n) + size_t(i)] = centre.y() + dv - to_template.translation.y();
+      const double d = (u + (i + 0.5) / n) * step - 0.5 * side;  // from the centre, either axis
+      col[size_t(u) * size_t(n) + size_t(i)] = centre.x() + mx * d - to_template.translation.x();
+      row[size_t(u) * size_t(n) + size_t(i)] = centre.y() + d - to_template.translation.y();
     }
   }
   auto sample_at = [&](size_t c, size_t r) {

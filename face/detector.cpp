@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <fstream>
+#include <sstream>
 
 #include "core/error.hpp"
 
@@ -28,8 +29,22 @@ struct image_traits<fxr::face::RgbView> {
 
 namespace fxr::face {
 
+// dlib's frontal face detector, serialised at build time (the generated
+// frontal_face_detector.cpp; face/embed_detector.cpp says why).
+extern const unsigned char kFrontalFaceDetector[];
+extern const size_t kFrontalFaceDetectorSize;
+
+namespace {
+dlib::frontal_face_detector embedded_detector() {
+  std::istringstream in(std::string(reinterpret_cast<const char*>(kFrontalFaceDetector), kFrontalFaceDetectorSize));
+  dlib::frontal_face_detector d;
+  dlib::deserialize(d, in);
+  return d;
+}
+}  // namespace
+
 struct FaceDetector::Impl {
-  dlib::frontal_face_detector detector = dlib::get_frontal_face_detector();
+  dlib::frontal_face_detector detector = embedded_detector();
 };
 
 FaceDetector::FaceDetector() : impl_(std::make_unique<Impl>()) {}

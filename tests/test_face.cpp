@@ -1,5 +1,6 @@
 // The face stage: similarity alignment, head pose by PnP, and dlib on renders.
 #include <dlib/image_processing.h>
+#include <dlib/image_processing/frontal_face_detector.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -296,6 +297,39 @@ TEST(Dlib, SubpixelLandmarksRoundToDlibsOwn) {
   }
   EXPECT_GE(compared, 18);
   EXPECT_GT(fractional, 68 * compared / 2) << "the points keep their fractions";
+}
+
+TEST(Dlib, TheEmbeddedFaceDetectorIsDlibsOwn) {
+  // fxr reads dlib's detector from its build-time serialisation
+  // (face/embed_detector.cpp): the same boxes and scores as dlib's own,
+  // decoded from its compressed string, on faces turned every way.
+  const Character& c = test::ict();
+  render::FaceRenderer r(c, randomized_256());
+  const FaceDetector ours;
+  dlib::frontal_face_detector theirs = dlib::get_frontal_face_detector();
+  Rng rng(11);
+  size_t boxes = 0;
+  for (int i = 0; i < 8; ++i) {
+    const render::Pose pose{rng.uniform(-40, 40), rng.uniform(-15, 15), rng.uniform(-15, 15)};
+    const render::Frame f = r.render({}, pose, static_cast<uint64_t>(i));
+    dlib::array2d<dlib::rgb_pixel> img(f.image.height, f.image.width);
+    for (int y = 0; y < f.image.height; ++y)
+      for (int x = 0; x < f.image.width; ++x) {
+        const uint8_t* px = &f.image.rgb[static_cast<size_t>(3 * (y * f.image.width + x))];
+        img[y][x] = dlib::rgb_pixel(px[0], px[1], px[2]);
+      }
+    std::vector<dlib::rect_detection> want;
+    theirs(img, want, 0.0);
+    const std::vector<FaceBox> got = ours.detect_all(f.image);
+    ASSERT_EQ(got.size(), want.size()) << "render " << i;
+    for (size_t k = 0; k < got.size(); ++k) {
+      EXPECT_EQ(got[k].left, static_cast<float>(want[k].rect.left())) << "render " << i;
+      EXPECT_EQ(got[k].bottom, static_cast<float>(want[k].rect.bottom())) << "render " << i;
+      EXPECT_EQ(got[k].score, want[k].detection_confidence) << "render " << i;
+    }
+    boxes += got.size();
+  }
+  EXPECT_GE(boxes, 6u) << "most renders hold a face";
 }
 
 TEST(Dlib, MissingOrWrongModelIsAClearError) {

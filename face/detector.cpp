@@ -4,7 +4,11 @@
 #include <dlib/image_processing/frontal_face_detector.h>
 
 #include <algorithm>
+#include <bit>
+#include <cmath>
+#include <cstdint>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #include "core/error.hpp"
@@ -109,28 +113,107 @@ struct LandmarkPredictor::Impl {
   std::vector<std::vector<dlib::vector<float, 2>>> deltas;
   unsigned long num_parts() const { return initial_shape.size() / 2; }
 
-  // dlib's trees into the flat arrays, checking what the walk relies on.
-  void flatten(const std::vector<std::vector<dlib::impl::regression_tree>>& forests) {
-    levels.resize(forests.size());
-    for (size_t l = 0; l < forests.size(); ++l) {
-      Level& level = levels[l];
-      const size_t features = deltas[l].size();
-      for (const dlib::impl::regression_tree& t : forests[l]) {
-        if (t.leaf_values.size() != t.splits.size() + 1) throw dlib::serialization_error("a tree is not full");
+  // dlib's vector<vector<regression_tree>>, read straight into the flat
+  // arrays from the file's bytes at `at` (dlib's own deserialiser gives every
+  // leaf a heap block of its own and reads each number through the stream:
+  // 0.73 s for the 33 million floats; this reads them in a fraction of it).
+  // The same serialisation dlib 19.24 writes (dlib/serialize.h): integers as
+  // a control byte (the byte count, 0x80 for a negative) and that many
+  // little-endian bytes; floats as float_details, an int64 mantissa and an
+  // int16 exponent, whose value is ldexp(float(mantissa), exponent); a
+  // vector as its size then its items; a tree as its splits (idx1, idx2,
+  // thresh) then its leaves (each a column matrix: -rows, -columns, floats).
+  // Returns the offset after the forests. The splits' features are checked
+  // against the levels' sizes once those are read (check_features).
+  size_t read_forests(const std::string& bytes, size_t at) {
+    const auto byte = [&]() -> unsigned char {
+      if (at >= bytes.size()) throw dlib::serialization_error("the file ends inside the trees");
+      return static_cast<unsigned char>(bytes[at++]);
+    };
+    const auto magnitude = [&](unsigned char size, size_t most) {
+      if (size == 0 || size > most) throw dlib::serialization_error("an integer of " + std::to_string(size) + " bytes");
+      uint64_t v = 0;
+      for (unsigned i = 0; i < size; ++i) v |= uint64_t{byte()} << (8 * i);
+      return v;
+    };
+    const auto unsigned_int = [&]() { return magnitude(byte() & 0x8F, 8); };
+    // A count of items, each at least a byte: no larger than what is left.
+    const auto count = [&]() {
+      const uint64_t n = unsigned_int();
+      if (n > bytes.size() - at) throw dlib::serialization_error("a count larger than the file");
+      return n;
+    };
+    const auto signed_int = [&](size_t most) {
+      const unsigned char c = byte();
+      const auto v = static_cast<int64_t>(magnitude(c & 0x0F, most));
+      return (c & 0x80) ? -v : v;
+    };
+    const auto real = [&]() -> float {
+      if (at < bytes.size() && (static_cast<unsigned char>(bytes[at]) & 0x70) != 0) {
+        throw dlib::serialization_error("floats in dlib's old text format");
+      }
+      const int64_t mantissa = signed_int(8);
+      const auto exponent = static_cast<int16_t>(signed_int(2));
+      // float(mantissa) * 2^exponent is ldexp's value wherever 2^exponent is a
+      // normal float (both are the correctly rounded product); ldexp is a
+      // third of the load where it is called for every float.
+      if (exponent >= -126 && exponent <= 127) {
+        return static_cast<float>(mantissa) * std::bit_cast<float>(static_cast<uint32_t>(exponent + 127) << 23);
+      }
+      if (exponent < dlib::float_details::is_inf) return std::ldexp(static_cast<float>(mantissa), exponent);
+      if (exponent == dlib::float_details::is_inf) return std::numeric_limits<float>::infinity();
+      if (exponent == dlib::float_details::is_ninf) return -std::numeric_limits<float>::infinity();
+      return std::numeric_limits<float>::quiet_NaN();
+    };
+    levels.resize(count());
+    for (Level& level : levels) {
+      const uint64_t trees = count();
+      for (uint64_t t = 0; t < trees; ++t) {
         level.split_begin.push_back(static_cast<uint32_t>(level.splits.size()));
         level.leaf_begin.push_back(static_cast<uint32_t>(level.leaves.size() / kDims));
-        for (const dlib::impl::split_feature& s : t.splits) {
-          if (s.idx1 >= features || s.idx2 >= features) throw dlib::serialization_error("a split's feature is out of range");
-          level.splits.push_back({static_cast<uint32_t>(s.idx1), static_cast<uint32_t>(s.idx2), s.thresh});
+        const uint64_t splits = count();
+        // Room for the level's leaves, judged from its first tree (each float
+        // takes at least 4 bytes of the file: no more than what is left).
+        if (t == 0) level.leaves.reserve(std::min(trees * (splits + 1) * kDims, (bytes.size() - at) / 4));
+        for (uint64_t i = 0; i < splits; ++i) {
+          const uint64_t idx1 = unsigned_int(), idx2 = unsigned_int();
+          if (idx1 > UINT32_MAX || idx2 > UINT32_MAX) throw dlib::serialization_error("a split's feature is out of range");
+          level.splits.push_back({static_cast<uint32_t>(idx1), static_cast<uint32_t>(idx2), real()});
         }
-        for (const dlib::matrix<float, 0, 1>& v : t.leaf_values) {
-          if (static_cast<size_t>(v.size()) != kDims) throw dlib::serialization_error("a leaf is not 68 points");
-          level.leaves.insert(level.leaves.end(), &v(0), &v(0) + kDims);
+        if (unsigned_int() != splits + 1) throw dlib::serialization_error("a tree is not full");
+        for (uint64_t i = 0; i <= splits; ++i) {
+          const int64_t rows = signed_int(8), columns = signed_int(8);
+          if (std::abs(rows) * std::abs(columns) != static_cast<int64_t>(kDims)) {
+            throw dlib::serialization_error("a leaf is not 68 points");
+          }
+          for (size_t j = 0; j < kDims; ++j) level.leaves.push_back(real());
         }
       }
       level.split_begin.push_back(static_cast<uint32_t>(level.splits.size()));
     }
+    return at;
   }
+
+  // What the walk relies on and read_forests could not check: every split
+  // reads a feature its level has.
+  void check_features() const {
+    for (size_t l = 0; l < levels.size(); ++l) {
+      for (const Split& s : levels[l].splits) {
+        if (s.idx1 >= deltas[l].size() || s.idx2 >= deltas[l].size()) {
+          throw dlib::serialization_error("a split's feature is out of range");
+        }
+      }
+    }
+  }
+};
+
+// A stream over bytes in memory that says where it is: dlib reads the
+// model's small parts through it, read_forests the trees between them.
+class MemoryStream : public std::streambuf {
+ public:
+  explicit MemoryStream(std::string& bytes) { setg(bytes.data(), bytes.data(), bytes.data() + bytes.size()); }
+  size_t offset() const { return static_cast<size_t>(gptr() - eback()); }
+  void seek(size_t offset) { setg(eback(), eback() + offset, egptr()); }
 };
 
 LandmarkPredictor::LandmarkPredictor(const std::filesystem::path& model) : impl_(std::make_unique<Impl>()) {
@@ -138,25 +221,35 @@ LandmarkPredictor::LandmarkPredictor(const std::filesystem::path& model) : impl_
     throw Error(model.string() + ": no such landmark model (install libdlib-data)");
   }
   try {
+    std::string bytes;
+    {
+      std::ifstream file(model, std::ios::binary);
+      bytes.resize(static_cast<size_t>(std::filesystem::file_size(model)));
+      if (!file.read(bytes.data(), static_cast<std::streamsize>(bytes.size()))) {
+        throw dlib::serialization_error("cannot read it");
+      }
+    }
     // dlib::shape_predictor's serialisation, version 1, field by field.
-    std::ifstream in(model, std::ios::binary);
+    MemoryStream buffer(bytes);
+    std::istream in(&buffer);
     int version = 0;
     dlib::deserialize(version, in);
     if (version != 1) throw dlib::serialization_error("unexpected shape_predictor version " + std::to_string(version));
     dlib::deserialize(impl_->initial_shape, in);
-    std::vector<std::vector<dlib::impl::regression_tree>> forests;
-    dlib::deserialize(forests, in);
+    if (impl_->initial_shape.size() != static_cast<long>(Impl::kDims)) {
+      throw Error(model.string() + ": predicts " + std::to_string(impl_->num_parts()) + " points, fxr needs 68");
+    }
+    buffer.seek(impl_->read_forests(bytes, buffer.offset()));
     dlib::deserialize(impl_->anchor_idx, in);
     dlib::deserialize(impl_->deltas, in);
-    if (forests.size() != impl_->anchor_idx.size() || forests.size() != impl_->deltas.size()) {
+    if (impl_->levels.size() != impl_->anchor_idx.size() || impl_->levels.size() != impl_->deltas.size()) {
       throw dlib::serialization_error("cascade sizes differ");
     }
-    if (impl_->initial_shape.size() == static_cast<long>(Impl::kDims)) impl_->flatten(forests);
-  } catch (const std::exception& e) {
+    impl_->check_features();
+  } catch (const Error&) {
+    throw;
+  } catch (const std::exception& e) {  // dlib's serialization_error, or a corrupt size's bad_alloc
     throw Error(model.string() + ": not a dlib shape predictor (" + e.what() + ")");
-  }
-  if (impl_->num_parts() != kNumLandmarks) {
-    throw Error(model.string() + ": predicts " + std::to_string(impl_->num_parts()) + " points, fxr needs 68");
   }
 }
 

@@ -368,6 +368,81 @@ TEST(Dlib, AModelWhoseTreesDoNotFitIsNamedNotWalked) {
   EXPECT_NE(test::error_of([&] { LandmarkPredictor(model(2, 136)); }).find("a split's feature is out of range"),
             std::string::npos);
   EXPECT_NE(test::error_of([&] { LandmarkPredictor(model(1, 10)); }).find("a leaf is not 68 points"), std::string::npos);
+  // The real model cut short, and a count no file could hold.
+  std::string bytes;
+  {
+    std::ifstream in(kDefaultPredictor, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  const std::filesystem::path cut = test::tmp_dir() / "cut.dat";
+  std::ofstream(cut, std::ios::binary) << bytes.substr(0, bytes.size() / 2);
+  EXPECT_NE(test::error_of([&] { LandmarkPredictor{cut}; }).find("ends inside the trees"), std::string::npos);
+  const std::string header = [] {
+    std::ostringstream out;
+    dlib::serialize(1, out);
+    dlib::matrix<float, 0, 1> initial(136);
+    initial = 0.5f;
+    dlib::serialize(initial, out);
+    dlib::serialize(static_cast<unsigned long>(1) << 40, out);  // levels
+    return out.str();
+  }();
+  const std::filesystem::path huge = test::tmp_dir() / "huge.dat";
+  std::ofstream(huge, std::ios::binary) << header;
+  EXPECT_NE(test::error_of([&] { LandmarkPredictor{huge}; }).find("a count larger than the file"), std::string::npos);
+}
+
+TEST(Dlib, TheModelsFloatsAreReadAsDlibReadsThem) {
+  // fxr reads the trees' bytes itself (0.73 s of dlib's deserialiser at
+  // every start): a leaf holding floats of every magnitude dlib writes
+  // (zero, subnormal, tiny, large, both signs) must move the points exactly
+  // as dlib's own reading of the same file does.
+  dlib::matrix<float, 0, 1> initial(136);
+  Rng rng(5);
+  for (long i = 0; i < 136; ++i) initial(i) = static_cast<float>(rng.uniform(0.2, 0.8));
+  dlib::matrix<float, 0, 1> leaf(136);
+  for (long i = 0; i < 136; ++i) {
+    const double magnitude = std::pow(10.0, rng.uniform(-44, 1));
+    leaf(i) = static_cast<float>(i % 2 ? -magnitude : magnitude);
+  }
+  leaf(0) = 0.0f;
+  leaf(1) = 1e-40f;  // subnormal
+  leaf(2) = -3.5e-39f;
+  dlib::impl::regression_tree tree;
+  tree.splits.push_back({0, 1, 0.25f});
+  tree.leaf_values.assign(2, leaf);  // either way the walk goes, the same leaf
+  const std::vector<std::vector<dlib::impl::regression_tree>> forests{{tree, tree}};
+  const std::vector<std::vector<unsigned long>> anchors{{0, 1}};
+  const std::vector<std::vector<dlib::vector<float, 2>>> deltas{{dlib::vector<float, 2>(0, 0), dlib::vector<float, 2>(0.1f, 0)}};
+  std::ostringstream out;
+  dlib::serialize(1, out);
+  dlib::serialize(initial, out);
+  dlib::serialize(forests, out);
+  dlib::serialize(anchors, out);
+  dlib::serialize(deltas, out);
+  const std::filesystem::path file = test::tmp_dir() / "floats.dat";
+  std::ofstream(file, std::ios::binary) << out.str();
+  // dlib's reading of the leaves: the initial shape plus both trees' leaf.
+  std::vector<std::vector<dlib::impl::regression_tree>> theirs;
+  {
+    std::istringstream in(out.str());
+    int version = 0;
+    dlib::matrix<float, 0, 1> init;
+    dlib::deserialize(version, in);
+    dlib::deserialize(init, in);
+    dlib::deserialize(theirs, in);
+  }
+  dlib::matrix<float, 0, 1> shape = initial;
+  for (const auto& t : theirs[0]) shape += t.leaf_values[0];
+  const Image img(120, 100, 128);
+  const FaceBox box{10, 12, 90, 95, 1};
+  const Points68 ours = LandmarkPredictor(file).predict(img, box);
+  const dlib::point_transform_affine to_image =
+      dlib::impl::unnormalizing_tform(dlib::rectangle(10, 12, 90, 95));
+  for (unsigned i = 0; i < 68; ++i) {
+    const dlib::dpoint p = to_image(dlib::impl::location(shape, i));
+    EXPECT_EQ(ours[i].x(), static_cast<float>(p.x())) << "point " << i;
+    EXPECT_EQ(ours[i].y(), static_cast<float>(p.y())) << "point " << i;
+  }
 }
 
 }  // namespace

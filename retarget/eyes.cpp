@@ -294,6 +294,16 @@ EyeModule::Reading EyeModule::read(const Image& img, const face::Points68& p, co
     r.gaze = gaze_.update(r.offset, r.blink);
     r.open_gaze = gaze_.peek(r.offset);
     r.keep = gaze_kept(r.blink);
+    // The upper lid follows a look down (lid_follows_down): an eye as open as
+    // its open centre or wider is not looking down, whatever its iris reads.
+    // On real faces the iris finder reads lower as the eye opens wider (a
+    // narrow eye's lash line sits inside the searched area and pulls the
+    // disc up; a wide one's does not): without this, cap12's and cap13's
+    // avatars looked down at every brow raise (eyeLookDown 0.23 / 0.18
+    // there, r 0.79 / 0.77 with the raise).
+    const double lids = std::clamp((1.0 - r.openness / open) / o_.blink.lid_follows_down, 0.0, 1.0) + o_.down_margin;
+    r.open_gaze.down = std::min(r.open_gaze.down, static_cast<float>(lids));
+    r.gaze.down = std::min(r.gaze.down, static_cast<float>(r.keep * lids));
   }
   return r;
 }

@@ -155,6 +155,10 @@ class EyeModule {
     // look explained the blink away (franck's 89 blinks peaked at a median
     // 0.36, now 1.00). The smallest down over these frames is the one used. Photos: 1.
     int down_hold = 1;
+    // How far a look down may exceed what the lids show of one (the look
+    // their lowering implies, (1 - opening / open centre) / lid_follows_down):
+    // the opening's noise from frame to frame.
+    double down_margin = 0.05;
   };
   struct Reading {
     double openness = 0, blink = 0;

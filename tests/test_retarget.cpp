@@ -299,6 +299,30 @@ TEST(Blink, ALookDownExplainsALowerLidOnlyOnceItHasHeld) {
   }
 }
 
+// The upper lid follows a look down: an iris that reads low in an eye as
+// open as usual, or wider (real faces' brow raises: the finder reads lower
+// as the lash line leaves its search), is not a look down; in a lid lowered
+// as a look lowers it, it is.
+TEST(Gaze, AnIrisReadingLowIsALookDownOnlyWhereTheLidFollows) {
+  EyeModule eye(kRight, EyeModule::Options{});
+  const Points68 usual = face_with_eyes(0.3, 0.3), wide = face_with_eyes(0.36, 0.36),
+                 lowered = face_with_eyes(0.2, 0.2);  // 0.67 of open: (1 - 0.67) / 0.48, a 0.69 look down
+  for (int i = 0; i < 60; ++i) eye.read(eye_image(usual, {165, 100}, {115, 100}), usual, {});
+  const double margin = EyeModule::Options{}.down_margin;
+  // The iris a full look down (0.1 eye widths) low.
+  EXPECT_LE(eye.read(eye_image(wide, {165, 103}, {115, 103}), wide, {}).gaze.down, margin + 1e-6);
+  EXPECT_LE(eye.read(eye_image(usual, {165, 103}, {115, 103}), usual, {}).gaze.down, margin + 0.02) << "the open centre sits a little under 0.3";
+  const EyeModule::Reading down = eye.read(eye_image(lowered, {165, 103}, {115, 103}), lowered, {});
+  EXPECT_GT(down.gaze.down, 0.6);
+  EXPECT_EQ(down.blink, 0.0) << "the look explains the lowered lid";
+  // Uncapped, the same iris reads a full look down in the wide eye.
+  EyeModule::Options uncapped;
+  uncapped.down_margin = 10;
+  EyeModule plain(kRight, uncapped);
+  for (int i = 0; i < 60; ++i) plain.read(eye_image(usual, {165, 100}, {115, 100}), usual, {});
+  EXPECT_GT(plain.read(eye_image(wide, {165, 103}, {115, 103}), wide, {}).gaze.down, 0.8);
+}
+
 TEST(PostProcess, ZeroesExactlyTheSmallerWeightOfEachUnreasonablePair) {
   const Character& c = test::ict();
   const auto ra = datagen::ReasonableArray::load(FXR_CONFIGS_DIR "/reasonable.yaml", c);

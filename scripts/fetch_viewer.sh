@@ -14,7 +14,20 @@ command -v npm >/dev/null || { echo "fetch_viewer: npm is missing (Node.js 20 sh
 mkdir -p "$dest"
 if [ ! -f "$dest/node_modules/three/package.json" ] || ! grep -q "\"version\": \"$three\"" "$dest/node_modules/three/package.json" ||
    [ ! -x "$dest/node_modules/.bin/esbuild" ]; then
-  npm install --silent --no-audit --no-fund --prefix "$dest" "three@$three" "esbuild@$esbuild" >/dev/null 2>&1
+  # npm's output goes to a log; a failed install (an npm stopped half-way
+  # leaves node_modules it cannot finish) is retried once from scratch, then
+  # named with npm's own last error line.
+  log=$(mktemp)
+  install() { npm install --no-audit --no-fund --prefix "$dest" "three@$three" "esbuild@$esbuild" >"$log" 2>&1; }
+  if ! install; then
+    rm -rf "$dest/node_modules" "$dest/package.json" "$dest/package-lock.json"
+    if ! install; then
+      echo "fetch_viewer: npm install of three@$three and esbuild@$esbuild failed: $(grep -m1 -i 'err' "$log" || tail -n1 "$log")" >&2
+      rm -f "$log"
+      exit 1
+    fi
+  fi
+  rm -f "$log"
 fi
 NODE_PATH=$PWD/$dest/node_modules "$dest/node_modules/.bin/esbuild" view/page/viewer.js --bundle --format=iife \
   --minify --legal-comments=eof --log-level=warning --outfile="$dest/viewer.js.tmp"

@@ -145,8 +145,11 @@ struct LandmarkPredictor::Impl {
     };
     const auto signed_int = [&](size_t most) {
       const unsigned char c = byte();
-      const auto v = static_cast<int64_t>(magnitude(c & 0x0F, most));
-      return (c & 0x80) ? -v : v;
+      const uint64_t v = magnitude(c & 0x0F, most);
+      if (v > static_cast<uint64_t>(std::numeric_limits<int64_t>::max())) {
+        throw dlib::serialization_error("an integer out of range");
+      }
+      return (c & 0x80) ? -static_cast<int64_t>(v) : static_cast<int64_t>(v);
     };
     const auto real = [&]() -> float {
       if (at < bytes.size() && (static_cast<unsigned char>(bytes[at]) & 0x70) != 0) {
@@ -183,7 +186,7 @@ struct LandmarkPredictor::Impl {
         if (unsigned_int() != splits + 1) throw dlib::serialization_error("a tree is not full");
         for (uint64_t i = 0; i <= splits; ++i) {
           const int64_t rows = signed_int(8), columns = signed_int(8);
-          if (std::abs(rows) * std::abs(columns) != static_cast<int64_t>(kDims)) {
+          if (std::abs(rows) != static_cast<int64_t>(kDims) || std::abs(columns) != 1) {
             throw dlib::serialization_error("a leaf is not 68 points");
           }
           for (size_t j = 0; j < kDims; ++j) level.leaves.push_back(real());

@@ -340,6 +340,26 @@ TEST(Dlib, MissingOrWrongModelIsAClearError) {
   EXPECT_FALSE(det.detect(Image(200, 200, 128)));
 }
 
+namespace {
+// A landmark model in dlib's own format: one level of `trees`, reading two
+// features (anchored at the first two points).
+std::filesystem::path one_level_model(const dlib::matrix<float, 0, 1>& initial,
+                                      const std::vector<dlib::impl::regression_tree>& trees, const std::string& name) {
+  const std::vector<std::vector<dlib::impl::regression_tree>> forests{trees};
+  const std::vector<std::vector<unsigned long>> anchors{{0, 1}};
+  const std::vector<std::vector<dlib::vector<float, 2>>> deltas{{dlib::vector<float, 2>(0, 0), dlib::vector<float, 2>(0.1f, 0)}};
+  std::ostringstream out;
+  dlib::serialize(1, out);
+  dlib::serialize(initial, out);
+  dlib::serialize(forests, out);
+  dlib::serialize(anchors, out);
+  dlib::serialize(deltas, out);
+  const std::filesystem::path file = test::tmp_dir() / name;
+  std::ofstream(file, std::ios::binary) << out.str();
+  return file;
+}
+}  // namespace
+
 TEST(Dlib, AModelWhoseTreesDoNotFitIsNamedNotWalked) {
   // dlib's own format with one level of one tree: the predictor walks its
   // trees without bounds checks, so a split reading a feature the level does
@@ -351,18 +371,7 @@ TEST(Dlib, AModelWhoseTreesDoNotFitIsNamedNotWalked) {
     tree.splits.push_back({0, feature, 0.0f});
     tree.leaf_values.assign(2, dlib::matrix<float, 0, 1>(leaf_size));
     for (auto& v : tree.leaf_values) v = 0.0f;
-    const std::vector<std::vector<dlib::impl::regression_tree>> forests{{tree}};
-    const std::vector<std::vector<unsigned long>> anchors{{0, 1}};
-    const std::vector<std::vector<dlib::vector<float, 2>>> deltas{{dlib::vector<float, 2>(0, 0), dlib::vector<float, 2>(0.1f, 0)}};
-    std::ostringstream out;
-    dlib::serialize(1, out);
-    dlib::serialize(initial, out);
-    dlib::serialize(forests, out);
-    dlib::serialize(anchors, out);
-    dlib::serialize(deltas, out);
-    const std::filesystem::path file = test::tmp_dir() / "model.dat";
-    std::ofstream(file, std::ios::binary) << out.str();
-    return file;
+    return one_level_model(initial, {tree}, "model.dat");
   };
   EXPECT_NO_THROW(LandmarkPredictor(model(1, 136)));
   EXPECT_NE(test::error_of([&] { LandmarkPredictor(model(2, 136)); }).find("a split's feature is out of range"),
@@ -410,21 +419,11 @@ TEST(Dlib, TheModelsFloatsAreReadAsDlibReadsThem) {
   dlib::impl::regression_tree tree;
   tree.splits.push_back({0, 1, 0.25f});
   tree.leaf_values.assign(2, leaf);  // either way the walk goes, the same leaf
-  const std::vector<std::vector<dlib::impl::regression_tree>> forests{{tree, tree}};
-  const std::vector<std::vector<unsigned long>> anchors{{0, 1}};
-  const std::vector<std::vector<dlib::vector<float, 2>>> deltas{{dlib::vector<float, 2>(0, 0), dlib::vector<float, 2>(0.1f, 0)}};
-  std::ostringstream out;
-  dlib::serialize(1, out);
-  dlib::serialize(initial, out);
-  dlib::serialize(forests, out);
-  dlib::serialize(anchors, out);
-  dlib::serialize(deltas, out);
-  const std::filesystem::path file = test::tmp_dir() / "floats.dat";
-  std::ofstream(file, std::ios::binary) << out.str();
+  const std::filesystem::path file = one_level_model(initial, {tree, tree}, "floats.dat");
   // dlib's reading of the leaves: the initial shape plus both trees' leaf.
   std::vector<std::vector<dlib::impl::regression_tree>> theirs;
   {
-    std::istringstream in(out.str());
+    std::ifstream in(file, std::ios::binary);
     int version = 0;
     dlib::matrix<float, 0, 1> init;
     dlib::deserialize(version, in);

@@ -67,7 +67,8 @@ double BlinkCalibrator::update(double o) {
     n_open_ = 1;
   } else if (std::abs(o - open_) <= std::abs(o - closed_)) {
     n_open_ = std::min(n_open_ + 1, o_.window);
-    open_ += (o - open_) / n_open_;
+    const bool wide = n_open_ >= o_.settle && o > (1 + o_.wide) * open_;
+    open_ += (o - open_) / (wide ? o_.window : n_open_);
   } else {
     n_closed_ = std::min(n_closed_ + 1, o_.window);
     closed_ += (o - closed_) / n_closed_;

@@ -62,6 +62,27 @@ TEST(Blink, OpennessIsTheEyeAspectRatio) {
 // A known pattern (blinks of both eyes, a wink of the left) on actors with
 // wide and with narrow eyes: after calibration the blinks come back, and a
 // narrow open eye does not read as half closed.
+// Eyes opened wide for seconds (brows up, cap13's first 4 s) are not the
+// actor's natural opening: they must not lift the open centre so far that
+// the eye, open as usual again, reads half shut; a blink still reads in full.
+TEST(Blink, AWideEyedStretchDoesNotMakeTheUsualOpeningReadAsABlink) {
+  auto run = [](const BlinkCalibrator::Options& o) {
+    BlinkCalibrator eye(o);
+    for (int f = 0; f < 30; ++f) eye.update(0.3);
+    for (int f = 0; f < 10; ++f) eye.update(0.2);   // a slow blink: the closed centre
+    for (int f = 0; f < 120; ++f) eye.update(0.4);  // wide open
+    double usual = 0;
+    for (int f = 0; f < 10; ++f) usual = std::max(usual, eye.update(0.3));
+    return std::pair{usual, eye.update(0.12)};
+  };
+  const auto [usual, blink] = run({});
+  EXPECT_LT(usual, 0.02);
+  EXPECT_GT(blink, 0.9);
+  BlinkCalibrator::Options averaged;
+  averaged.wide = 10;  // every open frame at full weight, as before
+  EXPECT_GT(run(averaged).first, 0.2) << "averaged in, the wide stretch made the usual opening a quarter blink";
+}
+
 TEST(Blink, CalibrationGivesTheBlinksBackPerEyeForWideAndNarrowEyes) {
   for (const double open : {0.32, 0.2}) {
     BlinkCalibrator left, right;

@@ -8,7 +8,6 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
-#include <sstream>
 #include <string>
 
 #include "core/error.hpp"
@@ -94,9 +93,14 @@ std::string read_file(const std::filesystem::path& path) {
   require_file(path);
   std::ifstream in(path, std::ios::binary);
   if (!in) throw Error(path.string() + ": cannot open for reading");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return std::move(ss).str();
+  // One read of the whole file (the landmark model is 100 MB; a stream
+  // copied through a growing buffer costs a copy per doubling).
+  std::error_code ec;
+  const auto size = std::filesystem::file_size(path, ec);
+  if (ec) throw Error(path.string() + ": cannot read its size (" + ec.message() + ")");
+  std::string bytes(static_cast<size_t>(size), '\0');
+  if (!in.read(bytes.data(), static_cast<std::streamsize>(bytes.size()))) throw Error(path.string() + ": cannot read it");
+  return bytes;
 }
 
 }  // namespace fxr

@@ -7,10 +7,10 @@
 #include <bit>
 #include <cmath>
 #include <cstdint>
-#include <fstream>
 #include <limits>
 #include <sstream>
 
+#include "core/atomic_file.hpp"
 #include "core/error.hpp"
 
 // dlib's generic image interface over fxr::Image (read-only, no copy).
@@ -224,14 +224,7 @@ LandmarkPredictor::LandmarkPredictor(const std::filesystem::path& model) : impl_
     throw Error(model.string() + ": no such landmark model (install libdlib-data)");
   }
   try {
-    std::string bytes;
-    {
-      std::ifstream file(model, std::ios::binary);
-      bytes.resize(static_cast<size_t>(std::filesystem::file_size(model)));
-      if (!file.read(bytes.data(), static_cast<std::streamsize>(bytes.size()))) {
-        throw dlib::serialization_error("cannot read it");
-      }
-    }
+    std::string bytes = read_file(model);
     // dlib::shape_predictor's serialisation, version 1, field by field.
     MemoryStream buffer(bytes);
     std::istream in(&buffer);

@@ -1,12 +1,13 @@
 # The image modules' training set (fxr train-module): renders with the
 # detector's landmarks, as configs/datagen.yaml makes them, plus grey crops of
 # the cheeks and the nose cut by those landmarks exactly as retarget cuts a
-# video frame's, and half the samples starting from a puff or a sneer (at a
-# uniform weight) so that each is common enough to learn. Keys not given take
-# configs/datagen.yaml's defaults.
-#   fxr datagen --config configs/modules.yaml -o data/crops.h5   (~10k, ~2 min on 2 cores)
+# video frame's. Most samples start from a puff or a sneer (at a uniform
+# weight) so that each is common enough to learn; a quarter are a smile's or a
+# lip press's shapes drawn together, what a puff or a sneer must not be read
+# from. Keys not given take configs/datagen.yaml's defaults.
+#   fxr datagen --config configs/modules.yaml -o data/crops.h5   (~12k, ~2.5 min on 2 cores)
 
-count: 10000
+count: 12000
 seed: 3
 landmarks: detector
 crops: cheeks,nose       # eyes, cheeks, nose (any of them; eyes and cheeks: both sides)
@@ -15,5 +16,16 @@ crop_size: 48            # pixels a side
 expression:
   reasonable: reasonable.yaml
   boost: cheekPuffLeft,cheekPuffRight,noseSneerLeft,noseSneerRight
-  boost_fraction: 0.5    # samples that start from one of boost's targets
-  neutral_fraction: 0.3  # of the others, with no active target: a resting face must read 0
+  boost_fraction: 0.6    # of the samples not drawn from a set: start from one of boost's targets
+  neutral_fraction: 0.4  # of the others, with no active target: a resting face must read 0
+  # A broad smile bares the upper teeth below the nose, as ICT's sneer does,
+  # and a laugh lifts the cheeks; pressed lips bulge them. With these seldom in
+  # the set the modules learnt the teeth and the bulge: cap12's broad smile
+  # read noseSneerRight 0.39 (its mean 0.27 where the smile is above 0.3), and
+  # ICT's own mouthPress, head tilted 15 degrees, cheekPuff 0.6. Drawn as sets
+  # (a smile's corners with the cheeks, with and without the jaw open; with
+  # the upper lips and the jaw open; the upper lips alone; the lips pressed),
+  # they leave the modules the nose and the cheek to read (docs/modules.md).
+  together: mouthSmileLeft+mouthSmileRight+cheekSquintLeft+cheekSquintRight+jawOpen,mouthSmileLeft+mouthSmileRight+cheekSquintLeft+cheekSquintRight,mouthUpperUpLeft+mouthUpperUpRight+mouthSmileLeft+mouthSmileRight+jawOpen,mouthUpperUpLeft+mouthUpperUpRight,mouthPressLeft+mouthPressRight
+  together_fraction: 0.25
+  together_spread: 0.4

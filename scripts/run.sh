@@ -6,7 +6,7 @@
 # fitted), train the `full` network on the projected landmarks mapped into
 # the detector's conventions (~2.5 min; the source that reads real footage
 # best: docs/training.md, "Landmark sources"), the image modules for cheek
-# puff and nose sneer on 10k rendered crops (~9 min), retarget the sample video
+# puff and nose sneer on 12k rendered crops (~10 min), retarget the sample video
 # with a preview (~1 min), and write the viewer page runs/full/view (three.js, offline).
 # Interrupted? Run it again: datagen and training resume.
 #   ICT source: $FXR_ICT (default ../shared/assets/ict-facekit.tar.xz, or pass a
@@ -31,7 +31,7 @@ $fxr render --character "$character" --sheet --size 256 -o data/sheet.png
 $fxr train --data data/ds_projected.h5 --config configs/train.yaml --landmarks mapped --conventions data/conventions.json \
   --out runs/full --character "$character" --resume
 # The image modules for what the landmarks miss (cheek puff, nose sneer):
-# 10k renders with crops, two small CNNs beside the network (docs/modules.md).
+# 12k renders with crops, two small CNNs beside the network (docs/modules.md).
 [ -f data/crops.h5 ] || $fxr datagen --config configs/modules.yaml --character "$character" -o data/crops.h5 --resume
 # The puff trains 40 epochs: its validation loss still falls at 20 (test
 # split R2 0.50 / 0.58 -> 0.55 / 0.66, and quieter on real faces at rest).

@@ -39,7 +39,21 @@ echo "ok: the same seed gives the same module file"
 /usr/bin/python3 - "$work" <<'PY' || fail "crops file"
 import sys, h5py, numpy as np
 w = sys.argv[1]
-c = h5py.File(f"{w}/crops.h5")["crops"][:, 2].astype(np.float64)  # nose
+f = h5py.File(f"{w}/crops.h5")
+# configs/modules.yaml's draw: a quarter of the samples come from its five
+# sets, three of them smiles (both corners with both cheeks or both upper-lip
+# raisers), one the lips pressed; most of the rest start from a puff or a sneer.
+names = list(f.attrs["blendshape_names"])
+on = f["weights"][()] > 0
+both = lambda a: on[:, names.index(a + "Left")] & on[:, names.index(a + "Right")]
+smile_set = both("mouthSmile") & (both("cheekSquint") | both("mouthUpperUp"))
+pressed = both("mouthPress")
+boosted = on[:, [names.index(n) for n in ("cheekPuffLeft", "cheekPuffRight", "noseSneerLeft", "noseSneerRight")]].any(1)
+print(f"ok: crops set: {smile_set.mean():.2f} smile sets, {pressed.mean():.2f} pressed lips, "
+      f"{boosted.mean():.2f} with a puff or a sneer")
+assert 0.08 < smile_set.mean() < 0.25 and 0.02 < pressed.mean() < 0.1 and boosted.mean() > 0.4, \
+    (smile_set.mean(), pressed.mean(), boosted.mean())
+c = f["crops"][:, 2].astype(np.float64)  # nose
 m = c.mean(axis=(1, 2), keepdims=True)
 s = np.maximum(1.0, c.std(axis=(1, 2), keepdims=True))
 ((c - m) / s).astype("<f4")[:, None].tofile(f"{w}/nose.f32")

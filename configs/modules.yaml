@@ -22,7 +22,7 @@ expression:
   # and a laugh lifts the cheeks; pressed lips bulge them. With these seldom in
   # the set the modules learnt the teeth and the bulge: cap12's broad smile
   # read noseSneerRight 0.39 (its mean 0.27 where the smile is above 0.3), and
-  # ICT's own mouthPress, head tilted 15 degrees, cheekPuff 0.6. Drawn as sets
+  # ICT's own mouthPress, head pitched 15 degrees, cheekPuff 0.6. Drawn as sets
   # (a smile's corners with the cheeks, with and without the jaw open; with
   # the upper lips and the jaw open; the upper lips alone; the lips pressed),
   # they leave the modules the nose and the cheek to read (docs/modules.md).

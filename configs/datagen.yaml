@@ -36,8 +36,9 @@ expression:
   # raise lifts the brows' inner and outer parts on both sides, where one draw at
   # a time makes "outer alone" the network's reading of a whole brow rising
   # (cap12's browInnerUp std 0.02 against 0.05-0.07 with this set; docs/datasets.md).
-  # Comma-separated sets of '+'-joined names; names the character lacks are left out
-  # with a warning.
+  # Comma-separated sets of '+'-joined names (blanks and line breaks around them
+  # are ignored: `together: >-` may fold a long list over lines); names the
+  # character lacks are left out with a warning.
   together: browInnerUpLeft+browInnerUpRight+browOuterUpLeft+browOuterUpRight
   together_fraction: 0.25           # samples drawn from a set (0: none)
   together_spread: 0.4              # each member: the set's weight times U(spread, 1)

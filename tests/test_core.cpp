@@ -19,6 +19,7 @@
 #include "core/parallel.hpp"
 #include "core/random.hpp"
 #include "core/resources.hpp"
+#include "core/text.hpp"
 #include "core/yaml_util.hpp"
 #include "test_util.hpp"
 
@@ -52,6 +53,17 @@ TEST(CharacterRecord, NamesTheFileByNameAndHashAndIsFoundOnlyWithTheSameBytes) {
   EXPECT_EQ(locate_character(record, {root / "a", root / "b", root / "c"}), root / "c" / "me.glb");
   EXPECT_EQ(locate_character(record, {root / "a", root / "b"}), std::nullopt);
   EXPECT_EQ(locate_character("me.glb", {root / "c"}), std::nullopt);  // no hash: nothing to match
+}
+
+// Lists from flags and configs: items without the blanks around them, empty
+// ones dropped, so a YAML value folded over lines names the same targets.
+TEST(Text, ListItemsAreTrimmedAndEmptyOnesDropped) {
+  EXPECT_EQ(split_commas("a,b"), (std::vector<std::string>{"a", "b"}));
+  EXPECT_EQ(split_commas(" a , b\n,\tc+d ,, \n"), (std::vector<std::string>{"a", "b", "c+d"}));
+  EXPECT_EQ(split_on(" x + y+z ", '+'), (std::vector<std::string>{"x", "y", "z"}));
+  EXPECT_EQ(split_commas("in side"), (std::vector<std::string>{"in side"})) << "inner blanks are the item's";
+  EXPECT_TRUE(split_commas("").empty());
+  EXPECT_TRUE(split_commas(" , \n ,").empty());
 }
 
 TEST(Rng, SameSeedSameStreamSameDraws) {

@@ -33,8 +33,9 @@ $fxr train --data data/ds_projected.h5 --config configs/train.yaml --landmarks m
 # The image modules for what the landmarks miss (cheek puff, nose sneer):
 # 12k renders with crops, two small CNNs beside the network (docs/modules.md).
 [ -f data/crops.h5 ] || $fxr datagen --config configs/modules.yaml --character "$character" -o data/crops.h5 --resume
-# The puff trains 40 epochs: its validation loss still falls at 20 (test
-# split R2 0.50 / 0.58 -> 0.55 / 0.66, and quieter on real faces at rest).
+# The puff trains 40 epochs: its validation loss still falls at 20 (on the
+# 10k set before the smile sets, test split R2 0.50 / 0.58 -> 0.55 / 0.66 and
+# quieter at rest; on today's, R2 about even and cap12's largest 0.42 -> 0.36).
 declare -A epochs=([puff]=40 [sneer]=20)
 for module in puff sneer; do
   [ -f runs/full/module_$module.onnx ] || $fxr train-module --data data/crops.h5 --module $module --model runs/full \

@@ -97,8 +97,9 @@ struct PipelineArgs {
     c->add_option("--refine", refine,
                   "map: the network's weights refined by a fit of the character's landmark model to each frame, "
                   "pulled towards them, against the actor's neutral learnt from the quiet frames (expressions at "
-                  "the actor's size), less what those frames read (--no-rest-offset keeps it) | none: the plain "
-                  "network. Photos are read by the network alone")
+                  "the actor's size), less what those frames read (--no-rest-offset keeps it), a jawOpen sealed by mouthClose read as "
+                  "the smaller jaw that parts the lips as far | none: the plain network. Photos are read by the "
+                  "network alone, the jaw folded as with map")
         ->capture_default_str()
         ->check(CLI::IsMember({"map", "none"}));
     c->add_option("--refine-strength", refine_strength,
@@ -143,6 +144,7 @@ struct PipelineArgs {
       o.refine = retarget::RefineOptions{};
       o.refine->strength = refine_strength;
       o.refine->rest_offset = !no_rest_offset;
+      o.fold_mouth_close = true;
     }
     return o;
   }

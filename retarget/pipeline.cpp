@@ -171,6 +171,7 @@ struct Retargeter::Impl {
   face::Model68 model68;
   datagen::ReasonableArray reasonable;
   std::optional<Refiner> refiner;
+  std::optional<MouthCloseFold> fold;
   Ema ema, pose_ema;
   BrowHold brow_hold;
   std::array<EyeModule, 2> eyes, photo_eyes;  // [kLeft], [kRight]
@@ -225,6 +226,7 @@ struct Retargeter::Impl {
       return false;
     };
     if (opt.refine) refiner.emplace(c, names, refine_conventions(m.conventions_file(), "the model"), *opt.refine);
+    if (opt.fold_mouth_close) fold = MouthCloseFold::make(c, names);
     for (const auto& [name, file] : opt.image_modules) {
       train::ImageModule module(file, name, m.character_record(), "--" + name + (name == "eyes" ? " geometric" : " network"));
       std::vector<size_t> targets;
@@ -324,7 +326,8 @@ struct Retargeter::Impl {
     const auto pose = face::estimate_pose(r.landmarks, model68, {f, centre.x(), centre.y()});
     // A photo has no rest frames to learn its face's neutral from, and read
     // alone the fit takes identity for expression (refine.hpp): the network's
-    // reading stands.
+    // reading stands, its jaw sealed by mouthClose folded as a video's is.
+    if (fold) fold->apply(r.weights);
     if (refiner && !photo) r.quiet = refiner->refine(aligned, pose.value_or(render::Pose{}), r.weights, true);
 
     // The image modules read their targets from this frame's crops, cut by

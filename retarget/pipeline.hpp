@@ -80,6 +80,10 @@ struct RetargetOptions {
   // model (refine.hpp), for sequences (photos are read by the network
   // alone); nullopt: the plain network (--refine none).
   std::optional<RefineOptions> refine;
+  // jawOpen sealed by mouthClose read as the smaller jaw (MouthCloseFold,
+  // refine.hpp): set with --refine map, kept for photos, which it does not
+  // refine; false keeps the network's pair (--refine none).
+  bool fold_mouth_close = false;
   bool conjugate_gaze = true;  // one gaze for both eyes (eyes.hpp's conjugate_gaze)
   double detect_scale = 0;  // full-frame detector scale; 0: 1, or 0.5 above 800 px wide
   int verify_every = 30;    // frames between detector checks that the tracked face is there

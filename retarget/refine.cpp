@@ -12,6 +12,19 @@
 namespace fxr::retarget {
 namespace {
 constexpr double kHeld = 1e9;  // a pull that keeps the network's weight
+
+// How far target k opens the inner lips at weight 1: the mean over the three
+// inner-lip pairs (61-67, 62-66, 63-65) of the upper point's rise less the
+// lower's, in the mesh's units (+Y up).
+double inner_lip_opening(const Character& c, size_t k) {
+  const SparseTarget& t = c.targets[k];
+  auto dy = [&](size_t landmark) {
+    const uint32_t v = c.landmarks[landmark];
+    const auto it = std::lower_bound(t.indices.begin(), t.indices.end(), v);
+    return it != t.indices.end() && *it == v ? static_cast<double>(t.deltas[size_t(it - t.indices.begin())].y()) : 0.0;
+  };
+  return (dy(61) - dy(67) + dy(62) - dy(66) + dy(63) - dy(65)) / 3.0;
+}
 }
 
 Refiner::Refiner(const Character& character, const std::vector<std::string>& names, train::Conventions conventions,
@@ -95,6 +108,26 @@ bool Refiner::refine(const float* aligned, const render::Pose& pose, std::vector
     }
   }
   return quiet;
+}
+
+std::optional<MouthCloseFold> MouthCloseFold::make(const Character& character, const std::vector<std::string>& names) {
+  const auto jaw = index_of(names, "jawOpen"), close = index_of(names, "mouthClose");
+  if (!jaw || !close) return std::nullopt;
+  const std::vector<size_t> t = target_indices(character, {"jawOpen", "mouthClose"});
+  const double open = inner_lip_opening(character, t[0]), shut = inner_lip_opening(character, t[1]);
+  if (!(open > 0 && shut < 0)) return std::nullopt;
+  MouthCloseFold f;
+  f.jaw_ = *jaw;
+  f.close_ = *close;
+  f.close_per_jaw_ = -shut / open;
+  return f;
+}
+
+void MouthCloseFold::apply(std::vector<float>& weights) const {
+  float& jaw = weights[jaw_];
+  float& close = weights[close_];
+  jaw = std::max(0.0f, jaw - static_cast<float>(close_per_jaw_) * close);
+  close = 0;
 }
 
 double off_rest(double w, double rest_sum, double quiet_frames, const RefineOptions& o) {

@@ -11,6 +11,7 @@
 // not see (gaze, squints) stay where the network put them; the pull keeps a
 // face at rest near the network's quiet reading.
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -84,6 +85,28 @@ class Refiner {
   // Sum over the quiet frames of the refined weights (model order).
   std::vector<double> rest_sum_;
   double quiet_ = 0;
+};
+
+// jawOpen with mouthClose read as the smaller jawOpen that parts the inner
+// lips as far, on the character's own lip points: jaw - k * close, close 0.
+// ICT's mouthClose is a corrective that seals an open jaw's lips. On real
+// faces the network reads an open smile's parted lips as a wide jaw sealed by
+// it (franck's laughs: jawOpen 0.9 with mouthClose 0.5, the avatar's chin far
+// below his, its mouth a small 'o'; his chin hardly drops), and the
+// refinement holds jawOpen, so the pair stood. Folded, the jaw follows the
+// lip gap closer (franck r 0.94 -> 0.97) and the chin stays up: docs/evaluation.md.
+class MouthCloseFold {
+ public:
+  // nullopt when the model lacks jawOpen or mouthClose, or the character's
+  // mouthClose does not close the lips jawOpen opens.
+  static std::optional<MouthCloseFold> make(const Character& character, const std::vector<std::string>& names);
+  // weights: the model's order.
+  void apply(std::vector<float>& weights) const;
+  double close_per_jaw() const { return close_per_jaw_; }
+
+ private:
+  size_t jaw_ = 0, close_ = 0;
+  double close_per_jaw_ = 0;  // the jawOpen one unit of mouthClose undoes
 };
 
 // The run's conventions for refinement: `run/conventions.json` as model.json

@@ -19,6 +19,7 @@
 #include "train/network.hpp"
 #include "train/run_meta.hpp"
 #include "train/trainer.hpp"
+#include "retarget/pipeline.hpp"
 #include "retarget/refine.hpp"
 
 namespace fxr::train {
@@ -977,6 +978,56 @@ TEST(Refine, LearnsTheActorsNeutralAndRestoresTheSize) {
   EXPECT_NEAR(wide[jaw], (0.82 - rest_jaw) / (1 - rest_jaw), 1e-4);
   EXPECT_NE(error_of([&] { retarget::Refiner(c, names, conv, {0.0, 5, 0.15, 0.3, 0.03, 25}); }).find("--refine-strength"),
             std::string::npos);
+}
+
+// ICT's mouthClose seals an open jaw's lips. The fold reads a jawOpen sealed
+// by it as the smaller jawOpen alone that parts the inner lips as far: on
+// the character's projected points the lip gap stays, the chin rises, and a
+// model without mouthClose is left as it is.
+TEST(Refine, MouthCloseFoldKeepsTheLipGapWithTheSmallerJaw) {
+  const Character& c = test::ict();
+  std::vector<std::string> names;
+  for (const auto& target : c.targets) names.push_back(target.name);
+  const auto fold = retarget::MouthCloseFold::make(c, names);
+  ASSERT_TRUE(fold.has_value());
+  // ICT's mouthClose undoes more of the gap than the same jawOpen opens.
+  EXPECT_GT(fold->close_per_jaw(), 1.0);
+  EXPECT_LT(fold->close_per_jaw(), 2.0);
+  const size_t jaw = *c.find_target("jawOpen"), close = *c.find_target("mouthClose");
+  const size_t smile = *c.find_target("mouthSmileLeft");
+  std::vector<float> w(names.size(), 0.0f);
+  w[jaw] = 0.8f;
+  w[close] = 0.3f;
+  w[smile] = 0.5f;
+  std::vector<float> folded = w;
+  fold->apply(folded);
+  EXPECT_FLOAT_EQ(folded[close], 0.0f);
+  EXPECT_NEAR(folded[jaw], 0.8 - fold->close_per_jaw() * 0.3, 1e-6);
+  EXPECT_FLOAT_EQ(folded[smile], 0.5f);  // nothing else moves
+  render::RenderConfig rc;
+  rc.threads = 1;
+  render::FaceRenderer r(c, rc);
+  auto points = [&](const std::vector<float>& v) {
+    return r.project_landmarks(sparse_weights(v.data(), v.size()), render::Pose{}).points;
+  };
+  const face::Points68 before = points(w), after = points(folded), rest = points(std::vector<float>(names.size(), 0));
+  const double gap = retarget::lip_gap(before), gap0 = retarget::lip_gap(rest);
+  std::printf("fold: jaw 0.8 + close 0.3 -> jaw %.3f; lip gap %.4f -> %.4f (rest %.4f); chin y %.1f -> %.1f px\n",
+              static_cast<double>(folded[jaw]), gap, retarget::lip_gap(after), gap0,
+              static_cast<double>(before[8].y()), static_cast<double>(after[8].y()));
+  EXPECT_GT(gap, gap0 + 0.05);  // the lips are parted
+  EXPECT_NEAR(retarget::lip_gap(after), gap, 0.05 * (gap - gap0));
+  EXPECT_LT(after[8].y(), before[8].y() - 2.0f);  // the chin higher in the image
+  // A sealed jaw smaller than the seal's share: closed lips, no jaw.
+  std::vector<float> shut(names.size(), 0.0f);
+  shut[jaw] = 0.2f;
+  shut[close] = 0.3f;
+  fold->apply(shut);
+  EXPECT_FLOAT_EQ(shut[jaw], 0.0f);
+  EXPECT_FLOAT_EQ(shut[close], 0.0f);
+  std::vector<std::string> without = names;
+  without.erase(without.begin() + static_cast<std::ptrdiff_t>(close));
+  EXPECT_FALSE(retarget::MouthCloseFold::make(c, without).has_value());
 }
 
 TEST(Trainer, BadInputGetsOneClearLine) {

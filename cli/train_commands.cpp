@@ -66,7 +66,7 @@ struct TrainArgs : CommonArgs {
 };
 
 struct PredictArgs {
-  std::string model, data, out, split = "all", reasonable = "configs/reasonable.yaml";
+  std::string model, data, out, split = "all", reasonable = "configs/reasonable.yaml", landmarks = "dataset";
   bool postprocess = false;
   size_t batch = 1024;
 };
@@ -160,12 +160,22 @@ void run_predict(const PredictArgs& a) {
     if (samples.empty()) throw Error(a.model + ": the run has no '" + a.split + "' split");
     if (samples.back() >= d.count) throw Error(a.data + ": fewer samples than the run's split (another dataset?)");
   }
+  if (a.landmarks == "run" && onnx) {
+    throw Error("--landmarks run needs a run directory (an .onnx file does not record its landmark source)");
+  }
   std::vector<float> x(samples.size() * kLandmarkFloats), truth(samples.size() * d.targets);
   std::vector<uint32_t> index;
   for (size_t s = 0; s < samples.size(); ++s) {
     std::copy_n(&d.landmarks[samples[s] * kLandmarkFloats], kLandmarkFloats, &x[s * kLandmarkFloats]);
     std::copy_n(&d.weights[samples[s] * d.targets], d.targets, &truth[s * d.targets]);
     index.push_back(static_cast<uint32_t>(samples[s]));
+  }
+  if (a.landmarks == "run") {
+    try {
+      x = m->inputs(d, samples);
+    } catch (const Error& e) {
+      throw Error(a.data + ": " + e.what());
+    }
   }
   std::vector<float> pred = onnx ? om->predict(x.data(), samples.size(), a.batch) : m->predict(x.data(), samples.size());
   if (a.postprocess) {  // the C++ Reasonable-Array zeroing, per sample
@@ -280,6 +290,13 @@ TrainCommands::TrainCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
   pr->add_option("--split", a.predict.split, "all | train | val | test (the run's split)")
       ->capture_default_str()
       ->check(CLI::IsMember({"all", "train", "val", "test"}));
+  pr->add_option("--landmarks", a.predict.landmarks,
+                 "dataset: the file's /landmarks as they are (a detector dataset: dlib on the renders, as a video is "
+                 "read) | run: as the run's trainer scored its test split (its landmark source: projected, or mapped "
+                 "through its conventions with the same seeded noise), so runs trained on other sets are compared "
+                 "on one")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"dataset", "run"}));
   pr->add_flag("--postprocess", a.predict.postprocess,
                "Zero the smaller weight of each active pair the Reasonable Array forbids");
   pr->add_option("--reasonable", a.predict.reasonable, "Reasonable Array for --postprocess (" + resource_search_text() + ")")->capture_default_str();

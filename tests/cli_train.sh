@@ -106,6 +106,28 @@ grep -q "px before, .* px after" "$work/conv.out" || fail "conventions fit print
 "$fxr" train --data "$work/d.h5" --config "$work/train.yaml" --landmarks mapped --conventions "$work/conv.json" \
   --out "$work/mapped" --epochs 1 --character "$character" >/dev/null 2>&1 || fail "train mapped"
 cmp -s "$work/conv.json" "$work/mapped/conventions.json" || fail "the mapped run does not keep its conventions"
+# predict --landmarks run reads a dataset as the trainer scored its test split
+# (mapped, with the same seeded noise): the run's own figures to the bit; the
+# file's points as they are (projected, not mapped) read otherwise; an .onnx
+# file, which records no landmark source, is refused.
+"$fxr" predict --model "$work/mapped" --data "$work/d.h5" --split test --landmarks run -o "$work/pred_run.h5" \
+  >/dev/null 2>&1 || fail "predict --landmarks run"
+"$fxr" predict --model "$work/mapped" --data "$work/d.h5" --split test -o "$work/pred_file.h5" >/dev/null 2>&1 \
+  || fail "predict mapped run, file landmarks"
+/usr/bin/python3 - "$work" <<'PY' || fail "predict --landmarks run"
+import sys, json, h5py
+w = sys.argv[1]
+met = json.load(open(f"{w}/mapped/metrics.json"))
+with h5py.File(f"{w}/pred_run.h5") as r, h5py.File(f"{w}/pred_file.h5") as f:
+    run = ((r["weights"][()] - r["truth"][()]) ** 2).mean()
+    plain = ((f["weights"][()] - f["truth"][()]) ** 2).mean()
+assert abs(run - met["mse_all"]) < 1e-7, (run, met["mse_all"])
+assert abs(plain - run) > 1e-5, (plain, run)
+print("ok: predict --landmarks run", run, "file landmarks", plain)
+PY
+"$fxr" export-onnx --model "$work/mapped" -o "$work/mapped.onnx" >/dev/null 2>&1 || fail "export mapped"
+expect_error "--landmarks run of an .onnx" "--landmarks run needs a run directory" "$work/p.h5" \
+  "$fxr" predict --model "$work/mapped.onnx" --data "$work/d.h5" --landmarks run -o "$work/p.h5"
 "$fxr" ablate domain --unseen "$work/calib.h5" --data "$work/d.h5" --config "$work/train.yaml" --out "$work/domain2" \
   --mapped-conventions "$work/conv.json" --epochs 1 --character "$character" 2>/dev/null || fail "ablate domain with mapped"
 grep -q "^| mapped |" "$work/domain2/domain.md" || fail "domain.md lacks mapped"

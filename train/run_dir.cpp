@@ -203,6 +203,26 @@ std::vector<float> Model::predict(const float* aligned, size_t n) const {
   return run_net(impl_->net, aligned, n, impl_->meta.names.size());
 }
 
+std::vector<float> Model::inputs(const Dataset& d, const std::vector<size_t>& samples) const {
+  const RunMeta& m = impl_->meta;
+  // The config's text with what the command line set (landmarks, conventions
+  // and seed are recorded apart from it); only the evaluation's settings matter.
+  TrainConfig cfg;
+  cfg.conventions_noise = parse_train_config(m.config_yaml, "model.json's config_yaml", ".").conventions_noise;
+  cfg.landmarks = m.landmarks;
+  cfg.seed = m.seed;
+  std::unique_ptr<Conventions> conventions;
+  if (cfg.landmarks == LandmarkSource::Mapped) {
+    if (m.conventions_file.empty()) throw Error("model.json: mapped landmarks but no conventions file");
+    conventions = std::make_unique<Conventions>(Conventions::load(m.conventions_file));
+  }
+  if (cfg.landmarks != LandmarkSource::Dataset && d.landmarks_projected.size() != d.count * kLandmarkFloats) {
+    throw Error("the run was trained on " + landmark_source_name(cfg.landmarks) +
+                " landmarks; the dataset has no /landmarks_projected");
+  }
+  return RunInputs(d, cfg, m.alignment, conventions.get()).evaluation(samples, kTestStream);
+}
+
 const std::vector<std::string>& Model::blendshape_names() const { return impl_->meta.names; }
 const face::AlignmentTemplate& Model::alignment() const { return impl_->meta.alignment; }
 const Split& Model::split() const { return impl_->meta.split; }

@@ -128,6 +128,9 @@ RunMeta read_run_meta(const RunFiles& files) {
     if (meta.contains("conventions") && meta["conventions"].is_string()) {
       m.conventions_file = files.dir / meta["conventions"].get<std::string>();
     }
+    m.landmarks = parse_landmark_source(meta.value("landmarks", "dataset"));
+    m.seed = static_cast<uint64_t>(meta.value("seed", int64_t{1}));
+    m.config_yaml = meta.value("config_yaml", "");
   } catch (const json::exception& e) {
     throw Error(file + ": " + e.what());
   } catch (const Error& e) {

@@ -92,6 +92,11 @@ struct RunMeta {
   // The detector's conventions the run was trained in (mapped landmarks;
   // empty otherwise): its conventions.json, as model.json records it.
   std::filesystem::path conventions_file;
+  // What its trainer fed the network (Model::inputs): the landmark source,
+  // the seed and the config's text (model.json's landmarks, seed, config_yaml).
+  LandmarkSource landmarks = LandmarkSource::Dataset;
+  uint64_t seed = 1;
+  std::string config_yaml;
   Split split;  // empty when the run has no split.json
   CheckpointHashes checkpoints;
 };

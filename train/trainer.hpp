@@ -99,6 +99,13 @@ class Model {
   // aligned: n x 68 x 2 floats in the template frame -> n x K weights. Throws
   // fxr::Error naming the sample when a coordinate is not finite.
   std::vector<float> predict(const float* aligned, size_t n) const;
+  // The inputs its trainer scored its test split with, for samples of `d`
+  // (136 floats each, for predict): the run's landmark source (the dataset's
+  // /landmarks; its /landmarks_projected realigned; those mapped through the
+  // run's conventions with each sample's seeded evaluation noise), so any
+  // dataset is read as the run's own test split was. Throws fxr::Error when
+  // `d` lacks the points the source needs.
+  std::vector<float> inputs(const Dataset& d, const std::vector<size_t>& samples) const;
   const std::vector<std::string>& blendshape_names() const;
   // The frame its inputs must be aligned into (retargeting, ONNX metadata).
   const face::AlignmentTemplate& alignment() const;

@@ -97,9 +97,9 @@ struct PipelineArgs {
     c->add_option("--refine", refine,
                   "map: the network's weights refined by a fit of the character's landmark model to each frame, "
                   "pulled towards them, against the actor's neutral learnt from the quiet frames (expressions at "
-                  "the actor's size), less what those frames read (--no-rest-offset keeps it), a jawOpen sealed by mouthClose read as "
-                  "the smaller jaw that parts the lips as far | none: the plain network. Photos are read by the "
-                  "network alone, the jaw folded as with map")
+                  "the actor's size), less what those frames read (--no-rest-offset keeps it), a jawOpen sealed "
+                  "by mouthClose read as the smaller jaw that parts the lips as far | none: the plain network. "
+                  "Photos are read by the network alone, the jaw folded as with map")
         ->capture_default_str()
         ->check(CLI::IsMember({"map", "none"}));
     c->add_option("--refine-strength", refine_strength,

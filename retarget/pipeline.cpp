@@ -324,9 +324,10 @@ struct Retargeter::Impl {
       for (const Vec2& q : r.landmarks) centre += q / static_cast<float>(kNumLandmarks);
     }
     const auto pose = face::estimate_pose(r.landmarks, model68, {f, centre.x(), centre.y()});
-    // A photo has no rest frames to learn its face's neutral from, and read
-    // alone the fit takes identity for expression (refine.hpp): the network's
-    // reading stands, its jaw sealed by mouthClose folded as a video's is.
+    // A jaw sealed by mouthClose is the smaller jaw alone (refine.hpp), in
+    // photos too. A photo has no rest frames to learn its face's neutral
+    // from, and read alone the fit takes identity for expression: there the
+    // network's reading stands.
     if (fold) fold->apply(r.weights);
     if (refiner && !photo) r.quiet = refiner->refine(aligned, pose.value_or(render::Pose{}), r.weights, true);
 

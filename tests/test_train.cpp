@@ -521,6 +521,9 @@ TEST(Trainer, ResumedRunEqualsAnUninterruptedOneAndCheckpointsPredictIdentically
   EXPECT_EQ(with([](auto& m) { m = nlohmann::json::array(); }), file + ": not a run's model.json (not an object)");
   EXPECT_EQ(with([](auto& m) { m["checkpoints"] = {{"best.pt", 7}}; }),
             file + ": 'checkpoints' must map checkpoint names to hashes");
+  EXPECT_EQ(with([](auto& m) { m["seed"] = 7.7e62; }), file + ": seed must be a whole number >= 0");
+  EXPECT_EQ(with([](auto& m) { m["landmarks"] = "dlib"; }),
+            file + ": unknown landmark source 'dlib' (dataset, projected or mapped)");
   EXPECT_EQ(with([](auto&) {}), "no error");
 }
 

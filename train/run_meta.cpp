@@ -129,7 +129,12 @@ RunMeta read_run_meta(const RunFiles& files) {
       m.conventions_file = files.dir / meta["conventions"].get<std::string>();
     }
     m.landmarks = parse_landmark_source(meta.value("landmarks", "dataset"));
-    m.seed = static_cast<uint64_t>(meta.value("seed", int64_t{1}));
+    if (meta.contains("seed")) {
+      // Not get<>() on any number: a double past uint64's range is undefined
+      // behaviour (whole_number's note above).
+      if (!meta["seed"].is_number_unsigned()) throw Error("seed must be a whole number >= 0");
+      m.seed = meta["seed"].get<uint64_t>();
+    }
     m.config_yaml = meta.value("config_yaml", "");
   } catch (const json::exception& e) {
     throw Error(file + ": " + e.what());

@@ -135,6 +135,9 @@ void run_export(const ExportArgs& a) {
 void run_predict(const PredictArgs& a) {
   // A run directory runs through libtorch, an .onnx file through OpenCV dnn.
   const bool onnx = fs::path(a.model).extension() == ".onnx";
+  if (a.landmarks == "run" && onnx) {
+    throw Error("--landmarks run needs a run directory (an .onnx file does not record its landmark source)");
+  }
   std::unique_ptr<train::Model> m;
   std::unique_ptr<train::OnnxModel> om;
   if (onnx) {
@@ -160,22 +163,15 @@ void run_predict(const PredictArgs& a) {
     if (samples.empty()) throw Error(a.model + ": the run has no '" + a.split + "' split");
     if (samples.back() >= d.count) throw Error(a.data + ": fewer samples than the run's split (another dataset?)");
   }
-  if (a.landmarks == "run" && onnx) {
-    throw Error("--landmarks run needs a run directory (an .onnx file does not record its landmark source)");
-  }
-  std::vector<float> x(samples.size() * kLandmarkFloats), truth(samples.size() * d.targets);
+  // --landmarks run: as the run's trainer fed its test split (Model::inputs).
+  const bool as_stored = a.landmarks == "dataset";
+  std::vector<float> x = as_stored ? std::vector<float>(samples.size() * kLandmarkFloats) : m->inputs(d, a.data, samples);
+  std::vector<float> truth(samples.size() * d.targets);
   std::vector<uint32_t> index;
   for (size_t s = 0; s < samples.size(); ++s) {
-    std::copy_n(&d.landmarks[samples[s] * kLandmarkFloats], kLandmarkFloats, &x[s * kLandmarkFloats]);
+    if (as_stored) std::copy_n(&d.landmarks[samples[s] * kLandmarkFloats], kLandmarkFloats, &x[s * kLandmarkFloats]);
     std::copy_n(&d.weights[samples[s] * d.targets], d.targets, &truth[s * d.targets]);
     index.push_back(static_cast<uint32_t>(samples[s]));
-  }
-  if (a.landmarks == "run") {
-    try {
-      x = m->inputs(d, samples);
-    } catch (const Error& e) {
-      throw Error(a.data + ": " + e.what());
-    }
   }
   std::vector<float> pred = onnx ? om->predict(x.data(), samples.size(), a.batch) : m->predict(x.data(), samples.size());
   if (a.postprocess) {  // the C++ Reasonable-Array zeroing, per sample

@@ -203,7 +203,7 @@ std::vector<float> Model::predict(const float* aligned, size_t n) const {
   return run_net(impl_->net, aligned, n, impl_->meta.names.size());
 }
 
-std::vector<float> Model::inputs(const Dataset& d, const std::vector<size_t>& samples) const {
+std::vector<float> Model::inputs(const Dataset& d, const std::string& what, const std::vector<size_t>& samples) const {
   const RunMeta& m = impl_->meta;
   // The config's text with what the command line set (landmarks, conventions
   // and seed are recorded apart from it); only the evaluation's settings matter.
@@ -215,10 +215,7 @@ std::vector<float> Model::inputs(const Dataset& d, const std::vector<size_t>& sa
   if (cfg.landmarks == LandmarkSource::Mapped) {
     if (m.conventions_file.empty()) throw Error("model.json: mapped landmarks but no conventions file");
     conventions = std::make_unique<Conventions>(Conventions::load(m.conventions_file));
-  }
-  if (cfg.landmarks != LandmarkSource::Dataset && d.landmarks_projected.size() != d.count * kLandmarkFloats) {
-    throw Error("the run was trained on " + landmark_source_name(cfg.landmarks) +
-                " landmarks; the dataset has no /landmarks_projected");
+    conventions->check_dataset(d, what);
   }
   return RunInputs(d, cfg, m.alignment, conventions.get()).evaluation(samples, kTestStream);
 }

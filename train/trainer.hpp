@@ -103,9 +103,10 @@ class Model {
   // (136 floats each, for predict): the run's landmark source (the dataset's
   // /landmarks; its /landmarks_projected realigned; those mapped through the
   // run's conventions with each sample's seeded evaluation noise), so any
-  // dataset is read as the run's own test split was. Throws fxr::Error when
-  // `d` lacks the points the source needs.
-  std::vector<float> inputs(const Dataset& d, const std::vector<size_t>& samples) const;
+  // dataset is read as the run's own test split was. Throws fxr::Error
+  // naming `what` (the dataset) when a mapped run's conventions were fitted
+  // on another character or alignment, as the trainer refuses it.
+  std::vector<float> inputs(const Dataset& d, const std::string& what, const std::vector<size_t>& samples) const;
   const std::vector<std::string>& blendshape_names() const;
   // The frame its inputs must be aligned into (retargeting, ONNX metadata).
   const face::AlignmentTemplate& alignment() const;

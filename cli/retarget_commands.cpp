@@ -54,7 +54,7 @@ retarget::EyeSource eye_source(const std::string& use) {
 // What retarget and evaluate share: the model, the input and the pipeline.
 struct PipelineArgs {
   std::string model, input, reasonable = "configs/reasonable.yaml", eyes = "geometric", blink, gaze,
-              refine = "map", puff = "auto", sneer = "auto";
+              refine = "map", puff = "auto", sneer = "auto", lip = "auto";
   std::vector<std::string> inputs, characters;  // input: the one being processed
   double ema = 0.5, fps = 0, focal = 0, refine_strength = retarget::RefineOptions{}.strength;
   bool no_post = false, calibrate = false, no_pose_calibration = false, no_rest_offset = false;
@@ -86,7 +86,8 @@ struct PipelineArgs {
         ->check(CLI::IsMember({"module", "geometric", "network"}));
     c->add_option("--gaze", gaze, "Gaze alone: module | geometric | network (default: as --eyes)")
         ->check(CLI::IsMember({"module", "geometric", "network"}));
-    for (auto [flag, value, what] : {std::tuple{"--puff", &puff, "cheekPuffLeft/Right"}, {"--sneer", &sneer, "noseSneerLeft/Right"}}) {
+    for (auto [flag, value, what] : {std::tuple{"--puff", &puff, "cheekPuffLeft/Right"}, {"--sneer", &sneer, "noseSneerLeft/Right"},
+                                     {"--lip", &lip, "mouthUpperUpLeft/Right"}}) {
       c->add_option(flag, *value,
                     std::string("module: ") + what + " from the image module's crop (module_" + (flag + 2) +
                         ".onnx in --model; fxr train-module) | network: from the landmarks | auto: the module "
@@ -133,7 +134,7 @@ struct PipelineArgs {
     o.focal = focal;
     if (no_pose_calibration) o.photo_straight_ahead.reset();
     const bool eye_crops = o.blink == retarget::EyeSource::Module || o.gaze == retarget::EyeSource::Module;
-    for (const auto& [name, use] : {std::pair{"puff", puff}, {"sneer", sneer}, {"eyes", eye_crops ? "module" : "network"}}) {
+    for (const auto& [name, use] : {std::pair{"puff", puff}, {"sneer", sneer}, {"lip", lip}, {"eyes", eye_crops ? "module" : "network"}}) {
       const fs::path file = train::module_file(model, name);
       if (use == "module" || (use == "auto" && fs::exists(file))) {
         o.image_modules.emplace_back(name, file);

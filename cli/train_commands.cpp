@@ -264,10 +264,10 @@ TrainCommands::TrainCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
       ->check(whole_number(1, 86400));
   tr->callback([&a] { run_train(a.train); });
 
-  auto* tm = app.add_subcommand("train-module", "Train an image module (puff, sneer, eyes) on datagen --crops crops, into a model folder");
+  auto* tm = app.add_subcommand("train-module", "Train an image module (puff, sneer, lip, eyes) on datagen --crops crops, into a model folder");
   tm->add_option("--data", a.module.data, "Dataset .h5 with crops (fxr datagen --crops cheeks,nose,eyes)")->required();
-  tm->add_option("--module", a.module.module, "puff (each cheek's crop: its cheekPuff) | sneer (the nose crop: noseSneerLeft/Right) | eyes (each "
-                 "eye's crop: its blink and looks)")
+  tm->add_option("--module", a.module.module, "puff (each cheek's crop: its cheekPuff) | sneer (the nose crop: noseSneerLeft/Right) | lip (the "
+                 "nose crop: mouthUpperUpLeft/Right) | eyes (each eye's crop: its blink and looks)")
       ->required();
   tm->add_option("--model", a.module.model_dir, "The landmark model's run directory the module joins (module_NAME.onnx)")
       ->required();

@@ -225,7 +225,6 @@ struct Retargeter::Impl {
       }
       return false;
     };
-    if (opt.refine) refiner.emplace(c, names, refine_conventions(m.conventions_file(), "the model"), *opt.refine);
     if (opt.fold_mouth_close) fold = MouthCloseFold::make(c, names);
     for (const auto& [name, file] : opt.image_modules) {
       train::ImageModule module(file, name, m.character_record(), "--" + name + (name == "eyes" ? " geometric" : " network"));
@@ -246,6 +245,15 @@ struct Retargeter::Impl {
       const size_t crops = regions.size(), n = targets.size();
       crop_readers.push_back({std::move(module), std::move(regions), std::move(targets), std::move(used),
                               std::vector<uint8_t>(px * crops), std::vector<double>(n, 0.0), 0});
+    }
+    std::vector<std::string> module_targets;
+    for (const CropReader& r : crop_readers) {
+      for (size_t k = 0; k < r.targets.size(); ++k) {
+        if (r.used[k]) module_targets.push_back(names[r.targets[k]]);
+      }
+    }
+    if (opt.refine) {
+      refiner.emplace(c, names, refine_conventions(m.conventions_file(), "the model"), *opt.refine, module_targets);
     }
   }
 
@@ -324,34 +332,38 @@ struct Retargeter::Impl {
       for (const Vec2& q : r.landmarks) centre += q / static_cast<float>(kNumLandmarks);
     }
     const auto pose = face::estimate_pose(r.landmarks, model68, {f, centre.x(), centre.y()});
+    // The image modules read their targets from this frame's crops, cut by
+    // the landmarks' alignment as datagen cut the renders', before the
+    // refinement, which holds them: the fit explains the landmarks' rest with
+    // the other shapes (a raised upper lip is the lip module's, not a shrug's).
+    for (CropReader& c : crop_readers) {
+      if (photo && !c.module.spec().photos) continue;
+      const auto size = c.module.crop_size();
+      for (size_t k = 0; k < c.regions.size(); ++k) {
+        face::cut_crop(img, to_template, c.regions[k], size, c.crops.data() + k * size_t(size) * size_t(size));
+      }
+      const std::vector<float> w = c.module.read(c.crops.data(), c.regions.size());
+      for (size_t k = 0; k < c.targets.size(); ++k) {
+        if (c.used[k]) r.weights[c.targets[k]] = w[k];
+      }
+    }
     // A jaw sealed by mouthClose is the smaller jaw alone (refine.hpp), in
     // photos too. A photo has no rest frames to learn its face's neutral
     // from, and read alone the fit takes identity for expression: there the
     // network's reading stands.
     if (fold) fold->apply(r.weights);
     if (refiner && !photo) r.quiet = refiner->refine(aligned, pose.value_or(render::Pose{}), r.weights, true);
-
-    // The image modules read their targets from this frame's crops, cut by
-    // the landmarks' alignment as datagen cut the renders'. In a video their
-    // reading on the refinement's quiet frames is this face at rest (a round
-    // face reads as a slight puff), taken off as the refinement takes its own.
-    if (!crop_readers.empty()) {
-      const bool offset = refiner && !photo && o.refine->rest_offset;
+    // In a video a module's reading on the refinement's quiet frames is this
+    // face at rest (a round face reads as a slight puff), taken off as the
+    // refinement takes its own.
+    if (refiner && !photo && o.refine->rest_offset) {
       for (CropReader& c : crop_readers) {
-        const auto size = c.module.crop_size();
-        for (size_t k = 0; k < c.regions.size(); ++k) {
-          face::cut_crop(img, to_template, c.regions[k], size, c.crops.data() + k * size_t(size) * size_t(size));
-        }
-        const std::vector<float> w = c.module.read(c.crops.data(), c.regions.size());
-        if (offset && r.quiet) c.quiet += 1;
+        if (r.quiet) c.quiet += 1;
         for (size_t k = 0; k < c.targets.size(); ++k) {
           if (!c.used[k]) continue;
-          double v = static_cast<double>(w[k]);
-          if (offset) {
-            if (r.quiet) c.rest_sum[k] += v;
-            v = off_rest(v, c.rest_sum[k], c.quiet, *o.refine);
-          }
-          r.weights[c.targets[k]] = static_cast<float>(v);
+          float& v = r.weights[c.targets[k]];
+          if (r.quiet) c.rest_sum[k] += static_cast<double>(v);
+          v = static_cast<float>(off_rest(static_cast<double>(v), c.rest_sum[k], c.quiet, *o.refine));
         }
       }
     }

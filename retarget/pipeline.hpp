@@ -107,9 +107,10 @@ struct RetargetOptions {
   // facing forward; nullopt: the camera-relative pose (--no-pose-calibration).
   std::optional<render::Pose> photo_straight_ahead = render::Pose{0.3, -16.6, 2.9};
   // Image modules (train/image_module.hpp) by name, their files: each
-  // frame's crop of theirs replaces the network's reading of their targets
-  // (--puff / --sneer / --eyes module; blink and gaze then stand unless their
-  // EyeSource is Geometric). Empty: the network reads every target.
+  // frame's crop of theirs replaces the network's reading of their targets,
+  // which the refinement then holds (--puff / --sneer / --lip / --eyes
+  // module; blink and gaze then stand unless their EyeSource is Geometric).
+  // Empty: the network reads every target.
   std::vector<std::pair<std::string, std::filesystem::path>> image_modules;
   // Independent photos: the detector on every image, no tracking, no
   // smoothing, no learning across images; blink and gaze from each face alone

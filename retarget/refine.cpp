@@ -28,7 +28,7 @@ double inner_lip_opening(const Character& c, size_t k) {
 }
 
 Refiner::Refiner(const Character& character, const std::vector<std::string>& names, train::Conventions conventions,
-                 const RefineOptions& options)
+                 const RefineOptions& options, const std::vector<std::string>& held)
     : fit_(character, true),
       target_(target_indices(character, names)),
       names_(names),
@@ -49,6 +49,12 @@ Refiner::Refiner(const Character& character, const std::vector<std::string>& nam
   for (const size_t k : target_) {
     const std::string& n = character.targets[k].name;
     if (!n.starts_with("eye") && n != "jawOpen") strengths_[k] = o_.strength;
+  }
+  offset_.resize(names.size());
+  for (size_t m = 0; m < names.size(); ++m) {
+    const bool given = std::find(held.begin(), held.end(), names[m]) != held.end();
+    if (given) strengths_[target_[m]] = kHeld;
+    offset_[m] = !given && !eye_module_target(names[m]);
   }
 }
 
@@ -103,7 +109,7 @@ bool Refiner::refine(const float* aligned, const render::Pose& pose, std::vector
   if (learn && o_.rest_offset) {
     for (size_t m = 0; m < weights.size(); ++m) {
       if (quiet) rest_sum_[m] += static_cast<double>(weights[m]);
-      if (eye_module_target(names_[m])) continue;
+      if (!offset_[m]) continue;
       weights[m] = static_cast<float>(off_rest(static_cast<double>(weights[m]), rest_sum_[m], quiet_, o_));
     }
   }

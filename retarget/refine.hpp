@@ -60,9 +60,12 @@ double off_rest(double w, double rest_sum, double quiet_frames, const RefineOpti
 class Refiner {
  public:
   // `names`: the model's targets (all the character's; target_indices throws
-  // otherwise). Throws fxr::Error when the options are out of range.
+  // otherwise). `held`: targets another reader gives (the image modules):
+  // held at the weight they come with, so the fit explains the landmarks'
+  // rest with the other shapes, and left to that reader's own rest offset.
+  // Throws fxr::Error when the options are out of range.
   Refiner(const Character& character, const std::vector<std::string>& names, train::Conventions conventions,
-          const RefineOptions& options);
+          const RefineOptions& options, const std::vector<std::string>& held = {});
   // aligned: the network's input (136 floats, the model's template frame, the
   // detector's conventions); pose: the camera-relative head pose; weights:
   // the network's (model order), refined in place, each in [0, 1]. `learn`
@@ -78,6 +81,7 @@ class Refiner {
   std::vector<size_t> target_;  // model index -> character index
   std::vector<std::string> names_;   // the model's targets
   std::vector<double> strengths_;    // per character target: the pull (held: the eyes' own targets)
+  std::vector<char> offset_;         // per model target: its rest offset is the refinement's
   train::Conventions conventions_;
   RefineOptions o_;
   // Sum over the quiet frames of their landmarks minus the neutral model's (136).

@@ -29,7 +29,7 @@
 #            and with the actor's identity taken off (each render's difference
 #            less the neutral face's mean on the rest frames), with the
 #            neutral-face and least-squares rows, and rest top-5.
-#   modules: the image modules (puff, sneer, eyes) of RUN (default runs/full)
+#   modules: the image modules (puff, sneer, lip, eyes) of RUN (default runs/full)
 #            against the landmark network on the same targets: R2 on the
 #            synthetic test split of their crops sets (default data/crops.h5,
 #            data/eye_crops.h5); on the three videos the mean at rest, the std
@@ -312,15 +312,15 @@ PY
     # The image modules (train/image_module.hpp) against what reads their
     # targets without them: RUN (default runs/full, with module_*.onnx from
     # scripts/run.sh), its crops sets DATA (default data/crops.h5: puff,
-    # sneer) and EYES (default data/eye_crops.h5). "on": every module;
-    # "off": the landmark network for puff and sneer, the geometric eye
+    # sneer, lip) and EYES (default data/eye_crops.h5). "on": every module;
+    # "off": the landmark network for puff, sneer and lip, the geometric eye
     # modules for blink and gaze (fxr's readings before the modules).
     # The eyes are measured where RUN has module_eyes.onnx and EYES exists
     # (docs/modules.md makes both; scripts/run.sh does not).
     run=${2:-runs/full} data=${3:-data/crops.h5} eyes=${4:-data/eye_crops.h5}
     reading_runs -- "$run"
     sets=("$data")
-    declare -A flags=([on]="--puff module --sneer module" [off]="--puff network --sneer network")
+    declare -A flags=([on]="--puff module --sneer module --lip module" [off]="--puff network --sneer network --lip network")
     if [ -f "$run/module_eyes.onnx" ] && [ -f "$eyes" ]; then
       sets+=("$eyes")
       flags[on]+=" --eyes module"
@@ -358,7 +358,7 @@ print("Synthetic test split of each module's crops set (identities unseen in tra
 print("| module | target | module (its crop) | landmark network (dlib on the same renders) |")
 print("|---|---|---:|---:|")
 targets = []
-modules = [("puff", data), ("sneer", data)]
+modules = [("puff", data), ("sneer", data), ("lip", data)]
 if os.path.exists(f"{tmp}/pred.{os.path.basename(eyes)}"):
     modules.append(("eyes", eyes))
 for m, d in modules:
@@ -385,7 +385,7 @@ for v in ("cap12_edit", "cap13_edit2", "franck"):
         peak = "-" if tr["blink_peak"] is None else f"{tr['blink_peak']:.2f}"
         print(f"| {v} | {tr['rest_frames']} | {u} | {tr['blink_lid_r']:.3f} | {peak} ({tr['blinks']}) | " +
               " | ".join(f"{tr['rest_mean'][t]:.3f} / {tr['target_std'][t]:.3f}" for t in targets) + " |")
-if len(modules) == 3:
+if len(modules) == 4:
     # No gaze truth on real footage, but two eyes look the same way: how far
     # do the two eyes' readings agree over the frames? The module reads each
     # eye's crop alone (its weights); the geometric module's weights are one

@@ -6,8 +6,9 @@
 # fitted), train the `full` network on the projected landmarks mapped into
 # the detector's conventions (~2.5 min; the source that reads real footage
 # best: docs/training.md, "Landmark sources"), the image modules for cheek
-# puff and nose sneer on 12k rendered crops (~10 min), retarget the sample video
-# with a preview (~1 min), and write the viewer page runs/full/view (three.js, offline).
+# puff, nose sneer and the raised upper lip on 12k rendered crops (~8 min),
+# retarget the sample video with a preview (~1 min), and write the viewer page
+# runs/full/view (three.js, offline).
 # Interrupted? Run it again: datagen and training resume.
 #   ICT source: $FXR_ICT (default ../shared/assets/ict-facekit.tar.xz, or pass a
 #   clone of the ICT-FaceKit repository).
@@ -30,14 +31,17 @@ $fxr render --character "$character" --sheet --size 256 -o data/sheet.png
 [ -f data/conventions.json ] || $fxr conventions fit --data data/calibration.h5 --shape-modes 20 -o data/conventions.json
 $fxr train --data data/ds_projected.h5 --config configs/train.yaml --landmarks mapped --conventions data/conventions.json \
   --out runs/full --character "$character" --resume
-# The image modules for what the landmarks miss (cheek puff, nose sneer):
-# 12k renders with crops, two small CNNs beside the network (docs/modules.md).
+# The image modules for what the landmarks miss (cheek puff, nose sneer, the
+# raised upper lip): 12k renders with crops, three small CNNs beside the
+# network (docs/modules.md).
 [ -f data/crops.h5 ] || $fxr datagen --config configs/modules.yaml --character "$character" -o data/crops.h5 --resume
 # The puff trains 40 epochs: its validation loss still falls at 20 (on the
 # 10k set before the smile sets, test split R2 0.50 / 0.58 -> 0.55 / 0.66 and
 # quieter at rest; on today's, R2 about even and cap12's largest 0.42 -> 0.36).
-declare -A epochs=([puff]=40 [sneer]=20)
-for module in puff sneer; do
+# The lip too: over cap12 its mouthUpperUp moved std 0.020 / 0.044 (left /
+# right) at 20 epochs, 0.032 / 0.063 at 40 (test split R2 0.56 -> 0.63).
+declare -A epochs=([puff]=40 [sneer]=20 [lip]=40)
+for module in puff sneer lip; do
   [ -f runs/full/module_$module.onnx ] || $fxr train-module --data data/crops.h5 --module $module --model runs/full \
     --epochs "${epochs[$module]}"
 done

@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # The image modules end to end on the model cli_retarget.sh trained (a copy):
-# datagen's crops, fxr train-module for puff, sneer and eyes (deterministic by
-# seed), the module files run by OpenCV dnn and onnxruntime alike, retarget
-# reading cheekPuff / noseSneer from them on real footage (--puff / --sneer
-# module, and auto when the folder has them; blink and gaze from the eyes
+# datagen's crops, fxr train-module for puff, sneer, lip and eyes (deterministic
+# by seed), the module files run by OpenCV dnn and onnxruntime alike, retarget
+# reading cheekPuff / noseSneer / mouthUpperUp from them on real footage (--puff /
+# --sneer / --lip module, and auto when the folder has them; blink and gaze from the eyes
 # module, --eyes / --blink / --gaze), and bad input: a folder without
 # a module, a module of another character, a dataset without crops.
 # Usage: cli_modules.sh FXR CHARACTER.glb MODEL VIDEO WORKDIR CONFIGS_DIR SCRIPTS_DIR NODE_DIR
@@ -22,7 +22,7 @@ rm -f "$work/run"/module_*
 "$fxr" datagen --config "$configs/datagen.yaml" --character "$character" --count 20 --crops nose --landmarks projected \
   -o "$work/bad.h5" 2>&1 | grep -q "need landmarks: detector" || fail "crops refused without detector points"
 
-for m in puff sneer; do
+for m in puff sneer lip; do
   "$fxr" train-module --data "$work/crops.h5" --module "$m" --model "$work/run" --epochs 2 >"$work/$m.out" 2>&1 ||
     { cat "$work/$m.out"; fail "train-module $m"; }
   for f in onnx json png; do [ -s "$work/run/module_$m.$f" ] || fail "no module_$m.$f"; done
@@ -73,12 +73,16 @@ print(f"ok: sneer module on {len(x)} crops: max |opencv - onnxruntime| {d:.1e}, 
 assert d < 1e-5 and cv.min() > 0 and cv.max() < 1
 PY
 
-# Retarget reads the modules' targets from their crops; the rest is the network's.
+# Retarget reads the modules' targets from their crops; the rest is the
+# network's (the plain network's: the refinement holds the modules' readings,
+# so its fit of the other shapes moves with them).
 run=("$fxr" retarget --model "$work/run" --character "$character" --reasonable "$configs/reasonable.yaml" --input "$video")
-"${run[@]}" -o "$work/m.csv" --puff module --sneer module 2>"$work/m.log" || { cat "$work/m.log"; fail "retarget --puff module"; }
-"${run[@]}" -o "$work/n.csv" --puff network --sneer network 2>/dev/null || fail "retarget --puff network"
+modules=(--puff module --sneer module --lip module)
+"${run[@]}" -o "$work/m.csv" "${modules[@]}" --refine none 2>"$work/m.log" || { cat "$work/m.log"; fail "retarget --puff module"; }
+"${run[@]}" -o "$work/n.csv" --puff network --sneer network --lip network --refine none 2>/dev/null || fail "retarget --puff network"
+"${run[@]}" -o "$work/mm.csv" "${modules[@]}" 2>/dev/null || fail "retarget --puff module --refine map"
 "${run[@]}" -o "$work/auto.csv" 2>/dev/null || fail "retarget (auto)"
-cmp -s "$work/m.csv" "$work/auto.csv" || fail "auto does not use the folder's modules"
+cmp -s "$work/mm.csv" "$work/auto.csv" || fail "auto does not use the folder's modules"
 /usr/bin/python3 - "$work" <<'PY' || fail "module columns"
 import sys, csv, numpy as np
 w = sys.argv[1]
@@ -86,17 +90,36 @@ def read(f):
     rows = list(csv.DictReader(open(f"{w}/{f}")))
     return {k: np.array([float(r[k]) for r in rows]) for k in rows[0] if k not in ("frame", "time", "found")}
 m, n = read("m.csv"), read("n.csv")
-mods = ["cheekPuffLeft", "cheekPuffRight", "noseSneerLeft", "noseSneerRight"]
+mods = ["cheekPuffLeft", "cheekPuffRight", "noseSneerLeft", "noseSneerRight", "mouthUpperUpLeft", "mouthUpperUpRight"]
 for k in mods:
     assert np.abs(m[k] - n[k]).max() > 1e-3, f"{k}: the module changed nothing"
     assert 0 <= m[k].min() and m[k].max() <= 1, k
 same = [k for k in m if k not in mods and np.abs(m[k] - n[k]).max() < 1e-6]
-print(f"ok: retarget: the modules' 4 columns differ from the network's (cheekPuffLeft mean {m['cheekPuffLeft'].mean():.3f} "
-      f"vs {n['cheekPuffLeft'].mean():.3f}), {len(same)} of {len(m) - 4} other columns identical")
-assert len(same) >= 0.8 * (len(m) - 4)
+print(f"ok: retarget: the modules' {len(mods)} columns differ from the network's (cheekPuffLeft mean "
+      f"{m['cheekPuffLeft'].mean():.3f} vs {n['cheekPuffLeft'].mean():.3f}), {len(same)} of {len(m) - len(mods)} other "
+      "columns identical")
+assert len(same) >= 0.8 * (len(m) - len(mods))
 PY
 
 # Bad input: the fixture's folder has no modules; a module of another character.
+# A photo has no rest frames: the lip module (a moustache reads as a raised
+# lip) is left out there, the others read it.
+/usr/bin/python3 -c "import cv2, sys; ok, im = cv2.VideoCapture(sys.argv[1]).read(); assert ok; cv2.imwrite(sys.argv[2], im)" \
+  "$video" "$work/face.png" || fail "a photo from the video"
+photo=("$fxr" retarget --model "$work/run" --character "$character" --reasonable "$configs/reasonable.yaml" --input "$work/face.png")
+"${photo[@]}" -o "$work/pm.csv" "${modules[@]}" 2>/dev/null || fail "retarget a photo with the modules"
+"${photo[@]}" -o "$work/pn.csv" --puff network --sneer network --lip network 2>/dev/null || fail "retarget a photo, no modules"
+/usr/bin/python3 - "$work" <<'PY' || fail "photo columns"
+import sys, csv
+w = sys.argv[1]
+m, n = (next(csv.DictReader(open(f"{w}/{f}"))) for f in ("pm.csv", "pn.csv"))
+for k in ("mouthUpperUpLeft", "mouthUpperUpRight"):
+    assert m[k] == n[k], f"{k}: the lip module was read in a photo"
+assert any(abs(float(m[k]) - float(n[k])) > 1e-3 for k in ("cheekPuffLeft", "cheekPuffRight", "noseSneerLeft", "noseSneerRight")), \
+    "puff and sneer modules not read in a photo"
+print("ok: a photo: mouthUpperUp the network's, puff and sneer the modules'")
+PY
+
 expect_error "--puff module without one" "or pass --puff network" "$work/x.csv" \
   "$fxr" retarget --model "$model" --character "$character" --input "$video" --puff module -o "$work/x.csv"
 mkdir -p "$work/other"
@@ -152,6 +175,6 @@ PY
 
 expect_error "train-module on a dataset without crops" "no cheek_right crops" "" \
   "$fxr" train-module --data "$work/plain.h5" --module puff --model "$work/run"
-expect_error "an unknown module" "not one of puff, sneer, eyes" "" \
+expect_error "an unknown module" "not one of puff, sneer, lip, eyes" "" \
   "$fxr" train-module --data "$work/crops.h5" --module ears --model "$work/run"
 echo "PASS"

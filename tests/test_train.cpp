@@ -979,6 +979,21 @@ TEST(Refine, LearnsTheActorsNeutralAndRestoresTheSize) {
   wide[jaw] = 0.82f;
   offset.refine(frame(0.8f, 0).data(), {}, wide, true);
   EXPECT_NEAR(wide[jaw], (0.82 - rest_jaw) / (1 - rest_jaw), 1e-4);
+  // A target an image module gives is held: the fit keeps the module's
+  // reading where it would have raised the network's (the smile above), and
+  // leaves its resting reading to the module's own offset, while the
+  // refinement's offset still takes jawOpen's off.
+  retarget::Refiner given(c, names, conv, {}, {"mouthSmileRight"});
+  for (int i = 0; i < 200; ++i) {
+    a = resting();
+    a[smile] = 0.1f;
+    given.refine(rest.data(), {}, a, true);
+  }
+  EXPECT_FLOAT_EQ(a[smile], 0.1f);
+  EXPECT_NEAR(a[jaw], (0.1 - rest_jaw) / (1 - rest_jaw), 1e-4);
+  std::vector<float> module_smile = network(0, 0.8f);
+  given.refine(smiling.data(), {}, module_smile, true);
+  EXPECT_FLOAT_EQ(module_smile[smile], 0.32f);
   EXPECT_NE(error_of([&] { retarget::Refiner(c, names, conv, {0.0, 5, 0.15, 0.3, 0.03, 25}); }).find("--refine-strength"),
             std::string::npos);
 }

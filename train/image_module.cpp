@@ -21,6 +21,10 @@ const std::vector<ModuleSpec>& module_specs() {
   static const std::vector<ModuleSpec> specs{
       {"puff", "cheeks", {face::CropKind::CheekRight, face::CropKind::CheekLeft}, {{"cheekPuffRight"}, {"cheekPuffLeft"}}, {}},
       {"sneer", "nose", {face::CropKind::Nose}, {{"noseSneerLeft", "noseSneerRight"}}, {1, 0}},
+      // The same crop's upper lip: a raised lip bares the upper teeth, which
+      // the lip's few landmarks barely tell from a shrug or a funnel. Not in
+      // photos: a moustache reads as a raised lip (walter2_crop.jpg 0.75).
+      {"lip", "nose", {face::CropKind::Nose}, {{"mouthUpperUpLeft", "mouthUpperUpRight"}}, {1, 0}, false},
       // The left eye's crop is cut mirrored: a right eye whose "in" is
       // towards the nose as well, read by the same network. Squint and wide
       // are left to the landmarks: on the crops they read R2 0.1-0.4.

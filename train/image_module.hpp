@@ -5,6 +5,7 @@
 //   puff:  each cheek's crop -> that side's cheekPuff (one network, the left
 //          cheek cut mirrored)
 //   sneer: the nose crop -> noseSneerLeft, noseSneerRight
+//   lip:   the nose crop -> mouthUpperUpLeft, mouthUpperUpRight
 //   eyes:  each eye's crop -> that eye's blink and looks in / out / up /
 //          down (one network, the left eye cut mirrored)
 // A module file is <model>/module_<name>.onnx: input `crop` float32
@@ -23,7 +24,7 @@
 namespace fxr::train {
 
 struct ModuleSpec {
-  std::string name;                  // puff | sneer | eyes
+  std::string name;                  // puff | sneer | lip | eyes
   std::string crop_list;             // what datagen --crops needs for it
   std::vector<face::CropKind> crops; // each read by the one network
   // Per crop, the targets of the network's outputs (T each).
@@ -32,6 +33,10 @@ struct ModuleSpec {
   // crop has no mirror image of its own kind). Training flips half its
   // crops; reading averages a crop's and its mirror's.
   std::vector<int> mirror;
+  // Read in photos too. A photo has no rest frames whose reading could come
+  // off: a module that takes identity for its target (the lip module: a
+  // moustache for a raised lip) is read in videos only.
+  bool photos = true;
   size_t outputs() const { return targets[0].size(); }
 };
 

@@ -86,12 +86,13 @@ struct PipelineArgs {
         ->check(CLI::IsMember({"module", "geometric", "network"}));
     c->add_option("--gaze", gaze, "Gaze alone: module | geometric | network (default: as --eyes)")
         ->check(CLI::IsMember({"module", "geometric", "network"}));
-    for (auto [flag, value, what] : {std::tuple{"--puff", &puff, "cheekPuffLeft/Right"}, {"--sneer", &sneer, "noseSneerLeft/Right"},
-                                     {"--lip", &lip, "mouthUpperUpLeft/Right"}}) {
+    for (auto [flag, value, what, where] :
+         {std::tuple{"--puff", &puff, "cheekPuffLeft/Right", ""}, {"--sneer", &sneer, "noseSneerLeft/Right", ""},
+          {"--lip", &lip, "mouthUpperUpLeft/Right", "; videos only: photos keep the network's"}}) {
       c->add_option(flag, *value,
                     std::string("module: ") + what + " from the image module's crop (module_" + (flag + 2) +
-                        ".onnx in --model; fxr train-module) | network: from the landmarks | auto: the module "
-                        "when the model folder has one")
+                        ".onnx in --model; fxr train-module; the refinement holds it" + where +
+                        ") | network: from the landmarks | auto: the module when the model folder has one")
           ->capture_default_str()
           ->check(CLI::IsMember({"auto", "module", "network"}));
     }

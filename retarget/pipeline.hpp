@@ -110,6 +110,7 @@ struct RetargetOptions {
   // frame's crop of theirs replaces the network's reading of their targets,
   // which the refinement then holds (--puff / --sneer / --lip / --eyes
   // module; blink and gaze then stand unless their EyeSource is Geometric).
+  // A module whose spec says not in photos (the lip) is read in videos only.
   // Empty: the network reads every target.
   std::vector<std::pair<std::string, std::filesystem::path>> image_modules;
   // Independent photos: the detector on every image, no tracking, no

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 
 #include "core/error.hpp"
 #include "core/landmarks.hpp"
@@ -44,7 +45,8 @@ Refiner::Refiner(const Character& character, const std::vector<std::string>& nam
   // contour, r 0.93-0.95 with the lip gap on the three videos; the fit sees
   // the chin only and, freed, traded the jaw for the lips: franck's r 0.89).
   // The fit then gives the lips' own shapes the rest of the lips' motion.
-  // The character's targets the model lacks stay held at 0.
+  // The character's targets the model lacks stay held at 0, and `held`
+  // (the image modules' targets) at their reader's weight.
   strengths_.assign(fit_.targets(), kHeld);
   for (const size_t k : target_) {
     const std::string& n = character.targets[k].name;
@@ -76,12 +78,21 @@ bool Refiner::refine(const float* aligned, const render::Pose& pose, std::vector
   double share = 0;  // of the refinement kept: 0 with no actor neutral yet
   bool quiet = false;
   if (learn) {
-    double largest = 0;
+    // Judged on the network's own targets: a module's held reading of a
+    // resting face (a moustache read as a raised lip) would otherwise keep
+    // every frame from being quiet, and its rest offset from learning it.
+    std::vector<float> top;
     for (size_t m = 0; m < weights.size(); ++m) {
-      if (!eye_module_target(names_[m])) largest = std::max(largest, static_cast<double>(weights[m]));
+      if (offset_[m]) top.push_back(weights[m]);
     }
+    const size_t n = std::min<size_t>(5, top.size());
+    std::partial_sort(top.begin(), top.begin() + static_cast<long>(n), top.end(), std::greater<float>());
+    double top_sum = 0;
+    for (size_t j = 0; j < n; ++j) top_sum += static_cast<double>(top[j]);
+    const double top_mean = n ? top_sum / static_cast<double>(n) : 0.0;
+    const double largest = n ? static_cast<double>(top[0]) : 0.0;
     const double gap = lip_gap(face::points_from(aligned));
-    quiet = top5(names_, weights) < o_.quiet_top5 && largest < o_.quiet_max && gap < o_.quiet_lip_gap;
+    quiet = top_mean < o_.quiet_top5 && largest < o_.quiet_max && gap < o_.quiet_lip_gap;
     if (quiet) {
       const std::vector<float> neutral(fit_.targets(), 0.0f);
       const std::vector<float> base = fit_.project(mesh, neutral.data());

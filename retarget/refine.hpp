@@ -32,7 +32,8 @@ struct RefineOptions {
   double sparsity = 12;
   // The actor's neutral (video): quiet frames (lips closed: lip_gap below
   // `quiet_lip_gap`; the network's five largest weights below `quiet_top5`
-  // on average and none above `quiet_max`) teach the fit where this face's
+  // on average and none above `quiet_max`, the eyes' and the held targets
+  // left out) teach the fit where this face's
   // landmarks sit at rest, so identity is not read as expression. Until
   // `prior_frames` quiet frames are seen, the estimate is shrunk towards the
   // character's neutral and the refinement towards the network by the same
@@ -68,7 +69,8 @@ class Refiner {
           const RefineOptions& options, const std::vector<std::string>& held = {});
   // aligned: the network's input (136 floats, the model's template frame, the
   // detector's conventions); pose: the camera-relative head pose; weights:
-  // the network's (model order), refined in place, each in [0, 1]. `learn`
+  // the network's (model order; the held targets their reader's), refined
+  // in place, each in [0, 1]. `learn`
   // (a video's frames, in order): a quiet frame updates the actor's neutral;
   // without it (photos) the face is read alone against the character's
   // neutral, with the network's pull only. Returns whether the frame was
@@ -80,7 +82,7 @@ class Refiner {
   train::LeastSquaresBaseline fit_;
   std::vector<size_t> target_;  // model index -> character index
   std::vector<std::string> names_;   // the model's targets
-  std::vector<double> strengths_;    // per character target: the pull (held: the eyes' own targets)
+  std::vector<double> strengths_;    // per character target: the pull (held: the eyes', jawOpen, `held`)
   std::vector<char> offset_;         // per model target: its rest offset is the refinement's
   train::Conventions conventions_;
   RefineOptions o_;

@@ -320,7 +320,12 @@ PY
     run=${2:-runs/full} data=${3:-data/crops.h5} eyes=${4:-data/eye_crops.h5}
     reading_runs -- "$run"
     sets=("$data")
-    declare -A flags=([on]="--puff module --sneer module --lip module" [off]="--puff network --sneer network --lip network")
+    declare -A flags=([on]="--puff module --sneer module" [off]="--puff network --sneer network")
+    # A run trained before the lip module (2026-12-24) has none.
+    if [ -f "$run/module_lip.onnx" ]; then
+      flags[on]+=" --lip module"
+      flags[off]+=" --lip network"
+    fi
     if [ -f "$run/module_eyes.onnx" ] && [ -f "$eyes" ]; then
       sets+=("$eyes")
       flags[on]+=" --eyes module"
@@ -358,7 +363,7 @@ print("Synthetic test split of each module's crops set (identities unseen in tra
 print("| module | target | module (its crop) | landmark network (dlib on the same renders) |")
 print("|---|---|---:|---:|")
 targets = []
-modules = [("puff", data), ("sneer", data), ("lip", data)]
+modules = [("puff", data), ("sneer", data)] + ([("lip", data)] if os.path.exists(f"{run}/module_lip.onnx") else [])
 if os.path.exists(f"{tmp}/pred.{os.path.basename(eyes)}"):
     modules.append(("eyes", eyes))
 for m, d in modules:
@@ -385,7 +390,7 @@ for v in ("cap12_edit", "cap13_edit2", "franck"):
         peak = "-" if tr["blink_peak"] is None else f"{tr['blink_peak']:.2f}"
         print(f"| {v} | {tr['rest_frames']} | {u} | {tr['blink_lid_r']:.3f} | {peak} ({tr['blinks']}) | " +
               " | ".join(f"{tr['rest_mean'][t]:.3f} / {tr['target_std'][t]:.3f}" for t in targets) + " |")
-if len(modules) == 4:
+if modules[-1][0] == "eyes":
     # No gaze truth on real footage, but two eyes look the same way: how far
     # do the two eyes' readings agree over the frames? The module reads each
     # eye's crop alone (its weights); the geometric module's weights are one

@@ -101,10 +101,27 @@ print(f"ok: retarget: the modules' {len(mods)} columns differ from the network's
 assert len(same) >= 0.8 * (len(m) - len(mods))
 PY
 
-# Bad input: the fixture's folder has no modules; a module of another character.
+# The refinement holds the modules' readings: with nothing taken off or
+# post-processed, refined or not, their columns are the modules' own.
+"${run[@]}" -o "$work/mh.csv" "${modules[@]}" --no-rest-offset --no-post 2>/dev/null || fail "retarget --no-rest-offset"
+"${run[@]}" -o "$work/mp.csv" "${modules[@]}" --refine none --no-post 2>/dev/null || fail "retarget --refine none --no-post"
+/usr/bin/python3 - "$work" <<'PY' || fail "held module columns"
+import sys, csv, numpy as np
+w = sys.argv[1]
+def read(f):
+    rows = list(csv.DictReader(open(f"{w}/{f}")))
+    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0] if k not in ("frame", "time", "found")}
+h, p = read("mh.csv"), read("mp.csv")
+mods = ["cheekPuffLeft", "cheekPuffRight", "noseSneerLeft", "noseSneerRight", "mouthUpperUpLeft", "mouthUpperUpRight"]
+d = max(np.abs(h[k] - p[k]).max() for k in mods)
+moved = [k for k in h if k not in mods and np.abs(h[k] - p[k]).max() > 1e-3]
+print(f"ok: refined, the modules' columns are theirs (max difference {d:.1e}); the fit moved {len(moved)} others")
+assert d < 1.5e-4 and moved, (d, moved)  # the CSV's 4 decimals: one unit off at a rounding edge
+PY
+
 # A photo has no rest frames: the lip module (a moustache reads as a raised
 # lip) is left out there, the others read it.
-/usr/bin/python3 -c "import cv2, sys; ok, im = cv2.VideoCapture(sys.argv[1]).read(); assert ok; cv2.imwrite(sys.argv[2], im)" \
+/usr/bin/python3 -c "import cv2, sys; ok, im = cv2.VideoCapture(sys.argv[1]).read(); assert ok and cv2.imwrite(sys.argv[2], im)" \
   "$video" "$work/face.png" || fail "a photo from the video"
 photo=("$fxr" retarget --model "$work/run" --character "$character" --reasonable "$configs/reasonable.yaml" --input "$work/face.png")
 "${photo[@]}" -o "$work/pm.csv" "${modules[@]}" 2>/dev/null || fail "retarget a photo with the modules"
@@ -120,6 +137,7 @@ assert any(abs(float(m[k]) - float(n[k])) > 1e-3 for k in ("cheekPuffLeft", "che
 print("ok: a photo: mouthUpperUp the network's, puff and sneer the modules'")
 PY
 
+# Bad input: the fixture's folder has no modules; a module of another character.
 expect_error "--puff module without one" "or pass --puff network" "$work/x.csv" \
   "$fxr" retarget --model "$model" --character "$character" --input "$video" --puff module -o "$work/x.csv"
 mkdir -p "$work/other"

@@ -982,18 +982,21 @@ TEST(Refine, LearnsTheActorsNeutralAndRestoresTheSize) {
   // A target an image module gives is held: the fit keeps the module's
   // reading where it would have raised the network's (the smile above), and
   // leaves its resting reading to the module's own offset, while the
-  // refinement's offset still takes jawOpen's off.
+  // refinement's offset still takes jawOpen's off. A module that reads this
+  // resting face high (a moustache as a raised lip) does not keep its frames
+  // from being quiet: they are judged on the network's own targets.
   retarget::Refiner given(c, names, conv, {}, {"mouthSmileRight"});
   for (int i = 0; i < 200; ++i) {
     a = resting();
-    a[smile] = 0.1f;
+    a[smile] = 0.75f;
     given.refine(rest.data(), {}, a, true);
   }
-  EXPECT_FLOAT_EQ(a[smile], 0.1f);
+  EXPECT_EQ(given.quiet_frames(), 200u);
+  EXPECT_NEAR(a[smile], 0.75f, 1e-4f);
   EXPECT_NEAR(a[jaw], (0.1 - rest_jaw) / (1 - rest_jaw), 1e-4);
   std::vector<float> module_smile = network(0, 0.8f);
   given.refine(smiling.data(), {}, module_smile, true);
-  EXPECT_FLOAT_EQ(module_smile[smile], 0.32f);
+  EXPECT_NEAR(module_smile[smile], 0.32f, 1e-4f);
   EXPECT_NE(error_of([&] { retarget::Refiner(c, names, conv, {0.0, 5, 0.15, 0.3, 0.03, 25}); }).find("--refine-strength"),
             std::string::npos);
 }

@@ -75,7 +75,8 @@ PY
 
 # Retarget reads the modules' targets from their crops; the rest is the
 # network's (the plain network's: the refinement holds the modules' readings,
-# so its fit of the other shapes moves with them).
+# so its fit of the other shapes moves with them). With nothing taken off or
+# post-processed, refined or not, the modules' columns are their own.
 run=("$fxr" retarget --model "$work/run" --character "$character" --reasonable "$configs/reasonable.yaml" --input "$video")
 modules=(--puff module --sneer module --lip module)
 "${run[@]}" -o "$work/m.csv" "${modules[@]}" --refine none 2>"$work/m.log" || { cat "$work/m.log"; fail "retarget --puff module"; }
@@ -83,13 +84,15 @@ modules=(--puff module --sneer module --lip module)
 "${run[@]}" -o "$work/mm.csv" "${modules[@]}" 2>/dev/null || fail "retarget --puff module --refine map"
 "${run[@]}" -o "$work/auto.csv" 2>/dev/null || fail "retarget (auto)"
 cmp -s "$work/mm.csv" "$work/auto.csv" || fail "auto does not use the folder's modules"
+"${run[@]}" -o "$work/mh.csv" "${modules[@]}" --no-rest-offset --no-post 2>/dev/null || fail "retarget --no-rest-offset"
+"${run[@]}" -o "$work/mp.csv" "${modules[@]}" --refine none --no-post 2>/dev/null || fail "retarget --refine none --no-post"
 /usr/bin/python3 - "$work" <<'PY' || fail "module columns"
 import sys, csv, numpy as np
 w = sys.argv[1]
 def read(f):
     rows = list(csv.DictReader(open(f"{w}/{f}")))
     return {k: np.array([float(r[k]) for r in rows]) for k in rows[0] if k not in ("frame", "time", "found")}
-m, n = read("m.csv"), read("n.csv")
+m, n, h, p = read("m.csv"), read("n.csv"), read("mh.csv"), read("mp.csv")
 mods = ["cheekPuffLeft", "cheekPuffRight", "noseSneerLeft", "noseSneerRight", "mouthUpperUpLeft", "mouthUpperUpRight"]
 for k in mods:
     assert np.abs(m[k] - n[k]).max() > 1e-3, f"{k}: the module changed nothing"
@@ -99,20 +102,6 @@ print(f"ok: retarget: the modules' {len(mods)} columns differ from the network's
       f"{m['cheekPuffLeft'].mean():.3f} vs {n['cheekPuffLeft'].mean():.3f}), {len(same)} of {len(m) - len(mods)} other "
       "columns identical")
 assert len(same) >= 0.8 * (len(m) - len(mods))
-PY
-
-# The refinement holds the modules' readings: with nothing taken off or
-# post-processed, refined or not, their columns are the modules' own.
-"${run[@]}" -o "$work/mh.csv" "${modules[@]}" --no-rest-offset --no-post 2>/dev/null || fail "retarget --no-rest-offset"
-"${run[@]}" -o "$work/mp.csv" "${modules[@]}" --refine none --no-post 2>/dev/null || fail "retarget --refine none --no-post"
-/usr/bin/python3 - "$work" <<'PY' || fail "held module columns"
-import sys, csv, numpy as np
-w = sys.argv[1]
-def read(f):
-    rows = list(csv.DictReader(open(f"{w}/{f}")))
-    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0] if k not in ("frame", "time", "found")}
-h, p = read("mh.csv"), read("mp.csv")
-mods = ["cheekPuffLeft", "cheekPuffRight", "noseSneerLeft", "noseSneerRight", "mouthUpperUpLeft", "mouthUpperUpRight"]
 d = max(np.abs(h[k] - p[k]).max() for k in mods)
 moved = [k for k in h if k not in mods and np.abs(h[k] - p[k]).max() > 1e-3]
 print(f"ok: refined, the modules' columns are theirs (max difference {d:.1e}); the fit moved {len(moved)} others")

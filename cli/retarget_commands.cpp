@@ -313,6 +313,9 @@ void run_retarget(RetargetArgs a) {
   } else if (a.all_faces) {
     throw Error("--all-faces: for photos (an image, or a folder of them without --fps)");
   }
+  if (photos && a.lip == "module") {
+    spdlog::warn("--lip module: read in videos only (a moustache reads as a raised lip); photos keep the network's mouthUpperUp");
+  }
   const bool live = is_live_input(a.input);
   if (live) {
     const std::pair<bool, const char*> file_only[] = {{!a.preview.empty(), "--preview"},

@@ -113,7 +113,8 @@ PY
 /usr/bin/python3 -c "import cv2, sys; ok, im = cv2.VideoCapture(sys.argv[1]).read(); assert ok and cv2.imwrite(sys.argv[2], im)" \
   "$video" "$work/face.png" || fail "a photo from the video"
 photo=("$fxr" retarget --model "$work/run" --character "$character" --reasonable "$configs/reasonable.yaml" --input "$work/face.png")
-"${photo[@]}" -o "$work/pm.csv" "${modules[@]}" 2>/dev/null || fail "retarget a photo with the modules"
+"${photo[@]}" -o "$work/pm.csv" "${modules[@]}" 2>"$work/pm.log" || fail "retarget a photo with the modules"
+grep -q "lip module: read in videos only" "$work/pm.log" || fail "a photo with --lip module: no warning"
 "${photo[@]}" -o "$work/pn.csv" --puff network --sneer network --lip network 2>/dev/null || fail "retarget a photo, no modules"
 /usr/bin/python3 - "$work" <<'PY' || fail "photo columns"
 import sys, csv

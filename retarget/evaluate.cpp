@@ -5,6 +5,7 @@
 #include <initializer_list>
 #include <limits>
 #include <string_view>
+#include <utility>
 #include <nlohmann/json.hpp>
 
 #include "core/error.hpp"
@@ -295,6 +296,10 @@ double top5(const std::vector<std::string>& names, const std::vector<float>& w) 
   for (size_t k = 0; k < names.size(); ++k) {
     if (!eye_module_target(names[k])) v.push_back(w[k]);
   }
+  return top5_of(std::move(v));
+}
+
+double top5_of(std::vector<float> v) {
   if (v.empty()) return 0;
   const size_t n = std::min<size_t>(5, v.size());
   std::partial_sort(v.begin(), v.begin() + static_cast<long>(n), v.end(), std::greater<float>());

@@ -85,6 +85,8 @@ std::vector<uint8_t> rest_mask(const Track& t);
 bool eye_module_target(const std::string& name);
 // Mean of the five largest weights among the targets the network drives.
 double top5(const std::vector<std::string>& names, const std::vector<float>& w);
+// Mean of the five largest of `values` (all of them when fewer; 0 for none).
+double top5_of(std::vector<float> values);
 
 // Landmark similarity (the paper's section 4.4): the character rendered at a
 // frame's weights and head pose, the same detector on the render, both sets

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <functional>
 
 #include "core/error.hpp"
 #include "core/landmarks.hpp"
@@ -81,18 +80,15 @@ bool Refiner::refine(const float* aligned, const render::Pose& pose, std::vector
     // Judged on the network's own targets: a module's held reading of a
     // resting face (a moustache read as a raised lip) would otherwise keep
     // every frame from being quiet, and its rest offset from learning it.
-    std::vector<float> top;
+    std::vector<float> own;
+    double largest = 0;
     for (size_t m = 0; m < weights.size(); ++m) {
-      if (offset_[m]) top.push_back(weights[m]);
+      if (!offset_[m]) continue;
+      own.push_back(weights[m]);
+      largest = std::max(largest, static_cast<double>(weights[m]));
     }
-    const size_t n = std::min<size_t>(5, top.size());
-    std::partial_sort(top.begin(), top.begin() + static_cast<long>(n), top.end(), std::greater<float>());
-    double top_sum = 0;
-    for (size_t j = 0; j < n; ++j) top_sum += static_cast<double>(top[j]);
-    const double top_mean = n ? top_sum / static_cast<double>(n) : 0.0;
-    const double largest = n ? static_cast<double>(top[0]) : 0.0;
     const double gap = lip_gap(face::points_from(aligned));
-    quiet = top_mean < o_.quiet_top5 && largest < o_.quiet_max && gap < o_.quiet_lip_gap;
+    quiet = top5_of(std::move(own)) < o_.quiet_top5 && largest < o_.quiet_max && gap < o_.quiet_lip_gap;
     if (quiet) {
       const std::vector<float> neutral(fit_.targets(), 0.0f);
       const std::vector<float> base = fit_.project(mesh, neutral.data());

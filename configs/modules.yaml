@@ -2,12 +2,12 @@
 # detector's landmarks, as configs/datagen.yaml makes them, plus grey crops of
 # the cheeks and the nose cut by those landmarks exactly as retarget cuts a
 # video frame's. Most samples start from a puff or a sneer (at a uniform
-# weight) so that each is common enough to learn; a quarter are a smile's or a
+# weight) so that each is common enough to learn; a third are a smile's or a
 # lip press's shapes drawn together, what a puff or a sneer must not be read
 # from. Keys not given take configs/datagen.yaml's defaults.
-#   fxr datagen --config configs/modules.yaml -o data/crops.h5   (~12k, ~2.5 min on 2 cores)
+#   fxr datagen --config configs/modules.yaml -o data/crops.h5   (15k, ~2.5 min on 2 cores)
 
-count: 12000
+count: 15000
 seed: 3
 landmarks: detector
 crops: cheeks,nose       # eyes, cheeks, nose (any of them; eyes and cheeks: both sides)
@@ -26,6 +26,12 @@ expression:
   # (a smile's corners with the cheeks, with and without the jaw open; with
   # the upper lips and the jaw open; the upper lips alone; the lips pressed),
   # they leave the modules the nose and the cheek to read (docs/modules.md).
-  together: mouthSmileLeft+mouthSmileRight+cheekSquintLeft+cheekSquintRight+jawOpen,mouthSmileLeft+mouthSmileRight+cheekSquintLeft+cheekSquintRight,mouthUpperUpLeft+mouthUpperUpRight+mouthSmileLeft+mouthSmileRight+jawOpen,mouthUpperUpLeft+mouthUpperUpRight,mouthPressLeft+mouthPressRight
-  together_fraction: 0.25
+  # A real press comes with the chin raised and the lips rolled in: with the
+  # press alone in the set, cap12's pressed lips (23 s) read cheekPuffLeft up
+  # to 0.71; with the press and the chin, the press and the rolled lips, and
+  # the chin and the rolled lips too, 0.08. 15k samples instead of 12k keep
+  # as many puffs and sneers, and each set as many samples (docs/modules.md,
+  # 2026-12-24).
+  together: mouthSmileLeft+mouthSmileRight+cheekSquintLeft+cheekSquintRight+jawOpen,mouthSmileLeft+mouthSmileRight+cheekSquintLeft+cheekSquintRight,mouthUpperUpLeft+mouthUpperUpRight+mouthSmileLeft+mouthSmileRight+jawOpen,mouthUpperUpLeft+mouthUpperUpRight,mouthPressLeft+mouthPressRight,mouthPressLeft+mouthPressRight+mouthShrugLower,mouthPressLeft+mouthPressRight+mouthRollLower+mouthRollUpper,mouthShrugLower+mouthRollLower+mouthRollUpper
+  together_fraction: 0.40
   together_spread: 0.4

@@ -40,19 +40,22 @@ echo "ok: the same seed gives the same module file"
 import sys, h5py, numpy as np
 w = sys.argv[1]
 f = h5py.File(f"{w}/crops.h5")
-# configs/modules.yaml's draw: a quarter of the samples come from its five
-# sets, three of them smiles (both corners with both cheeks or both upper-lip
-# raisers), one the lips pressed; most of the rest start from a puff or a sneer.
+# configs/modules.yaml's draw: 40% of the samples come from its eight sets
+# (5% each), three of them smiles (both corners with both cheeks or both
+# upper-lip raisers), three the lips pressed (alone, with the chin raised,
+# with the lips rolled), one the chin raised with the lips rolled; most of the
+# rest start from a puff or a sneer (15k samples: 0.15 / 0.15 / 0.05 / 0.40).
 names = list(f.attrs["blendshape_names"])
 on = f["weights"][()] > 0
 both = lambda a: on[:, names.index(a + "Left")] & on[:, names.index(a + "Right")]
 smile_set = both("mouthSmile") & (both("cheekSquint") | both("mouthUpperUp"))
 pressed = both("mouthPress")
+chin_rolled = on[:, [names.index(n) for n in ("mouthShrugLower", "mouthRollLower", "mouthRollUpper")]].all(1)
 boosted = on[:, [names.index(n) for n in ("cheekPuffLeft", "cheekPuffRight", "noseSneerLeft", "noseSneerRight")]].any(1)
 print(f"ok: crops set: {smile_set.mean():.2f} smile sets, {pressed.mean():.2f} pressed lips, "
-      f"{boosted.mean():.2f} with a puff or a sneer")
-assert 0.08 < smile_set.mean() < 0.25 and 0.02 < pressed.mean() < 0.1 and boosted.mean() > 0.4, \
-    (smile_set.mean(), pressed.mean(), boosted.mean())
+      f"{chin_rolled.mean():.2f} chin raised with the lips rolled, {boosted.mean():.2f} with a puff or a sneer")
+assert 0.08 < smile_set.mean() < 0.25 and 0.08 < pressed.mean() < 0.25 and 0.01 < chin_rolled.mean() < 0.1 \
+    and boosted.mean() > 0.3, (smile_set.mean(), pressed.mean(), chin_rolled.mean(), boosted.mean())
 c = f["crops"][:, 2].astype(np.float64)  # nose
 m = c.mean(axis=(1, 2), keepdims=True)
 s = np.maximum(1.0, c.std(axis=(1, 2), keepdims=True))

@@ -86,12 +86,14 @@ struct PipelineArgs {
         ->check(CLI::IsMember({"module", "geometric", "network"}));
     c->add_option("--gaze", gaze, "Gaze alone: module | geometric | network (default: as --eyes)")
         ->check(CLI::IsMember({"module", "geometric", "network"}));
-    for (auto [flag, value, what, where] :
-         {std::tuple{"--puff", &puff, "cheekPuffLeft/Right", ""}, {"--sneer", &sneer, "noseSneerLeft/Right", ""},
-          {"--lip", &lip, "mouthUpperUpLeft/Right", "; videos only: photos keep the network's"}}) {
+    for (auto [flag, value, what] : {std::tuple{"--puff", &puff, "cheekPuffLeft/Right"},
+                                     {"--sneer", &sneer, "noseSneerLeft/Right"},
+                                     {"--lip", &lip, "mouthUpperUpLeft/Right"}}) {
+      const bool in_photos = train::module_spec(flag + 2).photos;
       c->add_option(flag, *value,
                     std::string("module: ") + what + " from the image module's crop (module_" + (flag + 2) +
-                        ".onnx in --model; fxr train-module; the refinement holds it" + where +
+                        ".onnx in --model; fxr train-module; the refinement holds it" +
+                        (in_photos ? "" : "; videos only: photos keep the network's") +
                         ") | network: from the landmarks | auto: the module when the model folder has one")
           ->capture_default_str()
           ->check(CLI::IsMember({"auto", "module", "network"}));
@@ -313,8 +315,18 @@ void run_retarget(RetargetArgs a) {
   } else if (a.all_faces) {
     throw Error("--all-faces: for photos (an image, or a folder of them without --fps)");
   }
-  if (photos && a.lip == "module") {
-    spdlog::warn("--lip module: read in videos only (a moustache reads as a raised lip); photos keep the network's mouthUpperUp");
+  if (photos) {
+    // The pipeline skips in photos what ModuleSpec::photos keeps to videos;
+    // asked for by name, it says so.
+    for (const auto& [name, use] : {std::pair{"puff", a.puff}, {"sneer", a.sneer}, {"lip", a.lip}}) {
+      const train::ModuleSpec& spec = train::module_spec(name);
+      if (use != "module" || spec.photos) continue;
+      std::string targets;
+      for (const auto& t : spec.targets[0]) targets += (targets.empty() ? "" : ", ") + t;
+      spdlog::warn("--{} module: read in videos only (with no rest frames to take off, it reads this face at rest as "
+                   "expression: a moustache as a raised lip); photos keep the network's {}",
+                   name, targets);
+    }
   }
   const bool live = is_live_input(a.input);
   if (live) {

@@ -223,14 +223,24 @@ void run_conventions_fit(const ConventionsArgs& a) {
 void run_train_module(const train::ModuleTrainOptions& o) {
   const train::ModuleReport r = train::train_module(o);
   const train::ModuleSpec& spec = train::module_spec(o.module);
-  std::printf("%s module: %lld parameters, %zu training crops, best epoch %d of %zu, %.0f s\n", spec.name.c_str(),
-              static_cast<long long>(r.parameters), r.train_samples, r.best_epoch, r.train_loss.size(), r.seconds);
-  std::printf("  test split (%zu samples of unseen identities), R2 through the exported file:", r.test_samples);
-  size_t i = 0;
-  for (const auto& crop : spec.targets) {
-    for (const auto& t : crop) std::printf(" %s %.3f", t.c_str(), r.test_r2[i++]);
+  std::string epochs;
+  for (int e : r.best_epochs) epochs += (epochs.empty() ? "" : ", ") + std::to_string(e);
+  std::printf("%s module: %lld parameters, %zu training crops, best epoch%s %s of %zu, %.0f s\n", spec.name.c_str(),
+              static_cast<long long>(r.parameters), r.train_samples, r.best_epochs.size() > 1 ? "s" : "", epochs.c_str(),
+              r.train_loss.size(), r.seconds);
+  auto print_r2 = [&](const char* what, const std::vector<double>& r2) {
+    std::printf("  %s", what);
+    size_t i = 0;
+    for (const auto& crop : spec.targets) {
+      for (const auto& t : crop) std::printf(" %s %.3f", t.c_str(), r2[i++]);
+    }
+    std::printf("\n");
+  };
+  std::printf("  test split (%zu samples of unseen identities)\n", r.test_samples);
+  print_r2(r.best_epochs.size() > 1 ? "R2 through the exported file (the members' mean):" : "R2 through the exported file:", r.test_r2);
+  for (size_t k = 0; k < r.member_test_r2.size(); ++k) {
+    print_r2(("member " + std::to_string(k + 1) + " alone:").c_str(), r.member_test_r2[k]);
   }
-  std::printf("\n");
   spdlog::info("wrote {} (and its .json report and .png loss curves)", train::module_file(o.model_dir, spec.name).string());
 }
 
@@ -274,8 +284,13 @@ TrainCommands::TrainCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
   tm->add_option("--epochs", a.module.epochs, "Epochs")->capture_default_str()->check(whole_number(1, 1000));
   tm->add_option("--batch", a.module.batch, "Batch size")->capture_default_str()->check(whole_number(1, 4096));
   tm->add_option("--width", a.module.width, "Channels of the first conv (then x2, x4, x4)")->capture_default_str()->check(whole_number(2, 256));
+  tm->add_option("--members", a.module.members,
+                 "Networks trained from different seeds on the same split, their mean the module's reading (each "
+                 "costs its training time again, and its share of the reading's)")
+      ->capture_default_str()
+      ->check(whole_number(1, 16));
   tm->add_option("--lr", a.module.lr, "Adam learning rate (cosine to 0)")->capture_default_str()->check(number(1e-6, 1));
-  tm->add_option("--seed", a.module.seed, "Seed for init, split, shuffle and augmentation")->capture_default_str()->check(whole_number(0));
+  tm->add_option("--seed", a.module.seed, "Seed for the split and the first member's init, shuffle and augmentation")->capture_default_str()->check(whole_number(0));
   tm->callback([&a] { run_train_module(a.module); });
 
   auto* pr = app.add_subcommand("predict", "Predict blendshape weights for a dataset with a trained model");

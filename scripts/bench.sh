@@ -360,8 +360,8 @@ import csv, json, os, sys
 import h5py, numpy as np
 tmp, run, data, eyes = sys.argv[1:]
 print("Synthetic test split of each module's crops set (identities unseen in training), R2 per target:")
-print("| module | target | module (its crop) | landmark network (dlib on the same renders) |")
-print("|---|---|---:|---:|")
+print("| module | target | module (its crop) | each member alone | landmark network (dlib on the same renders) |")
+print("|---|---|---:|---:|---:|")
 targets = []
 modules = [("puff", data), ("sneer", data)] + ([("lip", data)] if os.path.exists(f"{run}/module_lip.onnx") else [])
 if os.path.exists(f"{tmp}/pred.{os.path.basename(eyes)}"):
@@ -376,7 +376,8 @@ for m, d in modules:
         k = names.index(t)
         y = truth[idx, k]
         net = 1 - ((w[idx, k] - y) ** 2).sum() / ((y - y.mean()) ** 2).sum()
-        print(f"| {m} | {t} | {r2:.3f} | {net:.3f} |")
+        alone = ", ".join(f"{r[t]:.3f}" for r in rep.get("member_test_r2", [])) or "(one network)"
+        print(f"| {m} | {t} | {r2:.3f} | {alone} | {net:.3f} |")
         targets.append(t)
 print("(the geometric eye modules on renders with known gaze and blink: scripts/bench.sh eyes)")
 print("\nReal footage (fxr evaluate --every 0), modules on / off: r of the mean eyeBlink with the lid closure, the")

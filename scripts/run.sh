@@ -32,8 +32,11 @@ $fxr render --character "$character" --sheet --size 256 -o data/sheet.png
 $fxr train --data data/ds_projected.h5 --config configs/train.yaml --landmarks mapped --conventions data/conventions.json \
   --out runs/full --character "$character" --resume
 # The image modules for what the landmarks miss (cheek puff, nose sneer, the
-# raised upper lip): 12k renders with crops, three small CNNs beside the
-# network (docs/modules.md).
+# raised upper lip): 15k renders with crops, three small CNNs beside the
+# network, each three members trained from three seeds and averaged
+# (train-module's default; one network's false readings move by seed:
+# franck's laughs read as a sneer on 486 frames with one, 117 with three;
+# docs/modules.md).
 [ -f data/crops.h5 ] || $fxr datagen --config configs/modules.yaml --character "$character" -o data/crops.h5 --resume
 # The puff trains 40 epochs: its validation loss still falls at 20 (on the
 # 10k set before the smile sets, test split R2 0.50 / 0.58 -> 0.55 / 0.66 and

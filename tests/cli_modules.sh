@@ -22,16 +22,32 @@ rm -f "$work/run"/module_*
 "$fxr" datagen --config "$configs/datagen.yaml" --character "$character" --count 20 --crops nose --landmarks projected \
   -o "$work/bad.h5" 2>&1 | grep -q "need landmarks: detector" || fail "crops refused without detector points"
 
+# The sneer of train-module's default three members, the others of one.
+declare -A members=([puff]="--members 1" [sneer]="" [lip]="--members 1")
 for m in puff sneer lip; do
-  "$fxr" train-module --data "$work/crops.h5" --module "$m" --model "$work/run" --epochs 2 >"$work/$m.out" 2>&1 ||
-    { cat "$work/$m.out"; fail "train-module $m"; }
+  # shellcheck disable=SC2086
+  "$fxr" train-module --data "$work/crops.h5" --module "$m" --model "$work/run" --epochs 2 ${members[$m]} \
+    >"$work/$m.out" 2>&1 || { cat "$work/$m.out"; fail "train-module $m"; }
   for f in onnx json png; do [ -s "$work/run/module_$m.$f" ] || fail "no module_$m.$f"; done
   grep "R2 through the exported file" "$work/$m.out" || fail "$m: no test figures"
 done
+grep -q "member 3 alone: noseSneerLeft" "$work/sneer.out" || fail "sneer: no figures for each member"
+/usr/bin/python3 - "$work/run" <<'PY' || fail "the members' report"
+import sys, json
+d = json.load(open(f"{sys.argv[1]}/module_sneer.json"))
+assert d["members"] == 3 and len(d["best_epochs"]) == 3 and len(d["member_test_r2"]) == 3, d
+# The metadata entry members = "3" as protobuf writes it (key: field 1, value: field 2).
+assert b"\x0a\x07members\x12\x013" in open(f"{sys.argv[1]}/module_sneer.onnx", "rb").read()
+one = json.load(open(f"{sys.argv[1]}/module_puff.json"))
+assert one["members"] == 1 and len(one["best_epochs"]) == 1 and one["member_test_r2"] == [], one
+print(f"ok: sneer module of 3 members (best epochs {d['best_epochs']}), the puff of one")
+PY
 mkdir -p "$work/again"
 cp "$work/run/model.json" "$work/run/best.pt" "$work/again/"
-"$fxr" train-module --data "$work/crops.h5" --module sneer --model "$work/again" --epochs 2 >/dev/null 2>&1 || fail "train-module again"
+"$fxr" train-module --data "$work/crops.h5" --module sneer --model "$work/again" --epochs 2 >/dev/null 2>&1 ||
+  fail "train-module again"
 cmp -s "$work/run/module_sneer.onnx" "$work/again/module_sneer.onnx" || fail "same seed, different module bytes"
+[ ! -e "$work/run/module_sneer.onnx.member" ] || fail "a member's file left behind"
 echo "ok: the same seed gives the same module file"
 
 # OpenCV dnn (python3-opencv, the runtime fxr links) and onnxruntime on the
@@ -154,7 +170,7 @@ expect_error "--eyes module without one" "or pass --eyes geometric" "$work/x.csv
   "$fxr" retarget --model "$model" --character "$character" --input "$video" --eyes module -o "$work/x.csv"
 "$fxr" datagen --config "$configs/eyes.yaml" --character "$character" --count 200 --seed 5 -o "$work/eyes.h5" \
   >/dev/null 2>"$work/datagen.log" || { tail -3 "$work/datagen.log"; fail "datagen eyes"; }
-"$fxr" train-module --data "$work/eyes.h5" --module eyes --model "$work/run" --epochs 2 >"$work/eyes.out" 2>&1 ||
+"$fxr" train-module --data "$work/eyes.h5" --module eyes --model "$work/run" --epochs 2 --members 1 >"$work/eyes.out" 2>&1 ||
   { cat "$work/eyes.out"; fail "train-module eyes"; }
 grep -q "eyeBlinkLeft" "$work/eyes.out" || fail "eyes: no test figures"
 "${run[@]}" -o "$work/em.csv" --eyes module 2>"$work/em.log" || { cat "$work/em.log"; fail "retarget --eyes module"; }
@@ -188,4 +204,6 @@ expect_error "train-module on a dataset without crops" "no cheek_right crops" ""
   "$fxr" train-module --data "$work/plain.h5" --module puff --model "$work/run"
 expect_error "an unknown module" "not one of puff, sneer, lip, eyes" "" \
   "$fxr" train-module --data "$work/crops.h5" --module ears --model "$work/run"
+expect_error "no members" "--members: a whole number in [1, 16], got 0" "" \
+  "$fxr" train-module --data "$work/crops.h5" --module sneer --model "$work/run" --members 0
 echo "PASS"

@@ -15,6 +15,7 @@
 #include "core/random.hpp"
 #include "train/conventions.hpp"
 #include "train/distributed.hpp"
+#include "train/image_module.hpp"
 #include "train/metrics.hpp"
 #include "train/network.hpp"
 #include "train/run_meta.hpp"
@@ -1074,6 +1075,50 @@ TEST(Trainer, BadInputGetsOneClearLine) {
             std::string::npos);
   EXPECT_NE(error_of([&] { Model m(test::tmp_dir() / "no_such_run"); }).find("no such run directory"),
             std::string::npos);
+}
+
+
+// A module of two members reads the mean of what each reads alone, through
+// the file retarget loads (OpenCV dnn), and one member's file keeps the
+// single network's names.
+TEST(ImageModule, MembersReadTheirMean) {
+  const ModuleSpec& spec = module_spec("sneer");
+  const int size = 16, width = 2;
+  Rng rng(7, 0);
+  auto member = [&] {
+    // conv w, b x 4 (1 -> 2 -> 4 -> 8 -> 8 channels), fc1 (64 x 8*1*1), fc2 (2 x 64)
+    const std::vector<size_t> sizes{2 * 1 * 9, 2, 4 * 2 * 9, 4, 8 * 4 * 9, 8, 8 * 8 * 9, 8, 64 * 8, 64, 2 * 64, 2};
+    std::vector<std::vector<float>> a;
+    for (size_t n : sizes) {
+      a.emplace_back(n);
+      for (float& v : a.back()) v = static_cast<float>(rng.normal() * 0.5);
+    }
+    return a;
+  };
+  const auto m1 = member(), m2 = member();
+  const fs::path dir = test::tmp_dir() / "members";
+  fs::create_directories(dir);
+  auto load = [&](const std::string& name, const std::vector<std::vector<std::vector<float>>>& members) {
+    const std::string bytes = module_onnx_bytes(spec, size, width, members, {{"character", "c"}});
+    write_file_atomic(dir / name, bytes);
+    return std::pair{ImageModule(dir / name, "sneer", "c", ""), bytes};
+  };
+  const auto [one, one_bytes] = load("one.onnx", {m1});
+  const auto [two, two_bytes] = load("two.onnx", {m2});
+  const auto [both, both_bytes] = load("both.onnx", {m1, m2});
+  EXPECT_EQ(one_bytes.find("m2_conv1_w"), std::string::npos);
+  EXPECT_NE(both_bytes.find("m2_conv1_w"), std::string::npos);
+  std::vector<float> x(3 * size * size);
+  for (float& v : x) v = static_cast<float>(rng.normal());
+  const std::vector<float> a = one.forward(x.data(), 3), b = two.forward(x.data(), 3), ab = both.forward(x.data(), 3);
+  ASSERT_EQ(ab.size(), 6u);
+  double spread = 0;
+  for (size_t i = 0; i < ab.size(); ++i) {
+    EXPECT_NEAR(ab[i], 0.5f * (a[i] + b[i]), 1e-6f) << i;
+    spread = std::max(spread, double(std::abs(a[i] - b[i])));
+  }
+  EXPECT_GT(spread, 0.05);  // the members differ, so the mean is not either
+  EXPECT_NE(error_of([&] { module_onnx_bytes(spec, size, width, {}, {}); }).find("no members"), std::string::npos);
 }
 
 }  // namespace

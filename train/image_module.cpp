@@ -62,9 +62,10 @@ std::string crops_text(const ModuleSpec& s) {
 
 fs::path module_file(const fs::path& model_dir, const std::string& name) { return model_dir / ("module_" + name + ".onnx"); }
 
-std::string module_onnx_bytes(const ModuleSpec& spec, int crop_size, int width, const std::vector<std::vector<float>>& a,
+std::string module_onnx_bytes(const ModuleSpec& spec, int crop_size, int width,
+                              const std::vector<std::vector<std::vector<float>>>& members,
                               const std::vector<std::pair<std::string, std::string>>& metadata) {
-  if (a.size() != 12) throw Error("module export: 12 arrays expected");
+  if (members.empty()) throw Error("module export: no members");
   onnx::ModelProto m;
   onnx::GraphProto* gp = start_model(m, 13, "fxr_module_" + spec.name);
   Graph g(gp);
@@ -73,33 +74,50 @@ std::string module_onnx_bytes(const ModuleSpec& spec, int crop_size, int width, 
   tensor_io(gp->add_output(), "weights", {t});
   const int64_t w = width;
   const int64_t channels[5] = {1, w, 2 * w, 4 * w, 4 * w};
-  std::string x = "crop";
-  int64_t side = crop_size;
-  for (int l = 0; l < 4; ++l) {
-    const std::string id = std::to_string(l + 1);
-    const auto& wt = a[size_t(2 * l)];
-    if (wt.size() != size_t(channels[l + 1] * channels[l] * 9)) throw Error("module export: conv" + id + " size");
-    onnx::NodeProto* n = g.op("Conv", {x, g.constant("conv" + id + "_w", {channels[l + 1], channels[l], 3, 3}, wt),
-                                       g.constant("conv" + id + "_b", {channels[l + 1]}, a[size_t(2 * l + 1)])});
-    Graph::attr(n, "kernel_shape", std::vector<int64_t>{3, 3});
-    Graph::attr(n, "strides", std::vector<int64_t>{2, 2});
-    Graph::attr(n, "pads", std::vector<int64_t>{1, 1, 1, 1});
-    x = g.leaky(n->output(0));
-    side = (side - 1) / 2 + 1;
+  // Each member is its own chain from the crop; a single member's graph
+  // (and names) is what it was before there were members.
+  const size_t k_members = members.size();
+  std::vector<std::string> outputs;
+  for (size_t k = 0; k < k_members; ++k) {
+    const auto& a = members[k];
+    if (a.size() != 12) throw Error("module export: 12 arrays expected");
+    std::string pre;  // built in steps: GCC 12 warns (falsely, -Wrestrict) on "m" + to_string + "_"
+    if (k > 0) pre.append("m").append(std::to_string(k + 1)).append("_");
+    std::string x = "crop";
+    int64_t side = crop_size;
+    for (int l = 0; l < 4; ++l) {
+      const std::string id = std::to_string(l + 1);
+      const auto& wt = a[size_t(2 * l)];
+      if (wt.size() != size_t(channels[l + 1] * channels[l] * 9)) throw Error("module export: conv" + id + " size");
+      onnx::NodeProto* n = g.op("Conv", {x, g.constant(pre + "conv" + id + "_w", {channels[l + 1], channels[l], 3, 3}, wt),
+                                         g.constant(pre + "conv" + id + "_b", {channels[l + 1]}, a[size_t(2 * l + 1)])});
+      Graph::attr(n, "kernel_shape", std::vector<int64_t>{3, 3});
+      Graph::attr(n, "strides", std::vector<int64_t>{2, 2});
+      Graph::attr(n, "pads", std::vector<int64_t>{1, 1, 1, 1});
+      x = g.leaky(n->output(0));
+      side = (side - 1) / 2 + 1;
+    }
+    onnx::NodeProto* flat = g.op("Flatten", {x});
+    Graph::attr(flat, "axis", int64_t{1});
+    const int64_t features = channels[4] * side * side, hidden = static_cast<int64_t>(a[9].size());
+    if (a[8].size() != size_t(hidden * features) || a[10].size() != size_t(t * hidden) || a[11].size() != size_t(t)) {
+      throw Error("module export: fully connected sizes");
+    }
+    x = g.leaky(g.gemm(flat->output(0), g.constant(pre + "fc1_w", {hidden, features}, a[8]),
+                       g.constant(pre + "fc1_b", {hidden}, a[9])));
+    x = g.gemm(x, g.constant(pre + "fc2_w", {t, hidden}, a[10]), g.constant(pre + "fc2_b", {t}, a[11]));
+    outputs.push_back(k_members == 1 ? g.apply("Sigmoid", {x}, "weights") : g.apply("Sigmoid", {x}));
   }
-  onnx::NodeProto* flat = g.op("Flatten", {x});
-  Graph::attr(flat, "axis", int64_t{1});
-  const int64_t features = channels[4] * side * side, hidden = static_cast<int64_t>(a[9].size());
-  if (a[8].size() != size_t(hidden * features) || a[10].size() != size_t(t * hidden) || a[11].size() != size_t(t)) {
-    throw Error("module export: fully connected sizes");
+  if (k_members > 1) {  // the members' mean
+    std::string sum = outputs[0];
+    for (size_t k = 1; k < k_members; ++k) sum = g.apply("Add", {sum, outputs[k]});
+    g.apply("Mul", {sum, g.constant("member_mean", {1}, {1.0f / static_cast<float>(k_members)})}, "weights");
   }
-  x = g.leaky(g.gemm(flat->output(0), g.constant("fc1_w", {hidden, features}, a[8]), g.constant("fc1_b", {hidden}, a[9])));
-  x = g.gemm(x, g.constant("fc2_w", {t, hidden}, a[10]), g.constant("fc2_b", {t}, a[11]));
-  g.apply("Sigmoid", {x}, "weights");
   auto meta = [&](const std::string& key, const std::string& value) { add_meta(m, key, value); };
   meta("fxr_module", spec.name);
   meta("crops", crops_text(spec));
   meta("crop_size", std::to_string(crop_size));
+  if (k_members > 1) meta("members", std::to_string(k_members));
   meta("targets", nlohmann::json(spec.targets).dump());
   meta("input", "crop [N,1,S,S]: the crop's grey bytes less their mean over their standard deviation "
                 "(face::standardise_crop)");

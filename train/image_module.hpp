@@ -12,7 +12,10 @@
 // [N,1,S,S] (face::standardise_crop of the crop's bytes), output `weights`
 // [N,T] in (0,1); metadata names the module, its crops and their size, its
 // targets, and the character and dataset it was trained on (the test
-// figures are in module_<name>.json).
+// figures are in module_<name>.json). A module of several members (the same
+// network trained from different seeds on the same split) outputs their
+// mean: one small network's readings move by seed more than by recipe
+// (docs/modules.md).
 // No torch in this header.
 #include <filesystem>
 #include <memory>
@@ -50,17 +53,19 @@ struct ModuleTrainOptions {
   std::filesystem::path data, model_dir;  // crops dataset (datagen --crops); the model folder it joins
   std::string module;
   int epochs = 20, batch = 64, width = 16;  // width: the first conv's channels (then x2, x4, x4)
+  int members = 3;                          // networks averaged (member k > 0: its own init, shuffle, augmentation)
   double lr = 2e-3;
-  uint64_t seed = 1;
+  uint64_t seed = 1;                        // the split's, and member 0's
   bool quiet = false;
 };
 
 struct ModuleReport {
-  std::vector<double> train_loss, val_loss;  // per epoch
-  int best_epoch = 0;
+  std::vector<double> train_loss, val_loss;  // per epoch, the members' mean
+  std::vector<int> best_epochs;              // per member
   int64_t parameters = 0;
   size_t train_samples = 0, test_samples = 0;
   std::vector<double> test_r2;  // per target (crop-major), through the exported file (OpenCV dnn), mirror averaged
+  std::vector<std::vector<double>> member_test_r2;  // the same, each member alone (none for a single network)
   double seconds = 0;
 };
 
@@ -97,11 +102,12 @@ class ImageModule {
   std::unique_ptr<Impl> impl_;
 };
 
-// Writes a module's ONNX graph from its trained arrays, in network order
-// (conv w, b for each of the four convs, then fc1 w, b and fc2 w, b; torch's
-// layouts). Internal to train/ (the trainer and its tests).
+// Writes a module's ONNX graph from each member's trained arrays, in network
+// order (conv w, b for each of the four convs, then fc1 w, b and fc2 w, b;
+// torch's layouts); the output is the members' mean. Internal to train/ (the
+// trainer and its tests).
 std::string module_onnx_bytes(const ModuleSpec& spec, int crop_size, int width,
-                              const std::vector<std::vector<float>>& arrays,
+                              const std::vector<std::vector<std::vector<float>>>& members,
                               const std::vector<std::pair<std::string, std::string>>& metadata);
 
 }  // namespace fxr::train

@@ -27,6 +27,7 @@ namespace F = torch::nn::functional;
 constexpr uint64_t kShuffleStream = 0x6d6f64756c65ULL;  // + epoch
 constexpr uint64_t kAugmentStream = 0x61756730000ULL;   // + epoch
 constexpr int kHidden = 64;
+constexpr uint64_t kMemberSeedStride = 0x9e3779b97f4a7c15ULL;  // member k's seed: seed + k x this
 
 // Four stride-2 3x3 convs (width, 2, 4, 4 x width channels) and two fully
 // connected layers: ~1.7 M multiply-adds a 48 px crop at width 16, a
@@ -151,7 +152,9 @@ ModuleReport train_module(const ModuleTrainOptions& o) {
   if (!fs::exists(o.model_dir / "model.json")) {
     throw Error(o.model_dir.string() + ": no model.json (--model: the landmark model's folder the module joins)");
   }
-  if (o.epochs < 1 || o.batch < 1 || o.width < 2 || !(o.lr > 0)) throw Error("train-module: epochs, batch, width and lr must be positive");
+  if (o.epochs < 1 || o.batch < 1 || o.width < 2 || o.members < 1 || !(o.lr > 0)) {
+    throw Error("train-module: epochs, batch, width, members and lr must be positive");
+  }
   const Model model(o.model_dir);
   const Dataset d = read_dataset(o.data);
   // Each of the module's crops, with its targets: one set of examples.
@@ -198,99 +201,137 @@ ModuleReport train_module(const ModuleTrainOptions& o) {
   const auto [val_x, val_y] = all_crops(split.val, true);
   const auto t = static_cast<int>(spec.outputs());
 
-  torch::manual_seed(o.seed);  // the layers' initial weights
-  CropNet net(static_cast<int>(d.crop_size), o.width, t);
-  {
-    // The output starts at the targets' training mean (a puff is rare: 0.5
-    // would be far from most crops' truth).
-    torch::NoGradGuard no_grad;
-    const torch::Tensor mean = train_y.mean(0).clamp(1e-3, 1 - 1e-3);
-    net->f2->bias.copy_(torch::log(mean / (1 - mean)));
-  }
-  torch::optim::Adam adam(net->parameters(), torch::optim::AdamOptions(o.lr));
   ModuleReport report;
-  for (const auto& p : net->parameters()) report.parameters += p.numel();
   report.train_samples = static_cast<size_t>(train_x.size(0));
   report.test_samples = split.test.size();
+  report.train_loss.assign(size_t(o.epochs), 0.0);
+  report.val_loss.assign(size_t(o.epochs), 0.0);
   const auto n = train_x.size(0);
   const int64_t batches = (n + o.batch - 1) / o.batch;
   std::unique_ptr<Progress> progress;
-  if (!o.quiet) progress = std::make_unique<Progress>("train-module " + spec.name, size_t(o.epochs * batches));
-  std::vector<torch::Tensor> best;
-  double best_val = 1e300;
-  for (int epoch = 0; epoch < o.epochs; ++epoch) {
-    // Cosine from lr to 0 over the run.
-    const double lr = 0.5 * o.lr * (1 + std::cos(std::numbers::pi * epoch / o.epochs));
-    static_cast<torch::optim::AdamOptions&>(adam.param_groups()[0].options()).lr(lr);
-    std::vector<int64_t> order(static_cast<size_t>(n));
-    std::iota(order.begin(), order.end(), 0);
-    Rng shuffle(o.seed, kShuffleStream + static_cast<uint64_t>(epoch));
-    shuffle.shuffle(order);
-    Rng rng(o.seed, kAugmentStream + static_cast<uint64_t>(epoch));
-    net->train();
-    double total = 0;
-    for (int64_t b = 0; b < batches; ++b) {
-      const int64_t lo = b * o.batch, hi = std::min(n, lo + o.batch);
-      const torch::Tensor idx = torch::tensor(std::vector<int64_t>(order.begin() + lo, order.begin() + hi));
-      auto [x, y] = augment(train_x.index_select(0, idx), train_y.index_select(0, idx), spec, rng);
-      const torch::Tensor loss = F::mse_loss(net->forward(x), y);
-      adam.zero_grad();
-      loss.backward();
-      adam.step();
-      total += loss.item<double>() * static_cast<double>(hi - lo);
-      if (progress) progress->advance();
+  if (!o.quiet) progress = std::make_unique<Progress>("train-module " + spec.name, size_t(o.members * o.epochs * batches));
+  // Each member's best epoch's arrays.
+  std::vector<std::vector<std::vector<float>>> members;
+  for (int k = 0; k < o.members; ++k) {
+    // Member 0 is the single network of the same seed; the others start
+    // from other weights and see other batches and augmentations.
+    const uint64_t seed = o.seed + static_cast<uint64_t>(k) * kMemberSeedStride;
+    const std::string who = o.members > 1 ? " member " + std::to_string(k + 1) + "/" + std::to_string(o.members) : "";
+    torch::manual_seed(seed);  // the layers' initial weights
+    CropNet net(static_cast<int>(d.crop_size), o.width, t);
+    {
+      // The output starts at the targets' training mean (a puff is rare: 0.5
+      // would be far from most crops' truth).
+      torch::NoGradGuard no_grad;
+      const torch::Tensor mean = train_y.mean(0).clamp(1e-3, 1 - 1e-3);
+      net->f2->bias.copy_(torch::log(mean / (1 - mean)));
     }
-    net->eval();
-    torch::NoGradGuard no_grad;
-    const double val = F::mse_loss(net->forward(val_x), val_y).item<double>();
-    report.train_loss.push_back(total / static_cast<double>(n));
-    report.val_loss.push_back(val);
-    if (val < best_val) {
-      best_val = val;
-      report.best_epoch = epoch + 1;
-      best.clear();
-      for (const auto& a : net->arrays()) best.push_back(a.detach().clone());
+    torch::optim::Adam adam(net->parameters(), torch::optim::AdamOptions(o.lr));
+    if (k == 0) {
+      for (const auto& p : net->parameters()) report.parameters += p.numel() * o.members;
     }
-    if (o.quiet) continue;
-    spdlog::info("train-module {}: epoch {}/{} train {:.5f} val {:.5f}{}", spec.name, epoch + 1, o.epochs,
-                 report.train_loss.back(), val, report.best_epoch == epoch + 1 ? " (best)" : "");
+    std::vector<torch::Tensor> best;
+    double best_val = 1e300;
+    int best_epoch = 0;
+    for (int epoch = 0; epoch < o.epochs; ++epoch) {
+      // Cosine from lr to 0 over the run.
+      const double lr = 0.5 * o.lr * (1 + std::cos(std::numbers::pi * epoch / o.epochs));
+      static_cast<torch::optim::AdamOptions&>(adam.param_groups()[0].options()).lr(lr);
+      std::vector<int64_t> order(static_cast<size_t>(n));
+      std::iota(order.begin(), order.end(), 0);
+      Rng shuffle(seed, kShuffleStream + static_cast<uint64_t>(epoch));
+      shuffle.shuffle(order);
+      Rng rng(seed, kAugmentStream + static_cast<uint64_t>(epoch));
+      net->train();
+      double total = 0;
+      for (int64_t b = 0; b < batches; ++b) {
+        const int64_t lo = b * o.batch, hi = std::min(n, lo + o.batch);
+        const torch::Tensor idx = torch::tensor(std::vector<int64_t>(order.begin() + lo, order.begin() + hi));
+        auto [x, y] = augment(train_x.index_select(0, idx), train_y.index_select(0, idx), spec, rng);
+        const torch::Tensor loss = F::mse_loss(net->forward(x), y);
+        adam.zero_grad();
+        loss.backward();
+        adam.step();
+        total += loss.item<double>() * static_cast<double>(hi - lo);
+        if (progress) progress->advance();
+      }
+      net->eval();
+      torch::NoGradGuard no_grad;
+      const double val = F::mse_loss(net->forward(val_x), val_y).item<double>();
+      const double train_loss = total / static_cast<double>(n);
+      report.train_loss[size_t(epoch)] += train_loss / o.members;
+      report.val_loss[size_t(epoch)] += val / o.members;
+      if (val < best_val) {
+        best_val = val;
+        best_epoch = epoch + 1;
+        best.clear();
+        for (const auto& a : net->arrays()) best.push_back(a.detach().clone());
+      }
+      if (o.quiet) continue;
+      spdlog::info("train-module {}{}: epoch {}/{} train {:.5f} val {:.5f}{}", spec.name, who, epoch + 1, o.epochs, train_loss,
+                   val, best_epoch == epoch + 1 ? " (best)" : "");
+    }
+    report.best_epochs.push_back(best_epoch);
+    members.emplace_back();
+    for (const auto& a : best) members.back().push_back(values(a));
   }
   if (progress) progress->finish();
 
-  std::vector<std::vector<float>> arrays;
-  for (const auto& a : best) arrays.push_back(values(a));
   const fs::path file = module_file(o.model_dir, spec.name);
-  write_file_atomic(file, module_onnx_bytes(spec, static_cast<int>(d.crop_size), o.width, arrays,
+  write_file_atomic(file, module_onnx_bytes(spec, static_cast<int>(d.crop_size), o.width, members,
                                             {{"character", d.character}, {"dataset", o.data.filename().string()},
                                              {"seed", std::to_string(o.seed)}}));
-  // The test split through the file retarget runs, mirror averaged as it reads.
-  const ImageModule m(file, spec.name, d.character, "");
+  // The test split through the file retarget runs, mirror averaged as it
+  // reads (per target, crop-major).
   const size_t px = size_t(d.crop_size * d.crop_size);
-  nlohmann::json r2s = nlohmann::json::object();
-  for (size_t c = 0; c < channels.size(); ++c) {
-    std::vector<uint8_t> test_crops(split.test.size() * px);
-    std::vector<float> truth(split.test.size() * size_t(t));
-    for (size_t i = 0; i < split.test.size(); ++i) {
-      std::copy_n(d.crops.data() + (split.test[i] * d.crop_names.size() + channels[c]) * px, px, test_crops.data() + i * px);
-      for (size_t k = 0; k < size_t(t); ++k) truth[i * size_t(t) + k] = d.weights[split.test[i] * d.targets + target_index[c][k]];
+  auto test_r2 = [&](const ImageModule& m) {
+    std::vector<double> out;
+    for (size_t c = 0; c < channels.size(); ++c) {
+      std::vector<uint8_t> test_crops(split.test.size() * px);
+      std::vector<float> truth(split.test.size() * size_t(t));
+      for (size_t i = 0; i < split.test.size(); ++i) {
+        std::copy_n(d.crops.data() + (split.test[i] * d.crop_names.size() + channels[c]) * px, px, test_crops.data() + i * px);
+        for (size_t k = 0; k < size_t(t); ++k) truth[i * size_t(t) + k] = d.weights[split.test[i] * d.targets + target_index[c][k]];
+      }
+      const std::vector<double> r2 = weight_errors(truth, m.read(test_crops.data(), split.test.size()), size_t(t)).per_target_r2;
+      out.insert(out.end(), r2.begin(), r2.end());
     }
-    const std::vector<float> pred = m.read(test_crops.data(), split.test.size());
-    const std::vector<double> r2 = weight_errors(truth, pred, size_t(t)).per_target_r2;
-    for (size_t k = 0; k < size_t(t); ++k) {
-      report.test_r2.push_back(r2[k]);
-      r2s[spec.targets[c][k]] = std::isfinite(report.test_r2.back()) ? nlohmann::json(report.test_r2.back()) : nlohmann::json();
+    return out;
+  };
+  auto r2_json = [&](const std::vector<double>& r2) {
+    nlohmann::json j = nlohmann::json::object();
+    size_t i = 0;
+    for (const auto& crop : spec.targets) {
+      for (const auto& name : crop) {
+        j[name] = std::isfinite(r2[i]) ? nlohmann::json(r2[i]) : nlohmann::json();
+        ++i;
+      }
     }
+    return j;
+  };
+  report.test_r2 = test_r2(ImageModule(file, spec.name, d.character, ""));
+  // Each member alone, to show what averaging them gives.
+  nlohmann::json member_r2 = nlohmann::json::array();
+  if (o.members > 1) {
+    const fs::path one = file.string() + ".member";
+    for (const auto& member : members) {
+      write_file_atomic(one, module_onnx_bytes(spec, static_cast<int>(d.crop_size), o.width, {member}, {{"character", d.character}}));
+      report.member_test_r2.push_back(test_r2(ImageModule(one, spec.name, d.character, "")));
+      member_r2.push_back(r2_json(report.member_test_r2.back()));
+    }
+    fs::remove(one);
   }
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   std::vector<std::string> crops;
   for (face::CropKind k : spec.crops) crops.push_back(face::crop_name(k));
   const nlohmann::json j{{"module", spec.name}, {"crops", crops}, {"crop_size", d.crop_size}, {"targets", spec.targets},
                          {"dataset", o.data.string()}, {"character", d.character}, {"epochs", o.epochs},
-                         {"batch", o.batch}, {"width", o.width}, {"lr", o.lr}, {"seed", o.seed},
+                         {"batch", o.batch}, {"width", o.width}, {"members", o.members}, {"lr", o.lr}, {"seed", o.seed},
                          {"parameters", report.parameters}, {"train_samples", report.train_samples},
                          {"test_samples", report.test_samples}, {"test_index", split.test},
-                         {"best_epoch", report.best_epoch},
-                         {"train_loss", report.train_loss}, {"val_loss", report.val_loss}, {"test_r2", r2s},
+                         {"best_epochs", report.best_epochs},
+                         {"train_loss", report.train_loss}, {"val_loss", report.val_loss}, {"test_r2", r2_json(report.test_r2)},
+                         {"member_test_r2", member_r2},
                          {"seconds", report.seconds}};
   write_file_atomic(o.model_dir / ("module_" + spec.name + ".json"), j.dump(2) + "\n");
   std::vector<EpochLog> log;

@@ -53,7 +53,8 @@ struct ModuleTrainOptions {
   std::filesystem::path data, model_dir;  // crops dataset (datagen --crops); the model folder it joins
   std::string module;
   int epochs = 20, batch = 64, width = 16;  // width: the first conv's channels (then x2, x4, x4)
-  int members = 3;                          // networks averaged (member k > 0: its own init, shuffle, augmentation)
+  int members = 3;                          // networks averaged (member k > 0: its own init, shuffle, augmentation),
+                                            // trained side by side, one a core
   double lr = 2e-3;
   uint64_t seed = 1;                        // the split's, and member 0's
   bool quiet = false;

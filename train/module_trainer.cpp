@@ -3,11 +3,14 @@
 
 #include <spdlog/spdlog.h>
 
+#include <atomic>
 #include <chrono>
+#include <mutex>
 #include <cmath>
 #include <nlohmann/json.hpp>
 #include <numbers>
 #include <numeric>
+#include <thread>
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
@@ -144,6 +147,84 @@ std::pair<torch::Tensor, torch::Tensor> augment(torch::Tensor x, torch::Tensor y
   return {x, y};
 }
 
+// One member's training: its best epoch by validation loss, and its losses.
+struct Member {
+  std::vector<std::vector<float>> arrays;  // CropNet::arrays() at the best epoch
+  int best_epoch = 0;
+  std::vector<double> train_loss, val_loss;
+};
+
+struct Examples {
+  const torch::Tensor &train_x, &train_y, &val_x, &val_y;  // val standardised; train augmented per batch
+};
+
+Member train_member(const Examples& ex, const ModuleSpec& spec, const ModuleTrainOptions& o, int crop_size, int t, int k,
+                    std::mutex& torch_rng, Progress* progress) {
+  // Member 0 is the single network of the same seed; the others start
+  // from other weights and see other batches and augmentations.
+  const uint64_t seed = o.seed + static_cast<uint64_t>(k) * kMemberSeedStride;
+  const std::string who = o.members > 1 ? " member " + std::to_string(k + 1) + "/" + std::to_string(o.members) : "";
+  CropNet net{nullptr};
+  {
+    // torch's generator is the process's: one member at a time draws from it.
+    const std::lock_guard lock(torch_rng);
+    torch::manual_seed(seed);  // the layers' initial weights
+    net = CropNet(crop_size, o.width, t);
+  }
+  {
+    // The output starts at the targets' training mean (a puff is rare: 0.5
+    // would be far from most crops' truth).
+    torch::NoGradGuard no_grad;
+    const torch::Tensor mean = ex.train_y.mean(0).clamp(1e-3, 1 - 1e-3);
+    net->f2->bias.copy_(torch::log(mean / (1 - mean)));
+  }
+  torch::optim::Adam adam(net->parameters(), torch::optim::AdamOptions(o.lr));
+  const auto n = ex.train_x.size(0);
+  const int64_t batches = (n + o.batch - 1) / o.batch;
+  Member m;
+  std::vector<torch::Tensor> best;
+  double best_val = 1e300;
+  for (int epoch = 0; epoch < o.epochs; ++epoch) {
+    // Cosine from lr to 0 over the run.
+    const double lr = 0.5 * o.lr * (1 + std::cos(std::numbers::pi * epoch / o.epochs));
+    static_cast<torch::optim::AdamOptions&>(adam.param_groups()[0].options()).lr(lr);
+    std::vector<int64_t> order(static_cast<size_t>(n));
+    std::iota(order.begin(), order.end(), 0);
+    Rng shuffle(seed, kShuffleStream + static_cast<uint64_t>(epoch));
+    shuffle.shuffle(order);
+    Rng rng(seed, kAugmentStream + static_cast<uint64_t>(epoch));
+    net->train();
+    double total = 0;
+    for (int64_t b = 0; b < batches; ++b) {
+      const int64_t lo = b * o.batch, hi = std::min(n, lo + o.batch);
+      const torch::Tensor idx = torch::tensor(std::vector<int64_t>(order.begin() + lo, order.begin() + hi));
+      auto [x, y] = augment(ex.train_x.index_select(0, idx), ex.train_y.index_select(0, idx), spec, rng);
+      const torch::Tensor loss = F::mse_loss(net->forward(x), y);
+      adam.zero_grad();
+      loss.backward();
+      adam.step();
+      total += loss.item<double>() * static_cast<double>(hi - lo);
+      if (progress) progress->advance();
+    }
+    net->eval();
+    torch::NoGradGuard no_grad;
+    const double val = F::mse_loss(net->forward(ex.val_x), ex.val_y).item<double>();
+    m.train_loss.push_back(total / static_cast<double>(n));
+    m.val_loss.push_back(val);
+    if (val < best_val) {
+      best_val = val;
+      m.best_epoch = epoch + 1;
+      best.clear();
+      for (const auto& a : net->arrays()) best.push_back(a.detach().clone());
+    }
+    if (o.quiet) continue;
+    spdlog::info("train-module {}{}: epoch {}/{} train {:.5f} val {:.5f}{}", spec.name, who, epoch + 1, o.epochs,
+                 m.train_loss.back(), val, m.best_epoch == epoch + 1 ? " (best)" : "");
+  }
+  for (const auto& a : best) m.arrays.push_back(values(a));
+  return m;
+}
+
 }  // namespace
 
 ModuleReport train_module(const ModuleTrainOptions& o) {
@@ -206,79 +287,54 @@ ModuleReport train_module(const ModuleTrainOptions& o) {
   report.test_samples = split.test.size();
   report.train_loss.assign(size_t(o.epochs), 0.0);
   report.val_loss.assign(size_t(o.epochs), 0.0);
-  const auto n = train_x.size(0);
-  const int64_t batches = (n + o.batch - 1) / o.batch;
+  const int64_t batches = (train_x.size(0) + o.batch - 1) / o.batch;
+  for (const auto& p : CropNet(static_cast<int>(d.crop_size), o.width, t)->parameters()) report.parameters += p.numel() * o.members;
   std::unique_ptr<Progress> progress;
   if (!o.quiet) progress = std::make_unique<Progress>("train-module " + spec.name, size_t(o.members * o.epochs * batches));
-  // Each member's best epoch's arrays.
-  std::vector<std::vector<std::vector<float>>> members;
-  for (int k = 0; k < o.members; ++k) {
-    // Member 0 is the single network of the same seed; the others start
-    // from other weights and see other batches and augmentations.
-    const uint64_t seed = o.seed + static_cast<uint64_t>(k) * kMemberSeedStride;
-    const std::string who = o.members > 1 ? " member " + std::to_string(k + 1) + "/" + std::to_string(o.members) : "";
-    torch::manual_seed(seed);  // the layers' initial weights
-    CropNet net(static_cast<int>(d.crop_size), o.width, t);
-    {
-      // The output starts at the targets' training mean (a puff is rare: 0.5
-      // would be far from most crops' truth).
-      torch::NoGradGuard no_grad;
-      const torch::Tensor mean = train_y.mean(0).clamp(1e-3, 1 - 1e-3);
-      net->f2->bias.copy_(torch::log(mean / (1 - mean)));
-    }
-    torch::optim::Adam adam(net->parameters(), torch::optim::AdamOptions(o.lr));
-    if (k == 0) {
-      for (const auto& p : net->parameters()) report.parameters += p.numel() * o.members;
-    }
-    std::vector<torch::Tensor> best;
-    double best_val = 1e300;
-    int best_epoch = 0;
-    for (int epoch = 0; epoch < o.epochs; ++epoch) {
-      // Cosine from lr to 0 over the run.
-      const double lr = 0.5 * o.lr * (1 + std::cos(std::numbers::pi * epoch / o.epochs));
-      static_cast<torch::optim::AdamOptions&>(adam.param_groups()[0].options()).lr(lr);
-      std::vector<int64_t> order(static_cast<size_t>(n));
-      std::iota(order.begin(), order.end(), 0);
-      Rng shuffle(seed, kShuffleStream + static_cast<uint64_t>(epoch));
-      shuffle.shuffle(order);
-      Rng rng(seed, kAugmentStream + static_cast<uint64_t>(epoch));
-      net->train();
-      double total = 0;
-      for (int64_t b = 0; b < batches; ++b) {
-        const int64_t lo = b * o.batch, hi = std::min(n, lo + o.batch);
-        const torch::Tensor idx = torch::tensor(std::vector<int64_t>(order.begin() + lo, order.begin() + hi));
-        auto [x, y] = augment(train_x.index_select(0, idx), train_y.index_select(0, idx), spec, rng);
-        const torch::Tensor loss = F::mse_loss(net->forward(x), y);
-        adam.zero_grad();
-        loss.backward();
-        adam.step();
-        total += loss.item<double>() * static_cast<double>(hi - lo);
-        if (progress) progress->advance();
+  // Members train side by side, each on one thread (at this size one
+  // network gains little from a second core: 1.0 core busy on average), so
+  // a member's arithmetic, and its bytes, are the same however many run.
+  std::vector<Member> members(size_t(o.members));
+  {
+    const int before = torch::get_num_threads();
+    torch::set_num_threads(1);
+    std::atomic<int> next{0};
+    std::mutex torch_rng;
+    std::vector<std::exception_ptr> errors(members.size());
+    auto work = [&] {
+      torch::set_num_threads(1);  // this thread's OpenMP setting
+      for (int k = next++; k < o.members; k = next++) {
+        try {
+          members[size_t(k)] = train_member({train_x, train_y, val_x, val_y}, spec, o, static_cast<int>(d.crop_size), t, k,
+                                            torch_rng, progress.get());
+        } catch (...) {
+          errors[size_t(k)] = std::current_exception();
+        }
       }
-      net->eval();
-      torch::NoGradGuard no_grad;
-      const double val = F::mse_loss(net->forward(val_x), val_y).item<double>();
-      const double train_loss = total / static_cast<double>(n);
-      report.train_loss[size_t(epoch)] += train_loss / o.members;
-      report.val_loss[size_t(epoch)] += val / o.members;
-      if (val < best_val) {
-        best_val = val;
-        best_epoch = epoch + 1;
-        best.clear();
-        for (const auto& a : net->arrays()) best.push_back(a.detach().clone());
-      }
-      if (o.quiet) continue;
-      spdlog::info("train-module {}{}: epoch {}/{} train {:.5f} val {:.5f}{}", spec.name, who, epoch + 1, o.epochs, train_loss,
-                   val, best_epoch == epoch + 1 ? " (best)" : "");
+    };
+    const int workers = std::clamp(static_cast<int>(std::thread::hardware_concurrency()), 1, o.members);
+    std::vector<std::thread> pool;
+    for (int w = 1; w < workers; ++w) pool.emplace_back(work);
+    work();
+    for (auto& th : pool) th.join();
+    torch::set_num_threads(before);
+    for (const auto& e : errors) {
+      if (e) std::rethrow_exception(e);
     }
-    report.best_epochs.push_back(best_epoch);
-    members.emplace_back();
-    for (const auto& a : best) members.back().push_back(values(a));
+  }
+  std::vector<std::vector<std::vector<float>>> arrays;
+  for (const Member& m : members) {
+    report.best_epochs.push_back(m.best_epoch);
+    arrays.push_back(m.arrays);
+    for (int e = 0; e < o.epochs; ++e) {
+      report.train_loss[size_t(e)] += m.train_loss[size_t(e)] / o.members;
+      report.val_loss[size_t(e)] += m.val_loss[size_t(e)] / o.members;
+    }
   }
   if (progress) progress->finish();
 
   const fs::path file = module_file(o.model_dir, spec.name);
-  write_file_atomic(file, module_onnx_bytes(spec, static_cast<int>(d.crop_size), o.width, members,
+  write_file_atomic(file, module_onnx_bytes(spec, static_cast<int>(d.crop_size), o.width, arrays,
                                             {{"character", d.character}, {"dataset", o.data.filename().string()},
                                              {"seed", std::to_string(o.seed)}}));
   // The test split through the file retarget runs, mirror averaged as it
@@ -314,7 +370,7 @@ ModuleReport train_module(const ModuleTrainOptions& o) {
   nlohmann::json member_r2 = nlohmann::json::array();
   if (o.members > 1) {
     const fs::path one = file.string() + ".member";
-    for (const auto& member : members) {
+    for (const auto& member : arrays) {
       write_file_atomic(one, module_onnx_bytes(spec, static_cast<int>(d.crop_size), o.width, {member}, {{"character", d.character}}));
       report.member_test_r2.push_back(test_r2(ImageModule(one, spec.name, d.character, "")));
       member_r2.push_back(r2_json(report.member_test_r2.back()));
@@ -342,7 +398,9 @@ ModuleReport train_module(const ModuleTrainOptions& o) {
     l.val_loss = report.val_loss[e];
     log.push_back(l);
   }
-  write_curves(o.model_dir / ("module_" + spec.name + ".png"), log, spec.name + " module: train (solid) and val (dashed) loss", "MSE");
+  std::string title = spec.name + " module: train (solid) and val (dashed) loss";
+  if (o.members > 1) title += ", the mean of its " + std::to_string(o.members) + " members'";
+  write_curves(o.model_dir / ("module_" + spec.name + ".png"), log, title, "MSE");
   return report;
 }
 

@@ -372,10 +372,11 @@ ModuleReport train_module(const ModuleTrainOptions& o) {
     const fs::path one = file.string() + ".member";
     for (const auto& member : arrays) {
       write_file_atomic(one, module_onnx_bytes(spec, static_cast<int>(d.crop_size), o.width, {member}, {{"character", d.character}}));
-      report.member_test_r2.push_back(test_r2(ImageModule(one, spec.name, d.character, "")));
+      const ImageModule alone(one, spec.name, d.character, "");  // holds the network: the file can go
+      fs::remove(one);
+      report.member_test_r2.push_back(test_r2(alone));
       member_r2.push_back(r2_json(report.member_test_r2.back()));
     }
-    fs::remove(one);
   }
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   std::vector<std::string> crops;

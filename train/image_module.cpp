@@ -134,15 +134,30 @@ struct ImageModule::Impl {
   mutable cv::dnn::Net net;
 };
 
+namespace {
+
+std::string module_bytes(const fs::path& file, const std::string& name, const std::string& flag) {
+  if (!fs::exists(file)) {
+    throw Error(file.string() + ": no " + name + " module (train it: fxr train-module --module " + name + "; or pass " +
+                flag + ")");
+  }
+  return read_file(file);
+}
+
+}  // namespace
+
 ImageModule::ImageModule(const fs::path& file, const std::string& name, const std::string& character,
                          const std::string& flag)
+    : ImageModule(module_bytes(file, name, flag), file.string(), name, character, flag) {}
+
+ImageModule ImageModule::from_bytes(const std::string& bytes, const std::string& name, const std::string& character) {
+  return ImageModule(bytes, "module " + name, name, character, "");
+}
+
+ImageModule::ImageModule(const std::string& bytes, const std::string& f, const std::string& name,
+                         const std::string& character, const std::string& flag)
     : impl_(std::make_unique<Impl>()) {
-  const std::string f = file.string();
-  if (!fs::exists(file)) {
-    throw Error(f + ": no " + name + " module (train it: fxr train-module --module " + name + "; or pass " + flag + ")");
-  }
   cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);
-  const std::string bytes = read_file(file);
   onnx::ModelProto m;
   if (!m.ParseFromString(bytes)) throw Error(f + ": not an ONNX model");
   std::map<std::string, std::string> meta;

@@ -87,6 +87,9 @@ class ImageModule {
   // "" skips the check).
   ImageModule(const std::filesystem::path& file, const std::string& name, const std::string& character,
               const std::string& flag);
+  // The same checks on a module file's bytes (the trainer reads each member
+  // alone without writing it).
+  static ImageModule from_bytes(const std::string& bytes, const std::string& name, const std::string& character);
   ~ImageModule();
   ImageModule(ImageModule&&) noexcept;
   const ModuleSpec& spec() const;
@@ -99,6 +102,9 @@ class ImageModule {
   std::vector<float> forward(const float* x, size_t n) const;
 
  private:
+  // `label` names the bytes in errors (the file's path).
+  ImageModule(const std::string& bytes, const std::string& label, const std::string& name, const std::string& character,
+              const std::string& flag);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

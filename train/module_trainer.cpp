@@ -5,8 +5,8 @@
 
 #include <atomic>
 #include <chrono>
-#include <mutex>
 #include <cmath>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <numbers>
 #include <numeric>
@@ -288,7 +288,6 @@ ModuleReport train_module(const ModuleTrainOptions& o) {
   report.train_loss.assign(size_t(o.epochs), 0.0);
   report.val_loss.assign(size_t(o.epochs), 0.0);
   const int64_t batches = (train_x.size(0) + o.batch - 1) / o.batch;
-  for (const auto& p : CropNet(static_cast<int>(d.crop_size), o.width, t)->parameters()) report.parameters += p.numel() * o.members;
   std::unique_ptr<Progress> progress;
   if (!o.quiet) progress = std::make_unique<Progress>("train-module " + spec.name, size_t(o.members * o.epochs * batches));
   // Members train side by side, each on one thread (at this size one
@@ -325,6 +324,7 @@ ModuleReport train_module(const ModuleTrainOptions& o) {
   std::vector<std::vector<std::vector<float>>> arrays;
   for (const Member& m : members) {
     report.best_epochs.push_back(m.best_epoch);
+    for (const auto& a : m.arrays) report.parameters += static_cast<int64_t>(a.size());
     arrays.push_back(m.arrays);
     for (int e = 0; e < o.epochs; ++e) {
       report.train_loss[size_t(e)] += m.train_loss[size_t(e)] / o.members;
@@ -338,18 +338,21 @@ ModuleReport train_module(const ModuleTrainOptions& o) {
                                             {{"character", d.character}, {"dataset", o.data.filename().string()},
                                              {"seed", std::to_string(o.seed)}}));
   // The test split through the file retarget runs, mirror averaged as it
-  // reads (per target, crop-major).
+  // reads (per target, crop-major): each crop kind's test crops and truth,
+  // gathered once for the file and each member.
   const size_t px = size_t(d.crop_size * d.crop_size);
+  std::vector<std::vector<uint8_t>> test_crops(channels.size(), std::vector<uint8_t>(split.test.size() * px));
+  std::vector<std::vector<float>> truth(channels.size(), std::vector<float>(split.test.size() * size_t(t)));
+  for (size_t c = 0; c < channels.size(); ++c) {
+    for (size_t i = 0; i < split.test.size(); ++i) {
+      std::copy_n(d.crops.data() + (split.test[i] * d.crop_names.size() + channels[c]) * px, px, test_crops[c].data() + i * px);
+      for (size_t k = 0; k < size_t(t); ++k) truth[c][i * size_t(t) + k] = d.weights[split.test[i] * d.targets + target_index[c][k]];
+    }
+  }
   auto test_r2 = [&](const ImageModule& m) {
     std::vector<double> out;
     for (size_t c = 0; c < channels.size(); ++c) {
-      std::vector<uint8_t> test_crops(split.test.size() * px);
-      std::vector<float> truth(split.test.size() * size_t(t));
-      for (size_t i = 0; i < split.test.size(); ++i) {
-        std::copy_n(d.crops.data() + (split.test[i] * d.crop_names.size() + channels[c]) * px, px, test_crops.data() + i * px);
-        for (size_t k = 0; k < size_t(t); ++k) truth[i * size_t(t) + k] = d.weights[split.test[i] * d.targets + target_index[c][k]];
-      }
-      const std::vector<double> r2 = weight_errors(truth, m.read(test_crops.data(), split.test.size()), size_t(t)).per_target_r2;
+      const std::vector<double> r2 = weight_errors(truth[c], m.read(test_crops[c].data(), split.test.size()), size_t(t)).per_target_r2;
       out.insert(out.end(), r2.begin(), r2.end());
     }
     return out;
@@ -369,12 +372,9 @@ ModuleReport train_module(const ModuleTrainOptions& o) {
   // Each member alone, to show what averaging them gives.
   nlohmann::json member_r2 = nlohmann::json::array();
   if (o.members > 1) {
-    const fs::path one = file.string() + ".member";
     for (const auto& member : arrays) {
-      write_file_atomic(one, module_onnx_bytes(spec, static_cast<int>(d.crop_size), o.width, {member}, {{"character", d.character}}));
-      const ImageModule alone(one, spec.name, d.character, "");  // holds the network: the file can go
-      fs::remove(one);
-      report.member_test_r2.push_back(test_r2(alone));
+      const std::string bytes = module_onnx_bytes(spec, static_cast<int>(d.crop_size), o.width, {member}, {{"character", d.character}});
+      report.member_test_r2.push_back(test_r2(ImageModule::from_bytes(bytes, spec.name, d.character)));
       member_r2.push_back(r2_json(report.member_test_r2.back()));
     }
   }

@@ -5,13 +5,15 @@
 # weight) so that each is common enough to learn; two fifths are a smile's or a
 # lip press's shapes drawn together, what a puff or a sneer must not be read
 # from. Keys not given take configs/datagen.yaml's defaults.
-#   fxr datagen --config configs/modules.yaml -o data/crops.h5   (15k, ~2.5 min on 2 cores)
+#   fxr datagen --config configs/modules.yaml -o data/crops.h5   (15k, ~2 min on 2 cores)
 
 count: 15000
 seed: 3
 landmarks: detector
 crops: cheeks,nose       # eyes, cheeks, nose (any of them; eyes and cheeks: both sides)
-crop_size: 48            # pixels a side
+crop_size: 64            # pixels a side (48 until 2026-12-24; with the both-cheeks set
+                         # below the puff's test-split R2 0.48 / 0.56 -> 0.56 / 0.61, at
+                         # twice the training time; docs/modules.md)
 
 expression:
   reasonable: reasonable.yaml
@@ -31,7 +33,9 @@ expression:
   # to 0.71; with the press and the chin, the press and the rolled lips, and
   # the chin and the rolled lips too, 0.08. 15k samples instead of 12k keep
   # as many puffs and sneers, and each set as many samples (docs/modules.md,
-  # 2026-12-24).
-  together: mouthSmileLeft+mouthSmileRight+cheekSquintLeft+cheekSquintRight+jawOpen,mouthSmileLeft+mouthSmileRight+cheekSquintLeft+cheekSquintRight,mouthUpperUpLeft+mouthUpperUpRight+mouthSmileLeft+mouthSmileRight+jawOpen,mouthUpperUpLeft+mouthUpperUpRight,mouthPressLeft+mouthPressRight,mouthPressLeft+mouthPressRight+mouthShrugLower,mouthPressLeft+mouthPressRight+mouthRollLower+mouthRollUpper,mouthShrugLower+mouthRollLower+mouthRollUpper
-  together_fraction: 0.40
+  # 2026-12-24). Both cheeks puffed, as a person puffs them: every such sample
+  # is a puffed crop on each side (one network on a lower cheek crop, tried:
+  # R2 0.60 / 0.54 -> 0.62 / 0.64 with this set).
+  together: cheekPuffLeft+cheekPuffRight,mouthSmileLeft+mouthSmileRight+cheekSquintLeft+cheekSquintRight+jawOpen,mouthSmileLeft+mouthSmileRight+cheekSquintLeft+cheekSquintRight,mouthUpperUpLeft+mouthUpperUpRight+mouthSmileLeft+mouthSmileRight+jawOpen,mouthUpperUpLeft+mouthUpperUpRight,mouthPressLeft+mouthPressRight,mouthPressLeft+mouthPressRight+mouthShrugLower,mouthPressLeft+mouthPressRight+mouthRollLower+mouthRollUpper,mouthShrugLower+mouthRollLower+mouthRollUpper
+  together_fraction: 0.45 # 5% for each set
   together_spread: 0.4

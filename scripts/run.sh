@@ -6,7 +6,7 @@
 # fitted), train the `full` network on the projected landmarks mapped into
 # the detector's conventions (~2.5 min; the source that reads real footage
 # best: docs/training.md, "Landmark sources"), the image modules for cheek
-# puff, nose sneer and the raised upper lip on 12k rendered crops (~8 min),
+# puff, nose sneer and the raised upper lip on 15k rendered crops (~27 min),
 # retarget the sample video with a preview (~1 min), and write the viewer page
 # runs/full/view (three.js, offline).
 # Interrupted? Run it again: datagen and training resume.

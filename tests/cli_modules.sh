@@ -18,7 +18,7 @@ rm -f "$work/run"/module_*
 # 300 renders with detector points and crops (~8 s).
 "$fxr" datagen --config "$configs/modules.yaml" --character "$character" --count 300 --seed 5 -o "$work/crops.h5" \
   >/dev/null 2>"$work/datagen.log" || { tail -3 "$work/datagen.log"; fail "datagen --crops"; }
-"$fxr" dataset info "$work/crops.h5" | grep -q "^crops: cheek_right cheek_left nose (48 x 48 grey" || fail "dataset info names the crops"
+"$fxr" dataset info "$work/crops.h5" | grep -q "^crops: cheek_right cheek_left nose (64 x 64 grey" || fail "dataset info names the crops"
 "$fxr" datagen --config "$configs/datagen.yaml" --character "$character" --count 20 --crops nose --landmarks projected \
   -o "$work/bad.h5" 2>&1 | grep -q "need landmarks: detector" || fail "crops refused without detector points"
 
@@ -56,8 +56,8 @@ echo "ok: the same seed gives the same module file"
 import sys, h5py, numpy as np
 w = sys.argv[1]
 f = h5py.File(f"{w}/crops.h5")
-# configs/modules.yaml's draw: 40% of the samples come from its eight sets
-# (5% each), three of them smiles (both corners with both cheeks or both
+# configs/modules.yaml's draw: 45% of the samples come from its nine sets
+# (5% each): both cheeks puffed, three smiles (both corners with both cheeks or both
 # upper-lip raisers), three the lips pressed (alone, with the chin raised,
 # with the lips rolled), one the chin raised with the lips rolled; most of the
 # rest start from a puff or a sneer (15k samples: 0.15 / 0.15 / 0.05 / 0.40).
@@ -68,21 +68,24 @@ smile_set = both("mouthSmile") & (both("cheekSquint") | both("mouthUpperUp"))
 pressed = both("mouthPress")
 chin_rolled = on[:, [names.index(n) for n in ("mouthShrugLower", "mouthRollLower", "mouthRollUpper")]].all(1)
 boosted = on[:, [names.index(n) for n in ("cheekPuffLeft", "cheekPuffRight", "noseSneerLeft", "noseSneerRight")]].any(1)
+puffed = both("cheekPuff")
 print(f"ok: crops set: {smile_set.mean():.2f} smile sets, {pressed.mean():.2f} pressed lips, "
-      f"{chin_rolled.mean():.2f} chin raised with the lips rolled, {boosted.mean():.2f} with a puff or a sneer")
+      f"{chin_rolled.mean():.2f} chin raised with the lips rolled, {puffed.mean():.2f} both cheeks puffed, "
+      f"{boosted.mean():.2f} with a puff or a sneer")
 assert 0.08 < smile_set.mean() < 0.25 and 0.08 < pressed.mean() < 0.25 and 0.01 < chin_rolled.mean() < 0.1 \
-    and boosted.mean() > 0.3, (smile_set.mean(), pressed.mean(), chin_rolled.mean(), boosted.mean())
+    and 0.02 < puffed.mean() < 0.12 and boosted.mean() > 0.3, \
+    (smile_set.mean(), pressed.mean(), chin_rolled.mean(), puffed.mean(), boosted.mean())
 c = f["crops"][:, 2].astype(np.float64)  # nose
 m = c.mean(axis=(1, 2), keepdims=True)
 s = np.maximum(1.0, c.std(axis=(1, 2), keepdims=True))
 ((c - m) / s).astype("<f4")[:, None].tofile(f"{w}/nose.f32")
 PY
-FXR_ORT_DIMS=1,48,48 NODE_PATH="$node_dir/node_modules" node "$scripts/onnxruntime_predict.js" \
+FXR_ORT_DIMS=1,64,64 NODE_PATH="$node_dir/node_modules" node "$scripts/onnxruntime_predict.js" \
   "$work/run/module_sneer.onnx" "$work/nose.f32" "$work/nose.ort.f32" 64 || fail "onnxruntime"
 /usr/bin/python3 - "$work" <<'PY' || fail "runtimes differ"
 import sys, numpy as np, cv2
 w = sys.argv[1]
-x = np.fromfile(f"{w}/nose.f32", "<f4").reshape(-1, 1, 48, 48)
+x = np.fromfile(f"{w}/nose.f32", "<f4").reshape(-1, 1, 64, 64)
 net = cv2.dnn.readNetFromONNX(f"{w}/run/module_sneer.onnx")
 net.setInput(x)
 cv = net.forward().reshape(-1, 2)

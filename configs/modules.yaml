@@ -2,9 +2,9 @@
 # detector's landmarks, as configs/datagen.yaml makes them, plus grey crops of
 # the cheeks and the nose cut by those landmarks exactly as retarget cuts a
 # video frame's. Most samples start from a puff or a sneer (at a uniform
-# weight) so that each is common enough to learn; two fifths are a smile's or a
-# lip press's shapes drawn together, what a puff or a sneer must not be read
-# from. Keys not given take configs/datagen.yaml's defaults.
+# weight) so that each is common enough to learn; nine twentieths are shapes
+# drawn together: both cheeks puffed, and a smile's or a lip press's shapes,
+# what a puff or a sneer must not be read from. Keys not given take configs/datagen.yaml's defaults.
 #   fxr datagen --config configs/modules.yaml -o data/crops.h5   (15k, ~2 min on 2 cores)
 
 count: 15000

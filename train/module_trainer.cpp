@@ -3,7 +3,6 @@
 
 #include <spdlog/spdlog.h>
 
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <mutex>
@@ -14,6 +13,7 @@
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "core/parallel.hpp"
 #include "core/progress.hpp"
 #include "core/random.hpp"
 #include "train/image_module.hpp"
@@ -295,31 +295,19 @@ ModuleReport train_module(const ModuleTrainOptions& o) {
   // a member's arithmetic, and its bytes, are the same however many run.
   std::vector<Member> members(size_t(o.members));
   {
-    const int before = torch::get_num_threads();
+    // The caller's torch threads come back however the members end.
+    struct RestoreThreads {
+      int n;
+      ~RestoreThreads() { torch::set_num_threads(n); }
+    } restore{torch::get_num_threads()};
     torch::set_num_threads(1);
-    std::atomic<int> next{0};
     std::mutex torch_rng;
-    std::vector<std::exception_ptr> errors(members.size());
-    auto work = [&] {
+    WorkerPool pool(static_cast<unsigned>(std::clamp(static_cast<int>(std::thread::hardware_concurrency()), 1, o.members)));
+    pool.parallel_for(size_t(o.members), [&](size_t k) {
       torch::set_num_threads(1);  // this thread's OpenMP setting
-      for (int k = next++; k < o.members; k = next++) {
-        try {
-          members[size_t(k)] = train_member({train_x, train_y, val_x, val_y}, spec, o, static_cast<int>(d.crop_size), t, k,
-                                            torch_rng, progress.get());
-        } catch (...) {
-          errors[size_t(k)] = std::current_exception();
-        }
-      }
-    };
-    const int workers = std::clamp(static_cast<int>(std::thread::hardware_concurrency()), 1, o.members);
-    std::vector<std::thread> pool;
-    for (int w = 1; w < workers; ++w) pool.emplace_back(work);
-    work();
-    for (auto& th : pool) th.join();
-    torch::set_num_threads(before);
-    for (const auto& e : errors) {
-      if (e) std::rethrow_exception(e);
-    }
+      members[k] = train_member({train_x, train_y, val_x, val_y}, spec, o, static_cast<int>(d.crop_size), t, static_cast<int>(k),
+                                torch_rng, progress.get());
+    });
   }
   std::vector<std::vector<std::vector<float>>> arrays;
   for (const Member& m : members) {

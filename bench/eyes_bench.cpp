@@ -53,7 +53,7 @@ struct Sample {
 // What a photo's eye module reads of one eye with these options.
 fxr::retarget::EyeModule::Reading read(const Sample& s, Side side, const fxr::retarget::BlinkCalibrator::Options& b,
                                        const GazeCalibrator::Options& g) {
-  fxr::retarget::EyeModule m(side, {b, g, true, true});
+  fxr::retarget::EyeModule m(side, {b, g, {}, true, true});
   return m.read(s.image, s.points, s.estimated);
 }
 

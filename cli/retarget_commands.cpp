@@ -54,7 +54,7 @@ retarget::EyeSource eye_source(const std::string& use) {
 // What retarget and evaluate share: the model, the input and the pipeline.
 struct PipelineArgs {
   std::string model, input, reasonable = "configs/reasonable.yaml", eyes = "geometric", blink, gaze,
-              refine = "map", puff = "auto", sneer = "auto", lip = "auto";
+              lids = "geometric", refine = "map", puff = "auto", sneer = "auto", lip = "auto";
   std::vector<std::string> inputs, characters;  // input: the one being processed
   double ema = 0.5, fps = 0, focal = 0, refine_strength = retarget::RefineOptions{}.strength;
   bool no_post = false, calibrate = false, no_pose_calibration = false, no_rest_offset = false;
@@ -86,6 +86,12 @@ struct PipelineArgs {
         ->check(CLI::IsMember({"module", "geometric", "network"}));
     c->add_option("--gaze", gaze, "Gaze alone: module | geometric | network (default: as --eyes)")
         ->check(CLI::IsMember({"module", "geometric", "network"}));
+    c->add_option("--lids", lids,
+                  "eyeSquint and eyeWide: geometric: the lower lid rising and the upper lid rising against the "
+                  "actor's own (a laugh narrows the eyes from below, raised brows open them), in videos; photos "
+                  "keep the network's | network: from the landmarks")
+        ->capture_default_str()
+        ->check(CLI::IsMember({"geometric", "network"}));
     for (auto [flag, value, what] : {std::tuple{"--puff", &puff, "cheekPuffLeft/Right"},
                                      {"--sneer", &sneer, "noseSneerLeft/Right"},
                                      {"--lip", &lip, "mouthUpperUpLeft/Right"}}) {
@@ -134,6 +140,7 @@ struct PipelineArgs {
     o.reasonable = reasonable;
     o.blink = eye_source(blink.empty() ? eyes : blink);
     o.gaze = eye_source(gaze.empty() ? eyes : gaze);
+    o.lid_options.enabled = lids == "geometric";
     o.focal = focal;
     if (no_pose_calibration) o.photo_straight_ahead.reset();
     const bool eye_crops = o.blink == retarget::EyeSource::Module || o.gaze == retarget::EyeSource::Module;

@@ -26,6 +26,8 @@ inline constexpr std::array<std::array<const char*, 4>, 2> kEyeLookNames{
     {{"eyeLookInLeft", "eyeLookOutLeft", "eyeLookUpLeft", "eyeLookDownLeft"},
      {"eyeLookInRight", "eyeLookOutRight", "eyeLookUpRight", "eyeLookDownRight"}}};
 inline constexpr std::array<const char*, 2> kEyeBlinkNames{"eyeBlinkLeft", "eyeBlinkRight"};
+inline constexpr std::array<const char*, 2> kEyeSquintNames{"eyeSquintLeft", "eyeSquintRight"};
+inline constexpr std::array<const char*, 2> kEyeWideNames{"eyeWideLeft", "eyeWideRight"};
 
 // A contiguous run of vertices that forms one part of the head (ICT's parts).
 struct VertexRange {

@@ -37,7 +37,69 @@ bool inside(const std::array<Vec2, 6>& poly, float x, float y) {
 }
 
 
+// "Up" is the face's, not the image's: from the nose tip to the bridge, made
+// perpendicular to the eye's corner line `u` (so roll does not matter).
+Eigen::Vector2d face_up(const face::Points68& p, const Eigen::Vector2d& u) {
+  Eigen::Vector2d up = (p[27] - p[30]).cast<double>();
+  up -= up.dot(u) * u;
+  if (up.norm() < 1e-9) up = Eigen::Vector2d(u.y(), -u.x());
+  return up.normalized();
+}
+
 }  // namespace
+
+void HistogramMedian::add(double v) {
+  const auto n = static_cast<int>(bins_.size());
+  const int i = std::clamp(static_cast<int>(std::floor((v - lo_) * n / (hi_ - lo_))), 0, n - 1);
+  ++bins_[size_t(i)];
+  ++count_;
+}
+
+double HistogramMedian::value() const {
+  if (count_ == 0) return 0;
+  const auto n = static_cast<int>(bins_.size());
+  int seen = 0;
+  for (int i = 0; i < n; ++i) {
+    seen += bins_[size_t(i)];
+    if (2 * seen >= count_) return lo_ + (i + 0.5) * (hi_ - lo_) / n;
+  }
+  return 0;
+}
+
+LidHeights lid_heights(const face::Points68& p, Side side) {
+  const EyeIndices e = eye_indices(side);
+  const Eigen::Vector2d outer = p[e.outer].cast<double>(), inner = p[e.inner].cast<double>();
+  const double width = (outer - inner).norm();
+  if (width <= 0) return {};
+  const Eigen::Vector2d u = (outer - inner) / width, up = face_up(p, u);
+  auto height = [&](int a, int b) {
+    return 0.5 * ((p[a].cast<double>() - inner).dot(up) + (p[b].cast<double>() - inner).dot(up)) / width;
+  };
+  return {height(e.upper_outer, e.upper_inner), -height(e.lower_outer, e.lower_inner)};
+}
+
+LidCalibrator::Reading LidCalibrator::update(const LidHeights& lids, double pitch_deg, double look_up) {
+  if (!o_.enabled) return {};
+  constexpr double kRad = 3.14159265358979323846 / 180.0;
+  const double pitch = std::sin(pitch_deg * kRad);
+  const double lower = lids.lower + o_.pitch_lower * pitch, upper = lids.upper - o_.pitch_upper * pitch;
+  const bool learnt = upper_.count() > 0;
+  const double upper_rest = learnt ? upper_.value() : upper;
+  if (!learnt || upper >= o_.gate_high * upper_rest) {
+    upper_.add(upper);
+    lower_.add(lower);
+  }
+  if (upper_rest <= 0) return {};
+  auto ramp = [](double rise, double dead, double full) {
+    return full > dead ? std::clamp((rise - dead) / (full - dead), 0.0, 1.0) : 0.0;
+  };
+  const double gate = std::clamp((upper / upper_rest - o_.gate_low) / (o_.gate_high - o_.gate_low), 0.0, 1.0);
+  Reading r;
+  r.squint = gate * ramp(lower_.value() - lower - o_.look_up_lower * look_up, o_.dead_lower, o_.full_squint);
+  r.wide = ramp(upper - upper_rest - o_.look_up_upper * look_up, o_.dead_upper, o_.full_wide);
+  r.closure = r.squint * o_.full_squint;  // as far as the avatar's lower lid rises
+  return r;
+}
 
 double eye_openness(const face::Points68& p, Side side) {
   const EyeIndices e = eye_indices(side);
@@ -188,13 +250,7 @@ GazeOffset gaze_offset(const face::Points68& p, Side side, const Vec2& iris) {
   const Eigen::Vector2d outer = p[e.outer].cast<double>(), inner = p[e.inner].cast<double>();
   const double width = (outer - inner).norm();
   if (width <= 0) return {};
-  const Eigen::Vector2d u = (outer - inner) / width, mid = 0.5 * (outer + inner);
-  // "Up" is the face's, not the image's: from the nose tip to the bridge,
-  // made perpendicular to the corner line.
-  Eigen::Vector2d up = (p[27] - p[30]).cast<double>();
-  up -= up.dot(u) * u;
-  if (up.norm() < 1e-9) up = Eigen::Vector2d(u.y(), -u.x());
-  up.normalize();
+  const Eigen::Vector2d u = (outer - inner) / width, mid = 0.5 * (outer + inner), up = face_up(p, u);
   const Eigen::Vector2d d = iris.cast<double>() - mid;
   return {d.dot(u) / width, d.dot(up) / width};
 }
@@ -208,30 +264,7 @@ GazeOffset remove_parallax(const GazeOffset& g, Side side, const render::Pose& p
           g.vertical - p.vertical * std::sin(pose.pitch_deg * kRad)};
 }
 
-GazeCalibrator::GazeCalibrator(const Options& o) : o_(o) {
-  h_.bins.assign(400, 0);
-  v_.bins.assign(400, 0);
-}
-
-// Median by histogram over [-1, 1) in steps of 0.005: constant memory, and
-// deterministic.
-void GazeCalibrator::Median::add(double v) {
-  const auto n = static_cast<int>(bins.size());
-  const int i = std::clamp(static_cast<int>(std::floor((v + 1.0) * n / 2.0)), 0, n - 1);
-  ++bins[size_t(i)];
-  ++count;
-}
-
-double GazeCalibrator::Median::value() const {
-  if (count == 0) return 0;
-  const auto n = static_cast<int>(bins.size());
-  int seen = 0;
-  for (int i = 0; i < n; ++i) {
-    seen += bins[size_t(i)];
-    if (2 * seen >= count) return (i + 0.5) * 2.0 / n - 1.0;
-  }
-  return 0;
-}
+GazeCalibrator::GazeCalibrator(const Options& o) : o_(o) {}
 
 GazeWeights GazeCalibrator::update(const GazeOffset& g, double blink) {
   if (o_.calibrate && blink < 0.3) {
@@ -262,6 +295,11 @@ EyeModule::EyeModule(Side side, const Options& o)
         GazeCalibrator::Options g = o.gaze;
         if (o.photo) g.calibrate = false;
         return g;
+      }()),
+      lids_([&o] {
+        LidCalibrator::Options l = o.lids;
+        if (o.photo) l.enabled = false;
+        return l;
       }()) {}
 
 EyeModule::Reading EyeModule::read(const Image& img, const face::Points68& p, const render::Pose& pose) {
@@ -288,7 +326,14 @@ EyeModule::Reading EyeModule::read(const Image& img, const face::Points68& p, co
   // centre: uncapped, an iris reading down on wide-open frames raised the
   // open centre, and an eye open as usual then read as half shut (cap13:
   // eyeBlink 0.25 / 0.36 on its rest frames).
-  const double opening = std::min(r.openness / (1.0 - o_.blink.lid_follows_down * down), std::max(r.openness, open));
+  // A squint's lower lid narrows the eye too: the blink reads what the upper
+  // lid leaves (franck's laughs read half a blink, 0.46, before).
+  const double look_up = r.iris ? static_cast<double>(gaze_.peek(r.offset).up) : 0.0;
+  const LidCalibrator::Reading lids = lids_.update(lid_heights(p, side_), pose.pitch_deg, look_up);
+  r.squint = lids.squint;
+  r.wide = lids.wide;
+  const double opening =
+      std::min(r.openness / (1.0 - o_.blink.lid_follows_down * down), std::max(r.openness, open)) + lids.closure;
   r.blink = o_.photo ? BlinkCalibrator::from_priors(opening, o_.blink) : blink_.update(opening);
   // No iris (shut or tiny): looking ahead.
   if (r.iris) {

@@ -97,7 +97,7 @@ double correlation(const Thumb& a, const Thumb& b) {
 // One eye's modules: a video's learn the actor (the gaze zero fixed when
 // --calibrate measured it), a photo's read the face alone.
 EyeModule eye_module(const RetargetOptions& o, Side side, bool photo, double fps) {
-  EyeModule::Options m{o.blink_options, o.gaze_options, photo, o.gaze == EyeSource::Geometric};
+  EyeModule::Options m{o.blink_options, o.gaze_options, o.lid_options, photo, o.gaze == EyeSource::Geometric};
   m.down_hold = photo ? 1 : std::max(1, static_cast<int>(std::lround(0.25 * fps)));
   if (!photo && o.gaze_zero) {
     m.gaze.calibrate = false;
@@ -175,7 +175,7 @@ struct Retargeter::Impl {
   Ema ema, pose_ema;
   BrowHold brow_hold;
   std::array<EyeModule, 2> eyes, photo_eyes;  // [kLeft], [kRight]
-  std::array<std::optional<size_t>, 2> blink_index;
+  std::array<std::optional<size_t>, 2> blink_index, squint_index, wide_index;
   // kEyeLookNames' targets in the model, [side][direction].
   std::array<std::array<std::optional<size_t>, 4>, 2> look_index;
   struct CropReader {
@@ -216,6 +216,10 @@ struct Retargeter::Impl {
     }
     for (size_t s = 0; s < 2; ++s) {
       blink_index[s] = index_of(names, kEyeBlinkNames[s]);
+      if (opt.lid_options.enabled) {
+        squint_index[s] = index_of(names, kEyeSquintNames[s]);
+        wide_index[s] = index_of(names, kEyeWideNames[s]);
+      }
       for (size_t l = 0; l < 4; ++l) look_index[s][l] = index_of(names, kEyeLookNames[s][l]);
     }
     auto is_blink = [&](size_t i) { return blink_index[0] == i || blink_index[1] == i; };
@@ -384,6 +388,9 @@ struct Retargeter::Impl {
           r.blink[size_t(s)] = r.weights[*bi];  // the network's or the eyes module's
         }
       }
+      // The lids' squint and wide, in videos (a photo's network reading stands).
+      if (const auto qi = squint_index[size_t(s)]; qi && !photo) r.weights[*qi] = static_cast<float>(e.squint);
+      if (const auto wi = wide_index[size_t(s)]; wi && !photo) r.weights[*wi] = static_cast<float>(e.wide);
       if (o.gaze != EyeSource::Geometric) continue;
       const float values[4] = {e.gaze.in, e.gaze.out, e.gaze.up, e.gaze.down};
       for (int l = 0; l < 4; ++l) {

@@ -76,6 +76,9 @@ struct RetargetOptions {
   EyeSource blink = EyeSource::Geometric, gaze = EyeSource::Geometric;
   BlinkCalibrator::Options blink_options;
   GazeCalibrator::Options gaze_options;
+  // eyeSquint and eyeWide from the lids against the actor's (eyes.hpp), in
+  // videos; enabled false: the network's (--lids network).
+  LidCalibrator::Options lid_options;
   // The MAP refinement of the network's weights on the character's landmark
   // model (refine.hpp), for sequences (photos are read by the network
   // alone); nullopt: the plain network (--refine none).

@@ -251,6 +251,54 @@ print("evaluate reads photos as retarget does: mean change %.5f (the photo CSV's
       % (e["track"]["mean_change"], change))
 PY
 
+# The lids (eyes.hpp's LidCalibrator), read against the actor's own at rest
+# whatever the model. franck's laugh (89.6-102 s of franck.mp4, frames
+# 2150-2450: 6 s at rest, then the laugh): his lower lids rise into the eyes
+# as his smile peaks; eyeSquint moves with the laugh, and the blink reads
+# less of the narrowed eyes than without it (--lids network: the network's
+# eyeSquint; measured 0.42 against 0.04, the blink 0.02 against 0.05).
+franck="$(dirname "$video")/franck.mp4"
+/usr/bin/python3 - "$franck" "$work/laugh.mp4" <<'PY' || fail "could not cut franck's laugh"
+import sys, cv2
+cap = cv2.VideoCapture(sys.argv[1])
+cap.set(cv2.CAP_PROP_POS_FRAMES, 2150)
+out = cv2.VideoWriter(sys.argv[2], cv2.VideoWriter_fourcc(*"mp4v"), 24, (int(cap.get(3)), int(cap.get(4))))
+for _ in range(300):
+    ok, im = cap.read()
+    assert ok
+    out.write(im)
+PY
+"${run[@]/$video/$work/laugh.mp4}" -o "$work/laugh.csv" 2>/dev/null || fail "retarget the laugh"
+"${run[@]/$video/$work/laugh.mp4}" -o "$work/laugh_net.csv" --lids network 2>/dev/null || fail "retarget the laugh, --lids network"
+/usr/bin/python3 - "$work/laugh.csv" "$work/laugh_net.csv" <<'PY' || fail "the squint on franck's laugh"
+import csv, sys
+def read(f, k):
+    return [(float(r[k + "Left"]) + float(r[k + "Right"])) / 2 for r in csv.DictReader(open(f))]
+sq, sq_net = read(sys.argv[1], "eyeSquint"), read(sys.argv[2], "eyeSquint")
+bl, bl_net = read(sys.argv[1], "eyeBlink"), read(sys.argv[2], "eyeBlink")
+assert len(sq) == 300, len(sq)
+top = sorted(range(300), key=lambda i: -sq[i])[:60]  # the fifth that squints most
+mean = lambda v, idx: sum(v[i] for i in idx) / len(idx)
+assert mean(sq, top) > 0.3 and mean(sq, top) > mean(sq_net, top) + 0.2, (mean(sq, top), mean(sq_net, top))
+assert max(sq[:100]) < 0.1, max(sq[:100])  # his face at rest
+assert mean(bl, top) < 0.7 * mean(bl_net, top), (mean(bl, top), mean(bl_net, top))
+print("franck's laugh: eyeSquint %.2f on its most narrowed fifth (network %.2f), eyeBlink there %.2f (without it %.2f)"
+      % (mean(sq, top), mean(sq_net, top), mean(bl, top), mean(bl_net, top)))
+PY
+# cap12's eyes open wider as his brows rise: eyeWide, read from the upper
+# lids, follows his brow height (the brow points over the eyes, dlib's).
+/usr/bin/python3 - "$work/a.json" <<'PY' || fail "eyeWide on cap12's brow raises"
+import json, sys
+import numpy as np
+f = [x for x in json.load(open(sys.argv[1])) if x["face_found"]]
+L = np.array([x["landmarks"] for x in f], dtype=float).reshape(len(f), 68, 2)
+brow = (L[:, 36:48, 1].mean(1) - L[:, 17:27, 1].mean(1)) / np.linalg.norm(L[:, 36] - L[:, 45], axis=1)
+wide = np.array([(x["weights"]["eyeWideLeft"] + x["weights"]["eyeWideRight"]) / 2 for x in f])
+r = np.corrcoef(wide, brow)[0, 1]
+assert wide.std() > 0.02 and r > 0.4, (wide.std(), r)
+print("cap12: eyeWide std %.3f, r %.2f with his brow height" % (wide.std(), r))
+PY
+
 # Bad input: one clear line, a non-zero exit, no output left behind.
 /usr/bin/python3 - "$video" "$work/noface.mp4" <<'PY' || fail "could not cut a face-free clip"
 import sys, cv2

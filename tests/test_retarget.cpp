@@ -344,6 +344,83 @@ TEST(Gaze, AnIrisReadingLowIsALookDownOnlyWhereTheLidFollows) {
   EXPECT_GT(plain.read(eye_image(wide, {165, 103}, {115, 103}), wide, {}).gaze.down, 0.8);
 }
 
+// Both eyes' lids at `upper` above and `lower` below the corner line, in
+// corner distances (face_with_eyes' 30-px eyes).
+Points68 face_with_lids(double upper, double lower) {
+  Points68 p = face_with_eyes(0.3, 0.3);
+  for (const auto& [uo, ui, li, lo] : {std::array{37, 38, 40, 41}, std::array{44, 43, 47, 46}}) {
+    p[size_t(uo)].y() = p[size_t(ui)].y() = static_cast<float>(100 - 30 * upper);
+    p[size_t(lo)].y() = p[size_t(li)].y() = static_cast<float>(100 + 30 * lower);
+  }
+  return p;
+}
+
+TEST(Lids, HeightsAreEachLidOverTheCornerDistance) {
+  const LidHeights h = lid_heights(face_with_lids(0.2, 0.1), kLeft);
+  EXPECT_NEAR(h.upper, 0.2, 1e-6);
+  EXPECT_NEAR(h.lower, 0.1, 1e-6);
+  EXPECT_NEAR(h.upper + h.lower, eye_openness(face_with_lids(0.2, 0.1), kLeft), 1e-6);
+}
+
+// A laugh's lower lid rises into the eye with the upper lid up: a squint,
+// and the blink reads only what the upper lid does. A blink, whose closing
+// lids gather near the lower one, and the lid's small noise are no squint.
+TEST(Lids, TheLowerLidRisingIsASquintAndNotABlink) {
+  const Image blank(240, 200);
+  EyeModule::Options with, without;
+  with.iris = without.iris = false;
+  without.lids.enabled = false;
+  EyeModule eye(kLeft, with), plain(kLeft, without);
+  for (int i = 0; i < 60; ++i) {
+    const Points68 rest = face_with_lids(0.2, 0.1);
+    EXPECT_EQ(eye.read(blank, rest, {}).squint, 0.0) << "frame " << i;
+    plain.read(blank, rest, {});
+  }
+  EXPECT_EQ(eye.read(blank, face_with_lids(0.2, 0.085), {}).squint, 0.0) << "0.015 up: under the dead zone";
+  const Points68 laugh = face_with_lids(0.18, 0.045);  // the lower lid 0.055 up, the upper at 0.9 of its rest
+  const LidCalibrator::Options q;
+  const EyeModule::Reading r = eye.read(blank, laugh, {});
+  EXPECT_NEAR(r.squint, (0.055 - q.dead_lower) / (q.full_squint - q.dead_lower), 0.03);
+  EXPECT_EQ(r.wide, 0.0);
+  EXPECT_LT(r.blink, 0.05) << "the squint explains the narrowed eye";
+  EXPECT_GT(plain.read(blank, laugh, {}).blink, 0.15) << "without it the laugh read as a part blink";
+  const EyeModule::Reading shut = eye.read(blank, face_with_lids(0.01, 0.03), {});
+  EXPECT_EQ(shut.squint, 0.0);
+  EXPECT_GT(shut.blink, 0.9);
+  EyeModule::Options photo = with;
+  photo.photo = true;
+  EXPECT_EQ(EyeModule(kLeft, photo).read(blank, laugh, {}).squint, 0.0) << "a photo has no rest to read it against";
+}
+
+// A lid's middle sits in front of the corners: as the chin rises the lower
+// lid's depth shrinks and the upper lid's height grows. A raised chin alone
+// is no squint and no widening.
+TEST(Lids, AChinRaisedIsNotASquintOrAWideEye) {
+  LidCalibrator eye;
+  for (int i = 0; i < 30; ++i) eye.update({0.2, 0.1}, 0, 0);
+  const double s = std::sin(15 * std::numbers::pi / 180);
+  const LidCalibrator::Options q;
+  const LidHeights raised{0.2 + q.pitch_upper * s, 0.1 - q.pitch_lower * s};
+  EXPECT_EQ(eye.update(raised, 15, 0).squint, 0.0);
+  EXPECT_EQ(eye.update(raised, 15, 0).wide, 0.0);
+  EXPECT_GT(eye.update(raised, 0, 0).squint, 0.2) << "the same lids, the head level";
+}
+
+// The upper lid rising off the eye is eyeWide, to ICT's 0.082 at 1; a look
+// up lifts it as far as the avatar's own look shape does, and is no
+// widening.
+TEST(Lids, TheUpperLidRisingIsAWideEyeUnlessTheEyeLooksUp) {
+  LidCalibrator eye;
+  for (int i = 0; i < 30; ++i) eye.update({0.2, 0.1}, 0, 0);
+  const LidCalibrator::Options q;
+  EXPECT_EQ(eye.update({0.2 + 0.02, 0.1}, 0, 0).wide, 0.0) << "under the dead zone";
+  const LidCalibrator::Reading wide = eye.update({0.2 + 0.06, 0.1}, 0, 0);
+  EXPECT_NEAR(wide.wide, (0.06 - q.dead_upper) / (q.full_wide - q.dead_upper), 0.015);  // the rest to a 0.001 bin
+  EXPECT_EQ(wide.squint, 0.0);
+  EXPECT_EQ(eye.update({0.2 + 0.06, 0.1 - 0.02 * 0.6}, 0, 0.6).wide, 0.0) << "a look up 0.6: 0.047 of the rise";
+  EXPECT_EQ(eye.update({0.2 + 0.06, 0.1 - 0.02 * 0.6}, 0, 0.6).squint, 0.0);
+}
+
 TEST(PostProcess, ZeroesExactlyTheSmallerWeightOfEachUnreasonablePair) {
   const Character& c = test::ict();
   const auto ra = datagen::ReasonableArray::load(FXR_CONFIGS_DIR "/reasonable.yaml", c);

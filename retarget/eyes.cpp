@@ -314,7 +314,10 @@ EyeModule::Reading EyeModule::read(const Image& img, const face::Points68& p, co
   // fully from 0.55 of the open opening, not at all under 0.35).
   const double open = o_.photo || blink_.open_centre() <= 0 ? o_.blink.prior_open : blink_.open_centre();
   const double trust = std::clamp((r.openness / open - 0.35) / 0.2, 0.0, 1.0);
-  const double down_now = r.iris ? static_cast<double>(gaze_.peek(r.offset).down) : 0.0;
+  // The look this frame's iris reads, before it is learnt: its down lowers
+  // the upper lid, its up lifts both lids.
+  const GazeWeights look_now = r.iris ? gaze_.peek(r.offset) : GazeWeights{};
+  const auto down_now = static_cast<double>(look_now.down);
   double down = down_now;
   if (!o_.photo && o_.down_hold > 1) {
     if (downs_.size() == size_t(o_.down_hold)) downs_.erase(downs_.begin());
@@ -322,16 +325,16 @@ EyeModule::Reading EyeModule::read(const Image& img, const face::Points68& p, co
     down = downs_.size() < size_t(o_.down_hold) ? 0.0 : *std::min_element(downs_.begin(), downs_.end());
   }
   down *= trust;
+  const LidCalibrator::Reading lids =
+      lids_.update(lid_heights(p, side_), pose.pitch_deg, static_cast<double>(look_now.up));
+  r.squint = lids.squint;
+  r.wide = lids.wide;
   // The look explains a lowered lid, never a lid wider than this eye's open
   // centre: uncapped, an iris reading down on wide-open frames raised the
   // open centre, and an eye open as usual then read as half shut (cap13:
-  // eyeBlink 0.25 / 0.36 on its rest frames).
-  // A squint's lower lid narrows the eye too: the blink reads what the upper
-  // lid leaves (franck's laughs read half a blink, 0.46, before).
-  const double look_up = r.iris ? static_cast<double>(gaze_.peek(r.offset).up) : 0.0;
-  const LidCalibrator::Reading lids = lids_.update(lid_heights(p, side_), pose.pitch_deg, look_up);
-  r.squint = lids.squint;
-  r.wide = lids.wide;
+  // eyeBlink 0.25 / 0.36 on its rest frames). A squint's lower lid narrows
+  // the eye too: the blink reads what the upper lid leaves (franck's laughs
+  // read half a blink, 0.46, before).
   const double opening =
       std::min(r.openness / (1.0 - o_.blink.lid_follows_down * down), std::max(r.openness, open)) + lids.closure;
   r.blink = o_.photo ? BlinkCalibrator::from_priors(opening, o_.blink) : blink_.update(opening);

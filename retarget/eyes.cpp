@@ -350,9 +350,10 @@ EyeModule::Reading EyeModule::read(const Image& img, const face::Points68& p, co
     // disc up; a wide one's does not): without this, cap12's and cap13's
     // avatars looked down at every brow raise (eyeLookDown 0.23 / 0.18
     // there, r 0.79 / 0.77 with the raise).
-    const double lids = std::clamp((1.0 - r.openness / open) / o_.blink.lid_follows_down, 0.0, 1.0) + o_.down_margin;
-    r.open_gaze.down = std::min(r.open_gaze.down, static_cast<float>(lids));
-    r.gaze.down = std::min(r.gaze.down, static_cast<float>(r.keep * lids));
+    const double down_cap =
+        std::clamp((1.0 - r.openness / open) / o_.blink.lid_follows_down, 0.0, 1.0) + o_.down_margin;
+    r.open_gaze.down = std::min(r.open_gaze.down, static_cast<float>(down_cap));
+    r.gaze.down = std::min(r.gaze.down, static_cast<float>(r.keep * down_cap));
   }
   return r;
 }

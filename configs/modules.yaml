@@ -5,9 +5,14 @@
 # weight) so that each is common enough to learn; nine twentieths are shapes
 # drawn together: both cheeks puffed, and a smile's or a lip press's shapes,
 # what a puff or a sneer must not be read from. Keys not given take configs/datagen.yaml's defaults.
-#   fxr datagen --config configs/modules.yaml -o data/crops.h5   (15k, ~2 min on 2 cores)
+#   fxr datagen --config configs/modules.yaml -o data/crops.h5   (30k, ~5 min on 2 cores)
 
-count: 15000
+# 30k samples since 2026-12-25 (15k before): on the same 1,350 held-out
+# renders, puff R2 0.67 / 0.73 -> 0.75 / 0.79 (right / left), lip 0.63 /
+# 0.67 -> 0.69 / 0.74, sneer (10 epochs, as many steps as 20 on 15k) 0.73
+# / 0.69 -> 0.75 / 0.72; the modules step takes twice as long
+# (docs/modules.md, "More renders").
+count: 30000
 seed: 3
 landmarks: detector
 crops: cheeks,nose       # eyes, cheeks, nose (any of them; eyes and cheeks: both sides)

@@ -6,7 +6,7 @@
 # fitted), train the `full` network on the projected landmarks mapped into
 # the detector's conventions (~2.5 min; the source that reads real footage
 # best: docs/training.md, "Landmark sources"), the image modules for cheek
-# puff, nose sneer and the raised upper lip on 15k rendered crops (~27 min),
+# puff, nose sneer and the raised upper lip on 30k rendered crops (~55 min),
 # retarget the sample video with a preview (~1 min), and write the viewer page
 # runs/full/view (three.js, offline).
 # Interrupted? Run it again: datagen and training resume.
@@ -32,7 +32,7 @@ $fxr render --character "$character" --sheet --size 256 -o data/sheet.png
 $fxr train --data data/ds_projected.h5 --config configs/train.yaml --landmarks mapped --conventions data/conventions.json \
   --out runs/full --character "$character" --resume
 # The image modules for what the landmarks miss (cheek puff, nose sneer, the
-# raised upper lip): 15k renders with crops, three small CNNs beside the
+# raised upper lip): 30k renders with crops, three small CNNs beside the
 # network, each three members trained from three seeds and averaged
 # (train-module's default; one network's false readings move by seed:
 # franck's laughs read as a sneer on 486 frames with one, 117 with three;
@@ -43,7 +43,11 @@ $fxr train --data data/ds_projected.h5 --config configs/train.yaml --landmarks m
 # quieter at rest; on today's, R2 about even and cap12's largest 0.42 -> 0.36).
 # The lip too: over cap12 its mouthUpperUp moved std 0.020 / 0.044 (left /
 # right) at 20 epochs, 0.032 / 0.063 at 40 (test split R2 0.56 -> 0.63).
-declare -A epochs=([puff]=40 [sneer]=20 [lip]=40)
+# The sneer trains 10 epochs on the 30k set, as many steps as 20 on 15k:
+# at 20 on 30k (test split R2 0.80 / 0.79) it read franck's laughs as a
+# sneer on 310 + 179 frames (left + right, up to 0.61), his nose unwrinkled;
+# at 10, 145 + 0 (0.34; 65 + 0 on the 15k set's), R2 0.74 / 0.74.
+declare -A epochs=([puff]=40 [sneer]=10 [lip]=40)
 for module in puff sneer lip; do
   [ -f runs/full/module_$module.onnx ] || $fxr train-module --data data/crops.h5 --module $module --model runs/full \
     --epochs "${epochs[$module]}"

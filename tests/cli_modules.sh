@@ -60,7 +60,7 @@ f = h5py.File(f"{w}/crops.h5")
 # (5% each): both cheeks puffed, three smiles (both corners with both cheeks or both
 # upper-lip raisers), three the lips pressed (alone, with the chin raised,
 # with the lips rolled), one the chin raised with the lips rolled; most of the
-# rest start from a puff or a sneer (15k samples: smiles 0.15, pressed 0.15, chin
+# rest start from a puff or a sneer (30k samples: smiles 0.15, pressed 0.15, chin
 # and rolls 0.05, both puffed 0.06, a puff or a sneer 0.42).
 names = list(f.attrs["blendshape_names"])
 on = f["weights"][()] > 0

@@ -3,6 +3,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 
 #include "face/crops.hpp"
 
@@ -10,6 +11,8 @@ namespace fxr::retarget {
 namespace {
 
 using face::Vec2;
+
+constexpr double kRad = std::numbers::pi / 180.0;
 
 // iBUG indices of one eye, in polygon order: outer corner, two upper lid
 // points, inner corner, two lower lid points (the right eye starts at its
@@ -37,13 +40,29 @@ bool inside(const std::array<Vec2, 6>& poly, float x, float y) {
 }
 
 
-// "Up" is the face's, not the image's: from the nose tip to the bridge, made
-// perpendicular to the eye's corner line `u` (so roll does not matter).
-Eigen::Vector2d face_up(const face::Points68& p, const Eigen::Vector2d& u) {
-  Eigen::Vector2d up = (p[27] - p[30]).cast<double>();
-  up -= up.dot(u) * u;
-  if (up.norm() < 1e-9) up = Eigen::Vector2d(u.y(), -u.x());
-  return up.normalized();
+// One eye's frame, what the lids and the gaze are measured in: the inner
+// corner, the corners' midpoint, their distance, the unit corner line `u`
+// (inner to outer) and the face's "up", not the image's: from the nose tip to
+// the bridge, made perpendicular to `u` (so roll does not matter). width 0
+// where the corners coincide.
+struct EyeFrame {
+  Eigen::Vector2d inner, mid, u, up;
+  double width = 0;
+};
+EyeFrame eye_frame(const face::Points68& p, Side side) {
+  const EyeIndices e = eye_indices(side);
+  EyeFrame f;
+  const Eigen::Vector2d outer = p[e.outer].cast<double>();
+  f.inner = p[e.inner].cast<double>();
+  f.width = (outer - f.inner).norm();
+  if (f.width <= 0) return f;
+  f.mid = 0.5 * (outer + f.inner);
+  f.u = (outer - f.inner) / f.width;
+  f.up = (p[27] - p[30]).cast<double>();
+  f.up -= f.up.dot(f.u) * f.u;
+  if (f.up.norm() < 1e-9) f.up = Eigen::Vector2d(f.u.y(), -f.u.x());
+  f.up.normalize();
+  return f;
 }
 
 }  // namespace
@@ -68,19 +87,16 @@ double HistogramMedian::value() const {
 
 LidHeights lid_heights(const face::Points68& p, Side side) {
   const EyeIndices e = eye_indices(side);
-  const Eigen::Vector2d outer = p[e.outer].cast<double>(), inner = p[e.inner].cast<double>();
-  const double width = (outer - inner).norm();
-  if (width <= 0) return {};
-  const Eigen::Vector2d u = (outer - inner) / width, up = face_up(p, u);
+  const EyeFrame f = eye_frame(p, side);
+  if (f.width <= 0) return {};
   auto height = [&](int a, int b) {
-    return 0.5 * ((p[a].cast<double>() - inner).dot(up) + (p[b].cast<double>() - inner).dot(up)) / width;
+    return 0.5 * ((p[a].cast<double>() - f.inner).dot(f.up) + (p[b].cast<double>() - f.inner).dot(f.up)) / f.width;
   };
   return {height(e.upper_outer, e.upper_inner), -height(e.lower_outer, e.lower_inner)};
 }
 
 LidCalibrator::Reading LidCalibrator::update(const LidHeights& lids, double pitch_deg, double look_up) {
   if (!o_.enabled) return {};
-  constexpr double kRad = 3.14159265358979323846 / 180.0;
   const double pitch = std::sin(pitch_deg * kRad);
   const double lower = lids.lower + o_.pitch_lower * pitch, upper = lids.upper - o_.pitch_upper * pitch;
   const bool learnt = upper_.count() > 0;
@@ -246,17 +262,13 @@ std::optional<Vec2> locate_iris(const Image& img, const face::Points68& p, Side 
 }
 
 GazeOffset gaze_offset(const face::Points68& p, Side side, const Vec2& iris) {
-  const EyeIndices e = eye_indices(side);
-  const Eigen::Vector2d outer = p[e.outer].cast<double>(), inner = p[e.inner].cast<double>();
-  const double width = (outer - inner).norm();
-  if (width <= 0) return {};
-  const Eigen::Vector2d u = (outer - inner) / width, mid = 0.5 * (outer + inner), up = face_up(p, u);
-  const Eigen::Vector2d d = iris.cast<double>() - mid;
-  return {d.dot(u) / width, d.dot(up) / width};
+  const EyeFrame f = eye_frame(p, side);
+  if (f.width <= 0) return {};
+  const Eigen::Vector2d d = iris.cast<double>() - f.mid;
+  return {d.dot(f.u) / f.width, d.dot(f.up) / f.width};
 }
 
 GazeOffset remove_parallax(const GazeOffset& g, Side side, const render::Pose& pose, const Parallax& p) {
-  constexpr double kRad = 3.14159265358979323846 / 180.0;
   // yaw > 0 turns the face to the subject's left: the Left eye's outer corner
   // side (+horizontal), the Right eye's inner one.
   const double sign = side == kLeft ? 1.0 : -1.0;

@@ -286,7 +286,7 @@ TrainCommands::TrainCommands(CLI::App& app) : args_(std::make_unique<Args>()) {
   tm->add_option("--width", a.module.width, "Channels of the first conv (then x2, x4, x4)")->capture_default_str()->check(whole_number(2, 256));
   tm->add_option("--members", a.module.members,
                  "Networks trained from different seeds on the same split, their mean the module's reading (trained "
-                 "side by side, one a core; each adds a network's time to every reading)")
+                 "side by side, all at once, one thread each; each adds a network's time to every reading)")
       ->capture_default_str()
       ->check(whole_number(1, 16));
   tm->add_option("--lr", a.module.lr, "Adam learning rate (cosine to 0)")->capture_default_str()->check(number(1e-6, 1));

@@ -9,7 +9,6 @@
 #include <nlohmann/json.hpp>
 #include <numbers>
 #include <numeric>
-#include <thread>
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
@@ -293,6 +292,9 @@ ModuleReport train_module(const ModuleTrainOptions& o) {
   // Members train side by side, each on one thread (at this size one
   // network gains little from a second core: 1.0 core busy on average), so
   // a member's arithmetic, and its bytes, are the same however many run.
+  // All of them at once, even past the cores: three on two cores share them,
+  // where two at a time left the third to train alone on one (the sneer's
+  // 30k set, 1 epoch: 34-36 s -> 31-32 s on 2 cores).
   std::vector<Member> members(size_t(o.members));
   {
     // The caller's torch threads come back however the members end.
@@ -302,7 +304,7 @@ ModuleReport train_module(const ModuleTrainOptions& o) {
     } restore{torch::get_num_threads()};
     torch::set_num_threads(1);
     std::mutex torch_rng;
-    WorkerPool pool(static_cast<unsigned>(std::clamp(static_cast<int>(std::thread::hardware_concurrency()), 1, o.members)));
+    WorkerPool pool(static_cast<unsigned>(o.members));
     pool.parallel_for(size_t(o.members), [&](size_t k) {
       torch::set_num_threads(1);  // this thread's OpenMP setting
       members[k] = train_member({train_x, train_y, val_x, val_y}, spec, o, static_cast<int>(d.crop_size), t, static_cast<int>(k),

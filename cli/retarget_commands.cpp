@@ -109,7 +109,7 @@ struct PipelineArgs {
                   "pulled towards them, against the actor's neutral learnt from the quiet frames (expressions at "
                   "the actor's size), less what those frames read (--no-rest-offset keeps it), a jawOpen sealed "
                   "by mouthClose read as the smaller jaw that parts the lips as far | none: the plain network. "
-                  "Photos are read by the network alone, the jaw folded as with map")
+                  "In photos (no quiet frames) the fit takes each face's shape from the character's identity modes")
         ->capture_default_str()
         ->check(CLI::IsMember({"map", "none"}));
     c->add_option("--refine-strength", refine_strength,
@@ -273,11 +273,19 @@ Track photo_pass(const RetargetArgs& a, const std::vector<fs::path>& files, cons
                  const Character& character, const face::LandmarkPredictor& predictor, const retarget::PhotoFn& each) {
   const fs::path root = fs::is_directory(a.input) ? fs::path(a.input) : fs::path(a.input).parent_path();
   const auto t0 = std::chrono::steady_clock::now();
-  // The refinement learns a face's neutral from a sequence's quiet frames;
-  // a photo has none (refine.hpp).
+  // A video's refinement learns the face's neutral from its quiet frames; a
+  // photo has none, so its fit takes the face's shape from the character's
+  // identity modes (refine.hpp).
   retarget::RetargetOptions o = a.options();
-  if (o.refine) spdlog::info("photos: read by the network alone (--refine map needs a sequence's rest frames)");
-  o.refine.reset();
+  if (o.refine) {
+    if (character.identity_modes.empty()) {
+      throw Error("photos: --refine map reads a photo's face shape with the character's identity modes, and the "
+                  "model's character has none; pass --refine none");
+    }
+    o.refine->identity_modes = character.identity_modes.size();
+    spdlog::info("photos: refined, each face's shape fitted with the character's {} identity modes",
+                 o.refine->identity_modes);
+  }
   retarget::PhotoPass p = retarget::track_photos(files, root, a.input, model, character, o, predictor, a.all_faces, each);
   for (const std::string& line : p.unreadable) spdlog::warn("{}", line);
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

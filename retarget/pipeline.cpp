@@ -353,10 +353,13 @@ struct Retargeter::Impl {
     }
     // A jaw sealed by mouthClose is the smaller jaw alone (refine.hpp), in
     // photos too. A photo has no rest frames to learn its face's neutral
-    // from, and read alone the fit takes identity for expression: there the
-    // network's reading stands.
+    // from: its fit takes the face's shape from identity modes, and without
+    // them the network's reading stands (read against the character's own
+    // face the fit takes identity for expression).
     if (fold) fold->apply(r.weights);
-    if (refiner && !photo) r.quiet = refiner->refine(aligned, pose.value_or(render::Pose{}), r.weights, true);
+    if (refiner && (!photo || o.refine->identity_modes > 0)) {
+      r.quiet = refiner->refine(aligned, pose.value_or(render::Pose{}), r.weights, !photo);
+    }
     // In a video a module's reading on the refinement's quiet frames is this
     // face at rest (a round face reads as a slight puff), taken off as the
     // refinement takes its own.

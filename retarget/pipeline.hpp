@@ -80,12 +80,13 @@ struct RetargetOptions {
   // videos; enabled false: the network's (--lids network).
   LidCalibrator::Options lid_options;
   // The MAP refinement of the network's weights on the character's landmark
-  // model (refine.hpp), for sequences (photos are read by the network
-  // alone); nullopt: the plain network (--refine none).
+  // model (refine.hpp): in sequences against the actor's neutral, in photos
+  // with identity modes (RefineOptions::identity_modes; without them photos
+  // keep the network's reading); nullopt: the plain network (--refine none).
   std::optional<RefineOptions> refine;
   // jawOpen sealed by mouthClose read as the smaller jaw (MouthCloseFold,
-  // refine.hpp): set with --refine map, kept for photos, which it does not
-  // refine; false keeps the network's pair (--refine none).
+  // refine.hpp): set with --refine map; false keeps the network's pair
+  // (--refine none).
   bool fold_mouth_close = false;
   bool conjugate_gaze = true;  // one gaze for both eyes (eyes.hpp's conjugate_gaze)
   double detect_scale = 0;  // full-frame detector scale; 0: 1, or 0.5 above 800 px wide

@@ -29,7 +29,7 @@ double inner_lip_opening(const Character& c, size_t k) {
 
 Refiner::Refiner(const Character& character, const std::vector<std::string>& names, train::Conventions conventions,
                  const RefineOptions& options, const std::vector<std::string>& held)
-    : fit_(character, true),
+    : fit_(character, true, options.identity_modes),
       target_(target_indices(character, names)),
       names_(names),
       conventions_(std::move(conventions)),
@@ -109,6 +109,7 @@ bool Refiner::refine(const float* aligned, const render::Pose& pose, std::vector
   prior.strength = o_.strength;
   prior.strengths = strengths_.data();
   prior.sparsity = o_.sparsity;
+  if (!learn) prior.identity_strength = o_.identity_strength;
   const std::vector<float> w = fit_.solve(mesh, prior);
   for (size_t m = 0; m < target_.size(); ++m) {
     weights[m] += static_cast<float>(share) * (w[target_[m]] - weights[m]);

@@ -875,6 +875,55 @@ TEST(Metrics, PriorFitRestoresSizeAndKeepsWhatLandmarksDoNotSee) {
   EXPECT_LT(err, 1.0);  // px of the 128 frame: the orthographic camera's error
 }
 
+// With identity modes the fit reads another person's face as that face,
+// not as expression: a face of another identity at rest reads quiet where the
+// character's own face read it as shapes, and that face's smile keeps its size.
+TEST(Metrics, IdentityModesTakeTheFacesShape) {
+  const Character& c = test::ict();
+  ASSERT_GE(c.identity_modes.size(), 30u);
+  const LeastSquaresBaseline ls(c, true, c.identity_modes.size());
+  std::vector<double> person(c.identity_modes.size(), 0.0);
+  for (size_t i = 0; i < 30; ++i) person[i] = 1.5 * std::sin(1.7 * static_cast<double>(i) + 0.5);
+  render::RenderConfig rc;
+  rc.threads = 1;
+  render::FaceRenderer r(c, rc);
+  r.set_face(identity_face(c, person));
+  const face::AlignmentTemplate t = face::make_template(c);
+  auto landmarks = [&](const Weights& w) {
+    std::vector<float> flat(136);
+    face::write_points(face::align(r.project_landmarks(w, render::Pose{10, -5, 0}).points, t), flat.data());
+    return flat;
+  };
+  const size_t smile = *c.find_target("mouthSmileLeft"), jaw = *c.find_target("jawOpen");
+  const std::vector<float> none(ls.targets(), 0.0f);
+  FitPrior own;  // the refinement's pull and L1, the character's own face
+  own.weights = none.data();
+  own.strength = 30;
+  own.sparsity = 12;
+  FitPrior shaped = own;
+  shaped.identity_strength = 1;
+  const std::vector<float> rest = landmarks({});
+  const std::vector<float> w_own = ls.solve(rest.data(), own), w_shaped = ls.solve(rest.data(), shaped);
+  const float loud = *std::max_element(w_own.begin(), w_own.end()),
+              quiet = *std::max_element(w_shaped.begin(), w_shaped.end());
+  EXPECT_GT(loud, 0.1f) << "the other face read as expression";
+  EXPECT_LT(quiet, 0.5f * loud);
+  // A smile on that face, from a reading at a third of its size.
+  std::vector<float> shrunk(ls.targets(), 0.0f);
+  shrunk[smile] = 0.2f;
+  shrunk[jaw] = 0.1f;
+  own.weights = shaped.weights = shrunk.data();
+  const std::vector<float> smiling = landmarks({{smile, 0.6f}, {jaw, 0.3f}});
+  const std::vector<float> w = ls.solve(smiling.data(), shaped), w_plain = ls.solve(smiling.data(), own);
+  std::printf("identity: rest's largest weight %.3f (own face %.3f); smile 0.6 read %.3f (own face %.3f) from 0.2\n",
+              static_cast<double>(quiet), static_cast<double>(loud), static_cast<double>(w[smile]),
+              static_cast<double>(w_plain[smile]));
+  EXPECT_GT(w[smile], 0.2f + 0.5f * (0.6f - 0.2f));  // over half way from the reading to the truth
+  EXPECT_LT(w[smile], 0.7f);
+  // More modes than the character has is an error.
+  EXPECT_THROW(LeastSquaresBaseline(c, true, c.identity_modes.size() + 1), Error);
+}
+
 // retarget's refinement on an "actor" whose face differs from the
 // character's at rest (mouth 3 px wider, outer upper lip 2 px higher: identity)
 // seen through known detector conventions, read by a "network" at 40% of the

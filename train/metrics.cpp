@@ -163,7 +163,12 @@ constexpr int kFirstChin = 6, kLastChin = 10;
 constexpr double kSparsity = 5.0;
 }
 
-LeastSquaresBaseline::LeastSquaresBaseline(const Character& character, bool chin) : k_(character.targets.size()) {
+LeastSquaresBaseline::LeastSquaresBaseline(const Character& character, bool chin, size_t identity_modes)
+    : k_(character.targets.size()), m_(identity_modes) {
+  if (m_ > character.identity_modes.size()) {
+    throw Error("least squares: " + std::to_string(m_) + " identity modes asked, the character has " +
+                std::to_string(character.identity_modes.size()));
+  }
   for (const auto& t : character.targets) names_.push_back(t.name);
   if (chin) {
     for (int i = kFirstChin; i <= kLastChin; ++i) ids_.push_back(static_cast<size_t>(i));
@@ -176,7 +181,8 @@ LeastSquaresBaseline::LeastSquaresBaseline(const Character& character, bool chin
     points_.push_back(character.neutral[v].cast<double>());
     slot[v] = static_cast<int>(j);
   }
-  deltas_.assign(k_ * n, Eigen::Vector3d::Zero());
+  const size_t cols = k_ + m_;
+  deltas_.assign(cols * n, Eigen::Vector3d::Zero());
   for (size_t c = 0; c < k_; ++c) {
     const SparseTarget& t = character.targets[c];
     for (size_t i = 0; i < t.indices.size(); ++i) {
@@ -184,13 +190,16 @@ LeastSquaresBaseline::LeastSquaresBaseline(const Character& character, bool chin
       if (j >= 0) deltas_[c * n + static_cast<size_t>(j)] = t.deltas[i].cast<double>();
     }
   }
-  second_moments_.assign(k_ * k_, Eigen::Matrix3d::Zero());
-  for (size_t a = 0; a < k_; ++a) {
-    for (size_t b = a; b < k_; ++b) {
+  for (size_t i = 0; i < m_; ++i) {
+    for (size_t j = 0; j < n; ++j) deltas_[(k_ + i) * n + j] = character.identity_modes[i][character.landmarks[ids_[j]]].cast<double>();
+  }
+  second_moments_.assign(cols * cols, Eigen::Matrix3d::Zero());
+  for (size_t a = 0; a < cols; ++a) {
+    for (size_t b = a; b < cols; ++b) {
       Eigen::Matrix3d m = Eigen::Matrix3d::Zero();
       for (size_t j = 0; j < n; ++j) m += deltas_[a * n + j] * deltas_[b * n + j].transpose();
-      second_moments_[a * k_ + b] = m;
-      second_moments_[b * k_ + a] = m.transpose();
+      second_moments_[a * cols + b] = m;
+      second_moments_[b * cols + a] = m.transpose();
     }
   }
 }
@@ -246,17 +255,30 @@ std::vector<float> LeastSquaresBaseline::solve(const float* aligned, const FitPr
   for (size_t j = 0; j < n; ++j) q[j] = {aligned[2 * ids_[j]], aligned[2 * ids_[j] + 1]};
   const bool pulled = prior.weights != nullptr;
   const double sparsity = prior.sparsity >= 0 ? prior.sparsity : kSparsity;
-  std::vector<double> strength(k_, pulled ? prior.strength : 0.0);
-  if (pulled && prior.strengths) strength.assign(prior.strengths, prior.strengths + k_);
-  std::vector<double> w(k_, 0.0), gram(k_ * k_), g(k_);
+  // Columns: the k_ targets in [0, 1], then the m_ identity modes in
+  // [-3, 3] (held at 0 without identity_strength), pulled towards 0.
+  const size_t m = prior.identity_strength > 0 ? m_ : 0, cols = k_ + m, stride = k_ + m_;
+  std::vector<double> strength(cols, pulled ? prior.strength : 0.0);
+  if (pulled && prior.strengths) std::copy(prior.strengths, prior.strengths + k_, strength.begin());
+  std::vector<double> centre(cols, 0.0), lo(cols, 0.0), hi(cols, 1.0), l1(cols, sparsity);
+  for (size_t c = k_; c < cols; ++c) {
+    strength[c] = prior.identity_strength;
+    lo[c] = -3;
+    hi[c] = 3;
+    l1[c] = 0;
+  }
+  std::vector<double> w(cols, 0.0), gram(cols * cols), g(cols);
   if (pulled) {
-    for (size_t c = 0; c < k_; ++c) w[c] = std::clamp(static_cast<double>(prior.weights[c]), 0.0, 1.0);
+    for (size_t c = 0; c < k_; ++c) {
+      centre[c] = static_cast<double>(prior.weights[c]);
+      w[c] = std::clamp(centre[c], 0.0, 1.0);
+    }
   }
   std::vector<Eigen::Vector3d> y(n);
   for (int round = 0; round < prior.rounds; ++round) {
     for (size_t j = 0; j < n; ++j) {
       y[j] = points_[j];
-      for (size_t c = 0; c < k_; ++c) y[j] += w[c] * deltas_[c * n + j];
+      for (size_t c = 0; c < cols; ++c) y[j] += w[c] * deltas_[c * n + j];
     }
     const OrthoCamera cam = fit_camera(q, y);
     // Weights: minimise 1/2 sum_j |q_j - t - C (X_j + sum_c w_c D_cj)|^2
@@ -265,33 +287,33 @@ std::vector<float> LeastSquaresBaseline::solve(const float* aligned, const FitPr
     const Eigen::Matrix3d ctc = cam.m.transpose() * cam.m;
     std::vector<Eigen::Vector3d> back(n);  // C^T (q_j - t - C X_j)
     for (size_t j = 0; j < n; ++j) back[j] = cam.m.transpose() * (q[j] - cam.t - cam.m * points_[j]);
-    for (size_t a = 0; a < k_; ++a) {
+    for (size_t a = 0; a < cols; ++a) {
       double rhs = 0;
       for (size_t j = 0; j < n; ++j) rhs += deltas_[a * n + j].dot(back[j]);
-      for (size_t b = a; b < k_; ++b) gram[a * k_ + b] = gram[b * k_ + a] = ctc.cwiseProduct(second_moments_[a * k_ + b]).sum();
+      for (size_t b = a; b < cols; ++b)
+        gram[a * cols + b] = gram[b * cols + a] = ctc.cwiseProduct(second_moments_[a * stride + b]).sum();
       g[a] = -rhs;
     }
-    for (size_t a = 0; a < k_; ++a) {
-      g[a] += sparsity;
-      if (pulled) g[a] += strength[a] * (w[a] - static_cast<double>(prior.weights[a]));
-      for (size_t b = 0; b < k_; ++b) g[a] += gram[a * k_ + b] * w[b];
+    for (size_t a = 0; a < cols; ++a) {
+      g[a] += l1[a] + strength[a] * (w[a] - centre[a]);
+      for (size_t b = 0; b < cols; ++b) g[a] += gram[a * cols + b] * w[b];
     }
     for (int sweep = 0; sweep < 100; ++sweep) {
       double change = 0;
-      for (size_t c = 0; c < k_; ++c) {
-        const double gcc = gram[c * k_ + c] + strength[c];
+      for (size_t c = 0; c < cols; ++c) {
+        const double gcc = gram[c * cols + c] + strength[c];
         if (gcc <= 1e-12) continue;  // a target that moves no fitted landmark
-        const double next = std::clamp(w[c] - g[c] / gcc, 0.0, 1.0), delta = next - w[c];
+        const double next = std::clamp(w[c] - g[c] / gcc, lo[c], hi[c]), delta = next - w[c];
         if (delta == 0) continue;
         w[c] = next;
-        for (size_t a = 0; a < k_; ++a) g[a] += gram[a * k_ + c] * delta;
+        for (size_t a = 0; a < cols; ++a) g[a] += gram[a * cols + c] * delta;
         g[c] += strength[c] * delta;
         change = std::max(change, std::abs(delta));
       }
       if (change < 1e-6) break;
     }
   }
-  return {w.begin(), w.end()};
+  return {w.begin(), w.begin() + static_cast<std::ptrdiff_t>(k_)};
 }
 
 std::vector<float> LeastSquaresBaseline::project(const float* aligned, const float* w) const {

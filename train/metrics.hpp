@@ -67,7 +67,8 @@ void add_reprojection(Metrics& e, const Dataset& d, const std::vector<size_t>& s
 // Alternates the camera fit (affine least squares, projected onto a scaled
 // rotation) and the weights (exact coordinate descent, weights in [0,1]).
 // The jaw contour (0-16) is left out: on a turned head it is a silhouette,
-// not fixed vertices. Identity is unknown to it, as to the network.
+// not fixed vertices. Identity is unknown to it, as to the network, unless
+// it is made with identity modes (below).
 //
 // With a prior (retarget's MAP refinement) it minimises, from the prior's
 // weights, 1/2 |residual|^2 + strength/2 |w - prior|^2 + the L1 term: the
@@ -79,6 +80,11 @@ struct FitPrior {
   const double* strengths = nullptr;  // K: per target instead of `strength` (a huge one holds a target)
   double sparsity = -1;            // L1 weight (px^2 per unit weight); < 0: the baseline's
   int rounds = 3;                  // camera / weight alternations
+  // The face's own shape, with identity modes: each coefficient (in the
+  // modes' standard deviations, start 0) is drawn towards 0 by
+  // identity_strength/2 c^2 (px^2 of the 128 frame), within +-3, no L1.
+  // 0: the modes are held at 0 (the character's own face).
+  double identity_strength = 0;
 };
 
 class LeastSquaresBaseline {
@@ -86,7 +92,10 @@ class LeastSquaresBaseline {
   // `chin`: the chin's contour points (6-10) are fitted too: they tell how
   // far the jaw dropped, which the lips alone do not (jawOpen with
   // mouthClose parts them as little as a smaller jawOpen).
-  explicit LeastSquaresBaseline(const Character& character, bool chin = false);
+  // `identity_modes`: the character's first that many identity modes join
+  // the fit as free shape (FitPrior::identity_strength); throws fxr::Error
+  // when the character has fewer.
+  explicit LeastSquaresBaseline(const Character& character, bool chin = false, size_t identity_modes = 0);
   // aligned: 68*2 floats -> K weights, each in [0, 1], in the character's target
   // order. Thread-safe (const, no shared state).
   std::vector<float> solve(const float* aligned) const;
@@ -103,9 +112,10 @@ class LeastSquaresBaseline {
 
  private:
   size_t k_;
+  size_t m_ = 0;                          // identity modes, columns k_ .. k_ + m_ - 1
   std::vector<std::string> names_;        // the character's targets
   std::vector<Eigen::Vector3d> points_;  // the fitted landmarks of the neutral (ids_)
-  std::vector<Eigen::Vector3d> deltas_;  // [k * points + j]
+  std::vector<Eigen::Vector3d> deltas_;  // [column * points + j]: the targets', then the modes'
   std::vector<size_t> ids_;              // the landmark of each point
   // sum_j D_aj D_bj^T, [a * k + b]: the weight gram under any camera C is
   // sum of (C^T C) .* these, independent of the point count.

@@ -354,4 +354,18 @@ expect_error "no conventions to refine with" "--refine none" "$out" \
   --input "$video" -o "$out"
 "$fxr" retarget --model "$work/noconv" --character "$character" --reasonable "$configs/reasonable.yaml" \
   --input "$work/frames/f00.png" -o "$work/noconv.csv" --refine none 2>/dev/null || fail "--refine none without conventions"
+# A photo's refinement fits the face's shape with the character's identity
+# modes: a character without them (the animated --glb leaves them out; the
+# run's own file moved, so the first --character reads the faces) is said,
+# with the flag that turns it off.
+cp -r "$work/run" "$work/noid"
+/usr/bin/python3 -c "
+import json, sys; m = json.load(open(sys.argv[1])); m['character_file'] = sys.argv[2]; json.dump(m, open(sys.argv[1], 'w'))" \
+  "$work/noid/model.json" "$work/noid/moved.glb"
+expect_error "photos without identity modes" "has none; pass --refine none" "$out" \
+  "$fxr" retarget --model "$work/noid" --character "$work/a.glb" --reasonable "$configs/reasonable.yaml" \
+  --input "$work/frames/f00.png" -o "$out"
+"$fxr" retarget --model "$work/noid" --character "$work/a.glb" --reasonable "$configs/reasonable.yaml" \
+  --input "$work/frames/f00.png" -o "$work/noid.csv" \
+  --refine none 2>/dev/null || fail "photos --refine none without identity modes"
 echo "cli_retarget: ok"

@@ -191,7 +191,8 @@ LeastSquaresBaseline::LeastSquaresBaseline(const Character& character, bool chin
     }
   }
   for (size_t i = 0; i < m_; ++i) {
-    for (size_t j = 0; j < n; ++j) deltas_[(k_ + i) * n + j] = character.identity_modes[i][character.landmarks[ids_[j]]].cast<double>();
+    const auto& mode = character.identity_modes[i];
+    for (size_t j = 0; j < n; ++j) deltas_[(k_ + i) * n + j] = mode[character.landmarks[ids_[j]]].cast<double>();
   }
   second_moments_.assign(cols * cols, Eigen::Matrix3d::Zero());
   for (size_t a = 0; a < cols; ++a) {

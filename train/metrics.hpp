@@ -117,7 +117,7 @@ class LeastSquaresBaseline {
   std::vector<Eigen::Vector3d> points_;  // the fitted landmarks of the neutral (ids_)
   std::vector<Eigen::Vector3d> deltas_;  // [column * points + j]: the targets', then the modes'
   std::vector<size_t> ids_;              // the landmark of each point
-  // sum_j D_aj D_bj^T, [a * k + b]: the weight gram under any camera C is
+  // sum_j D_aj D_bj^T, [a * (k + m) + b]: the weight gram under any camera C is
   // sum of (C^T C) .* these, independent of the point count.
   std::vector<Eigen::Matrix3d> second_moments_;
 };

@@ -139,12 +139,15 @@ photo=("$fxr" retarget --model "$work/run" --character "$character" --reasonable
 "${photo[@]}" -o "$work/pm.csv" "${modules[@]}" 2>"$work/pm.log" || fail "retarget a photo with the modules"
 grep -q "lip module: read in videos only" "$work/pm.log" || fail "a photo with --lip module: no warning"
 "${photo[@]}" -o "$work/pn.csv" --puff network --sneer network --lip network 2>/dev/null || fail "retarget a photo, no modules"
+# The refinement holds the modules' targets: mouthUpperUp stays the
+# network's (the plain network's reading of it), refined photo or not.
+"${photo[@]}" -o "$work/pr.csv" "${modules[@]}" --refine none 2>/dev/null || fail "retarget a photo, --refine none"
 /usr/bin/python3 - "$work" <<'PY' || fail "photo columns"
 import sys, csv
 w = sys.argv[1]
-m, n = (next(csv.DictReader(open(f"{w}/{f}"))) for f in ("pm.csv", "pn.csv"))
+m, n, r = (next(csv.DictReader(open(f"{w}/{f}"))) for f in ("pm.csv", "pn.csv", "pr.csv"))
 for k in ("mouthUpperUpLeft", "mouthUpperUpRight"):
-    assert m[k] == n[k], f"{k}: the lip module was read in a photo"
+    assert m[k] == r[k], f"{k}: the lip module was read in a photo, or the refinement moved its target"
 assert any(abs(float(m[k]) - float(n[k])) > 1e-3 for k in ("cheekPuffLeft", "cheekPuffRight", "noseSneerLeft", "noseSneerRight")), \
     "puff and sneer modules not read in a photo"
 print("ok: a photo: mouthUpperUp the network's, puff and sneer the modules'")

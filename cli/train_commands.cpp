@@ -37,7 +37,7 @@ struct CommonArgs {
     c->add_option("--landmarks", landmarks,
                   "dataset (its /landmarks) | projected (/landmarks_projected) | mapped (projected, in the detector's "
                   "conventions: needs --conventions or the config's conventions key)");
-    c->add_option("--conventions", conventions, "Detector conventions for --landmarks mapped (fxr conventions fit)");
+    c->add_option("--conventions", conventions, "Detector conventions (fxr conventions fit): what --landmarks mapped maps through; with another source, kept in the run for retarget's --refine map");
     c->add_option("--noise", noise, "Training landmark noise, fraction of the eye-corner distance")
         ->check(number(0, 0.5));
     c->add_option("--seed", seed, "Seed for init, split, shuffle and noise")->check(whole_number(0));

@@ -28,7 +28,7 @@ landmarks: dataset       # dataset: the file's /landmarks (detector by default);
                          # projected: /landmarks_projected (exact mesh points);
                          # mapped: projected points in the detector's conventions
                          # (needs conventions:), with fresh detector-like noise every epoch
-# conventions: conventions.json   # fxr conventions fit (landmarks: mapped)
+# conventions: conventions.json   # fxr conventions fit (landmarks: mapped; other sources keep it for --refine map)
 conventions_noise: 0.5   # mapped: scale of the conventions' residual noise (1: as fitted; 0.5 read
                          # real footage best: docs/training.md, "Landmark sources")
 input: standardise       # standardise: minus the training split's mean, over its std, per

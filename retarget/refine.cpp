@@ -151,8 +151,8 @@ double off_rest(double w, double rest_sum, double quiet_frames, const RefineOpti
 
 train::Conventions refine_conventions(const std::filesystem::path& conventions_file, const std::string& run) {
   if (conventions_file.empty()) {
-    throw Error(run + ": --refine map needs the run's conventions.json (train with --landmarks mapped), or pass "
-                      "--refine none");
+    throw Error(run + ": --refine map needs the run's conventions.json (train with --landmarks mapped, or with "
+                      "--conventions for any source), or pass --refine none");
   }
   return train::Conventions::load(conventions_file);
 }

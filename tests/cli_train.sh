@@ -106,6 +106,24 @@ grep -q "px before, .* px after" "$work/conv.out" || fail "conventions fit print
 "$fxr" train --data "$work/d.h5" --config "$work/train.yaml" --landmarks mapped --conventions "$work/conv.json" \
   --out "$work/mapped" --epochs 1 --character "$character" >/dev/null 2>&1 || fail "train mapped"
 cmp -s "$work/conv.json" "$work/mapped/conventions.json" || fail "the mapped run does not keep its conventions"
+# A run on the detector's own points given the conventions keeps them for
+# retarget's refinement and trains exactly as without them; without them,
+# --refine map says which flag is missing.
+for c in with without; do
+  flags=(); [ $c = with ] && flags=(--conventions "$work/conv.json")
+  "$fxr" train --data "$work/calib.h5" --config "$work/train.yaml" --out "$work/detector_$c" --epochs 1 \
+    --character "$character" "${flags[@]}" >/dev/null 2>&1 || fail "train detector $c conventions"
+done
+cmp -s "$work/detector_with/best.pt" "$work/detector_without/best.pt" || fail "the conventions changed a detector run's training"
+cmp -s "$work/conv.json" "$work/detector_with/conventions.json" || fail "the detector run does not keep its conventions"
+[ ! -e "$work/detector_without/conventions.json" ] || fail "a run without conventions has a conventions.json"
+"$fxr" render --character "$character" --weights mouthSmileLeft=0.6,mouthSmileRight=0.6 --size 256 -o "$work/face.png" \
+  >/dev/null 2>&1 || fail "render a face"
+"$fxr" retarget --model "$work/detector_with" --input "$work/face.png" --reasonable "$configs/reasonable.yaml" \
+  -o "$work/detector.csv" >/dev/null 2>&1 || fail "retarget refined with a detector run's conventions"
+expect_error "refine a detector run without conventions" "or with --conventions for any source" "$work/d2.csv" \
+  "$fxr" retarget --model "$work/detector_without" --input "$work/face.png" --reasonable "$configs/reasonable.yaml" \
+  -o "$work/d2.csv"
 # predict --landmarks run reads a dataset as the trainer scored its test split
 # (mapped, with the same seeded noise): the run's own figures to the bit; the
 # file's points as they are (projected, not mapped) read otherwise; an .onnx

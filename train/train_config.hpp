@@ -49,7 +49,7 @@ struct TrainConfig {
   double loss_all = 1.0, loss_active = 0;  // MSE(all) and MSE(entries with truth > 0)
   double noise_iod = 0;  // landmark noise sigma, fraction of the outer eye-corner distance
   LandmarkSource landmarks = LandmarkSource::Dataset;
-  std::filesystem::path conventions;  // landmarks: mapped (fxr conventions fit)
+  std::filesystem::path conventions;  // landmarks: mapped (fxr conventions fit); other sources keep it for refinement
   double conventions_noise = 0.5;     // scale of the conventions' residual noise (docs/training.md: real footage)
   InputNorm input = InputNorm::Standardise;
   Output output = Output::Linear;

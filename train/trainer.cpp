@@ -109,7 +109,10 @@ RunSetup set_up(const TrainConfig& cfg, const TrainOptions& opts) {
   }
   r.data_hash = hex(fnv1a(read_file(opts.data)));
   r.key = settings_key(cfg) + r.regions_text;
-  if (cfg.landmarks == LandmarkSource::Mapped) {
+  // Mapped points are made through the conventions; a run of another source
+  // given them keeps them only for retarget's refinement (its inputs are
+  // the dataset's or the projected points, as without them).
+  if (cfg.landmarks == LandmarkSource::Mapped || !cfg.conventions.empty()) {
     r.conventions = std::make_unique<Conventions>(Conventions::load(cfg.conventions));
     r.conventions->check_dataset(d, opts.data.string());
     r.key += "|conventions=" + r.conventions->fingerprint();

@@ -121,6 +121,9 @@ cmp -s "$work/conv.json" "$work/detector_with/conventions.json" || fail "the det
   >/dev/null 2>&1 || fail "render a face"
 "$fxr" retarget --model "$work/detector_with" --input "$work/face.png" --reasonable "$configs/reasonable.yaml" \
   -o "$work/detector.csv" >/dev/null 2>&1 || fail "retarget refined with a detector run's conventions"
+"$fxr" retarget --model "$work/detector_with" --input "$work/face.png" --reasonable "$configs/reasonable.yaml" \
+  --refine none -o "$work/detector_plain.csv" >/dev/null 2>&1 || fail "retarget a detector run plainly"
+cmp -s "$work/detector.csv" "$work/detector_plain.csv" && fail "a detector run's --refine map read as --refine none"
 expect_error "refine a detector run without conventions" "or with --conventions for any source" "$work/d2.csv" \
   "$fxr" retarget --model "$work/detector_without" --input "$work/face.png" --reasonable "$configs/reasonable.yaml" \
   -o "$work/d2.csv"

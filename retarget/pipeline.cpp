@@ -173,6 +173,10 @@ struct Retargeter::Impl {
   std::optional<Refiner> refiner;
   std::optional<MouthCloseFold> fold;
   Ema ema, pose_ema;
+  // The running straight ahead (RetargetOptions::running_straight_ahead):
+  // yaw, pitch, roll medians in 0.1 degree bins.
+  std::array<HistogramMedian, 3> ahead{HistogramMedian(-90, 90, 1800), HistogramMedian(-90, 90, 1800),
+                                       HistogramMedian(-90, 90, 1800)};
   BrowHold brow_hold;
   std::array<EyeModule, 2> eyes, photo_eyes;  // [kLeft], [kRight]
   std::array<std::optional<size_t>, 2> blink_index, squint_index, wide_index;
@@ -439,7 +443,12 @@ struct Retargeter::Impl {
                     static_cast<float>(r.camera_pose.roll_deg)};
       pose_ema.apply(p);
       r.camera_pose = {p[0], p[1], p[2]};
-      r.pose = relative(o.straight_ahead, r.camera_pose);
+      std::optional<render::Pose> straight = o.straight_ahead;
+      if (!straight && o.running_straight_ahead) {
+        for (size_t k = 0; k < 3; ++k) ahead[k].add(p[k]);
+        straight = render::Pose{ahead[0].value(), ahead[1].value(), ahead[2].value()};
+      }
+      r.pose = relative(straight, r.camera_pose);
     }
     return r;
   }

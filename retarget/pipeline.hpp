@@ -100,6 +100,13 @@ struct RetargetOptions {
   // pose is reported relative to it, so the avatar faces its camera when the
   // actor faces theirs wherever their camera sits.
   std::optional<render::Pose> straight_ahead;
+  // Without it, in sequences: the running median of the camera-relative pose
+  // over the frames so far (as the gaze's zero is the running median of the
+  // iris offsets). A webcam sits above or below the screen its user looks at
+  // (cap12's, below him, reads his resting head 12 degrees pitched up); the
+  // avatar then faces its viewer from the first frame, as a photo's does.
+  // false: the camera-relative pose (--no-pose-calibration).
+  bool running_straight_ahead = true;
   // The actor's gaze zero per eye (the rest frames' median iris offset): a
   // fixed zero instead of the running median.
   std::optional<std::array<GazeOffset, 2>> gaze_zero;

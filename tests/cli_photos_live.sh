@@ -203,20 +203,40 @@ expect_error "unknown vmc host" "cannot resolve" "$out" \
 expect_error "realtime without vmc" "--realtime" "$out" \
   "$fxr" retarget --model "$model" --input "$work/clip.mp4" -o "$out" --realtime
 
-# --- --calibrate's straight ahead: the rest frames' median pose becomes 0.
+# --- The straight ahead: by default a sequence's pose is against the running
+# median of the pose so far, with --calibrate against the rest frames' median;
+# --no-pose-calibration keeps the camera-relative pose (the JSON's camera_pose
+# either way). Only the pose columns differ.
+"$fxr" retarget --model "$model" --input "$video" -o "$work/run.csv" --json "$work/run.json" 2>/dev/null \
+  || fail "retarget (running straight ahead)"
+"$fxr" retarget --model "$model" --input "$video" -o "$work/cam.csv" --no-pose-calibration 2>/dev/null \
+  || fail "retarget --no-pose-calibration"
 "$fxr" retarget --model "$model" --input "$video" -o "$work/cal.csv" --calibrate 2>"$work/cal.log" \
   || { cat "$work/cal.log"; fail "retarget --calibrate"; }
 "$fxr" retarget --model "$model" --input "$video" -o "$work/cal_cam.csv" --calibrate --no-pose-calibration 2>/dev/null \
   || fail "retarget --calibrate --no-pose-calibration"
 grep "straight ahead" "$work/cal.log" || fail "no straight-ahead line"
-/usr/bin/python3 - "$work/cal.csv" "$work/cal_cam.csv" <<'PY' || fail "pose calibration"
-import csv, sys
+/usr/bin/python3 - "$work" <<'PY' || fail "pose calibration"
+import csv, json, sys
 import numpy as np
-def pitch(p):
-    return np.array([float(r["pitch"]) for r in csv.DictReader(open(p)) if r["face_found"] == "1"])
-cal, cam = pitch(sys.argv[1]), pitch(sys.argv[2])
-print("cap12 median pitch: %.1f deg camera-relative, %.1f deg from the actor's straight ahead" % (np.median(cam), np.median(cal)))
-assert np.median(cam) > 5, np.median(cam)  # the webcam sits below him
-assert abs(np.median(cal)) < 3, np.median(cal)
+w = sys.argv[1]
+def rows(name):
+    return [r for r in csv.DictReader(open("%s/%s.csv" % (w, name))) if r["face_found"] == "1"]
+def pitch(name):
+    return np.array([float(r["pitch"]) for r in rows(name)])
+def weights(name):
+    return [[v for k, v in r.items() if k not in ("yaw", "pitch", "roll")] for r in rows(name)]
+run, cam, cal, cal_cam = (pitch(n) for n in ("run", "cam", "cal", "cal_cam"))
+print("cap12 median pitch: %.1f deg camera-relative, %.1f from the running straight ahead, %.1f from the rest "
+      "frames' (--calibrate)" % (np.median(cam), np.median(run), np.median(cal)))
+assert np.median(cam) > 5 and np.median(cal_cam) > 5, (np.median(cam), np.median(cal_cam))  # the webcam sits below him
+assert abs(np.median(cal)) < 3 and abs(np.median(run)) < 3, (np.median(cal), np.median(run))
+assert abs(run[0]) <= 0.05, run[0]  # the first frame is its own straight ahead (to the median's 0.1-degree bin)
+# The head still moves as much: the reference moves slowly, not with the head.
+assert abs(np.std(run) - np.std(cam)) < 0.1 * np.std(cam), (np.std(run), np.std(cam))
+assert weights("run") == weights("cam"), "the straight ahead changed the weights"
+frames = [f for f in json.load(open(w + "/run.json")) if f["face_found"]]
+camera = np.array([f["camera_pose"][1] for f in frames])
+assert np.abs(camera - cam).max() < 0.01, np.abs(camera - cam).max()
 PY
 echo "cli_photos_live: ok"

@@ -1,6 +1,6 @@
 # bench: figures printed by scripts/bench.sh (never asserted by tests).
 add_executable(fxr_bench render_bench.cpp)
-target_link_libraries(fxr_bench PRIVATE fxr_core fxr_render fxr_warnings)
+target_link_libraries(fxr_bench PRIVATE fxr_core fxr_render fxr_datagen fxr_warnings)
 add_executable(fxr_infer_bench infer_bench.cpp)
 target_link_libraries(fxr_infer_bench PRIVATE fxr_core fxr_train fxr_warnings opencv_core)
 add_executable(fxr_eyes_bench eyes_bench.cpp)

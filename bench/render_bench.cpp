@@ -2,8 +2,13 @@
 // BVH refit, tracing, shading and sRGB encoding, and the primary + shadow ray
 // rate. Each sample draws a new expression (2-5 active targets) and pose, as
 // datagen will. With `blender`, the same frames through the headless-Blender
-// backend in one batch (one Blender process), its start-up timed apart.
-// Usage: fxr_bench CHARACTER.glb SIZE THREADS [FRAMES] [blender]
+// backend in one batch (one Blender process), its start-up timed apart. With
+// `datagen DATAGEN.yaml`, renders as datagen makes them: that config's render
+// settings (randomised light, skin, backdrop and camera look, hard shadows),
+// THREADS renderers of one thread each working through the frames together,
+// samples/s over all of them (the per-frame figure without it is one frame
+// at a time on THREADS threads, the render config's soft-shadowed look).
+// Usage: fxr_bench CHARACTER.glb SIZE THREADS [FRAMES] [blender | datagen DATAGEN.yaml]
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -12,13 +17,15 @@
 #include <vector>
 
 #include "core/gltf_io.hpp"
+#include "core/parallel.hpp"
 #include "core/random.hpp"
+#include "datagen/config.hpp"
 #include "render/blender_backend.hpp"
 #include "render/face_renderer.hpp"
 
 int main(int argc, char** argv) {
   if (argc < 4) {
-    std::fprintf(stderr, "usage: %s CHARACTER.glb SIZE THREADS [FRAMES]\n", argv[0]);
+    std::fprintf(stderr, "usage: %s CHARACTER.glb SIZE THREADS [FRAMES] [blender | datagen DATAGEN.yaml]\n", argv[0]);
     return 2;
   }
   try {
@@ -43,6 +50,31 @@ int main(int argc, char** argv) {
     };
     fxr::Weights w;
     fxr::render::Pose p;
+    if (argc > 6 && std::string(argv[5]) == "datagen") {
+      fxr::render::RenderConfig dc = fxr::datagen::load_datagen_config(argv[6]).render;
+      dc.width = dc.height = cfg.width;
+      dc.threads = 1;
+      const unsigned workers = cfg.threads;
+      std::vector<std::pair<fxr::Weights, fxr::render::Pose>> draws(static_cast<size_t>(frames));
+      for (auto& [dw, dp] : draws) sample(dw, dp);
+      fxr::WorkerPool pool(workers);
+      std::vector<std::unique_ptr<fxr::render::FaceRenderer>> renderers(pool.threads());
+      // Warm-up: each renderer's first picture traces the neutral's occlusion,
+      // and each target's the first time a frame uses it (once a renderer).
+      pool.parallel_for(pool.threads(), [&](size_t, unsigned k) {
+        renderers[k] = std::make_unique<fxr::render::FaceRenderer>(c, dc);
+        for (size_t t = 0; t < c.targets.size(); ++t) renderers[k]->render({{t, 1.0f}}, {});
+      });
+      const auto t0 = std::chrono::steady_clock::now();
+      pool.parallel_for(draws.size(), [&](size_t i, unsigned k) {
+        renderers[k]->render(draws[i].first, draws[i].second, static_cast<uint64_t>(i));
+      });
+      const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      std::printf("datagen renders size %4d  %u renderers of 1 thread  samples/s %7.1f (%d frames in %.2f s; %s's "
+                  "render settings)\n",
+                  cfg.width, pool.threads(), frames / total, frames, total, argv[6]);
+      return 0;
+    }
     if (argc > 5 && std::string(argv[5]) == "blender") {
       fxr::render::BlenderRenderer b(r, argv[1]);
       auto timed = [&](int n) {

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Benchmarks (figures printed, never asserted). Usage: scripts/bench.sh render|datagen|train|infer|retarget|live|view|import|footage|photos|similarity|modules|eyes|realism|looks|skin|scale
 #   render:  renders/s and Mrays/s at 256x256 and 512x512 on 1 and 2 threads,
-#            median of 300 frames, each a new expression and pose; then the
+#            median of 300 frames, each a new expression and pose; samples/s
+#            of 600 renders as datagen makes them (its render settings, one
+#            single-threaded renderer a core); then the
 #            Blender backend at 256x256 (40 frames, one Blender process) and
 #            the Embree/Blender ratio.
 #   datagen: samples/s of `fxr datagen` with detector landmarks (render + dlib
@@ -228,6 +230,9 @@ print("%d %.0f %.0f %.0f" % (d["wall_ms"], m["script"], m["decoded"], m["rendere
         build/bench/fxr_bench "$character" "$size" "$threads" 300 | tee -a "$tmp"
       done
     done
+    # As datagen renders: its render settings (randomised, camera look, hard
+    # shadows), one renderer of one thread a core, working through the frames together.
+    build/bench/fxr_bench "$character" 256 "$(nproc)" 600 datagen configs/datagen.yaml | tee -a "$tmp"
     # The headless-Blender backend (Cycles CPU, 16 samples) at the same size, one batch.
     build/bench/fxr_bench "$character" 256 2 40 blender | tee -a "$tmp"
     awk '/^size  256  threads 2 / {e = $6} /^blender size  256/ {b = $7; s = $0}

@@ -2,7 +2,10 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <limits>
+#include <unordered_map>
 
 namespace fxr {
 namespace {
@@ -198,6 +201,69 @@ std::vector<float> vertex_specular(const Appearance& a, const Palette& p) {
              m * p.specular[static_cast<size_t>(Material::Skin)];
   }
   return out;
+}
+
+// A vertex's place along its lash is its distance from the lid's skin over
+// the farthest of its strip (a connected piece of the lashes part); upper or
+// lower, by the strip's centre against its eye's.
+std::vector<float> lash_cover(const Character& c, const Appearance& a) {
+  const size_t n = c.vertex_count();
+  std::vector<float> cover(n, 1.0f);
+  std::vector<uint32_t> lash, skin;
+  auto near_an_eye = [&](const Vec3& p) {
+    return std::any_of(c.eyes.begin(), c.eyes.end(), [&](const Eyeball& e) {
+      return e.radius <= 0 || (p - e.centre).norm() < 3 * e.radius;
+    });
+  };
+  for (uint32_t v = 0; v < n; ++v) {
+    if (a.material[v] == Material::Lashes) lash.push_back(v);
+    else if (a.material[v] == Material::Skin && near_an_eye(c.neutral[v])) skin.push_back(v);
+  }
+  if (lash.empty() || skin.empty()) return cover;
+  std::vector<float> from_lid(n, 0.0f);
+  for (uint32_t v : lash) {
+    float best = std::numeric_limits<float>::infinity();
+    for (uint32_t k : skin) best = std::min(best, (c.neutral[v] - c.neutral[k]).squaredNorm());
+    from_lid[v] = std::sqrt(best);
+  }
+  // Strips: union-find over the lashes' triangles.
+  std::vector<uint32_t> root(n);
+  for (uint32_t v = 0; v < n; ++v) root[v] = v;
+  auto find = [&](uint32_t v) {
+    while (root[v] != v) v = root[v] = root[root[v]];
+    return v;
+  };
+  for (const Triangle& t : c.triangles) {
+    if (a.material[t[0]] != Material::Lashes) continue;
+    root[find(t[1])] = find(t[0]);
+    root[find(t[2])] = find(t[0]);
+  }
+  struct Strip { float length = 0; Vec3 sum = Vec3::Zero(); int count = 0; int eye = 0; bool upper = true; };
+  std::unordered_map<uint32_t, Strip> strips;
+  for (uint32_t v : lash) {
+    Strip& s = strips[find(v)];
+    s.length = std::max(s.length, from_lid[v]);
+    s.sum += c.neutral[v];
+    ++s.count;
+  }
+  // A lid may carry several strips one over another (ICT: three): each then
+  // covers what leaves the lid's total cover as wanted.
+  std::array<std::array<int, 2>, 2> layers{};
+  for (auto& [r, s] : strips) {
+    const Vec3 centre = s.sum / float(s.count);
+    s.eye = (centre - c.eyes[0].centre).squaredNorm() < (centre - c.eyes[1].centre).squaredNorm() ? 0 : 1;
+    s.upper = centre.y() >= c.eyes[size_t(s.eye)].centre.y();
+    ++layers[size_t(s.eye)][s.upper ? 1 : 0];
+  }
+  for (uint32_t v : lash) {
+    const Strip& s = strips[find(v)];
+    const float along = s.length > 0 ? from_lid[v] / s.length : 0.0f;
+    // The lid's total: upper 0.97 at the root to 0.5 at the tips, lower 0.3 to 0.05.
+    const float total = s.upper ? 0.97f - 0.47f * along : 0.3f - 0.25f * along;
+    const int k = layers[size_t(s.eye)][s.upper ? 1 : 0];
+    cover[v] = 1.0f - std::pow(1.0f - total, 1.0f / float(k));
+  }
+  return cover;
 }
 
 }  // namespace fxr

@@ -43,4 +43,11 @@ Appearance compute_appearance(const Character& c);
 std::vector<Vec3> vertex_albedo(const Appearance& a, const Palette& p);
 std::vector<float> vertex_specular(const Appearance& a, const Palette& p);
 
+// How much of a pixel each lash vertex covers: lashes are strands, dense
+// where they root on the lid and sparse at their tips, the lower ones sparser
+// than the upper (a solid strip reads as heavy eyeliner). Stacked strips of
+// one lid each cover what leaves the lid its total when blended one over
+// another. 1 off the lashes.
+std::vector<float> lash_cover(const Character& c, const Appearance& a);
+
 }  // namespace fxr

@@ -183,7 +183,21 @@ std::string character_to_glb(const Character& c, const CharacterAnimation* anima
     if (part.base_color_texture < 0) continue;
     for (uint32_t v = part.first; v < part.first + part.count; ++v) colour[v] = Vec3::Ones();
   }
-  const int col = add_vec3_accessor(m, colour, false);
+  // An animation is for viewers and engines (retarget's --glb, fxr view): its
+  // lashes blend as the renderers draw them, strands whose cover is COLOR_0's
+  // alpha (solid, three.js showed heavy eyeliner). The character file keeps
+  // its opaque RGB: datasets and runs name it by the hash of its bytes.
+  const std::vector<float> cover = animation ? lash_cover(c, appearance) : std::vector<float>{};
+  int col = -1;
+  if (cover.empty()) {
+    col = add_vec3_accessor(m, colour, false);
+  } else {
+    std::vector<float> rgba;
+    rgba.reserve(4 * colour.size());
+    for (size_t v = 0; v < colour.size(); ++v) rgba.insert(rgba.end(), {colour[v].x(), colour[v].y(), colour[v].z(), cover[v]});
+    col = add_float_accessor(m, rgba.data(), colour.size(), TINYGLTF_TYPE_VEC4, 4, false);
+    m.bufferViews[size_t(m.accessors[size_t(col)].bufferView)].target = TINYGLTF_TARGET_ARRAY_BUFFER;
+  }
   int uv = -1;
   if (!c.uvs.empty()) {
     uv = add_float_accessor(m, c.uvs[0].data(), c.uvs.size(), TINYGLTF_TYPE_VEC2, 2, false);
@@ -259,7 +273,7 @@ std::string character_to_glb(const Character& c, const CharacterAnimation* anima
     gm.pbrMetallicRoughness.baseColorFactor = {1.0, 1.0, 1.0, mat == Material::Hidden ? 0.0 : 1.0};
     gm.pbrMetallicRoughness.metallicFactor = 0.0;
     gm.pbrMetallicRoughness.roughnessFactor = 0.6;
-    if (mat == Material::Hidden) gm.alphaMode = "BLEND";
+    if (mat == Material::Hidden || (mat == Material::Lashes && !cover.empty())) gm.alphaMode = "BLEND";
     gm.doubleSided = part.name.starts_with("eyelashes");
     gm.pbrMetallicRoughness.baseColorTexture.index = part.base_color_texture;
     gm.normalTexture.index = part.normal_texture;

@@ -9,11 +9,13 @@
 #include <unistd.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <numbers>
 #include <sstream>
 
+#include "core/appearance.hpp"
 #include "core/gltf_io.hpp"
 #include "datagen/reasonable.hpp"
 #include "render/camera.hpp"
@@ -726,6 +728,43 @@ TEST(Outputs, GlbHasTheMorphWeightAndHeadRotationAnimation) {
   const Eigen::Quaternionf expect(render::pose_rotation({30, 5, -2}).cast<float>());
   EXPECT_NEAR(std::abs(Eigen::Quaternionf(q[3], q[0], q[1], q[2]).dot(expect)), 1.0f, 1e-6f);
   EXPECT_EQ(m.nodes[size_t(anim.channels[1].target_node)].name, "head_pivot");
+  // The lashes blend as strands, their cover in COLOR_0's alpha (dense at the
+  // lid, sparse at the tips); everything else is opaque. The character file
+  // keeps RGB colours (its bytes name it in datasets and runs).
+  const Character& c = test::ict();
+  const Appearance looks = compute_appearance(c);
+  const std::vector<float> cover = lash_cover(c, looks);
+  size_t blended_lashes = 0;
+  for (const auto& prim : m.meshes[0].primitives) {
+    const auto& mat = m.materials[size_t(prim.material)];
+    const auto& col = m.accessors[size_t(prim.attributes.at("COLOR_0"))];
+    ASSERT_EQ(col.type, TINYGLTF_TYPE_VEC4);
+    if (mat.name.starts_with("eyelashes")) {
+      EXPECT_EQ(mat.alphaMode, "BLEND");
+      ++blended_lashes;
+    }
+  }
+  EXPECT_EQ(blended_lashes, 2u);
+  const auto& col = m.accessors[size_t(m.meshes[0].primitives[0].attributes.at("COLOR_0"))];
+  const auto& cv = m.bufferViews[size_t(col.bufferView)];
+  const auto* rgba = reinterpret_cast<const float*>(m.buffers[0].data.data() + cv.byteOffset + col.byteOffset);
+  ASSERT_EQ(col.count, c.vertex_count());
+  float lash_min = 1, lash_max = 0;
+  for (size_t v = 0; v < c.vertex_count(); ++v) {
+    EXPECT_FLOAT_EQ(rgba[4 * v + 3], cover[v]);
+    if (looks.material[v] != Material::Lashes) continue;
+    lash_min = std::min(lash_min, rgba[4 * v + 3]);
+    lash_max = std::max(lash_max, rgba[4 * v + 3]);
+  }
+  EXPECT_GT(lash_min, 0.0f);
+  EXPECT_LT(lash_max, 0.97f);  // the densest, at an upper lid's root, over its stacked strips
+  EXPECT_LT(lash_min, 0.1f);   // the tips
+  tinygltf::Model file;
+  const std::string plain = character_to_glb(c);
+  ASSERT_TRUE(loader.LoadBinaryFromMemory(&file, &err, &warn, reinterpret_cast<const unsigned char*>(plain.data()),
+                                          static_cast<unsigned>(plain.size())))
+      << err;
+  EXPECT_EQ(file.accessors[size_t(file.meshes[0].primitives[0].attributes.at("COLOR_0"))].type, TINYGLTF_TYPE_VEC3);
   // Still a character file fxr reads (identity modes left out).
   const std::filesystem::path f = test::tmp_dir() / "track.glb";
   {

@@ -110,11 +110,12 @@ Vec3 vec3_of(const Value& v, const std::string& file) {
 }  // namespace
 
 // Float data of `count` elements of `type` as an accessor (with the min/max
-// an animation input needs).
+// an animation input needs; `target` TINYGLTF_TARGET_ARRAY_BUFFER for a
+// vertex attribute).
 int add_float_accessor(tinygltf::Model& m, const float* data, size_t count, int type, size_t components,
-                       bool bounds) {
+                       bool bounds, int target = 0) {
   tinygltf::Accessor acc;
-  acc.bufferView = add_view(m, data, count * components * sizeof(float));
+  acc.bufferView = add_view(m, data, count * components * sizeof(float), target);
   acc.componentType = TINYGLTF_COMPONENT_TYPE_FLOAT;
   acc.count = count;
   acc.type = type;
@@ -195,13 +196,11 @@ std::string character_to_glb(const Character& c, const CharacterAnimation* anima
     std::vector<float> rgba;
     rgba.reserve(4 * colour.size());
     for (size_t v = 0; v < colour.size(); ++v) rgba.insert(rgba.end(), {colour[v].x(), colour[v].y(), colour[v].z(), cover[v]});
-    col = add_float_accessor(m, rgba.data(), colour.size(), TINYGLTF_TYPE_VEC4, 4, false);
-    m.bufferViews[size_t(m.accessors[size_t(col)].bufferView)].target = TINYGLTF_TARGET_ARRAY_BUFFER;
+    col = add_float_accessor(m, rgba.data(), colour.size(), TINYGLTF_TYPE_VEC4, 4, false, TINYGLTF_TARGET_ARRAY_BUFFER);
   }
   int uv = -1;
   if (!c.uvs.empty()) {
-    uv = add_float_accessor(m, c.uvs[0].data(), c.uvs.size(), TINYGLTF_TYPE_VEC2, 2, false);
-    m.bufferViews[size_t(m.accessors[size_t(uv)].bufferView)].target = TINYGLTF_TARGET_ARRAY_BUFFER;
+    uv = add_float_accessor(m, c.uvs[0].data(), c.uvs.size(), TINYGLTF_TYPE_VEC2, 2, false, TINYGLTF_TARGET_ARRAY_BUFFER);
   }
   // The textures as the import found them: encoded bytes in the binary buffer.
   if (!c.textures.empty()) {

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <optional>
 
 #include "face/crops.hpp"
 
@@ -373,19 +374,30 @@ EyeModule::Reading EyeModule::read(const Image& img, const face::Points68& p, co
 void conjugate_gaze(std::array<EyeModule::Reading, 2>& eyes, const face::Points68& p) {
   // Towards the subject's left and up: the Left eye looks out, the Right in.
   double across = 0, up = 0, total = 0;
+  std::array<std::optional<double>, 2> each;  // each eye's own reading across
   for (Side s : {kLeft, kRight}) {
     const EyeModule::Reading& e = eyes[size_t(s)];
     if (!e.iris) continue;
     const EyeIndices idx = eye_indices(s);
     const double w = static_cast<double>((p[idx.outer] - p[idx.inner]).norm()) * e.keep;
     const GazeWeights& g = e.open_gaze;
-    across += w * static_cast<double>(s == kLeft ? g.out - g.in : g.in - g.out);
+    each[size_t(s)] = static_cast<double>(s == kLeft ? g.out - g.in : g.in - g.out);
+    across += w * *each[size_t(s)];
     up += w * static_cast<double>(g.up - g.down);
     total += w;
   }
   if (total <= 0) return;
   across /= total;
   up /= total;
+  // Eyes this far apart across are not one gaze: one iris was found in the
+  // wrong place (on the renders, a narrowed eye's outer corner, where the
+  // lashes meet: 7 of 74 eyes looking ahead and down read -0.26 to -0.29
+  // there while the other eye read 0). The median of the two and ahead is
+  // taken: the reading nearer ahead, or ahead where they point apart.
+  if (each[kLeft] && each[kRight] && eyes[kLeft].keep > 0 && eyes[kRight].keep > 0 && std::abs(*each[kLeft] - *each[kRight]) > kGazeDisagree) {
+    const double a = *each[kLeft], b = *each[kRight];
+    across = std::max(std::min(a, b), std::min(std::max(a, b), 0.0));
+  }
   for (Side s : {kLeft, kRight}) {
     EyeModule::Reading& e = eyes[size_t(s)];
     const double outward = s == kLeft ? across : -across;

@@ -267,8 +267,12 @@ class EyeModule {
 // reading weighted by its corner distance (the far eye of a turned head is
 // foreshortened) and how open it is, then given back to each eye, faded by its
 // own keep. Halves one iris' noise and cancels what the eyes read in opposite
-// directions; vergence is lost. Leaves the readings alone when neither eye
-// has an iris. Requires: both readings from `p`'s frame. Only `gaze` changes.
+// directions; vergence is lost. Two eyes whose horizontal readings differ
+// by more than kGazeDisagree (in eyeLook weight) take the median of the
+// two and ahead.
+// Leaves the readings alone when neither eye has an iris. Requires: both
+// readings from `p`'s frame. Only `gaze` changes.
+inline constexpr double kGazeDisagree = 0.5;
 void conjugate_gaze(std::array<EyeModule::Reading, 2>& eyes, const face::Points68& p);
 
 }  // namespace fxr::retarget

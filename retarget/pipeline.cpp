@@ -115,20 +115,22 @@ std::vector<size_t> blink_targets(const std::vector<std::string>& names) {
   return out;
 }
 
-// The model's brow targets (held through blinks: BrowHold).
-std::vector<size_t> brow_targets(const std::vector<std::string>& names) {
-  std::vector<size_t> out;
-  for (size_t i = 0; i < names.size(); ++i) {
-    if (names[i].starts_with("brow")) out.push_back(i);
-  }
-  return out;
-}
-
 }  // namespace
+
+BrowHold::BrowHold(const std::vector<std::string>& names) {
+  for (size_t i = 0; i < names.size(); ++i) {
+    if (!names[i].starts_with("brow")) continue;
+    brows_.push_back(i);
+    lowers_.push_back(names[i].starts_with("browDown"));
+  }
+}
 
 void BrowHold::apply(std::span<float> weights, double blink) {
   if (blink > kShut && open_.size() == brows_.size()) {
-    for (size_t k = 0; k < brows_.size(); ++k) weights[brows_[k]] = open_[k];
+    for (size_t k = 0; k < brows_.size(); ++k) {
+      float& w = weights[brows_[k]];
+      w = lowers_[k] ? std::max(w, open_[k]) : std::min(w, open_[k]);
+    }
     return;
   }
   open_.resize(brows_.size());
@@ -208,7 +210,7 @@ struct Retargeter::Impl {
         reasonable(datagen::ReasonableArray::load(opt.reasonable, m.blendshape_names())),
         ema(ema_alpha_at(opt.ema, fps), blink_targets(m.blendshape_names())),
         pose_ema(ema_alpha_at(opt.ema, fps)),
-        brow_hold(brow_targets(m.blendshape_names())),
+        brow_hold(m.blendshape_names()),
         eyes{eye_module(opt, kLeft, false, fps), eye_module(opt, kRight, false, fps)},
         photo_eyes{eye_module(opt, kLeft, true, fps), eye_module(opt, kRight, true, fps)} {
     const auto& names = m.blendshape_names();

@@ -44,19 +44,25 @@ class Ema {
 
 // A closing lid drags dlib's brow points up with it (franck: 0.028 eye
 // widths at his blinks), and the brows read a raise they do not make
-// (browOuterUp 0.08 at his blinks, 0.01 just before): on video the brows
-// keep their last open-eyed reading while an eye reads shut (blink > 0.3).
+// (browOuterUp 0.08 at his blinks, 0.01 just before): on video, while an eye
+// reads shut (blink > 0.3), the brows read no higher than their last
+// open-eyed reading (a frown no shallower). They may still come down: a
+// raise that ends as the lids close (cap13 at 3.8 s, eyes shut for a second)
+// was held half up through the whole closure, his brows long at rest.
 class BrowHold {
  public:
   static constexpr double kShut = 0.3;
-  explicit BrowHold(std::vector<size_t> brows) : brows_(std::move(brows)) {}
-  // `blink`: the larger eye's. Sets the brows to their last reading with
+  // names: the model's targets; the brow targets are those named brow*,
+  // browDown* the ones that lower the brow.
+  explicit BrowHold(const std::vector<std::string>& names);
+  // `blink`: the larger eye's. Bounds the brows by their last reading with
   // blink <= kShut (none yet: left alone), or remembers these.
   void apply(std::span<float> weights, double blink);
   void reset() { open_.clear(); }
 
  private:
   std::vector<size_t> brows_;
+  std::vector<char> lowers_;
   std::vector<float> open_;
 };
 

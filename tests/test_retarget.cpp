@@ -226,6 +226,48 @@ TEST(Gaze, BothEyesShareOneGazeWeightedByTheirSizeAndOpening) {
   EXPECT_EQ(none[kLeft].gaze.in, 0.1f);
 }
 
+// Two eyes far apart across (more than kGazeDisagree) are not one gaze:
+// the reading nearer ahead, or ahead where they point apart; an eye that
+// does not count (keep 0) has no say.
+TEST(Gaze, EyesThatDisagreeAcrossTakeTheReadingNearerAhead) {
+  const Points68 p = face_with_eyes(0.3, 0.3);
+  std::array<EyeModule::Reading, 2> e;
+  for (auto& r : e) {
+    r.iris = Vec2(0, 0);
+    r.keep = 1;
+  }
+  auto across = [&] { return e[kLeft].gaze.out - e[kLeft].gaze.in; };  // + to the subject's left
+  // Left 0.9 to the left, Right 0.2 to the left: 0.2, not their mean 0.55.
+  e[kLeft].open_gaze = {0, 0.9f, 0, 0};
+  e[kRight].open_gaze = {0.2f, 0, 0.1f, 0};
+  conjugate_gaze(e, p);
+  EXPECT_NEAR(across(), 0.2f, 1e-6);
+  EXPECT_NEAR(e[kRight].gaze.in, 0.2f, 1e-6);
+  EXPECT_NEAR(e[kLeft].gaze.up, 0.05f, 1e-6);  // the vertical is still their mean
+  // Left ahead, Right 0.7 to the subject's right (out): ahead.
+  e[kLeft].open_gaze = {0, 0, 0, 0};
+  e[kRight].open_gaze = {0, 0.7f, 0, 0};
+  conjugate_gaze(e, p);
+  EXPECT_EQ(e[kLeft].gaze.in, 0.0f);
+  EXPECT_EQ(e[kRight].gaze.out, 0.0f);
+  // Pointing apart (0.4 left, 0.3 right): ahead.
+  e[kLeft].open_gaze = {0, 0.4f, 0, 0};
+  e[kRight].open_gaze = {0, 0.3f, 0, 0};
+  conjugate_gaze(e, p);
+  EXPECT_EQ(across(), 0.0f);
+  // Within kGazeDisagree (0.3 left, 0.1 right: 0.4 apart): their mean, 0.1 to the left.
+  e[kLeft].open_gaze = {0, 0.3f, 0, 0};
+  e[kRight].open_gaze = {0, 0.1f, 0, 0};
+  conjugate_gaze(e, p);
+  EXPECT_NEAR(across(), 0.1f, 1e-6);
+  // The Right eye shut (keep 0): the Left's reading alone.
+  e[kLeft].open_gaze = {0, 0.9f, 0, 0};
+  e[kRight].open_gaze = {0, 0, 0, 0};
+  e[kRight].keep = 0;
+  conjugate_gaze(e, p);
+  EXPECT_NEAR(across(), 0.9f, 1e-6);
+}
+
 TEST(Blink, APhotoReadsItsLidsAgainstThePriors) {
   BlinkCalibrator::Options o;
   o.prior_open = 0.3;
@@ -495,16 +537,23 @@ TEST(Ema, ABlinkRisesAtOnceAndFallsSmoothly) {
   EXPECT_NEAR(x[1], 0.7f, 1e-6);
 }
 
-// The brows hold their last open-eyed reading while an eye reads shut,
-// and only the brows; a gap forgets it.
-TEST(BrowHold, BrowsKeepTheirOpenEyedReadingThroughABlink) {
-  BrowHold hold({0, 2});
-  std::vector<float> w = {0.1f, 0.4f, 0.2f};
+// While an eye reads shut the brows rise no higher (a frown grows no
+// shallower) than their last open-eyed reading, and only the brows; a gap
+// forgets it.
+TEST(BrowHold, ThroughABlinkBrowsRiseNoHigherThanTheirOpenEyedReading) {
+  BrowHold hold({"browOuterUpLeft", "jawOpen", "browDownLeft"});
+  std::vector<float> w = {0.5f, 0.4f, 0.2f};
   hold.apply(w, 0.0);
-  EXPECT_EQ(w, (std::vector<float>{0.1f, 0.4f, 0.2f}));
-  w = {0.6f, 0.5f, 0.7f};
-  hold.apply(w, 0.9);  // shut: the brows read 0.6 / 0.7, they keep 0.1 / 0.2
-  EXPECT_EQ(w, (std::vector<float>{0.1f, 0.5f, 0.2f}));
+  EXPECT_EQ(w, (std::vector<float>{0.5f, 0.4f, 0.2f}));
+  w = {0.7f, 0.5f, 0.1f};
+  hold.apply(w, 0.9);  // shut: the lids drag the brows up; the raise keeps 0.5, the frown 0.2
+  EXPECT_EQ(w, (std::vector<float>{0.5f, 0.5f, 0.2f}));
+  w = {0.1f, 0.5f, 0.6f};
+  hold.apply(w, 0.9);  // still shut, the brows coming down: read as they come
+  EXPECT_EQ(w, (std::vector<float>{0.1f, 0.5f, 0.6f}));
+  w = {0.6f, 0.5f, 0.0f};
+  hold.apply(w, 0.9);  // the bound is the last open-eyed reading, not the last shut one
+  EXPECT_EQ(w, (std::vector<float>{0.5f, 0.5f, 0.2f}));
   w = {0.3f, 0.5f, 0.3f};
   hold.apply(w, 0.2);  // open again: read as they are, and remembered
   EXPECT_EQ(w, (std::vector<float>{0.3f, 0.5f, 0.3f}));

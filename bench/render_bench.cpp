@@ -28,6 +28,15 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usage: %s CHARACTER.glb SIZE THREADS [FRAMES] [blender | datagen DATAGEN.yaml]\n", argv[0]);
     return 2;
   }
+  // A mode that is not one of the two, or datagen without its config, is an
+  // error, not the plain measurement under another name.
+  const std::string mode = argc > 5 ? argv[5] : "";
+  if ((!mode.empty() && mode != "blender" && mode != "datagen") || (mode == "datagen" && argc < 7)) {
+    std::fprintf(stderr, "fxr_bench: error: %s\n",
+                 mode == "datagen" ? "datagen needs its config: ... datagen DATAGEN.yaml"
+                                   : ("unknown mode '" + mode + "' (blender or datagen)").c_str());
+    return 2;
+  }
   try {
     const fxr::Character c = fxr::load_character(argv[1]);
     // FXR_RENDER_CONFIG: a render config to measure instead of the built-in
@@ -50,7 +59,7 @@ int main(int argc, char** argv) {
     };
     fxr::Weights w;
     fxr::render::Pose p;
-    if (argc > 6 && std::string(argv[5]) == "datagen") {
+    if (mode == "datagen") {
       fxr::render::RenderConfig dc = fxr::datagen::load_datagen_config(argv[6]).render;
       dc.width = dc.height = cfg.width;
       dc.threads = 1;
@@ -75,7 +84,7 @@ int main(int argc, char** argv) {
                   cfg.width, pool.threads(), frames / total, frames, total, argv[6]);
       return 0;
     }
-    if (argc > 5 && std::string(argv[5]) == "blender") {
+    if (mode == "blender") {
       fxr::render::BlenderRenderer b(r, argv[1]);
       auto timed = [&](int n) {
         std::vector<fxr::render::RenderRequest> batch;

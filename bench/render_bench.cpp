@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "core/gltf_io.hpp"
+#include "core/image.hpp"
 #include "core/parallel.hpp"
 #include "core/random.hpp"
 #include "datagen/config.hpp"
@@ -67,6 +68,7 @@ int main(int argc, char** argv) {
       std::vector<std::pair<fxr::Weights, fxr::render::Pose>> draws(static_cast<size_t>(frames));
       for (auto& [dw, dp] : draws) sample(dw, dp);
       fxr::WorkerPool pool(workers);
+      const fxr::OpenCvOneThread one_opencv_thread;  // as datagen runs them
       std::vector<std::unique_ptr<fxr::render::FaceRenderer>> renderers(pool.threads());
       // Warm-up: each renderer's first picture traces the neutral's occlusion,
       // and each target's the first time a frame uses it (once a renderer).

@@ -112,6 +112,9 @@ void jpeg_roundtrip(Image& img, int quality) {
   img = from_bgr(back);
 }
 
+OpenCvOneThread::OpenCvOneThread() : before_(cv::getNumThreads()) { cv::setNumThreads(1); }
+OpenCvOneThread::~OpenCvOneThread() { cv::setNumThreads(before_); }
+
 void draw_points(Image& img, std::span<const Eigen::Vector2f> points,
                  std::span<const uint8_t> visible, int radius) {
   cv::Mat rgb(img.height, img.width, CV_8UC3, img.rgb.data());

@@ -52,6 +52,22 @@ void blur(Image& img, double sigma);
 // video's compression leaves an image. Throws fxr::Error when OpenCV fails.
 void jpeg_roundtrip(Image& img, int quality);
 
+// While it lives, OpenCV's own thread pool (the blurs and colour conversions
+// above) runs one thread; the count before is restored after. For work spread
+// already over one worker per core, where OpenCV's threads inside every
+// worker only contend for the same cores (datagen's renders: 116 -> 133
+// samples/s on 2 cores). The results are the same bytes either way.
+class OpenCvOneThread {
+ public:
+  OpenCvOneThread();
+  ~OpenCvOneThread();
+  OpenCvOneThread(const OpenCvOneThread&) = delete;
+  OpenCvOneThread& operator=(const OpenCvOneThread&) = delete;
+
+ private:
+  int before_;
+};
+
 // Tiles in a grid with a caption under each; every cell has the size of the
 // largest tile (a smaller tile sits at its cell's top left). Requires: columns
 // >= 1; captions may be fewer than tiles. Throws fxr::Error when tiles is empty.

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cstring>
 #include <map>
+#include <optional>
 #include <type_traits>
 
 #include "core/atomic_file.hpp"
@@ -494,6 +495,8 @@ RunReport Generator::run(const RunOptions& o) {
   // A failure stops the handing out of blocks; the part files written stay
   // for --resume.
   WorkerPool pool(o.threads);  // 0: one per core
+  std::optional<OpenCvOneThread> one_opencv_thread;  // each worker is one core's
+  if (pool.threads() > 1) one_opencv_thread.emplace();
   std::vector<decltype(m.make_worker())> workers(pool.threads());
   std::vector<Timings> timings(pool.threads());
   pool.parallel_for(todo.size(), [&](size_t job, unsigned worker) {

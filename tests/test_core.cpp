@@ -167,6 +167,31 @@ TEST(WorkerPool, EveryItemRunsOnceOnAWorkerAndTheFirstErrorStopsTheRest) {
   EXPECT_EQ(runs[4], 8);
 }
 
+// Datagen runs OpenCV on one thread inside its workers: the blur and the
+// JPEG round trip must give the same bytes as OpenCV's pool does (an image
+// large enough for OpenCV to split it).
+TEST(OpenCvOneThread, BlurAndJpegGiveTheSameBytesAsOpenCvsPool) {
+  Image img;
+  img.width = img.height = 1024;
+  img.rgb.resize(size_t(3) * 1024 * 1024);
+  Rng rng(5);
+  for (uint8_t& v : img.rgb) v = static_cast<uint8_t>(rng.next_u64() & 0xFF);
+  auto look = [](Image i) {
+    blur(i, 1.3);
+    jpeg_roundtrip(i, 70);
+    return i.rgb;
+  };
+  const std::vector<uint8_t> pooled = look(img);
+  std::vector<uint8_t> one;
+  {
+    const OpenCvOneThread guard;
+    one = look(img);
+  }
+  EXPECT_NE(pooled, img.rgb);  // the look changed the image
+  EXPECT_EQ(one, pooled);
+  EXPECT_EQ(look(img), pooled);  // and after the guard
+}
+
 TEST(AtomicFile, WritesAndReplacesWithoutLeftovers) {
   const auto dir = test::tmp_dir() / "atomic";
   std::filesystem::remove_all(dir);

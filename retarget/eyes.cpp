@@ -394,7 +394,9 @@ void conjugate_gaze(std::array<EyeModule::Reading, 2>& eyes, const face::Points6
   // lashes meet: 7 of 74 eyes looking ahead and down read -0.26 to -0.29
   // there while the other eye read 0). The median of the two and ahead is
   // taken: the reading nearer ahead, or ahead where they point apart.
-  if (each[kLeft] && each[kRight] && eyes[kLeft].keep > 0 && eyes[kRight].keep > 0 && std::abs(*each[kLeft] - *each[kRight]) > kGazeDisagree) {
+  // An eye that does not count (keep 0) has no say.
+  const bool both = each[kLeft] && each[kRight] && eyes[kLeft].keep > 0 && eyes[kRight].keep > 0;
+  if (both && std::abs(*each[kLeft] - *each[kRight]) > kGazeDisagree) {
     const double a = *each[kLeft], b = *each[kRight];
     across = std::max(std::min(a, b), std::min(std::max(a, b), 0.0));
   }

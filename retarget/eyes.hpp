@@ -269,9 +269,9 @@ class EyeModule {
 // own keep. Halves one iris' noise and cancels what the eyes read in opposite
 // directions; vergence is lost. Two eyes whose horizontal readings differ
 // by more than kGazeDisagree (in eyeLook weight) take the median of the
-// two and ahead.
-// Leaves the readings alone when neither eye has an iris. Requires: both
-// readings from `p`'s frame. Only `gaze` changes.
+// two and ahead (an eye with keep 0 has no say). Leaves the readings alone
+// when neither eye has an iris. Requires: both readings from `p`'s frame.
+// Only `gaze` changes.
 inline constexpr double kGazeDisagree = 0.5;
 void conjugate_gaze(std::array<EyeModule::Reading, 2>& eyes, const face::Points68& p);
 

@@ -32,10 +32,12 @@ int main(int argc, char** argv) {
   // A mode that is not one of the two, or datagen without its config, is an
   // error, not the plain measurement under another name.
   const std::string mode = argc > 5 ? argv[5] : "";
-  if ((!mode.empty() && mode != "blender" && mode != "datagen") || (mode == "datagen" && argc < 7)) {
-    std::fprintf(stderr, "fxr_bench: error: %s\n",
-                 mode == "datagen" ? "datagen needs its config: ... datagen DATAGEN.yaml"
-                                   : ("unknown mode '" + mode + "' (blender or datagen)").c_str());
+  if (!mode.empty() && mode != "blender" && mode != "datagen") {
+    std::fprintf(stderr, "fxr_bench: error: unknown mode '%s' (blender or datagen)\n", mode.c_str());
+    return 2;
+  }
+  if (mode == "datagen" && argc < 7) {
+    std::fprintf(stderr, "fxr_bench: error: datagen needs its config: ... datagen DATAGEN.yaml\n");
     return 2;
   }
   try {

@@ -398,7 +398,7 @@ void conjugate_gaze(std::array<EyeModule::Reading, 2>& eyes, const face::Points6
   const bool both = each[kLeft] && each[kRight] && eyes[kLeft].keep > 0 && eyes[kRight].keep > 0;
   if (both && std::abs(*each[kLeft] - *each[kRight]) > kGazeDisagree) {
     const double a = *each[kLeft], b = *each[kRight];
-    across = std::max(std::min(a, b), std::min(std::max(a, b), 0.0));
+    across = std::clamp(0.0, std::min(a, b), std::max(a, b));  // the median of a, b and 0
   }
   for (Side s : {kLeft, kRight}) {
     EyeModule::Reading& e = eyes[size_t(s)];

@@ -232,9 +232,67 @@ struct RayTracer::Impl {
   float* vertices = nullptr;
   size_t vertex_count = 0;
   std::string embree_message;
+  // Per Embree quad, its first triangle in triangles_; a quad of one
+  // triangle repeats its last vertex.
+  std::vector<uint32_t> quad_first;
+  std::vector<uint8_t> quad_pair;
+
+  // An Embree quad hit (quad, u, v) as fxr's triangle hit: Embree splits quad
+  // (q0, q1, q2, q3) into (q0, q1, q3) and (q2, q3, q1), the second's
+  // barycentrics reported as 1 - u and 1 - v (u + v > 1).
+  void to_triangle(uint32_t& prim, float& u, float& v) const {
+    const uint32_t q = prim;
+    prim = quad_first[q];
+    if (quad_pair[q] && u + v > 1.0f) {
+      ++prim;
+      u = 1.0f - u;
+      v = 1.0f - v;
+    }
+  }
 };
 
 namespace {
+
+// Consecutive triangles that share an edge, wound alike, as one quad: a, b, c
+// then c, b, d (rotated as needed) is the quad (a, b, d, c); the triangles
+// are rotated in place to Embree's split of it. Half the primitives for the
+// refit to update and the rays to cross.
+std::vector<std::array<uint32_t, 4>> pair_triangles(std::vector<Triangle>& tris, std::vector<uint32_t>& first,
+                                                    std::vector<uint8_t>& paired) {
+  std::vector<std::array<uint32_t, 4>> quads;
+  for (size_t k = 0; k < tris.size();) {
+    const Triangle& a = tris[k];
+    if (k + 1 < tris.size()) {
+      const Triangle& b = tris[k + 1];
+      for (size_t i = 0; i < 3; ++i) {
+        const uint32_t p = a[i], q = a[(i + 1) % 3], r = a[(i + 2) % 3];
+        if (std::find(b.begin(), b.end(), p) != b.end()) continue;
+        // b must run along the shared edge r -> q (the other way from a).
+        for (size_t j = 0; j < 3; ++j) {
+          if (b[j] != r || b[(j + 1) % 3] != q) continue;
+          const uint32_t d = b[(j + 2) % 3];
+          if (d == p) continue;
+          quads.push_back({p, q, d, r});
+          first.push_back(uint32_t(k));
+          paired.push_back(1);
+          tris[k] = {p, q, r};
+          tris[k + 1] = {d, r, q};
+          break;
+        }
+        break;
+      }
+      if (!first.empty() && first.back() == k) {
+        k += 2;
+        continue;
+      }
+    }
+    quads.push_back({a[0], a[1], a[2], a[2]});
+    first.push_back(uint32_t(k));
+    paired.push_back(0);
+    ++k;
+  }
+  return quads;
+}
 
 void check(RTCDevice device, std::string& message, const char* what) {
   const RTCError e = rtcGetDeviceError(device);
@@ -254,19 +312,22 @@ RayTracer::RayTracer(std::vector<Triangle> triangles, std::span<const Vec3> posi
   if (!impl_->device) throw Error("Embree: cannot create a device (CPU without SSE2?)");
   rtcSetDeviceErrorFunction(impl_->device, on_embree_error, &impl_->embree_message);
   impl_->scene = rtcNewScene(impl_->device);
-  // DYNAMIC: the mesh changes every frame (refit below). Not ROBUST: a
-  // visibility ray aimed at a landmark vertex that slips between its
-  // triangles hits something behind it, and so still reads as visible.
-  rtcSetSceneFlags(impl_->scene, RTC_SCENE_FLAG_DYNAMIC);
+  // DYNAMIC: the mesh changes every frame (refit below). ROBUST: Embree's
+  // fast quad test leaves cracks along the edges between quads (a ray
+  // exactly on one, as along a sphere's meridian, passed through); the
+  // robust one is watertight, and the quads with it still refit in half the
+  // triangles' time (1.3 against 2.6 ms a frame at 256 px).
+  rtcSetSceneFlags(impl_->scene, RTC_SCENE_FLAG_DYNAMIC | RTC_SCENE_FLAG_ROBUST);
   rtcSetSceneBuildQuality(impl_->scene, RTC_BUILD_QUALITY_LOW);
-  impl_->geometry = rtcNewGeometry(impl_->device, RTC_GEOMETRY_TYPE_TRIANGLE);
+  const std::vector<std::array<uint32_t, 4>> quads = pair_triangles(triangles_, impl_->quad_first, impl_->quad_pair);
+  impl_->geometry = rtcNewGeometry(impl_->device, RTC_GEOMETRY_TYPE_QUAD);
   impl_->vertex_count = vertex_count;
   impl_->vertices = static_cast<float*>(rtcSetNewGeometryBuffer(
       impl_->geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), vertex_count));
   auto* idx = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(
-      impl_->geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t), triangles_.size()));
+      impl_->geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT4, 4 * sizeof(uint32_t), quads.size()));
   check(impl_->device, impl_->embree_message, "buffer allocation");
-  std::memcpy(idx, triangles_.data(), triangles_.size() * sizeof(Triangle));
+  std::memcpy(idx, quads.data(), quads.size() * sizeof(quads[0]));
   // Deforming mesh: after this first build only refit the BVH (topology fixed).
   rtcSetGeometryBuildQuality(impl_->geometry, RTC_BUILD_QUALITY_REFIT);
   rtcAttachGeometry(impl_->scene, impl_->geometry);
@@ -300,6 +361,7 @@ std::optional<Hit> RayTracer::intersect(const Eigen::Vector3f& o, const Eigen::V
   rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
   rtcIntersect1(impl_->scene, &ctx, &rh);
   if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return std::nullopt;
+  impl_->to_triangle(rh.hit.primID, rh.hit.u, rh.hit.v);
   return Hit{rh.ray.tfar, rh.hit.primID, rh.hit.u, rh.hit.v};
 }
 
@@ -407,6 +469,12 @@ void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surfac
           rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
         }
         rtcIntersect16(valid, impl_->scene, &ctx, &rh);
+        auto to_triangles = [&](const int* lanes) {
+          for (int i = 0; i < 16; ++i) {
+            if (lanes[i] && rh.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID) impl_->to_triangle(rh.hit.primID[i], rh.hit.u[i], rh.hit.v[i]);
+          }
+        };
+        to_triangles(valid);
         // Lashes in front of a pixel cover part of it (a strand is far
         // thinner than a pixel): their cover blends their colour over what
         // lies behind, as a camera integrates it. A strand's own shading is
@@ -438,6 +506,7 @@ void RayTracer::render(const Camera& cam, const Lighting& lighting, const Surfac
           }
           if (!any) break;
           rtcIntersect16(again, impl_->scene, &ctx, &rh);
+          to_triangles(again);
         }
 
         // Shading inputs per lane.

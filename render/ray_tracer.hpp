@@ -1,5 +1,6 @@
 #pragma once
-// An Embree scene for one deforming triangle mesh and a direct-lighting shader
+// An Embree scene for one deforming triangle mesh (traced as quads where two
+// consecutive triangles share an edge; hits name the triangle) and a direct-lighting shader
 // (ambient + directional lights with hard or soft shadows + Blinn-Phong
 // highlight; hair strands blended over what lies behind them).
 // Rays are traced in coherent 4x4 packets over 16x16 tiles on a worker pool.
@@ -123,6 +124,8 @@ class RayTracer {
                         std::span<const uint32_t> vertices, int samples, float distance, WorkerPool& pool,
                         std::span<float> open) const;
 
+  // The constructor's triangles in their order, each paired one rotated (the
+  // same triangle, wound alike) to its place in its quad.
   const std::vector<Triangle>& triangles() const { return triangles_; }
 
  private:

@@ -125,6 +125,41 @@ TEST(RayTracer, LambertianSphereHasTheAnalyticRadiance) {
   EXPECT_EQ(pixel(rad, w, 0, 0), lighting.background);
 }
 
+TEST(RayTracer, AHitNamesTheTriangleAndBarycentricsOfThePointItFound) {
+  // Embree traces the sphere's triangle pairs as quads: each hit, mapped back
+  // to one of the tracer's triangles, is that triangle's point along the ray.
+  // Then the same triangles with every pair split apart: each its own quad.
+  Mesh m = sphere(0.1f, 32, 64, 0.5f);
+  m.triangles.push_back({0, 1, 0});  // an unpaired, degenerate one stays a triangle of its own
+  std::vector<Triangle> apart;
+  for (size_t k = 0; k < m.triangles.size(); k += 2) apart.push_back(m.triangles[k]);
+  for (size_t k = 1; k < m.triangles.size(); k += 2) apart.push_back(m.triangles[k]);
+  for (const auto& triangles : {m.triangles, apart}) {
+    RayTracer rt(triangles, m.positions, 1);
+    ASSERT_EQ(rt.triangles().size(), triangles.size());
+    const Camera cam = Camera::looking_at(97, 97, 20, {0.3, 0.4, 0.9}, {0, 0, 0});
+    const Eigen::Vector3f o = cam.origin().cast<float>();
+    int hits = 0, second = 0;
+    for (int y = 0; y < 97; ++y) {
+      for (int x = 0; x < 97; ++x) {
+        const Eigen::Vector3f d = cam.direction(x, y).cast<float>();
+        const auto hit = rt.intersect(o, d);
+        if (!hit) continue;
+        ++hits;
+        second += hit->triangle % 2;
+        ASSERT_GE(hit->u, 0.0f);
+        ASSERT_GE(hit->v, 0.0f);
+        ASSERT_LE(hit->u + hit->v, 1.0f + 1e-6f);
+        const Triangle& t = rt.triangles()[hit->triangle];
+        const Vec3 p = (1 - hit->u - hit->v) * m.positions[t[0]] + hit->u * m.positions[t[1]] + hit->v * m.positions[t[2]];
+        ASSERT_LT((p - (o + hit->t * d)).norm(), 1e-5f) << x << "," << y;  // 10 um; a wrong half is mm off
+      }
+    }
+    EXPECT_GT(hits, 2000);
+    EXPECT_GT(second, hits / 4);  // both halves of the quads (or the odd-numbered triangles) are hit
+  }
+}
+
 TEST(RayTracer, AnOccluderCastsAShadow) {
   Mesh m = sphere(0.1f, 64, 128, 0.5f);
   // A small square between the sphere's pole and a light along +Z, out of the

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <optional>
 #include <string>
 
 #include "core/error.hpp"
@@ -232,10 +233,10 @@ struct RayTracer::Impl {
   float* vertices = nullptr;
   size_t vertex_count = 0;
   std::string embree_message;
-  // Per Embree quad, its first triangle in triangles_; a quad of one
-  // triangle repeats its last vertex.
+  // Per Embree quad, its first triangle in triangles_, then the number of
+  // triangles: quad q holds quad_first[q + 1] - quad_first[q] of them (a
+  // quad of one triangle repeats its last vertex).
   std::vector<uint32_t> quad_first;
-  std::vector<uint8_t> quad_pair;
 
   // An Embree quad hit (quad, u, v) as fxr's triangle hit: Embree splits quad
   // (q0, q1, q2, q3) into (q0, q1, q3) and (q2, q3, q1), the second's
@@ -243,7 +244,7 @@ struct RayTracer::Impl {
   void to_triangle(uint32_t& prim, float& u, float& v) const {
     const uint32_t q = prim;
     prim = quad_first[q];
-    if (quad_pair[q] && u + v > 1.0f) {
+    if (quad_first[q + 1] - prim == 2 && u + v > 1.0f) {
       ++prim;
       u = 1.0f - u;
       v = 1.0f - v;
@@ -253,44 +254,41 @@ struct RayTracer::Impl {
 
 namespace {
 
-// Consecutive triangles that share an edge, wound alike, as one quad: a, b, c
-// then c, b, d (rotated as needed) is the quad (a, b, d, c); the triangles
-// are rotated in place to Embree's split of it. Half the primitives for the
-// refit to update and the rays to cross.
-std::vector<std::array<uint32_t, 4>> pair_triangles(std::vector<Triangle>& tris, std::vector<uint32_t>& first,
-                                                    std::vector<uint8_t>& paired) {
+// Two triangles that share an edge, wound alike, as one quad: a's corner p
+// off b, then p, q, r and r, q, d is the quad (p, q, d, r). None when they
+// share no edge or run it the same way.
+std::optional<std::array<uint32_t, 4>> quad_of(const Triangle& a, const Triangle& b) {
+  for (size_t i = 0; i < 3; ++i) {
+    const uint32_t p = a[i], q = a[(i + 1) % 3], r = a[(i + 2) % 3];
+    if (std::find(b.begin(), b.end(), p) != b.end()) continue;
+    for (size_t j = 0; j < 3; ++j) {  // b must run along the shared edge r -> q
+      if (b[j] == r && b[(j + 1) % 3] == q) return std::array<uint32_t, 4>{p, q, b[(j + 2) % 3], r};
+    }
+    return std::nullopt;
+  }
+  return std::nullopt;
+}
+
+// Consecutive triangles as Embree quads (half the primitives for the refit to
+// update and the rays to cross), each pair rotated in place to Embree's split
+// of its quad; `first` gets each quad's first triangle, then tris.size().
+std::vector<std::array<uint32_t, 4>> pair_triangles(std::vector<Triangle>& tris, std::vector<uint32_t>& first) {
   std::vector<std::array<uint32_t, 4>> quads;
   for (size_t k = 0; k < tris.size();) {
-    const Triangle& a = tris[k];
-    if (k + 1 < tris.size()) {
-      const Triangle& b = tris[k + 1];
-      for (size_t i = 0; i < 3; ++i) {
-        const uint32_t p = a[i], q = a[(i + 1) % 3], r = a[(i + 2) % 3];
-        if (std::find(b.begin(), b.end(), p) != b.end()) continue;
-        // b must run along the shared edge r -> q (the other way from a).
-        for (size_t j = 0; j < 3; ++j) {
-          if (b[j] != r || b[(j + 1) % 3] != q) continue;
-          const uint32_t d = b[(j + 2) % 3];
-          if (d == p) continue;
-          quads.push_back({p, q, d, r});
-          first.push_back(uint32_t(k));
-          paired.push_back(1);
-          tris[k] = {p, q, r};
-          tris[k + 1] = {d, r, q};
-          break;
-        }
-        break;
-      }
-      if (!first.empty() && first.back() == k) {
-        k += 2;
-        continue;
-      }
-    }
-    quads.push_back({a[0], a[1], a[2], a[2]});
     first.push_back(uint32_t(k));
-    paired.push_back(0);
-    ++k;
+    const auto quad = k + 1 < tris.size() ? quad_of(tris[k], tris[k + 1]) : std::nullopt;
+    if (quad) {
+      const auto [p, q, d, r] = *quad;
+      quads.push_back(*quad);
+      tris[k] = {p, q, r};
+      tris[k + 1] = {d, r, q};
+      k += 2;
+    } else {
+      quads.push_back({tris[k][0], tris[k][1], tris[k][2], tris[k][2]});
+      ++k;
+    }
   }
+  first.push_back(uint32_t(tris.size()));
   return quads;
 }
 
@@ -319,7 +317,7 @@ RayTracer::RayTracer(std::vector<Triangle> triangles, std::span<const Vec3> posi
   // triangles' time (1.3 against 2.6 ms a frame at 256 px).
   rtcSetSceneFlags(impl_->scene, RTC_SCENE_FLAG_DYNAMIC | RTC_SCENE_FLAG_ROBUST);
   rtcSetSceneBuildQuality(impl_->scene, RTC_BUILD_QUALITY_LOW);
-  const std::vector<std::array<uint32_t, 4>> quads = pair_triangles(triangles_, impl_->quad_first, impl_->quad_pair);
+  const std::vector<std::array<uint32_t, 4>> quads = pair_triangles(triangles_, impl_->quad_first);
   impl_->geometry = rtcNewGeometry(impl_->device, RTC_GEOMETRY_TYPE_QUAD);
   impl_->vertex_count = vertex_count;
   impl_->vertices = static_cast<float*>(rtcSetNewGeometryBuffer(
